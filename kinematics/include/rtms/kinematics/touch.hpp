@@ -1,0 +1,44 @@
+#pragma once
+// Kinematics of the 3D Systems Touch (formerly Phantom Omni) for its three actuated
+// joints: the tool point (the gimbal centre) and its 3×3 Jacobian in the master base
+// frame Σt0.
+//
+// The seed gives the Touch's frames (Fig. 2) but no dimensions; the model and the
+// defaults here come from the published Phantom Omni kinematics (Silva, Tavares et al.,
+// "Phantom Omni haptic device: kinematic and manipulability", CERMA 2009): two links
+// of 133.35 mm (5.25 in), joint 3 measured against the horizontal because of the
+// parallelogram (as the HD API reports it). Σt0 follows the HD API's device frame:
+// origin on the joint-1 axis at the joint-2 axis, +x to the operator's right, +y up,
+// +z toward the operator. All calls are noexcept, allocation-free and rt-safe.
+
+#include "rtms/kinematics/types.hpp"
+
+namespace rtms::kinematics {
+
+struct TouchConfig {
+  double l1_m = 0.13335;  ///< upper arm, joint 2 axis to joint 3 axis (Silva et al. 2009)
+  double l2_m = 0.13335;  ///< forearm, joint 3 axis to the gimbal centre (Silva et al. 2009)
+  /// Model angle = sign · rtms master angle + offset, for joints 1–3. With the defaults,
+  /// zero is the HD API's zero: upper arm horizontal and forearm vertical.
+  std::array<double, 3> joint_sign{1.0, 1.0, 1.0};
+  std::array<double, 3> joint_offset_rad{0.0, 0.0, 0.0};
+};
+
+class Touch {
+ public:
+  Touch() = default;
+  explicit Touch(const TouchConfig& config) noexcept : config_(config) {}
+
+  [[nodiscard]] const TouchConfig& config() const noexcept { return config_; }
+
+  /// Tool point in Σt0 (m) from the master's joint angles m1–m3 (rad). rt-safe.
+  [[nodiscard]] Vec3 position(const Vec3& m_rad) const noexcept;
+
+  /// Tool point and J_m = ∂p/∂(m1, m2, m3) in m/rad. rt-safe.
+  [[nodiscard]] Vec3 position_jacobian(const Vec3& m_rad, Mat3& J) const noexcept;
+
+ private:
+  TouchConfig config_{};
+};
+
+}  // namespace rtms::kinematics

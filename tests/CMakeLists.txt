@@ -1,0 +1,17 @@
+include(GoogleTest)
+
+# rtms_add_test(<name> SOURCES ... LIBS ...): one GoogleTest binary, its cases in ctest.
+function(rtms_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
+  rtms_set_warnings(${name})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+rtms_add_test(kinematics_tests
+  SOURCES kinematics/hp3j_test.cpp kinematics/touch_test.cpp
+  LIBS rtms::kinematics rtms_kdl_reference)
+
+add_subdirectory(tools)

@@ -1,0 +1,14 @@
+#pragma once
+// An Orocos KDL chain of the HP3J, written straight from the seed's frame table
+// (DESIGN.md §1) without using rtms's kinematics: the independent reference that the
+// tests and the benchmark compare rtms against. Test/benchmark dependency only.
+
+#include <kdl/chain.hpp>
+
+#include "rtms/kinematics/hp3j.hpp"
+
+namespace rtms::testing {
+
+KDL::Chain make_kdl_hp3j(const kinematics::Hp3jConfig& config = {});
+
+}  // namespace rtms::testing
