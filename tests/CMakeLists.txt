@@ -15,3 +15,10 @@ rtms_add_test(kinematics_tests
   LIBS rtms::kinematics rtms_kdl_reference)
 
 add_subdirectory(tools)
+
+# Module suites register themselves here as their modules land.
+foreach(module control rt net drivers config)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()

@@ -119,13 +119,12 @@ TEST(Hp3j, AgreesWithKdl) {
     (void)arm.fk_position_jacobian(q, Jp);
     for (int r = 0; r < 3; ++r) {
       worst = std::max(worst, std::abs(tool.p[r] - frame.p(r)));
-      for (int c = 0; c < 3; ++c)
-        worst = std::max(worst, std::abs(tool.R(r, c) -
-                                         frame.M(r, c)));
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(tool.R(r, c) - frame.M(r, c)));
     }
     for (int r = 0; r < 6; ++r)
       for (int c = 0; c < 6; ++c)
-        worst = std::max(worst, std::abs(J(r, c) - jk(static_cast<unsigned>(r), static_cast<unsigned>(c))));
+        worst = std::max(
+            worst, std::abs(J(r, c) - jk(static_cast<unsigned>(r), static_cast<unsigned>(c))));
     ASSERT_LE((Jp - J.block<3, 3>(0, 0)).cwiseAbs().maxCoeff(), 1e-15);
     ASSERT_LE(worst, 1e-12);
   }

@@ -66,7 +66,8 @@ int main(int argc, char** argv) {
   fk->add_option("angles", angles, "the six joint angles q1 … q6")->expected(0, 64);
 
   if (argc > 1 && argv[1][0] != '-' && std::string(argv[1]) != "fk") {
-    std::fprintf(stderr, "rtms-kin: unknown command '%s'; the command is fk (see --help)\n", argv[1]);
+    std::fprintf(stderr, "rtms-kin: unknown command '%s'; the command is fk (see --help)\n",
+                 argv[1]);
     return kExitUsage;
   }
   try {
