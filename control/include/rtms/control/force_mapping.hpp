@@ -1,0 +1,67 @@
+#pragma once
+// Force mapping: from the reaction torques τ_d (axes 1–3) to the force on the Touch.
+//
+// jacobian     — the seed's: F = (Jᵀ)⁻¹ τ_d with the slave's 3×3 position Jacobian, then
+//                F_t = R·F into the master frame. The force is a slave-Cartesian force;
+//                on the master it pushes along whatever direction that is, which is why
+//                the seed's operators felt it leak into other axes.
+// master_joint — rtms's: the master's own joint torques are set to the mapped τ_d,
+//                τ_m = sign ⊙ scale ⊙ τ_d (the joint map's sign, and a scale from slave
+//                to master torque), and F_t = (J_mᵀ)⁻¹ τ_m with the Touch Jacobian at the
+//                master's current pose. The limit is felt on the master joint that drives
+//                the limited slave joint and nowhere else.
+// plus F_p     — a task-space spring–damper keeping the slave's tool point inside a box
+//                (the seed's proposed next step; off by default), added in Σ0 and rotated.
+//
+// Near-singular poses: the transpose solve Jᵀ F = τ is damped (least squares with
+// λ² = λ_max²·(1 − |det J|/w0)² once |det J| < w0), so F stays finite and continuous;
+// at or above w0 the solve is exact. rt-safe.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rtms/kinematics/types.hpp"
+
+namespace rtms::control {
+
+using kinematics::Mat3;
+using kinematics::Vec3;
+
+enum class ForceMapping : std::uint8_t { kJacobian, kMasterJoint };
+
+struct DampedSolveConfig {
+  double det_threshold_m3 = 2e-3;  ///< w0; HP3J |det J| = 0.042 m³ at q = 0
+  double lambda_max_m = 0.05;      ///< λ at an exactly singular pose
+};
+
+struct TaskBoxConfig {
+  bool enabled = false;
+  Vec3 min_m{0.15, -0.40, 0.05};  ///< box for the tool point ⁰p₇ in Σ0
+  Vec3 max_m{0.55, 0.40, 0.80};
+  double stiffness_n_per_m = 200.0;
+  double damping_n_s_per_m = 5.0;
+};
+
+struct ForceMappingConfig {
+  ForceMapping mapping = ForceMapping::kMasterJoint;
+  DampedSolveConfig slave{};
+  /// Touch: |det J_m| = l1²·l2 = 2.4e-3 m³ at its home pose.
+  DampedSolveConfig master{1e-4, 0.02};
+  /// Master torque per slave torque, axes 1–3: the ratio of the Touch's lever (≈0.13 m)
+  /// to the HP3J's (≈0.4 m), so both mappings render forces of similar size.
+  std::array<double, 3> master_torque_scale{0.33, 0.33, 0.33};
+  TaskBoxConfig box{};
+};
+
+/// Solves Aᵀ x = b, damped near singular A as above. Returns true when damping was used.
+bool solve_transpose_damped(const Mat3& A, const Vec3& b, const DampedSolveConfig& c,
+                            Vec3& x) noexcept;
+
+/// F_p (N, Σ0): pushes the tool point back into the box, never pulls it out. rt-safe.
+Vec3 task_box_force(const TaskBoxConfig& c, const Vec3& p_m, const Vec3& pdot_m_s) noexcept;
+
+std::vector<std::string> validate(const ForceMappingConfig& c);
+
+}  // namespace rtms::control

@@ -1,0 +1,53 @@
+#include "rtms/control/force_limiter.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rtms::control {
+
+Vec3 saturate(const ForceLimiterConfig& c, const Vec3& f_n, bool& saturated) noexcept {
+  saturated = false;
+  if (!f_n.allFinite()) {
+    saturated = true;
+    return Vec3::Zero();
+  }
+  if (c.mode == Saturation::kNorm) {
+    const double n = f_n.norm();
+    if (n > c.limit_n) {
+      saturated = true;
+      return f_n * (c.limit_n / n);
+    }
+    return f_n;
+  }
+  const Vec3 out = f_n.cwiseMax(-c.limit_n).cwiseMin(c.limit_n);
+  saturated = (out.array() != f_n.array()).any();
+  return out;
+}
+
+ForceLimitResult limit_force(const ForceLimiterConfig& c, ForceLimiterState& s, const Vec3& target_n,
+                             double dt_s, Vec3& out_n) noexcept {
+  ForceLimitResult r;
+  const Vec3 sat = saturate(c, target_n, r.saturated);
+  const Vec3 step = sat - s.last_n;
+  const double max_step = c.slew_n_per_ms * dt_s * 1e3;
+  const double largest = step.cwiseAbs().maxCoeff();
+  if (largest > max_step) {
+    r.slewed = true;
+    s.last_n += step * (max_step / largest);
+  } else {
+    s.last_n = sat;
+  }
+  out_n = s.last_n;
+  return r;
+}
+
+std::vector<std::string> validate(const ForceLimiterConfig& c) {
+  std::vector<std::string> errors;
+  if (!std::isfinite(c.limit_n) || c.limit_n <= 0.0 || c.limit_n > 3.3)
+    errors.push_back("force limit must be within (0, 3.3] N, the Touch's peak force");
+  if (!std::isfinite(c.slew_n_per_ms) || c.slew_n_per_ms <= 0.0 || c.slew_n_per_ms > 0.1)
+    errors.push_back("force slew must be within (0, 0.1] N per ms");
+  return errors;
+}
+
+}  // namespace rtms::control

@@ -1,0 +1,64 @@
+#include "rtms/control/joint_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "rtms/control/limits.hpp"
+#include "rtms/kinematics/limits.hpp"
+
+namespace rtms::control {
+
+JointMapConfig::JointMapConfig() {
+  for (std::size_t i = 0; i < 6; ++i) {
+    lower_rad[i] = kinematics::kHp3jRangeDeg[i].lower_deg * kDegToRad;
+    upper_rad[i] = kinematics::kHp3jRangeDeg[i].upper_deg * kDegToRad;
+  }
+  upper_rad[1] = kSeedAxis2UpperDeg * kDegToRad;
+  lower_rad[4] = kSeedAxis5LowerDeg * kDegToRad;
+}
+
+JointMapResult map_and_limit(const JointMapConfig& c, JointMapState& s, const JointVec& theta_m_rad,
+                             JointVec& theta_rad) noexcept {
+  JointMapResult r;
+  if (!theta_m_rad.allFinite()) {
+    r.held = true;
+    theta_rad = s.last_good_rad;
+    return r;
+  }
+  for (int i = 0; i < 6; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const double raw = c.sign[k] * theta_m_rad[i] + c.offset_rad[k];
+    const double lim = std::clamp(raw, c.lower_rad[k], c.upper_rad[k]);
+    r.clamped = r.clamped || lim != raw;
+    theta_rad[i] = lim;
+  }
+  s.last_good_rad = theta_rad;
+  return r;
+}
+
+std::vector<std::string> validate(const JointMapConfig& c) {
+  std::vector<std::string> errors;
+  for (std::size_t i = 0; i < 6; ++i) {
+    std::ostringstream m;
+    const auto axis = i + 1;
+    if (c.sign[i] != 1.0 && c.sign[i] != -1.0)
+      m << "joint_map axis " << axis << ": sign must be +1 or -1, not " << c.sign[i];
+    else if (!std::isfinite(c.offset_rad[i]) || std::abs(c.offset_rad[i]) > 2 * std::numbers::pi)
+      m << "joint_map axis " << axis << ": offset must be finite and within ±360°";
+    else if (!std::isfinite(c.lower_rad[i]) || !std::isfinite(c.upper_rad[i]) ||
+             c.lower_rad[i] >= c.upper_rad[i])
+      m << "joint_map axis " << axis << ": need finite lower < upper, got "
+        << c.lower_rad[i] * kRadToDeg << "° … " << c.upper_rad[i] * kRadToDeg << "°";
+    else if (c.lower_rad[i] < kinematics::kHp3jRangeDeg[i].lower_deg * kDegToRad - 1e-12 ||
+             c.upper_rad[i] > kinematics::kHp3jRangeDeg[i].upper_deg * kDegToRad + 1e-12)
+      m << "joint_map axis " << axis << ": limits " << c.lower_rad[i] * kRadToDeg << "° … "
+        << c.upper_rad[i] * kRadToDeg << "° leave the slave's range "
+        << kinematics::kHp3jRangeDeg[i].lower_deg << "° … "
+        << kinematics::kHp3jRangeDeg[i].upper_deg << "°";
+    if (!m.str().empty()) errors.push_back(m.str());
+  }
+  return errors;
+}
+
+}  // namespace rtms::control

@@ -1,0 +1,206 @@
+// ControlStep as a whole: property test over random (and hostile) inputs, modes, and the
+// zero-allocation proof.
+
+#include "rtms/control/control_step.hpp"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+#include <random>
+
+#include "random_poses.hpp"
+#include "rtms/control/limits.hpp"
+#include "rtms/rt/alloc_guard.hpp"
+
+namespace rtms::control {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A value that is usually sane and sometimes NaN, ±Inf or absurd.
+double hostile(std::mt19937_64& rng, double sane_lo, double sane_hi) {
+  const int pick = std::uniform_int_distribution<int>(0, 99)(rng);
+  if (pick == 0) return kNaN;
+  if (pick == 1) return kInf;
+  if (pick == 2) return -kInf;
+  if (pick == 3) return 1e300;
+  if (pick == 4) return -1e300;
+  if (pick == 5) return std::uniform_real_distribution<double>(-1e6, 1e6)(rng);
+  return std::uniform_real_distribution<double>(sane_lo, sane_hi)(rng);
+}
+
+ControlInput random_input(std::mt19937_64& rng) {
+  ControlInput in;
+  for (int i = 0; i < 6; ++i) {
+    in.theta_m_rad[i] = hostile(rng, -3.5, 3.5);
+    in.q_rad[i] = hostile(rng, -3.0, 3.0);
+    in.qdot_rad_s[i] = hostile(rng, -5.0, 5.0);
+  }
+  for (int i = 0; i < 3; ++i) in.master_joint_rad[i] = hostile(rng, -1.5, 1.5);
+  in.qdot_measured = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
+  const int dt_pick = std::uniform_int_distribution<int>(0, 49)(rng);
+  in.dt_s = dt_pick == 0 ? kNaN : dt_pick == 1 ? -0.001 : dt_pick == 2 ? 0.0 : dt_pick == 3 ? 10.0
+          : std::uniform_real_distribution<double>(0.0002, 0.003)(rng);
+  const int mode = std::uniform_int_distribution<int>(0, 19)(rng);
+  in.mode = mode == 0 ? ControlMode::kOff : mode == 1 ? ControlMode::kHold : ControlMode::kRun;
+  return in;
+}
+
+struct Combo {
+  ReactionLaw law;
+  ForceMapping mapping;
+  Saturation saturation;
+};
+
+class ControlStepProperty : public ::testing::TestWithParam<Combo> {};
+
+TEST_P(ControlStepProperty, OutputsStayFiniteBoundedAndSlewLimited) {
+  ControlConfig cfg;
+  cfg.reaction.law = GetParam().law;
+  cfg.mapping.mapping = GetParam().mapping;
+  cfg.limiter.mode = GetParam().saturation;
+  cfg.mapping.box.enabled = true;
+  ControlStep step(cfg);
+  std::mt19937_64 rng(2026u + static_cast<unsigned>(GetParam().law) * 4u +
+                      static_cast<unsigned>(GetParam().mapping) * 2u +
+                      static_cast<unsigned>(GetParam().saturation));
+  Vec3 prev = Vec3::Zero();
+  int saturated = 0, slewed = 0;
+  for (int n = 0; n < 100'000; ++n) {
+    const ControlInput in = random_input(rng);
+    const ControlOutput& o = step.step(in);
+    ASSERT_TRUE(o.theta_rad.allFinite() && o.theta_d_rad.allFinite() && o.u_nm.allFinite()) << n;
+    ASSERT_TRUE(o.tau_d_nm.allFinite() && o.tau_m_nm.allFinite() && o.F_n.allFinite()) << n;
+    ASSERT_TRUE(o.Ft_n.allFinite() && o.Fd_n.allFinite() && o.qdot_rad_s.allFinite()) << n;
+    for (int i = 0; i < 6; ++i)
+      ASSERT_LE(std::abs(o.u_nm[i]), cfg.pid.u_max_nm[static_cast<std::size_t>(i)]);
+    if (cfg.limiter.mode == Saturation::kNorm)
+      ASSERT_LE(o.Fd_n.norm(), 3.3 + 1e-12) << n;
+    else
+      ASSERT_LE(o.Fd_n.cwiseAbs().maxCoeff(), 3.3) << n;
+    // The period actually used: a bad dt is replaced by 1 ms or clamped to 0.1 s.
+    const double dt_ms = (o.flags & kFlagBadPeriod) ? (std::isfinite(in.dt_s) && in.dt_s > 0 ? 100.0 : 1.0)
+                                                    : in.dt_s * 1e3;
+    ASSERT_LE((o.Fd_n - prev).cwiseAbs().maxCoeff(), 0.002 * dt_ms * (1 + 1e-12)) << n;
+    ASSERT_LE(o.theta_rad[1], 80.0 * kDegToRad) << n;
+    ASSERT_GE(o.theta_rad[4], -95.0 * kDegToRad) << n;
+    saturated += (o.flags & kFlagForceSaturated) != 0;
+    slewed += (o.flags & kFlagForceSlewed) != 0;
+    prev = o.Fd_n;
+  }
+  EXPECT_GT(slewed, 100);  // the property was exercised, not vacuous
+  (void)saturated;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    AllCombinations, ControlStepProperty,
+    ::testing::Values(Combo{ReactionLaw::kPaper, ForceMapping::kJacobian, Saturation::kPerAxis},
+                      Combo{ReactionLaw::kPaper, ForceMapping::kJacobian, Saturation::kNorm},
+                      Combo{ReactionLaw::kPaper, ForceMapping::kMasterJoint, Saturation::kPerAxis},
+                      Combo{ReactionLaw::kBarrier, ForceMapping::kJacobian, Saturation::kNorm},
+                      Combo{ReactionLaw::kBarrier, ForceMapping::kMasterJoint, Saturation::kPerAxis},
+                      Combo{ReactionLaw::kBarrier, ForceMapping::kMasterJoint, Saturation::kNorm}));
+
+TEST(ControlStep, NonFiniteMasterHoldsTheLastGoodTarget) {
+  ControlStep step;
+  ControlInput in;
+  in.theta_m_rad << 0.1, 0.2, 0.3, 0.4, -0.5, 0.6;
+  const JointVec good = step.step(in).theta_rad;
+  in.theta_m_rad[3] = kNaN;
+  const ControlOutput& o = step.step(in);
+  EXPECT_TRUE(o.flags & kFlagMasterNonFinite);
+  EXPECT_EQ(o.theta_rad, good);
+}
+
+TEST(ControlStep, TargetLimitsAreTheSeeds) {
+  ControlStep step;
+  ControlInput in;
+  in.theta_m_rad << 0.0, 89.0 * kDegToRad, 0.0, 0.0, -150.0 * kDegToRad, 0.0;
+  const ControlOutput& o = step.step(in);
+  EXPECT_NEAR(o.theta_rad[1], 80.0 * kDegToRad, 1e-15);
+  EXPECT_NEAR(o.theta_rad[4], -95.0 * kDegToRad, 1e-15);
+  EXPECT_TRUE(o.flags & kFlagTargetClamped);
+}
+
+TEST(ControlStep, EnablingStartsFromTheArmWithoutAJump) {
+  ControlStep step;
+  JointVec q;
+  q << 0.3, 0.4, -0.2, 0.1, -0.3, 0.2;
+  step.reset(q);
+  ControlInput in;
+  in.q_rad = q;
+  in.theta_m_rad = JointVec::Zero();  // master far from the arm
+  const ControlOutput& o = step.step(in);
+  EXPECT_LE((o.theta_d_rad - q).cwiseAbs().maxCoeff(), 1e-5);  // one 1 ms step of G_S
+  EXPECT_LE(o.u_nm.cwiseAbs().maxCoeff(), 0.01);
+}
+
+TEST(ControlStep, HoldFreezesTargetAndFadesForce) {
+  ControlConfig cfg;
+  ControlStep step(cfg);
+  ControlInput in;
+  in.q_rad[1] = 78.0 * kDegToRad;  // deep in axis 2's barrier: force builds up
+  in.master_joint_rad = Vec3(0.0, 78.0 * kDegToRad, 0.0);
+  in.theta_m_rad[1] = 78.0 * kDegToRad;
+  for (int k = 0; k < 2000; ++k) (void)step.step(in);
+  const double f_run = step.output().Fd_n.norm();
+  ASSERT_GT(f_run, 0.5);
+  in.mode = ControlMode::kHold;
+  const JointVec frozen = step.step(in).theta_d_rad;
+  in.theta_m_rad[0] = 1.0;  // the master moves: the held target does not
+  for (int k = 0; k < 3000; ++k) {
+    const ControlOutput& o = step.step(in);
+    ASSERT_EQ(o.theta_d_rad, frozen);
+  }
+  EXPECT_EQ(step.output().Fd_n.norm(), 0.0);  // 3 s at 0.002 N/ms fades up to 6 N
+  in.mode = ControlMode::kOff;
+  EXPECT_EQ(step.step(in).u_nm.cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(ControlStep, InvalidMeasurementDisablesOutput) {
+  ControlStep step;
+  ControlInput in;
+  in.theta_m_rad[0] = 1.0;
+  for (int k = 0; k < 100; ++k) (void)step.step(in);
+  in.q_rad[2] = kNaN;
+  const ControlOutput& o = step.step(in);
+  EXPECT_TRUE(o.flags & kFlagMeasurementInvalid);
+  EXPECT_EQ(o.u_nm.cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(ControlStep, InvalidConfigListsEveryProblem) {
+  ControlConfig c;
+  c.shaper.T_s = -1;
+  c.limiter.limit_n = 10;
+  c.master_from_slave(0, 0) = 2;
+  try {
+    ControlStep step(c);
+    FAIL() << "accepted an invalid config";
+  } catch (const std::invalid_argument& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("shaping T"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("force limit"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("master_from_slave"), std::string::npos) << msg;
+  }
+}
+
+TEST(ControlStep, HundredThousandStepsAllocateNothing) {
+  ASSERT_TRUE(rt::AllocGuard::hooks_active());
+  ControlConfig cfg;
+  cfg.mapping.box.enabled = true;
+  ControlStep step(cfg);
+  std::mt19937_64 rng(99);
+  std::vector<ControlInput> inputs(1024);
+  for (auto& in : inputs) in = random_input(rng);
+  rt::AllocGuard guard;
+  guard.arm();
+  double sink = 0.0;
+  for (int n = 0; n < 100'000; ++n) sink += step.step(inputs[static_cast<std::size_t>(n) & 1023u]).Fd_n.x();
+  guard.disarm();
+  EXPECT_TRUE(std::isfinite(sink));
+  EXPECT_EQ(guard.counts().total(), 0u);
+}
+
+}  // namespace
+}  // namespace rtms::control

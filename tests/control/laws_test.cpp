@@ -1,0 +1,178 @@
+// Reaction laws, force mappings and the force limiter.
+
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+#include <random>
+
+#include "random_poses.hpp"
+#include "rtms/control/control_step.hpp"
+#include "rtms/control/limits.hpp"
+
+namespace rtms::control {
+namespace {
+
+constexpr std::uint64_t kSeed = 31337;
+
+TEST(ForceMapping, JacobianSolvesJtFEqualsTau) {
+  const kinematics::Hp3j arm;
+  const DampedSolveConfig c;
+  std::mt19937_64 rng(kSeed);
+  std::uniform_real_distribution<double> tau_dist(-5.0, 5.0);
+  int checked = 0;
+  double worst = 0.0;
+  while (checked < 10'000) {
+    const JointVec q = testing::random_hp3j_pose(rng);
+    Mat3 J;
+    (void)arm.fk_position_jacobian(q, J);
+    if (std::abs(J.determinant()) < c.det_threshold_m3) continue;  // away from singularities
+    const Vec3 tau(tau_dist(rng), tau_dist(rng), tau_dist(rng));
+    Vec3 F;
+    ASSERT_FALSE(solve_transpose_damped(J, tau, c, F));
+    worst = std::max(worst, (J.transpose() * F - tau).cwiseAbs().maxCoeff());
+    ++checked;
+  }
+  EXPECT_LE(worst, 1e-9);
+}
+
+TEST(ForceMapping, MasterJointRendersExactlyTheMappedTorques) {
+  ControlConfig cfg;
+  cfg.mapping.mapping = ForceMapping::kMasterJoint;
+  cfg.limiter.limit_n = 3.3;
+  ControlStep step(cfg);
+  const kinematics::Touch touch;
+  std::mt19937_64 rng(kSeed + 1);
+  std::uniform_real_distribution<double> m1(-1.0, 1.0), m2(-0.2, 1.5), m3(-0.6, 1.1);
+  int checked = 0;
+  double worst = 0.0;
+  while (checked < 10'000) {
+    ControlInput in;
+    in.master_joint_rad = Vec3(m1(rng), m2(rng), m3(rng));
+    Mat3 Jm;
+    (void)touch.position_jacobian(in.master_joint_rad, Jm);
+    if (std::abs(Jm.determinant()) < cfg.mapping.master.det_threshold_m3) continue;
+    in.q_rad = testing::random_hp3j_pose(rng);
+    in.q_rad[1] = std::uniform_real_distribution<double>(1.23, 1.45)(rng);  // in axis 2's margin (> 70°)
+    in.qdot_measured = true;
+    const ControlOutput& o = step.step(in);
+    Vec3 tau_m;
+    for (int i = 0; i < 3; ++i) tau_m[i] = cfg.mapping.master_torque_scale[static_cast<std::size_t>(i)] * o.tau_d_nm[i];
+    ASSERT_GT(tau_m.norm(), 0.0);
+    worst = std::max(worst, (Jm.transpose() * o.Ft_n - tau_m).cwiseAbs().maxCoeff());
+    ++checked;
+  }
+  EXPECT_LE(worst, 1e-9);
+}
+
+TEST(ForceMapping, DampedNearSingularStaysFiniteAndContinuous) {
+  DampedSolveConfig c;
+  Mat3 J = Mat3::Identity() * 0.1;  // det 1e-3 < 2e-3: damped
+  Vec3 F;
+  EXPECT_TRUE(solve_transpose_damped(J, Vec3(1, 1, 1), c, F));
+  EXPECT_TRUE(F.allFinite());
+  J(2, 2) = 0.0;  // exactly singular
+  EXPECT_TRUE(solve_transpose_damped(J, Vec3(1, 1, 1), c, F));
+  EXPECT_TRUE(F.allFinite());
+  // Continuity across the threshold: just above and just below agree closely.
+  const double w0 = c.det_threshold_m3;
+  Mat3 A = Mat3::Identity() * std::cbrt(w0 * (1 + 1e-9));
+  Mat3 B = Mat3::Identity() * std::cbrt(w0 * (1 - 1e-9));
+  Vec3 Fa, Fb;
+  EXPECT_FALSE(solve_transpose_damped(A, Vec3(1, 2, 3), c, Fa));
+  EXPECT_TRUE(solve_transpose_damped(B, Vec3(1, 2, 3), c, Fb));
+  EXPECT_LE((Fa - Fb).norm(), 1e-6 * Fa.norm());
+}
+
+TEST(ReactionLaw, BarrierIsExactlyZeroOutsideItsMargin) {
+  const ReactionLawConfig c;
+  std::mt19937_64 rng(kSeed + 2);
+  std::uniform_real_distribution<double> v(-3.0, 3.0);
+  int outside = 0, inside = 0;
+  for (int n = 0; n < 100'000; ++n) {
+    JointVec q = testing::random_hp3j_pose(rng);
+    JointVec qd;
+    for (int i = 0; i < 6; ++i) qd[i] = v(rng);
+    const Vec3 tau = reaction_torque(c, q, qd);
+    const std::uint8_t active = active_limits(c, q);
+    for (int i = 0; i < 3; ++i) {
+      const auto& b = c.barrier[static_cast<std::size_t>(i)];
+      if (!(active & (1u << i))) {
+        ASSERT_EQ(tau[i], 0.0) << "axis " << i + 1 << " q = " << q[i];
+        ++outside;
+      } else {
+        ++inside;
+        // Only ever pushes away from the limit it is near.
+        if (q[i] > b.upper.limit_rad - b.margin_rad) {
+          ASSERT_LE(tau[i], 0.0);
+        }
+        if (q[i] < b.lower.limit_rad + b.margin_rad) {
+          ASSERT_GE(tau[i], 0.0);
+        }
+      }
+    }
+  }
+  EXPECT_GT(inside, 1000);
+  EXPECT_GT(outside, 1000);
+}
+
+TEST(ReactionLaw, BarrierSpringInsideTheMargin) {
+  ReactionLawConfig c;
+  const auto& b = c.barrier[1];
+  JointVec q = JointVec::Zero();
+  q[1] = b.upper.limit_rad - b.margin_rad / 2;  // halfway in
+  const Vec3 tau = reaction_torque(c, q, JointVec::Zero());
+  EXPECT_NEAR(tau[1], -b.stiffness_nm_per_rad * b.margin_rad / 2, 1e-12);
+  // Moving away fast: the damper weakens the push but never pulls.
+  JointVec away = JointVec::Zero();
+  away[1] = -100.0;
+  EXPECT_EQ(reaction_torque(c, q, away)[1], 0.0);
+}
+
+TEST(ReactionLaw, PaperLawIsTheSeedsAndBoundedAtThePole) {
+  ReactionLawConfig c;
+  c.law = ReactionLaw::kPaper;
+  JointVec q = JointVec::Zero();
+  q[1] = 60.0 * kDegToRad;
+  q[2] = 30.0 * kDegToRad;
+  Vec3 tau = reaction_torque(c, q, JointVec::Zero());
+  EXPECT_EQ(tau[0], 0.0);
+  EXPECT_NEAR(tau[1], -14.5 / 25.0, 1e-12);
+  EXPECT_NEAR(tau[2], -8.0 / 35.0, 1e-12);
+  q[1] = 85.0 * kDegToRad;  // at the pole
+  q[2] = 65.0 * kDegToRad;
+  tau = reaction_torque(c, q, JointVec::Zero());
+  EXPECT_TRUE(tau.allFinite());
+  EXPECT_NEAR(tau[1], -14.5 / c.min_distance_deg, 1e-9);
+  EXPECT_NEAR(tau[2], -8.0 / c.min_distance_deg, 1e-9);
+}
+
+TEST(ForceLimiter, NormKeepsDirectionPerAxisDoesNot) {
+  ForceLimiterConfig c;
+  bool sat = false;
+  const Vec3 f(10.0, 1.0, 0.0);
+  c.mode = Saturation::kNorm;
+  const Vec3 n = saturate(c, f, sat);
+  EXPECT_TRUE(sat);
+  EXPECT_NEAR(n.norm(), 3.3, 1e-12);
+  EXPECT_NEAR(n.normalized().dot(f.normalized()), 1.0, 1e-12);
+  c.mode = Saturation::kPerAxis;
+  const Vec3 a = saturate(c, f, sat);
+  EXPECT_EQ(a, Vec3(3.3, 1.0, 0.0));
+}
+
+TEST(ForceLimiter, SlewScalesWithThePeriodAndFades) {
+  ForceLimiterConfig c;
+  ForceLimiterState s;
+  Vec3 out;
+  (void)limit_force(c, s, Vec3(3.0, -1.0, 0.0), 0.001, out);
+  EXPECT_NEAR(out.x(), 0.002, 1e-15);
+  EXPECT_NEAR(out.y(), -0.002 / 3.0, 1e-15);  // the change keeps its direction
+  (void)limit_force(c, s, Vec3(3.0, -1.0, 0.0), 0.0025, out);
+  EXPECT_NEAR(out.x(), 0.002 + 0.005, 1e-15);
+  // A non-finite target is zero: the force fades at the slew rate, never jumps.
+  (void)limit_force(c, s, Vec3(std::nan(""), 0, 0), 0.001, out);
+  EXPECT_NEAR(out.x(), 0.005, 1e-15);
+}
+
+}  // namespace
+}  // namespace rtms::control
