@@ -83,10 +83,13 @@ void BM_ControlStepTail(benchmark::State& state) {
     const auto& o = step.step(in[i++ & (kInputs - 1)]);
     benchmark::DoNotOptimize(o.Fd_n);
     const auto b = clock::now();
-    if (ns.size() < ns.capacity()) ns.push_back(std::chrono::duration<double, std::nano>(b - a).count() - clock_ns);
+    if (ns.size() < ns.capacity())
+      ns.push_back(std::chrono::duration<double, std::nano>(b - a).count() - clock_ns);
   }
   std::sort(ns.begin(), ns.end());
-  auto pct = [&](double p) { return ns[static_cast<std::size_t>(p * static_cast<double>(ns.size() - 1))]; };
+  auto pct = [&](double p) {
+    return ns[static_cast<std::size_t>(p * static_cast<double>(ns.size() - 1))];
+  };
   state.counters["p50_ns"] = pct(0.50);
   state.counters["p99_ns"] = pct(0.99);
   state.counters["p999_ns"] = pct(0.999);

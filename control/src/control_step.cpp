@@ -102,7 +102,8 @@ const ControlOutput& ControlStep::step(const ControlInput& in) noexcept {
   const JointVec& q = s.last_good_q_rad;
 
   // Map and limit.
-  const JointMapResult mapped = map_and_limit(config_.joint_map, s.map, in.theta_m_rad, o.theta_rad);
+  const JointMapResult mapped =
+      map_and_limit(config_.joint_map, s.map, in.theta_m_rad, o.theta_rad);
   if (mapped.held) flags |= kFlagMasterNonFinite;
   if (mapped.clamped) flags |= kFlagTargetClamped;
 

@@ -24,8 +24,8 @@ Vec3 saturate(const ForceLimiterConfig& c, const Vec3& f_n, bool& saturated) noe
   return out;
 }
 
-ForceLimitResult limit_force(const ForceLimiterConfig& c, ForceLimiterState& s, const Vec3& target_n,
-                             double dt_s, Vec3& out_n) noexcept {
+ForceLimitResult limit_force(const ForceLimiterConfig& c, ForceLimiterState& s,
+                             const Vec3& target_n, double dt_s, Vec3& out_n) noexcept {
   ForceLimitResult r;
   const Vec3 sat = saturate(c, target_n, r.saturated);
   const Vec3 step = sat - s.last_n;

@@ -26,22 +26,28 @@ Vec3 task_box_force(const TaskBoxConfig& c, const Vec3& p_m, const Vec3& pdot_m_
   if (!c.enabled) return f;
   for (int i = 0; i < 3; ++i) {
     if (p_m[i] > c.max_m[i])
-      f[i] = -std::max(0.0, c.stiffness_n_per_m * (p_m[i] - c.max_m[i]) + c.damping_n_s_per_m * pdot_m_s[i]);
+      f[i] = -std::max(
+          0.0, c.stiffness_n_per_m * (p_m[i] - c.max_m[i]) + c.damping_n_s_per_m * pdot_m_s[i]);
     else if (p_m[i] < c.min_m[i])
-      f[i] = std::max(0.0, c.stiffness_n_per_m * (c.min_m[i] - p_m[i]) - c.damping_n_s_per_m * pdot_m_s[i]);
+      f[i] = std::max(
+          0.0, c.stiffness_n_per_m * (c.min_m[i] - p_m[i]) - c.damping_n_s_per_m * pdot_m_s[i]);
   }
   return f;
 }
 
 std::vector<std::string> validate(const ForceMappingConfig& c) {
   std::vector<std::string> errors;
-  auto finite_in = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  auto finite_in = [](double v, double lo, double hi) {
+    return std::isfinite(v) && v >= lo && v <= hi;
+  };
   for (const auto* d : {&c.slave, &c.master}) {
     const char* who = d == &c.slave ? "slave" : "master";
     if (!finite_in(d->det_threshold_m3, 1e-9, 1.0))
-      errors.push_back(std::string("force mapping ") + who + ": det_threshold_m3 must be within 1e-9 … 1");
+      errors.push_back(std::string("force mapping ") + who +
+                       ": det_threshold_m3 must be within 1e-9 … 1");
     if (!finite_in(d->lambda_max_m, 1e-6, 1.0))
-      errors.push_back(std::string("force mapping ") + who + ": lambda_max_m must be within 1e-6 … 1 m");
+      errors.push_back(std::string("force mapping ") + who +
+                       ": lambda_max_m must be within 1e-6 … 1 m");
   }
   for (std::size_t i = 0; i < 3; ++i)
     if (!finite_in(c.master_torque_scale[i], 0.0, 10.0))

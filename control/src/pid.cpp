@@ -12,7 +12,8 @@ void pseudo_diff_coefficients(double n_rad_s, double dt_s, double& alpha, double
   beta = (K - n_rad_s) / (K + n_rad_s);
 }
 
-void reset(const PidConfig& c, PidState& s, const JointVec& q_rad, const JointVec& u_now_nm) noexcept {
+void reset(const PidConfig& c, PidState& s, const JointVec& q_rad,
+           const JointVec& u_now_nm) noexcept {
   s.q_prev_rad = q_rad;
   s.qdot_est_rad_s.setZero();
   for (int i = 0; i < 6; ++i) {
@@ -21,8 +22,8 @@ void reset(const PidConfig& c, PidState& s, const JointVec& q_rad, const JointVe
   }
 }
 
-PidResult pid_step(const PidConfig& c, PidState& s, const JointVec& theta_d_rad, const JointVec& q_rad,
-                   double dt_s, JointVec& u_nm) noexcept {
+PidResult pid_step(const PidConfig& c, PidState& s, const JointVec& theta_d_rad,
+                   const JointVec& q_rad, double dt_s, JointVec& u_nm) noexcept {
   if (dt_s != s.cached_dt_s) {
     pseudo_diff_coefficients(c.pseudo_diff_n_rad_s, dt_s, s.alpha, s.beta);
     s.cached_dt_s = dt_s;
@@ -37,7 +38,8 @@ PidResult pid_step(const PidConfig& c, PidState& s, const JointVec& theta_d_rad,
     const double pd = c.kp_nm_per_rad[k] * e - c.kd_nm_s_per_rad[k] * s.qdot_est_rad_s[i];
     const double umax = c.u_max_nm[k];
     const double imax = c.i_max_nm[k];
-    const double candidate = std::clamp(s.integral_nm[i] + c.ki_nm_per_rad_s[k] * e * dt_s, -imax, imax);
+    const double candidate =
+        std::clamp(s.integral_nm[i] + c.ki_nm_per_rad_s[k] * e * dt_s, -imax, imax);
     const double trial = pd + candidate;
     // Conditional integration: the integrator is frozen while the output saturates.
     const bool winding = trial > umax || trial < -umax;

@@ -66,8 +66,11 @@ Vec3 reaction_torque(const ReactionLawConfig& c, const JointVec& q_rad,
 std::vector<std::string> validate(const ReactionLawConfig& c) {
   std::vector<std::string> errors;
   auto bad = [&](const std::string& m) { errors.push_back("reaction: " + m); };
-  auto finite_in = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
-  if (!finite_in(c.kq2, 0, 1e3) || !finite_in(c.kq3, 0, 1e3)) bad("paper gains must be within 0 … 1000");
+  auto finite_in = [](double v, double lo, double hi) {
+    return std::isfinite(v) && v >= lo && v <= hi;
+  };
+  if (!finite_in(c.kq2, 0, 1e3) || !finite_in(c.kq3, 0, 1e3))
+    bad("paper gains must be within 0 … 1000");
   if (!finite_in(c.pole_q2_deg, -180, 180) || !finite_in(c.pole_q3_deg, -180, 180))
     bad("paper poles must be within ±180°");
   if (!finite_in(c.min_distance_deg, 0.01, 45)) bad("min_distance_deg must be within 0.01 … 45°");
@@ -75,10 +78,11 @@ std::vector<std::string> validate(const ReactionLawConfig& c) {
     const auto& b = c.barrier[i];
     std::ostringstream m;
     m << "barrier axis " << i + 1 << ": ";
-    if (!finite_in(b.margin_rad, 1e-4, 1.0))
-      bad(m.str() + "margin must be within 0.006 … 57°");
-    if (!finite_in(b.stiffness_nm_per_rad, 0, 1e4)) bad(m.str() + "stiffness must be within 0 … 1e4 N·m/rad");
-    if (!finite_in(b.damping_nm_s_per_rad, 0, 1e3)) bad(m.str() + "damping must be within 0 … 1e3 N·m·s/rad");
+    if (!finite_in(b.margin_rad, 1e-4, 1.0)) bad(m.str() + "margin must be within 0.006 … 57°");
+    if (!finite_in(b.stiffness_nm_per_rad, 0, 1e4))
+      bad(m.str() + "stiffness must be within 0 … 1e4 N·m/rad");
+    if (!finite_in(b.damping_nm_s_per_rad, 0, 1e3))
+      bad(m.str() + "damping must be within 0 … 1e3 N·m·s/rad");
     if ((b.lower.enabled && !std::isfinite(b.lower.limit_rad)) ||
         (b.upper.enabled && !std::isfinite(b.upper.limit_rad)))
       bad(m.str() + "limits must be finite");

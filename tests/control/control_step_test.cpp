@@ -40,8 +40,11 @@ ControlInput random_input(std::mt19937_64& rng) {
   for (int i = 0; i < 3; ++i) in.master_joint_rad[i] = hostile(rng, -1.5, 1.5);
   in.qdot_measured = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
   const int dt_pick = std::uniform_int_distribution<int>(0, 49)(rng);
-  in.dt_s = dt_pick == 0 ? kNaN : dt_pick == 1 ? -0.001 : dt_pick == 2 ? 0.0 : dt_pick == 3 ? 10.0
-          : std::uniform_real_distribution<double>(0.0002, 0.003)(rng);
+  in.dt_s = dt_pick == 0   ? kNaN
+            : dt_pick == 1 ? -0.001
+            : dt_pick == 2 ? 0.0
+            : dt_pick == 3 ? 10.0
+                           : std::uniform_real_distribution<double>(0.0002, 0.003)(rng);
   const int mode = std::uniform_int_distribution<int>(0, 19)(rng);
   in.mode = mode == 0 ? ControlMode::kOff : mode == 1 ? ControlMode::kHold : ControlMode::kRun;
   return in;
@@ -80,8 +83,9 @@ TEST_P(ControlStepProperty, OutputsStayFiniteBoundedAndSlewLimited) {
     else
       ASSERT_LE(o.Fd_n.cwiseAbs().maxCoeff(), 3.3) << n;
     // The period actually used: a bad dt is replaced by 1 ms or clamped to 0.1 s.
-    const double dt_ms = (o.flags & kFlagBadPeriod) ? (std::isfinite(in.dt_s) && in.dt_s > 0 ? 100.0 : 1.0)
-                                                    : in.dt_s * 1e3;
+    const double dt_ms = (o.flags & kFlagBadPeriod)
+                             ? (std::isfinite(in.dt_s) && in.dt_s > 0 ? 100.0 : 1.0)
+                             : in.dt_s * 1e3;
     ASSERT_LE((o.Fd_n - prev).cwiseAbs().maxCoeff(), 0.002 * dt_ms * (1 + 1e-12)) << n;
     ASSERT_LE(o.theta_rad[1], 80.0 * kDegToRad) << n;
     ASSERT_GE(o.theta_rad[4], -95.0 * kDegToRad) << n;
@@ -99,7 +103,8 @@ INSTANTIATE_TEST_SUITE_P(
                       Combo{ReactionLaw::kPaper, ForceMapping::kJacobian, Saturation::kNorm},
                       Combo{ReactionLaw::kPaper, ForceMapping::kMasterJoint, Saturation::kPerAxis},
                       Combo{ReactionLaw::kBarrier, ForceMapping::kJacobian, Saturation::kNorm},
-                      Combo{ReactionLaw::kBarrier, ForceMapping::kMasterJoint, Saturation::kPerAxis},
+                      Combo{ReactionLaw::kBarrier, ForceMapping::kMasterJoint,
+                            Saturation::kPerAxis},
                       Combo{ReactionLaw::kBarrier, ForceMapping::kMasterJoint, Saturation::kNorm}));
 
 TEST(ControlStep, NonFiniteMasterHoldsTheLastGoodTarget) {
@@ -196,7 +201,8 @@ TEST(ControlStep, HundredThousandStepsAllocateNothing) {
   rt::AllocGuard guard;
   guard.arm();
   double sink = 0.0;
-  for (int n = 0; n < 100'000; ++n) sink += step.step(inputs[static_cast<std::size_t>(n) & 1023u]).Fd_n.x();
+  for (int n = 0; n < 100'000; ++n)
+    sink += step.step(inputs[static_cast<std::size_t>(n) & 1023u]).Fd_n.x();
   guard.disarm();
   EXPECT_TRUE(std::isfinite(sink));
   EXPECT_EQ(guard.counts().total(), 0u);

@@ -52,11 +52,13 @@ TEST(ForceMapping, MasterJointRendersExactlyTheMappedTorques) {
     (void)touch.position_jacobian(in.master_joint_rad, Jm);
     if (std::abs(Jm.determinant()) < cfg.mapping.master.det_threshold_m3) continue;
     in.q_rad = testing::random_hp3j_pose(rng);
-    in.q_rad[1] = std::uniform_real_distribution<double>(1.23, 1.45)(rng);  // in axis 2's margin (> 70°)
+    in.q_rad[1] =
+        std::uniform_real_distribution<double>(1.23, 1.45)(rng);  // in axis 2's margin (> 70°)
     in.qdot_measured = true;
     const ControlOutput& o = step.step(in);
     Vec3 tau_m;
-    for (int i = 0; i < 3; ++i) tau_m[i] = cfg.mapping.master_torque_scale[static_cast<std::size_t>(i)] * o.tau_d_nm[i];
+    for (int i = 0; i < 3; ++i)
+      tau_m[i] = cfg.mapping.master_torque_scale[static_cast<std::size_t>(i)] * o.tau_d_nm[i];
     ASSERT_GT(tau_m.norm(), 0.0);
     worst = std::max(worst, (Jm.transpose() * o.Ft_n - tau_m).cwiseAbs().maxCoeff());
     ++checked;

@@ -41,7 +41,7 @@ TEST(TargetShaper, RampLagIsTwoT) {
   double y = 0.0;
   const int n = 20'000;  // 20 s = 20 T: the transient e^{−t/T}(…) is below 1e-7
   for (int k = 0; k < n; ++k) y = shape(c, s, JointVec::Constant(r * k * kDt), kDt)[0];
-  const double t_last = (n - 1) * kDt;  // the last input sample's time
+  const double t_last = (n - 1) * kDt;        // the last input sample's time
   const double lag_s = t_last + kDt - y / r;  // output is at t = n·dt
   EXPECT_NEAR(lag_s, 2 * T + kDt / 2, 1e-5);
 }

@@ -85,7 +85,7 @@ struct ControlOutput {
   Vec3 Fd_n = Vec3::Zero();                 ///< after saturation and slew: what is sent
   Vec3 tool_p_m = Vec3::Zero();             ///< ⁰p₇
   std::uint32_t flags = 0;
-  std::uint8_t active_limits = 0;           ///< bit i: axis i+1 within a limit's margin
+  std::uint8_t active_limits = 0;  ///< bit i: axis i+1 within a limit's margin
 };
 
 struct ControlState {

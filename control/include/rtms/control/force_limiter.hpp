@@ -37,8 +37,8 @@ struct ForceLimitResult {
 
 /// Saturates the target (a non-finite target counts as zero), then slews from the last
 /// output. rt-safe.
-ForceLimitResult limit_force(const ForceLimiterConfig& c, ForceLimiterState& s, const Vec3& target_n,
-                             double dt_s, Vec3& out_n) noexcept;
+ForceLimitResult limit_force(const ForceLimiterConfig& c, ForceLimiterState& s,
+                             const Vec3& target_n, double dt_s, Vec3& out_n) noexcept;
 
 /// The saturation alone. rt-safe.
 Vec3 saturate(const ForceLimiterConfig& c, const Vec3& f_n, bool& saturated) noexcept;

@@ -47,8 +47,11 @@ struct TaskBoxConfig {
 struct ForceMappingConfig {
   ForceMapping mapping = ForceMapping::kMasterJoint;
   DampedSolveConfig slave{};
-  /// Touch: |det J_m| = l1²·l2 = 2.4e-3 m³ at its home pose.
-  DampedSolveConfig master{1e-4, 0.02};
+  /// Touch: |det J_m| = l1²·l2 = 2.4e-3 m³ at its home pose and 2e-5 m³ where the limit
+  /// scenario takes it (m2 = 84.5°, m3 = 0). Damping turns the force's direction, which
+  /// is exactly the leak the operator feels, while the norm saturation already bounds
+  /// its size; so the master solve is damped only within 0.4 % of the fold.
+  DampedSolveConfig master{1e-5, 0.01};
   /// Master torque per slave torque, axes 1–3: the ratio of the Touch's lever (≈0.13 m)
   /// to the HP3J's (≈0.4 m), so both mappings render forces of similar size.
   std::array<double, 3> master_torque_scale{0.33, 0.33, 0.33};

@@ -51,11 +51,12 @@ struct PidResult {
 };
 
 /// Bumpless (re)start at the arm's position q with the actuator currently at u_now.
-void reset(const PidConfig& c, PidState& s, const JointVec& q_rad, const JointVec& u_now_nm) noexcept;
+void reset(const PidConfig& c, PidState& s, const JointVec& q_rad,
+           const JointVec& u_now_nm) noexcept;
 
 /// One step; writes u (N·m). dt_s must be > 0. rt-safe.
-PidResult pid_step(const PidConfig& c, PidState& s, const JointVec& theta_d_rad, const JointVec& q_rad,
-                   double dt_s, JointVec& u_nm) noexcept;
+PidResult pid_step(const PidConfig& c, PidState& s, const JointVec& theta_d_rad,
+                   const JointVec& q_rad, double dt_s, JointVec& u_nm) noexcept;
 
 /// H(s)q alone (the D filter), also the velocity estimate when no q̇ is measured.
 void pseudo_diff_coefficients(double n_rad_s, double dt_s, double& alpha, double& beta) noexcept;
