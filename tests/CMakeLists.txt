@@ -1,13 +1,18 @@
 include(GoogleTest)
 
-# rtms_add_test(<name> SOURCES ... LIBS ...): one GoogleTest binary, its cases in ctest.
+# rtms_add_test(<name> SOURCES ... LIBS ... [LABELS ...]): one GoogleTest binary, its cases
+# in ctest (with LABELS as ctest labels, e.g. "threaded" for the TSan run).
 function(rtms_add_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   rtms_set_warnings(${name})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  set(properties TIMEOUT 600)
+  if(T_LABELS)
+    list(APPEND properties LABELS "${T_LABELS}")
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${properties})
 endfunction()
 
 rtms_add_test(kinematics_tests
