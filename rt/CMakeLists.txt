@@ -1,6 +1,8 @@
 find_package(Threads REQUIRED)
 add_library(rtms_rt
-  src/alloc_guard.cpp)
+  src/alloc_guard.cpp
+  src/clock.cpp
+  src/timing_histogram.cpp)
 add_library(rtms::rt ALIAS rtms_rt)
 target_include_directories(rtms_rt PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
