@@ -2,5 +2,14 @@
 rtms_add_test(rt_tests
   SOURCES
     alloc_guard_test.cpp
+    spsc_ring_test.cpp
     timing_histogram_test.cpp
   LIBS rtms::rt)
+
+# Suites that run threads (rings across threads, the writer, the real loop): these are
+# what `tools/test --sanitize thread` runs under TSan (ctest -L threaded).
+rtms_add_test(rt_threaded_tests
+  SOURCES
+    spsc_ring_stress_test.cpp
+  LIBS rtms::rt
+  LABELS threaded)

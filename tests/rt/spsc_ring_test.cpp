@@ -1,0 +1,118 @@
+// Single-threaded semantics of the SPSC ring and the latest-value mailbox.
+
+#include "rtms/rt/spsc_ring.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+
+#include "rtms/rt/mailbox.hpp"
+
+namespace rtms::rt {
+namespace {
+
+struct Item {
+  std::uint64_t seq;
+  double value;
+};
+
+TEST(SpscRing, EmptyRingPopsNothing) {
+  SpscRing<Item, 8> ring;
+  Item out{99, 9.0};
+  EXPECT_FALSE(ring.try_pop(out));
+  EXPECT_EQ(out.seq, 99u);  // untouched
+  EXPECT_EQ(ring.size_approx(), 0u);
+  EXPECT_TRUE(ring.empty_approx());
+}
+
+TEST(SpscRing, HoldsExactlyCapacityThenDropsAndCounts) {
+  SpscRing<Item, 8> ring;
+  for (std::uint64_t i = 0; i < 8; ++i)
+    EXPECT_TRUE(ring.try_push({i, 0.5 * static_cast<double>(i)}));
+  EXPECT_EQ(ring.size_approx(), 8u);
+  EXPECT_FALSE(ring.try_push({100, 0.0}));
+  EXPECT_FALSE(ring.try_push({101, 0.0}));
+  EXPECT_EQ(ring.drops(), 2u);
+  EXPECT_EQ(ring.pushed(), 8u);
+  Item out{};
+  for (std::uint64_t i = 0; i < 8; ++i) {
+    ASSERT_TRUE(ring.try_pop(out));
+    EXPECT_EQ(out.seq, i);  // FIFO; the dropped items never appear
+    EXPECT_EQ(out.value, 0.5 * static_cast<double>(i));
+  }
+  EXPECT_FALSE(ring.try_pop(out));
+  // Room again after popping.
+  EXPECT_TRUE(ring.try_push({7, 0.0}));
+}
+
+TEST(SpscRing, WrapsAroundManyTimesInOrder) {
+  SpscRing<Item, 4> ring;
+  std::uint64_t next_in = 0;
+  std::uint64_t next_out = 0;
+  Item out{};
+  // Uneven batches so the indices cross the slot boundary at every phase.
+  for (int round = 0; round < 1000; ++round) {
+    const int batch = 1 + round % 4;
+    for (int k = 0; k < batch; ++k) {
+      if (ring.try_push({next_in, static_cast<double>(next_in)})) ++next_in;
+    }
+    const int take = 1 + (round * 7) % 4;
+    for (int k = 0; k < take && ring.try_pop(out); ++k) {
+      EXPECT_EQ(out.seq, next_out);
+      EXPECT_EQ(out.value, static_cast<double>(next_out));
+      ++next_out;
+    }
+    ASSERT_EQ(ring.size_approx(), next_in - next_out);
+  }
+  EXPECT_GT(next_out, 1000u);
+}
+
+TEST(SpscRing, IndicesAndCachesSitOnTheirOwnCacheLines) {
+  SpscRing<Item, 8> ring;
+  const auto line = [](const void* p) {
+    return reinterpret_cast<std::uintptr_t>(p) / kCacheLineBytes;
+  };
+  const std::uintptr_t lines[] = {line(ring.head_address()), line(ring.tail_address()),
+                                  line(ring.producer_cache_address()),
+                                  line(ring.consumer_cache_address()), line(ring.slots_address())};
+  for (std::size_t i = 0; i < 5; ++i) {
+    for (std::size_t j = i + 1; j < 5; ++j) EXPECT_NE(lines[i], lines[j]) << i << " vs " << j;
+  }
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(ring.head_address()) % kCacheLineBytes, 0u);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(ring.tail_address()) % kCacheLineBytes, 0u);
+}
+
+TEST(Mailbox, EmptyUntilPublished) {
+  Mailbox<Item> box;
+  Item out{5, 5.0};
+  EXPECT_FALSE(box.fetch(out));
+  EXPECT_EQ(out.seq, 5u);
+  box.publish({1, 1.5});
+  ASSERT_TRUE(box.fetch(out));
+  EXPECT_EQ(out.seq, 1u);
+  EXPECT_EQ(out.value, 1.5);
+  EXPECT_FALSE(box.fetch(out));  // nothing new
+  EXPECT_EQ(out.seq, 1u);
+}
+
+TEST(Mailbox, ReaderGetsTheNewestAndOverwritesAreCounted) {
+  Mailbox<Item> box;
+  box.publish({1, 1.0});
+  box.publish({2, 2.0});
+  box.publish({3, 3.0});
+  Item out{};
+  ASSERT_TRUE(box.fetch(out));
+  EXPECT_EQ(out.seq, 3u);
+  EXPECT_EQ(box.overwritten(), 2u);
+  EXPECT_EQ(box.published(), 3u);
+  // Alternating publish/fetch for many rounds: every slot is reused, no value is stale.
+  for (std::uint64_t i = 4; i < 100; ++i) {
+    box.publish({i, static_cast<double>(i)});
+    ASSERT_TRUE(box.fetch(out));
+    EXPECT_EQ(out.seq, i);
+  }
+  EXPECT_EQ(box.overwritten(), 2u);
+}
+
+}  // namespace
+}  // namespace rtms::rt
