@@ -1,5 +1,6 @@
 #include "rtms/rt/alloc_guard.hpp"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -19,14 +20,53 @@ AllocGuard::~AllocGuard() {
   if (t_guard == this) t_guard = nullptr;
 }
 
-void AllocGuard::arm() noexcept { t_guard = this; }
+PageFaults thread_page_faults() noexcept {
+  rusage usage{};
+  if (::getrusage(RUSAGE_THREAD, &usage) != 0) return {};
+  return {static_cast<std::uint64_t>(usage.ru_minflt), static_cast<std::uint64_t>(usage.ru_majflt)};
+}
+
+void AllocGuard::arm() noexcept {
+  // Earlier windows since reset() stay counted; the new one starts from here.
+  minor_before_.store(minor_before_.load(std::memory_order_relaxed) +
+                          minor_faults_.exchange(0, std::memory_order_relaxed),
+                      std::memory_order_relaxed);
+  major_before_.store(major_before_.load(std::memory_order_relaxed) +
+                          major_faults_.exchange(0, std::memory_order_relaxed),
+                      std::memory_order_relaxed);
+  fault_base_ = thread_page_faults();
+  t_guard = this;
+}
 
 void AllocGuard::disarm() noexcept {
-  if (t_guard == this) t_guard = nullptr;
+  if (t_guard != this) return;
+  t_guard = nullptr;
+  sample_faults();
+}
+
+void AllocGuard::checkpoint() noexcept {
+  if (t_guard == this) sample_faults();
+}
+
+void AllocGuard::sample_faults() noexcept {
+  const PageFaults now = thread_page_faults();
+  minor_faults_.store(now.minor - fault_base_.minor, std::memory_order_relaxed);
+  major_faults_.store(now.major - fault_base_.major, std::memory_order_relaxed);
 }
 
 void AllocGuard::reset() noexcept {
   for (auto& c : counts_) c.store(0, std::memory_order_relaxed);
+  minor_faults_.store(0, std::memory_order_relaxed);
+  major_faults_.store(0, std::memory_order_relaxed);
+  minor_before_.store(0, std::memory_order_relaxed);
+  major_before_.store(0, std::memory_order_relaxed);
+}
+
+PageFaults AllocGuard::page_faults() const noexcept {
+  return {
+      minor_before_.load(std::memory_order_relaxed) + minor_faults_.load(std::memory_order_relaxed),
+      major_before_.load(std::memory_order_relaxed) +
+          major_faults_.load(std::memory_order_relaxed)};
 }
 
 AllocCounts AllocGuard::counts() const noexcept {
@@ -74,7 +114,7 @@ inline void note(rtms::rt::AllocKind kind) noexcept {
 // and new all arrive as "malloc") and every release.
 extern "C" {
 void __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, size_t),
-                                                void (*free_hook)(const volatile void*));
+                                               void (*free_hook)(const volatile void*));
 }
 namespace {
 void on_malloc(const volatile void*, size_t) { note(rtms::rt::AllocKind::kMalloc); }

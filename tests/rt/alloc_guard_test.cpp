@@ -3,6 +3,8 @@
 #include "rtms/rt/alloc_guard.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cstdlib>
@@ -67,6 +69,41 @@ TEST(AllocGuard, ZeroWhenTheArmedCodeDoesNotAllocate) {
   guard.disarm();
   EXPECT_GT(sum, 0.0);
   EXPECT_EQ(guard.counts().total(), 0u);
+}
+
+TEST(AllocGuard, PageFaultWindowCountsFirstTouches) {
+  const auto page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  constexpr std::size_t kPages = 64;
+  // A process locked with MCL_FUTURE would populate the mapping at mmap time; this test
+  // needs pages that fault on first touch.
+  ::munlockall();
+  void* area =
+      ::mmap(nullptr, kPages * page, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  ASSERT_NE(area, MAP_FAILED);
+  AllocGuard guard;
+  guard.arm();
+  auto* bytes = static_cast<volatile unsigned char*>(area);
+  for (std::size_t i = 0; i < kPages; ++i) bytes[i * page] = 1;
+  guard.checkpoint();
+  const PageFaults mid = guard.page_faults();
+  for (std::size_t i = 0; i < kPages; ++i) bytes[i * page] = 2;  // resident now: no fault
+  guard.disarm();
+  ::munmap(area, kPages * page);
+  EXPECT_GE(mid.minor, kPages);
+  EXPECT_EQ(guard.page_faults().major, 0u);
+  // Re-touching resident pages adds (almost) nothing; the window keeps the first count.
+  EXPECT_LT(guard.page_faults().minor, mid.minor + kPages / 2);
+  guard.reset();
+  EXPECT_EQ(guard.page_faults().total(), 0u);
+}
+
+TEST(AllocGuard, ThreadPageFaultsOnlyGrow) {
+  const PageFaults a = thread_page_faults();
+  std::vector<char> touch(1 << 20, 1);
+  const PageFaults b = thread_page_faults();
+  EXPECT_GE(b.minor, a.minor);
+  EXPECT_GE(b.major, a.major);
+  EXPECT_EQ(touch[12345], 1);
 }
 
 TEST(AllocGuardDeathTest, AbortsOnFirstAllocationWhenAsked) {
