@@ -1,0 +1,152 @@
+#pragma once
+// The supervisor: the executive's explicit state machine and the one place that decides
+// whether the arm may follow the master.
+//
+//   BOOT ──ready──▶ READY ──start──▶ RUNNING ⇄ HOLD      (stale / fresh master input)
+//                     ▲                 │        │
+//                     └────reset──── FAULT ◀─────┘        (driver fault, overrun storm,
+//   any state ──stop──▶ STOPPING (terminal)                non-finite value, limit)
+//
+// FAULT latches: nothing but an explicit reset() leaves it (or stop()). Every transition
+// is recorded with its time, its reason and a detail number into a ring that a non-rt
+// thread drains to log it (pop_transition), so the rt thread never formats or writes.
+//
+// All time comes from the caller (a Clock's now_ns()), so the machine is pure logic,
+// tested on a virtual clock. The rt thread drives it: note_input() and note_cycle() for
+// the facts, fault() for the checks the control step makes, update() once per cycle.
+// Other threads ask for start/reset/stop with the request_*() calls, which update()
+// applies on the rt thread; state() may be read from any thread.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "rtms/rt/clock.hpp"
+#include "rtms/rt/spsc_ring.hpp"
+
+namespace rtms::rt {
+
+enum class SupervisorState : std::uint8_t { kBoot, kReady, kRunning, kHold, kFault, kStopping };
+
+enum class Reason : std::uint8_t {
+  kNone,
+  kSetupComplete,       ///< BOOT → READY
+  kStartRequested,      ///< READY → RUNNING
+  kNoInputYet,          ///< READY → HOLD: started before any fresh master sample
+  kInputStale,          ///< RUNNING → HOLD; detail: input age in ms (−1: never had one)
+  kInputFresh,          ///< HOLD → RUNNING
+  kDriverFault,         ///< → FAULT; detail: the caller's driver or axis number
+  kOverrunConsecutive,  ///< → FAULT; detail: consecutive overrunning cycles
+  kOverrunRate,         ///< → FAULT; detail: overrunning cycles within one second
+  kNonFinite,           ///< → FAULT; detail: the caller's channel (e.g. joint) number
+  kLimitViolation,      ///< → FAULT; detail: the caller's channel number
+  kResetRequested,      ///< FAULT → READY
+  kStopRequested,       ///< → STOPPING
+};
+
+[[nodiscard]] const char* to_string(SupervisorState state) noexcept;
+[[nodiscard]] const char* to_string(Reason reason) noexcept;
+
+struct Transition {
+  std::int64_t t_ns = 0;
+  SupervisorState from = SupervisorState::kBoot;
+  SupervisorState to = SupervisorState::kBoot;
+  Reason reason = Reason::kNone;
+  std::int32_t detail = 0;
+};
+/// One log line, e.g. "t=1.250000 s RUNNING -> HOLD: master input stale (detail 101)".
+/// Not rt-safe (allocates): for the thread that drains the transitions.
+[[nodiscard]] std::string to_string(const Transition& t);
+
+/// Upper bound of overrun_fault_per_s (the sliding window keeps that many timestamps).
+inline constexpr std::uint32_t kMaxOverrunsPerSecond = 1000;
+
+struct SupervisorConfig {
+  /// Newest master sample older than this: RUNNING → HOLD. 100 ms = 100 cycles at 1 kHz.
+  std::int64_t input_timeout_ns = 100 * kNsPerMs;
+  /// N: this many overrunning cycles in a row fault.
+  std::uint32_t overrun_fault_consecutive = 5;
+  /// M: this many overrunning cycles within any one second fault (1…kMaxOverrunsPerSecond).
+  std::uint32_t overrun_fault_per_s = 20;
+
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+/// What the rest of the cycle must do in the current state.
+struct SupervisorActions {
+  bool servos_enabled = false;  ///< FAULT, BOOT, READY, STOPPING: disabled
+  bool follow_master = false;   ///< only RUNNING; otherwise the arm holds its position
+  bool force_to_zero = true;    ///< the reaction force fades to 0 through the slew limiter
+};
+
+class Supervisor {
+ public:
+  /// Throws std::invalid_argument if the config is invalid (set-up code).
+  explicit Supervisor(const SupervisorConfig& config = {});
+  Supervisor(const Supervisor&) = delete;
+  Supervisor& operator=(const Supervisor&) = delete;
+
+  // Commands; each returns whether it made a transition. rt-safe.
+  bool mark_ready(std::int64_t now_ns) noexcept;  ///< BOOT → READY
+  /// READY → RUNNING with fresh input, else READY → HOLD (it runs once input arrives).
+  bool start(std::int64_t now_ns) noexcept;
+  bool reset(std::int64_t now_ns) noexcept;  ///< FAULT → READY
+  bool stop(std::int64_t now_ns) noexcept;   ///< any state but STOPPING → STOPPING
+  /// → FAULT from any state but FAULT and STOPPING. rt-safe.
+  bool fault(std::int64_t now_ns, Reason reason, std::int32_t detail = 0) noexcept;
+
+  // Facts, per cycle, on the rt thread. rt-safe.
+  /// The newest master sample was taken (or received) at sample_t_ns.
+  void note_input(std::int64_t sample_t_ns) noexcept;
+  /// A cycle ended at end_ns; missed_cycles > 0 means it overran and that many cycles
+  /// were skipped. Counts overruns and faults on a storm (config N and M).
+  void note_cycle(std::int64_t end_ns, std::uint32_t missed_cycles) noexcept;
+  /// Applies requests from other threads, then the input timeout. Call once per cycle.
+  void update(std::int64_t now_ns) noexcept;
+
+  // Requests from any thread, applied by the next update().
+  void request_start() noexcept { start_requested_.store(true, std::memory_order_release); }
+  void request_reset() noexcept { reset_requested_.store(true, std::memory_order_release); }
+  void request_stop() noexcept { stop_requested_.store(true, std::memory_order_release); }
+
+  /// Any thread.
+  [[nodiscard]] SupervisorState state() const noexcept {
+    return state_.load(std::memory_order_acquire);
+  }
+  [[nodiscard]] SupervisorActions actions() const noexcept { return actions_for(state()); }
+  [[nodiscard]] static SupervisorActions actions_for(SupervisorState state) noexcept;
+  [[nodiscard]] bool input_fresh(std::int64_t now_ns) const noexcept;
+
+  /// Non-rt side: the next recorded transition, oldest first.
+  bool pop_transition(Transition& out) noexcept { return log_.try_pop(out); }
+  /// Transitions made so far / lost because nobody drained the log.
+  [[nodiscard]] std::uint64_t transitions() const noexcept { return log_.pushed() + log_.drops(); }
+  [[nodiscard]] std::uint64_t transitions_dropped() const noexcept { return log_.drops(); }
+  /// Overrunning cycles seen (any state).
+  [[nodiscard]] std::uint64_t overruns() const noexcept {
+    return overruns_.load(std::memory_order_relaxed);
+  }
+  [[nodiscard]] const SupervisorConfig& config() const noexcept { return config_; }
+
+ private:
+  void go(std::int64_t now_ns, SupervisorState to, Reason reason, std::int32_t detail) noexcept;
+
+  SupervisorConfig config_;
+  std::atomic<SupervisorState> state_{SupervisorState::kBoot};
+  bool has_input_ = false;
+  std::int64_t last_input_ns_ = 0;
+  std::uint32_t consecutive_overruns_ = 0;
+  // Sliding one-second window: the end times of the last M overrunning cycles.
+  std::array<std::int64_t, kMaxOverrunsPerSecond> overrun_times_ns_{};
+  std::uint32_t overrun_next_ = 0;
+  std::uint64_t overrun_filled_ = 0;
+  std::atomic<std::uint64_t> overruns_{0};
+  std::atomic<bool> start_requested_{false};
+  std::atomic<bool> reset_requested_{false};
+  std::atomic<bool> stop_requested_{false};
+  SpscRing<Transition, 256> log_;
+};
+
+}  // namespace rtms::rt

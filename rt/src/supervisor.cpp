@@ -1,0 +1,193 @@
+#include "rtms/rt/supervisor.hpp"
+
+#include <cinttypes>
+#include <cstdio>
+#include <stdexcept>
+
+namespace rtms::rt {
+
+const char* to_string(SupervisorState state) noexcept {
+  switch (state) {
+    case SupervisorState::kBoot:
+      return "BOOT";
+    case SupervisorState::kReady:
+      return "READY";
+    case SupervisorState::kRunning:
+      return "RUNNING";
+    case SupervisorState::kHold:
+      return "HOLD";
+    case SupervisorState::kFault:
+      return "FAULT";
+    case SupervisorState::kStopping:
+      return "STOPPING";
+  }
+  return "?";
+}
+
+const char* to_string(Reason reason) noexcept {
+  switch (reason) {
+    case Reason::kNone:
+      return "none";
+    case Reason::kSetupComplete:
+      return "set-up complete";
+    case Reason::kStartRequested:
+      return "start requested";
+    case Reason::kNoInputYet:
+      return "started without fresh master input";
+    case Reason::kInputStale:
+      return "master input stale";
+    case Reason::kInputFresh:
+      return "master input fresh";
+    case Reason::kDriverFault:
+      return "driver fault";
+    case Reason::kOverrunConsecutive:
+      return "consecutive overruns";
+    case Reason::kOverrunRate:
+      return "overruns per second";
+    case Reason::kNonFinite:
+      return "non-finite value";
+    case Reason::kLimitViolation:
+      return "limit violation";
+    case Reason::kResetRequested:
+      return "reset requested";
+    case Reason::kStopRequested:
+      return "stop requested";
+  }
+  return "?";
+}
+
+std::string to_string(const Transition& t) {
+  char line[160];
+  std::snprintf(line, sizeof line, "t=%.6f s %s -> %s: %s (detail %" PRId32 ")",
+                static_cast<double>(t.t_ns) / static_cast<double>(kNsPerS), to_string(t.from),
+                to_string(t.to), to_string(t.reason), t.detail);
+  return line;
+}
+
+void SupervisorConfig::validate() const {
+  if (input_timeout_ns <= 0) {
+    throw std::invalid_argument("supervisor: input_timeout_ns must be > 0, got " +
+                                std::to_string(input_timeout_ns));
+  }
+  if (overrun_fault_consecutive == 0) {
+    throw std::invalid_argument("supervisor: overrun_fault_consecutive must be >= 1");
+  }
+  if (overrun_fault_per_s == 0 || overrun_fault_per_s > kMaxOverrunsPerSecond) {
+    throw std::invalid_argument("supervisor: overrun_fault_per_s must be in 1.." +
+                                std::to_string(kMaxOverrunsPerSecond) + ", got " +
+                                std::to_string(overrun_fault_per_s));
+  }
+}
+
+Supervisor::Supervisor(const SupervisorConfig& config) : config_(config) { config_.validate(); }
+
+SupervisorActions Supervisor::actions_for(SupervisorState state) noexcept {
+  switch (state) {
+    case SupervisorState::kRunning:
+      return {true, true, false};
+    case SupervisorState::kHold:
+      return {true, false, true};
+    case SupervisorState::kBoot:
+    case SupervisorState::kReady:
+    case SupervisorState::kFault:
+    case SupervisorState::kStopping:
+      return {false, false, true};
+  }
+  return {};
+}
+
+void Supervisor::go(std::int64_t now_ns, SupervisorState to, Reason reason,
+                    std::int32_t detail) noexcept {
+  const SupervisorState from = state_.load(std::memory_order_relaxed);
+  state_.store(to, std::memory_order_release);
+  // A full log drops (and counts) the record; the transition itself still happens.
+  (void)log_.try_push(Transition{now_ns, from, to, reason, detail});
+}
+
+bool Supervisor::mark_ready(std::int64_t now_ns) noexcept {
+  if (state() != SupervisorState::kBoot) return false;
+  go(now_ns, SupervisorState::kReady, Reason::kSetupComplete, 0);
+  return true;
+}
+
+bool Supervisor::start(std::int64_t now_ns) noexcept {
+  if (state() != SupervisorState::kReady) return false;
+  if (input_fresh(now_ns)) {
+    go(now_ns, SupervisorState::kRunning, Reason::kStartRequested, 0);
+  } else {
+    go(now_ns, SupervisorState::kHold, Reason::kNoInputYet, 0);
+  }
+  return true;
+}
+
+bool Supervisor::reset(std::int64_t now_ns) noexcept {
+  if (state() != SupervisorState::kFault) return false;
+  // The storm counters restart: the faults that led here are over.
+  consecutive_overruns_ = 0;
+  overrun_filled_ = 0;
+  overrun_next_ = 0;
+  go(now_ns, SupervisorState::kReady, Reason::kResetRequested, 0);
+  return true;
+}
+
+bool Supervisor::stop(std::int64_t now_ns) noexcept {
+  if (state() == SupervisorState::kStopping) return false;
+  go(now_ns, SupervisorState::kStopping, Reason::kStopRequested, 0);
+  return true;
+}
+
+bool Supervisor::fault(std::int64_t now_ns, Reason reason, std::int32_t detail) noexcept {
+  const SupervisorState s = state();
+  if (s == SupervisorState::kFault || s == SupervisorState::kStopping) return false;
+  go(now_ns, SupervisorState::kFault, reason, detail);
+  return true;
+}
+
+void Supervisor::note_input(std::int64_t sample_t_ns) noexcept {
+  if (!has_input_ || sample_t_ns > last_input_ns_) last_input_ns_ = sample_t_ns;
+  has_input_ = true;
+}
+
+bool Supervisor::input_fresh(std::int64_t now_ns) const noexcept {
+  return has_input_ && now_ns - last_input_ns_ <= config_.input_timeout_ns;
+}
+
+void Supervisor::note_cycle(std::int64_t end_ns, std::uint32_t missed_cycles) noexcept {
+  if (missed_cycles == 0) {
+    consecutive_overruns_ = 0;
+    return;
+  }
+  overruns_.store(overruns_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+  ++consecutive_overruns_;
+  const std::uint32_t window = config_.overrun_fault_per_s;
+  overrun_times_ns_[overrun_next_] = end_ns;
+  overrun_next_ = overrun_next_ + 1 == window ? 0 : overrun_next_ + 1;
+  ++overrun_filled_;
+  // Once M overruns are on record, the slot after the newest holds the oldest of the
+  // last M (for M = 1, the newest itself): M overruns within less than a second fault.
+  const bool storm =
+      overrun_filled_ >= window && end_ns - overrun_times_ns_[overrun_next_] < kNsPerS;
+
+  if (consecutive_overruns_ >= config_.overrun_fault_consecutive) {
+    fault(end_ns, Reason::kOverrunConsecutive, static_cast<std::int32_t>(consecutive_overruns_));
+  } else if (storm) {
+    fault(end_ns, Reason::kOverrunRate, static_cast<std::int32_t>(window));
+  }
+}
+
+void Supervisor::update(std::int64_t now_ns) noexcept {
+  if (stop_requested_.exchange(false, std::memory_order_acq_rel)) stop(now_ns);
+  if (reset_requested_.exchange(false, std::memory_order_acq_rel)) reset(now_ns);
+  if (start_requested_.exchange(false, std::memory_order_acq_rel)) start(now_ns);
+
+  const SupervisorState s = state();
+  if (s == SupervisorState::kRunning && !input_fresh(now_ns)) {
+    const std::int64_t age_ms = has_input_ ? (now_ns - last_input_ns_) / kNsPerMs : -1;
+    go(now_ns, SupervisorState::kHold, Reason::kInputStale,
+       static_cast<std::int32_t>(age_ms > INT32_MAX ? INT32_MAX : age_ms));
+  } else if (s == SupervisorState::kHold && input_fresh(now_ns)) {
+    go(now_ns, SupervisorState::kRunning, Reason::kInputFresh, 0);
+  }
+}
+
+}  // namespace rtms::rt

@@ -1,0 +1,280 @@
+// The supervisor's state machine on the virtual time axis: every transition, its
+// reason, the latch of FAULT, the overrun storm thresholds.
+
+#include "rtms/rt/supervisor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace rtms::rt {
+namespace {
+
+using S = SupervisorState;
+
+constexpr std::int64_t kMs = kNsPerMs;
+
+std::vector<Transition> drain(Supervisor& s) {
+  std::vector<Transition> out;
+  Transition t;
+  while (s.pop_transition(t)) out.push_back(t);
+  return out;
+}
+
+void expect_transition(const Transition& t, std::int64_t t_ns, S from, S to, Reason reason,
+                       std::int32_t detail = 0) {
+  EXPECT_EQ(t.t_ns, t_ns);
+  EXPECT_EQ(t.from, from) << to_string(t.from);
+  EXPECT_EQ(t.to, to) << to_string(t.to);
+  EXPECT_EQ(t.reason, reason) << to_string(t.reason);
+  EXPECT_EQ(t.detail, detail);
+}
+
+SupervisorConfig config(std::uint32_t n = 5, std::uint32_t m = 20) {
+  SupervisorConfig c;
+  c.input_timeout_ns = 100 * kMs;
+  c.overrun_fault_consecutive = n;
+  c.overrun_fault_per_s = m;
+  return c;
+}
+
+TEST(Supervisor, StartsInBootWithEverythingOff) {
+  const Supervisor s(config());
+  EXPECT_EQ(s.state(), S::kBoot);
+  const SupervisorActions a = s.actions();
+  EXPECT_FALSE(a.servos_enabled);
+  EXPECT_FALSE(a.follow_master);
+  EXPECT_TRUE(a.force_to_zero);
+}
+
+TEST(Supervisor, BootReadyRunningWithFreshInput) {
+  Supervisor s(config());
+  EXPECT_FALSE(s.start(0));  // not from BOOT
+  EXPECT_TRUE(s.mark_ready(1 * kMs));
+  EXPECT_FALSE(s.mark_ready(2 * kMs));  // only once
+  s.note_input(3 * kMs);
+  EXPECT_TRUE(s.start(4 * kMs));
+  EXPECT_EQ(s.state(), S::kRunning);
+  const auto log = drain(s);
+  ASSERT_EQ(log.size(), 2u);
+  expect_transition(log[0], 1 * kMs, S::kBoot, S::kReady, Reason::kSetupComplete);
+  expect_transition(log[1], 4 * kMs, S::kReady, S::kRunning, Reason::kStartRequested);
+}
+
+TEST(Supervisor, StartWithoutInputHoldsUntilInputArrives) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  EXPECT_TRUE(s.start(10 * kMs));
+  EXPECT_EQ(s.state(), S::kHold);
+  s.update(20 * kMs);
+  EXPECT_EQ(s.state(), S::kHold);
+  s.note_input(25 * kMs);
+  s.update(30 * kMs);
+  EXPECT_EQ(s.state(), S::kRunning);
+  const auto log = drain(s);
+  ASSERT_EQ(log.size(), 3u);
+  expect_transition(log[1], 10 * kMs, S::kReady, S::kHold, Reason::kNoInputYet);
+  expect_transition(log[2], 30 * kMs, S::kHold, S::kRunning, Reason::kInputFresh);
+}
+
+TEST(Supervisor, StaleInputHoldsAndFreshInputResumes) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  s.note_input(0);
+  s.start(0);
+  s.update(100 * kMs);  // exactly the timeout old: still fresh
+  EXPECT_EQ(s.state(), S::kRunning);
+  s.update(100 * kMs + 1);
+  EXPECT_EQ(s.state(), S::kHold);
+  EXPECT_TRUE(s.actions().servos_enabled);  // HOLD: the arm holds under control
+  EXPECT_FALSE(s.actions().follow_master);
+  EXPECT_TRUE(s.actions().force_to_zero);
+  s.note_input(50 * kMs);  // an old sample (reordered) does not make the input fresh
+  s.update(200 * kMs);
+  EXPECT_EQ(s.state(), S::kHold);
+  s.note_input(205 * kMs);
+  s.update(206 * kMs);
+  EXPECT_EQ(s.state(), S::kRunning);
+  EXPECT_TRUE(s.actions().follow_master);
+  EXPECT_FALSE(s.actions().force_to_zero);
+  const auto log = drain(s);
+  ASSERT_EQ(log.size(), 4u);
+  expect_transition(log[2], 100 * kMs + 1, S::kRunning, S::kHold, Reason::kInputStale, 100);
+  expect_transition(log[3], 206 * kMs, S::kHold, S::kRunning, Reason::kInputFresh);
+}
+
+TEST(Supervisor, FaultLatchesUntilResetThenStartsAgain) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  s.note_input(0);
+  s.start(0);
+  EXPECT_TRUE(s.fault(5 * kMs, Reason::kDriverFault, 3));
+  EXPECT_EQ(s.state(), S::kFault);
+  EXPECT_FALSE(s.actions().servos_enabled);
+  EXPECT_TRUE(s.actions().force_to_zero);
+  // Fresh input, updates, another fault, a start: all leave it in FAULT.
+  s.note_input(6 * kMs);
+  s.update(7 * kMs);
+  EXPECT_FALSE(s.fault(8 * kMs, Reason::kNonFinite, 1));
+  EXPECT_FALSE(s.start(9 * kMs));
+  s.request_start();
+  s.update(10 * kMs);
+  EXPECT_EQ(s.state(), S::kFault);
+  EXPECT_TRUE(s.reset(11 * kMs));
+  EXPECT_EQ(s.state(), S::kReady);
+  EXPECT_FALSE(s.reset(12 * kMs));  // only from FAULT
+  s.note_input(12 * kMs);
+  EXPECT_TRUE(s.start(13 * kMs));
+  EXPECT_EQ(s.state(), S::kRunning);
+  const auto log = drain(s);
+  ASSERT_EQ(log.size(), 5u);
+  expect_transition(log[2], 5 * kMs, S::kRunning, S::kFault, Reason::kDriverFault, 3);
+  expect_transition(log[3], 11 * kMs, S::kFault, S::kReady, Reason::kResetRequested);
+  expect_transition(log[4], 13 * kMs, S::kReady, S::kRunning, Reason::kStartRequested);
+}
+
+TEST(Supervisor, FaultsFromHoldReadyAndBootWithTheirReasons) {
+  Supervisor hold(config());
+  hold.mark_ready(0);
+  hold.start(0);  // no input: HOLD
+  EXPECT_TRUE(hold.fault(1, Reason::kLimitViolation, 2));
+  auto log = drain(hold);
+  expect_transition(log.back(), 1, S::kHold, S::kFault, Reason::kLimitViolation, 2);
+
+  Supervisor ready(config());
+  ready.mark_ready(0);
+  EXPECT_TRUE(ready.fault(2, Reason::kNonFinite, 4));
+  log = drain(ready);
+  expect_transition(log.back(), 2, S::kReady, S::kFault, Reason::kNonFinite, 4);
+
+  Supervisor boot(config());
+  EXPECT_TRUE(boot.fault(3, Reason::kDriverFault, 0));
+  log = drain(boot);
+  expect_transition(log.back(), 3, S::kBoot, S::kFault, Reason::kDriverFault, 0);
+}
+
+TEST(Supervisor, StopFromEveryStateIsTerminal) {
+  for (int variant = 0; variant < 5; ++variant) {
+    Supervisor s(config());
+    S before = S::kBoot;
+    if (variant >= 1) s.mark_ready(0), before = S::kReady;
+    if (variant == 2) s.note_input(0), s.start(0), before = S::kRunning;
+    if (variant == 3) s.start(0), before = S::kHold;
+    if (variant == 4) s.fault(0, Reason::kDriverFault), before = S::kFault;
+    ASSERT_EQ(s.state(), before);
+    drain(s);
+    EXPECT_TRUE(s.stop(1 * kMs));
+    EXPECT_EQ(s.state(), S::kStopping);
+    EXPECT_FALSE(s.stop(2 * kMs));
+    EXPECT_FALSE(s.fault(3 * kMs, Reason::kDriverFault));
+    EXPECT_FALSE(s.reset(4 * kMs));
+    s.note_input(5 * kMs);
+    s.update(5 * kMs);
+    EXPECT_EQ(s.state(), S::kStopping);
+    EXPECT_FALSE(s.actions().servos_enabled);
+    const auto log = drain(s);
+    ASSERT_EQ(log.size(), 1u);
+    expect_transition(log[0], 1 * kMs, before, S::kStopping, Reason::kStopRequested);
+  }
+}
+
+TEST(Supervisor, ConsecutiveOverrunsFaultAtN) {
+  Supervisor s(config(3, 1000));
+  s.mark_ready(0);
+  s.note_input(0);
+  s.start(0);
+  // Two overruns, a clean cycle, two more: never three in a row.
+  s.note_cycle(1 * kMs, 1);
+  s.note_cycle(2 * kMs, 2);
+  s.note_cycle(3 * kMs, 0);
+  s.note_cycle(4 * kMs, 1);
+  s.note_cycle(5 * kMs, 1);
+  EXPECT_EQ(s.state(), S::kRunning);
+  s.note_cycle(6 * kMs, 1);
+  EXPECT_EQ(s.state(), S::kFault);
+  EXPECT_EQ(s.overruns(), 5u);
+  const auto log = drain(s);
+  expect_transition(log.back(), 6 * kMs, S::kRunning, S::kFault, Reason::kOverrunConsecutive, 3);
+}
+
+TEST(Supervisor, OverrunsPerSecondFaultAtM) {
+  Supervisor s(config(1000, 4));
+  s.mark_ready(0);
+  s.note_input(0);
+  s.start(0);
+  // Four isolated overruns spread over more than a second: no storm.
+  for (std::int64_t t_ms : {0, 400, 800, 1001}) {
+    s.note_cycle(t_ms * kMs, 1);
+    s.note_cycle(t_ms * kMs + 1, 0);
+  }
+  EXPECT_EQ(s.state(), S::kRunning);
+  // A fifth at 1.3 s: the last four (0.4, 0.8, 1.001, 1.3 s) lie within one second.
+  s.note_cycle(1300 * kMs, 1);
+  EXPECT_EQ(s.state(), S::kFault);
+  const auto log = drain(s);
+  expect_transition(log.back(), 1300 * kMs, S::kRunning, S::kFault, Reason::kOverrunRate, 4);
+}
+
+TEST(Supervisor, ResetClearsTheOverrunHistory) {
+  Supervisor s(config(2, 1000));
+  s.mark_ready(0);
+  s.note_cycle(1, 1);
+  s.note_cycle(2, 1);
+  ASSERT_EQ(s.state(), S::kFault);
+  s.reset(3);
+  s.note_cycle(4, 1);  // one overrun after the reset is not "two in a row"
+  EXPECT_EQ(s.state(), S::kReady);
+}
+
+TEST(Supervisor, RequestsFromAnotherThreadApplyAtTheNextUpdate) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  s.note_input(0);
+  std::thread([&] { s.request_start(); }).join();
+  EXPECT_EQ(s.state(), S::kReady);  // not before update()
+  s.update(1);
+  EXPECT_EQ(s.state(), S::kRunning);
+  s.fault(2, Reason::kDriverFault);
+  std::thread([&] { s.request_reset(); }).join();
+  s.update(3);
+  EXPECT_EQ(s.state(), S::kReady);
+  std::thread([&] { s.request_stop(); }).join();
+  s.update(4);
+  EXPECT_EQ(s.state(), S::kStopping);
+}
+
+TEST(Supervisor, LogOverflowIsCountedAndTransitionsStillHappen) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  s.start(0);  // HOLD, no input
+  std::int64_t t = 1;
+  for (int i = 0; i < 200; ++i) {  // 400 transitions, the log holds 256
+    s.note_input(t);
+    s.update(t);
+    t += 200 * kMs;
+    s.update(t);
+  }
+  EXPECT_EQ(s.state(), S::kHold);
+  EXPECT_EQ(s.transitions(), 402u);
+  EXPECT_EQ(s.transitions_dropped(), 402u - 256u);
+  EXPECT_EQ(drain(s).size(), 256u);
+}
+
+TEST(Supervisor, TransitionLineNamesStatesAndReason) {
+  const Transition t{1'250'000'000, S::kRunning, S::kHold, Reason::kInputStale, 101};
+  EXPECT_EQ(to_string(t), "t=1.250000 s RUNNING -> HOLD: master input stale (detail 101)");
+}
+
+TEST(Supervisor, RejectsBadConfig) {
+  EXPECT_THROW(Supervisor(config(0, 5)), std::invalid_argument);
+  EXPECT_THROW(Supervisor(config(5, 0)), std::invalid_argument);
+  EXPECT_THROW(Supervisor(config(5, kMaxOverrunsPerSecond + 1)), std::invalid_argument);
+  SupervisorConfig c = config();
+  c.input_timeout_ns = 0;
+  EXPECT_THROW(Supervisor{c}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rtms::rt
