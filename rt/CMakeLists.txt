@@ -2,6 +2,7 @@ find_package(Threads REQUIRED)
 add_library(rtms_rt
   src/alloc_guard.cpp
   src/clock.cpp
+  src/cyclic_loop.cpp
   src/supervisor.cpp
   src/timing_histogram.cpp)
 add_library(rtms::rt ALIAS rtms_rt)
