@@ -12,6 +12,7 @@ rtms_add_test(rt_tests
 # what `tools/test --sanitize thread` runs under TSan (ctest -L threaded).
 rtms_add_test(rt_threaded_tests
   SOURCES
+    rt_setup_test.cpp
     spsc_ring_stress_test.cpp
   LIBS rtms::rt
   LABELS threaded)
