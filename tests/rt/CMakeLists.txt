@@ -12,7 +12,9 @@ rtms_add_test(rt_tests
 # what `tools/test --sanitize thread` runs under TSan (ctest -L threaded).
 rtms_add_test(rt_threaded_tests
   SOURCES
+    real_loop_test.cpp
     rt_setup_test.cpp
     spsc_ring_stress_test.cpp
+    telemetry_test.cpp
   LIBS rtms::rt
   LABELS threaded)
