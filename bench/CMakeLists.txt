@@ -1,10 +1,20 @@
 add_executable(rtms-bench
   kinematics_bench.cpp
-  control_bench.cpp)
+  control_bench.cpp
+  ring_bench.cpp)
 target_link_libraries(rtms-bench PRIVATE rtms::kinematics rtms::control rtms_kdl_reference
   benchmark::benchmark_main)
 rtms_set_warnings(rtms-bench)
+# boost::lockfree::spsc_queue is the named peer of rtms's ring (benchmark only).
+find_package(Boost 1.74 REQUIRED)
+target_link_libraries(rtms-bench PRIVATE rtms::rt Boost::headers)
 
 add_executable(rtms-leak leak.cpp)
 target_link_libraries(rtms-leak PRIVATE rtms::control CLI11::CLI11)
 rtms_set_warnings(rtms-leak)
+
+# rtms-jitter: the real cyclic loop measured like cyclictest (see bench/compare-cyclictest).
+add_executable(rtms-jitter jitter/rtms_jitter.cpp jitter/workload.cpp)
+target_include_directories(rtms-jitter PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/jitter)
+target_link_libraries(rtms-jitter PRIVATE rtms::rt CLI11::CLI11)
+rtms_set_warnings(rtms-jitter)
