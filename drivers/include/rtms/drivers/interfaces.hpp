@@ -1,0 +1,88 @@
+#pragma once
+// The three kinds of driver the executive talks to (DESIGN.md §5). Real hardware and
+// simulated or replayed hardware implement the same interfaces, so the executive never
+// knows which it has.
+//
+// Life cycle: a factory constructs the driver and opens it (set-up: may block, throw
+// and allocate; it preallocates everything). After that every method is a cycle call:
+// noexcept, allocation-free, never blocking — the allocation guard checks this in the
+// tests. Angles in rad, torques in N·m, forces in N, times in ns of the monotonic clock.
+
+#include <array>
+#include <cstdint>
+#include <string_view>
+
+#include "rtms/kinematics/types.hpp"
+
+namespace rtms::drivers {
+
+using kinematics::JointVec;
+using kinematics::Vec3;
+
+/// Why a cycle call could not do its work.
+enum class IoStatus : std::uint8_t {
+  kOk,
+  kStale,  ///< no new data this cycle; the last value is returned
+  kFault,  ///< the device reports a fault (see the driver's fault code)
+  kDown,   ///< the device or its bus is gone
+};
+
+std::string_view to_string(IoStatus s) noexcept;
+
+struct JointReading {
+  JointVec q_rad = JointVec::Zero();
+  JointVec qdot_rad_s = JointVec::Zero();
+  bool qdot_valid = false;  ///< the device measures rates; otherwise the controller estimates
+  std::uint64_t t_ns = 0;   ///< when the positions were sampled
+};
+
+class Encoder {
+ public:
+  virtual ~Encoder() = default;
+  /// The joint positions of this cycle. kStale returns the last good reading. rt-safe.
+  virtual IoStatus read(JointReading& out) noexcept = 0;
+  [[nodiscard]] virtual std::string_view name() const noexcept = 0;
+};
+
+/// A servo's view of itself, as the supervisor needs it.
+struct ServoStatus {
+  bool enabled = false;          ///< every axis is in operation and takes torque
+  bool enabling = false;         ///< an enable request is in progress
+  bool fault = false;            ///< a latched fault on some axis: torque is zero
+  std::uint32_t fault_axes = 0;  ///< bit i: axis i+1 is faulted
+  std::uint32_t fault_code = 0;  ///< the device's code (e.g. CiA 402 EMCY error code)
+};
+
+class Servo {
+ public:
+  virtual ~Servo() = default;
+  /// Starts the enable sequence; progress shows in status(). rt-safe.
+  virtual void enable() noexcept = 0;
+  /// Torque to zero and power stage off. rt-safe.
+  virtual void disable() noexcept = 0;
+  /// Asks the device to clear a latched fault (only the supervisor calls this). rt-safe.
+  virtual void reset_fault() noexcept = 0;
+  /// The torques of this cycle. Ignored (zero torque) unless enabled. rt-safe.
+  virtual IoStatus command(const JointVec& torque_nm) noexcept = 0;
+  [[nodiscard]] virtual ServoStatus status() const noexcept = 0;
+  [[nodiscard]] virtual std::string_view name() const noexcept = 0;
+};
+
+struct HapticReading {
+  JointVec angles_rad = JointVec::Zero();  ///< six joint angles in rtms's master convention
+  std::uint32_t buttons = 0;               ///< bit i: button i pressed
+  std::uint64_t t_ns = 0;
+};
+
+class HapticDevice {
+ public:
+  virtual ~HapticDevice() = default;
+  virtual IoStatus read(HapticReading& out) noexcept = 0;
+  /// Force at the tool point in the master base frame Σt0 (N). rt-safe.
+  virtual IoStatus apply_force(const Vec3& force_n) noexcept = 0;
+  /// Torques on the three actuated joints (N·m), for devices that take them. rt-safe.
+  virtual IoStatus apply_joint_torque(const Vec3& torque_nm) noexcept = 0;
+  [[nodiscard]] virtual std::string_view name() const noexcept = 0;
+};
+
+}  // namespace rtms::drivers

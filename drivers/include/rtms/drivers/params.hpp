@@ -1,0 +1,73 @@
+#pragma once
+// A driver's parameters: named values from the config file, with where each came from,
+// read through typed getters that say exactly what was wrong. Set-up code only.
+//
+// The config layer fills a Params from the YAML node under `drivers.<role>.params`
+// (scalars as one string, sequences as several), naming the file, line and column of
+// each value; drivers read what they need and the config layer reports every key no
+// driver read as unknown.
+
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace rtms::drivers {
+
+/// A parameter is missing, malformed or out of range. what() names the key path, the
+/// file position, the value and what was expected.
+class ParamError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class Params {
+ public:
+  Params() = default;
+  /// `path` prefixes every message (e.g. "drivers.servo.params").
+  explicit Params(std::string path) : path_(std::move(path)) {}
+
+  void set(const std::string& key, std::vector<std::string> values, std::string where = {});
+  void set(const std::string& key, const std::string& value, std::string where = {}) {
+    set(key, std::vector<std::string>{value}, std::move(where));
+  }
+
+  [[nodiscard]] bool has(const std::string& key) const { return entries_.count(key) != 0; }
+
+  /// A number within [lo, hi]; `fallback` when the key is absent.
+  double number(const std::string& key, double fallback, double lo, double hi) const;
+  /// A number that must be given.
+  double required_number(const std::string& key, double lo, double hi) const;
+  long integer(const std::string& key, long fallback, long lo, long hi) const;
+  bool flag(const std::string& key, bool fallback) const;
+  std::string text(const std::string& key, const std::string& fallback) const;
+  std::string required_text(const std::string& key) const;
+  /// One of `choices`.
+  std::string choice(const std::string& key, const std::string& fallback,
+                     const std::vector<std::string>& choices) const;
+  /// Exactly `count` numbers, each within [lo, hi]; `fallback` when absent.
+  std::vector<double> numbers(const std::string& key, std::size_t count,
+                              const std::vector<double>& fallback, double lo, double hi) const;
+
+  /// Keys that were set but never read: unknown to the driver (typos, mostly).
+  [[nodiscard]] std::vector<std::string> unused() const;
+  /// "key (where)" for messages.
+  [[nodiscard]] std::string describe(const std::string& key) const;
+  [[nodiscard]] const std::string& path() const { return path_; }
+
+ private:
+  struct Entry {
+    std::vector<std::string> values;
+    std::string where;
+    mutable bool used = false;
+  };
+  const Entry* find(const std::string& key) const;
+  [[noreturn]] void fail(const std::string& key, const Entry* e, const std::string& expected) const;
+  double parse_number(const std::string& key, const Entry& e, const std::string& text, double lo,
+                      double hi) const;
+
+  std::string path_;
+  std::map<std::string, Entry> entries_;
+};
+
+}  // namespace rtms::drivers

@@ -1,0 +1,68 @@
+#pragma once
+// The compiled-in driver registry. Every driver is one row of a table in
+// drivers/src/registry.cpp, chosen by name from the config; an unknown name is an error
+// that lists the known ones. (A table rather than self-registering statics, which a
+// static library's linker silently drops when nothing references them.)
+
+#include <any>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "rtms/drivers/interfaces.hpp"
+#include "rtms/drivers/params.hpp"
+
+namespace rtms::drivers {
+
+enum class DriverKind { kEncoder, kServo, kHaptic };
+std::string_view to_string(DriverKind k) noexcept;
+
+/// What opening a driver may need from outside itself: the loop period, and resources
+/// that several drivers share (one simulated arm behind the `sim` encoder and servo; one
+/// CAN bus behind the CiA 402 servo and the CiA 406 encoder).
+class DriverContext {
+ public:
+  double period_s = 0.001;
+  std::string config_dir = ".";  ///< relative file parameters resolve against this
+
+  /// The shared resource `key`, made by `make` on first use.
+  template <typename T>
+  std::shared_ptr<T> shared(const std::string& key,
+                            const std::function<std::shared_ptr<T>()>& make) {
+    auto it = shared_.find(key);
+    if (it == shared_.end()) it = shared_.emplace(key, std::any(make())).first;
+    return std::any_cast<std::shared_ptr<T>>(it->second);
+  }
+  /// Resolves a path parameter against config_dir.
+  [[nodiscard]] std::string resolve(const std::string& path) const;
+
+ private:
+  std::map<std::string, std::any> shared_;
+};
+
+struct DriverInfo {
+  std::string_view name;
+  DriverKind kind;
+  std::string_view summary;
+};
+
+/// Every driver compiled into this build, in table order.
+const std::vector<DriverInfo>& known_drivers();
+
+/// Opens the driver `name` of the kind asked. Throws std::invalid_argument for an unknown
+/// name (listing the known ones of that kind), ParamError for bad parameters, and
+/// std::runtime_error when the device cannot be opened.
+std::unique_ptr<Encoder> open_encoder(const std::string& name, const Params& params,
+                                      DriverContext& ctx);
+std::unique_ptr<Servo> open_servo(const std::string& name, const Params& params,
+                                  DriverContext& ctx);
+std::unique_ptr<HapticDevice> open_haptic(const std::string& name, const Params& params,
+                                          DriverContext& ctx);
+
+/// The `--list-drivers` text: one line per driver, "kind  name  summary".
+std::string list_drivers_text();
+
+}  // namespace rtms::drivers

@@ -1,0 +1,15 @@
+#pragma once
+// Factories of the compiled-in drivers (internal to rtms_drivers; registry.cpp lists them).
+
+#include <memory>
+
+#include "rtms/drivers/interfaces.hpp"
+#include "rtms/drivers/params.hpp"
+#include "rtms/drivers/registry.hpp"
+
+namespace rtms::drivers::detail {
+
+std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx);
+std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx);
+
+}  // namespace rtms::drivers::detail

@@ -1,0 +1,119 @@
+#include "rtms/drivers/registry.hpp"
+
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+
+#include "factories.hpp"
+
+namespace rtms::drivers {
+
+std::string_view to_string(IoStatus s) noexcept {
+  switch (s) {
+    case IoStatus::kOk:
+      return "ok";
+    case IoStatus::kStale:
+      return "stale";
+    case IoStatus::kFault:
+      return "fault";
+    case IoStatus::kDown:
+      return "down";
+  }
+  return "?";
+}
+
+std::string_view to_string(DriverKind k) noexcept {
+  switch (k) {
+    case DriverKind::kEncoder:
+      return "encoder";
+    case DriverKind::kServo:
+      return "servo";
+    case DriverKind::kHaptic:
+      return "haptic";
+  }
+  return "?";
+}
+
+std::string DriverContext::resolve(const std::string& path) const {
+  const std::filesystem::path p(path);
+  if (p.is_absolute()) return path;
+  return (std::filesystem::path(config_dir) / p).lexically_normal().string();
+}
+
+namespace {
+
+using EncoderFactory = std::unique_ptr<Encoder> (*)(const Params&, DriverContext&);
+using ServoFactory = std::unique_ptr<Servo> (*)(const Params&, DriverContext&);
+using HapticFactory = std::unique_ptr<HapticDevice> (*)(const Params&, DriverContext&);
+
+struct Row {
+  DriverInfo info;
+  EncoderFactory encoder = nullptr;
+  ServoFactory servo = nullptr;
+  HapticFactory haptic = nullptr;
+};
+
+// The registry: one row per driver compiled into this build.
+const std::vector<Row>& table() {
+  static const std::vector<Row> rows = [] {
+    std::vector<Row> r;
+    r.push_back({{"sim", DriverKind::kEncoder, "joint positions of the simulated HP3J (MuJoCo)"},
+                 detail::make_sim_encoder});
+    r.push_back({{"sim", DriverKind::kServo, "joint torques into the simulated HP3J (MuJoCo)"},
+                 nullptr,
+                 detail::make_sim_servo});
+    return r;
+  }();
+  return rows;
+}
+
+const Row& find(const std::string& name, DriverKind kind) {
+  for (const auto& row : table())
+    if (row.info.kind == kind && row.info.name == name) return row;
+  std::ostringstream m;
+  m << "unknown " << to_string(kind) << " driver '" << name << "'; known " << to_string(kind)
+    << " drivers:";
+  for (const auto& row : table())
+    if (row.info.kind == kind) m << " " << row.info.name;
+  throw std::invalid_argument(m.str());
+}
+
+}  // namespace
+
+const std::vector<DriverInfo>& known_drivers() {
+  static const std::vector<DriverInfo> infos = [] {
+    std::vector<DriverInfo> v;
+    for (const auto& row : table()) v.push_back(row.info);
+    return v;
+  }();
+  return infos;
+}
+
+std::unique_ptr<Encoder> open_encoder(const std::string& name, const Params& params,
+                                      DriverContext& ctx) {
+  return find(name, DriverKind::kEncoder).encoder(params, ctx);
+}
+
+std::unique_ptr<Servo> open_servo(const std::string& name, const Params& params,
+                                  DriverContext& ctx) {
+  return find(name, DriverKind::kServo).servo(params, ctx);
+}
+
+std::unique_ptr<HapticDevice> open_haptic(const std::string& name, const Params& params,
+                                          DriverContext& ctx) {
+  return find(name, DriverKind::kHaptic).haptic(params, ctx);
+}
+
+std::string list_drivers_text() {
+  std::ostringstream m;
+  for (const auto& d : known_drivers()) {
+    std::string kind(to_string(d.kind));
+    kind.resize(8, ' ');
+    std::string name(d.name);
+    name.resize(14, ' ');
+    m << kind << name << d.summary << "\n";
+  }
+  return m.str();
+}
+
+}  // namespace rtms::drivers

@@ -1,0 +1,155 @@
+#include "rtms/drivers/sim_arm.hpp"
+
+#include <mujoco/mujoco.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+#include <stdexcept>
+
+#include "factories.hpp"
+
+namespace rtms::drivers {
+
+SimArm::SimArm(const SimArmConfig& config) : config_(config) {
+  if (!std::filesystem::exists(config.model_path))
+    throw std::runtime_error("sim: MJCF model '" + config.model_path + "' does not exist");
+  char error[1024] = {0};
+  model_ = mj_loadXML(config.model_path.c_str(), nullptr, error, sizeof error);
+  if (model_ == nullptr)
+    throw std::runtime_error("sim: MuJoCo could not load '" + config.model_path + "': " + error);
+  if (model_->nq != 6 || model_->nv != 6 || model_->nu != 6) {
+    mj_deleteModel(model_);
+    throw std::runtime_error("sim: '" + config.model_path +
+                             "' must have 6 hinge joints and 6 motors");
+  }
+  tool_site_ = mj_name2id(model_, mjOBJ_SITE, "tool");
+  if (tool_site_ < 0) {
+    mj_deleteModel(model_);
+    throw std::runtime_error("sim: '" + config.model_path + "' has no site named 'tool'");
+  }
+  model_->opt.timestep = config.timestep_s;
+  data_ = mj_makeData(model_);
+  set_state(config.initial_q_rad);
+}
+
+SimArm::~SimArm() {
+  if (data_ != nullptr) mj_deleteData(data_);
+  if (model_ != nullptr) mj_deleteModel(model_);
+}
+
+void SimArm::step(const JointVec& torque_nm) noexcept {
+  for (int i = 0; i < 6; ++i) data_->ctrl[i] = std::isfinite(torque_nm[i]) ? torque_nm[i] : 0.0;
+  mj_step(model_, data_);
+}
+
+JointVec SimArm::q_rad() const noexcept {
+  JointVec q;
+  const double counts = config_.encoder_counts_per_rev;
+  for (int i = 0; i < 6; ++i) {
+    q[i] = data_->qpos[i];
+    if (counts > 0.0) {
+      const double per_count = 2.0 * std::numbers::pi / counts;
+      q[i] = std::floor(q[i] / per_count + 0.5) * per_count;
+    }
+  }
+  return q;
+}
+
+JointVec SimArm::qdot_rad_s() const noexcept {
+  JointVec v;
+  for (int i = 0; i < 6; ++i) v[i] = data_->qvel[i];
+  return v;
+}
+
+double SimArm::time_s() const noexcept { return data_->time; }
+
+void SimArm::set_state(const JointVec& q_rad) noexcept {
+  mj_resetData(model_, data_);
+  for (int i = 0; i < 6; ++i) data_->qpos[i] = q_rad[i];
+  mj_forward(model_, data_);
+}
+
+void SimArm::tool_pose(kinematics::Vec3& p_m, kinematics::Mat3& R) const noexcept {
+  mj_kinematics(model_, data_);
+  const mjtNum* xp = data_->site_xpos + 3 * tool_site_;
+  const mjtNum* xm = data_->site_xmat + 9 * tool_site_;
+  p_m = kinematics::Vec3(xp[0], xp[1], xp[2]);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R(r, c) = xm[3 * r + c];
+}
+
+namespace {
+
+SimArmConfig sim_config(const Params& p, DriverContext& ctx) {
+  SimArmConfig c;
+  c.model_path = ctx.resolve(p.text("model", "hp3j.xml"));
+  c.timestep_s = ctx.period_s;
+  c.encoder_counts_per_rev = p.number("encoder_counts_per_rev", 0.0, 0.0, 1e9);
+  const auto q0 = p.numbers("initial_q_deg", 6, {0, 0, 0, 0, 0, 0}, -360.0, 360.0);
+  for (int i = 0; i < 6; ++i)
+    c.initial_q_rad[i] = q0[static_cast<std::size_t>(i)] * std::numbers::pi / 180.0;
+  return c;
+}
+
+std::shared_ptr<SimArm> shared_arm(const Params& p, DriverContext& ctx) {
+  const SimArmConfig c = sim_config(p, ctx);
+  return ctx.shared<SimArm>("sim-arm", [&c] { return std::make_shared<SimArm>(c); });
+}
+
+class SimEncoder final : public Encoder {
+ public:
+  SimEncoder(std::shared_ptr<SimArm> arm, bool rates) : arm_(std::move(arm)), rates_(rates) {}
+  IoStatus read(JointReading& out) noexcept override {
+    out.q_rad = arm_->q_rad();
+    out.qdot_valid = rates_;
+    out.qdot_rad_s = rates_ ? arm_->qdot_rad_s() : JointVec::Zero();
+    out.t_ns = static_cast<std::uint64_t>(std::llround(arm_->time_s() * 1e9));
+    return IoStatus::kOk;
+  }
+  std::string_view name() const noexcept override { return "sim"; }
+
+ private:
+  std::shared_ptr<SimArm> arm_;
+  bool rates_;
+};
+
+class SimServo final : public Servo {
+ public:
+  explicit SimServo(std::shared_ptr<SimArm> arm) : arm_(std::move(arm)) {}
+  void enable() noexcept override { enabled_ = true; }
+  void disable() noexcept override { enabled_ = false; }
+  void reset_fault() noexcept override {}
+  IoStatus command(const JointVec& torque_nm) noexcept override {
+    // A disabled drive delivers no torque; the physics still runs (the arm falls onto
+    // its brakes' stand-in, the joint friction and damping).
+    arm_->step(enabled_ ? torque_nm : JointVec::Zero());
+    return IoStatus::kOk;
+  }
+  ServoStatus status() const noexcept override {
+    ServoStatus s;
+    s.enabled = enabled_;
+    return s;
+  }
+  std::string_view name() const noexcept override { return "sim"; }
+
+ private:
+  std::shared_ptr<SimArm> arm_;
+  bool enabled_ = false;
+};
+
+}  // namespace
+
+namespace detail {
+
+std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx) {
+  const bool rates = p.flag("measure_rates", false);
+  return std::make_unique<SimEncoder>(shared_arm(p, ctx), rates);
+}
+
+std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx) {
+  return std::make_unique<SimServo>(shared_arm(p, ctx));
+}
+
+}  // namespace detail
+}  // namespace rtms::drivers

@@ -1,0 +1,137 @@
+// The MuJoCo arm against rtms's kinematics, its load errors, and allocation-free steps.
+
+#include "rtms/drivers/sim_arm.hpp"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "random_poses.hpp"
+#include "rtms/drivers/registry.hpp"
+#include "rtms/kinematics/hp3j.hpp"
+#include "rtms/rt/alloc_guard.hpp"
+
+namespace rtms::drivers {
+namespace {
+
+const std::string kModel = std::string(RTMS_SOURCE_DIR) + "/config/hp3j.xml";
+
+TEST(SimArm, ToolPointEqualsForwardKinematics) {
+  SimArm arm({kModel});
+  const kinematics::Hp3j fk;
+  double worst_p = 0.0, worst_R = 0.0;
+  for (const auto& q : testing::random_hp3j_poses(1'000, 4242)) {
+    arm.set_state(q);
+    kinematics::Vec3 p;
+    kinematics::Mat3 R;
+    arm.tool_pose(p, R);
+    const kinematics::Pose t = fk.fk(q);
+    worst_p = std::max(worst_p, (p - t.p).cwiseAbs().maxCoeff());
+    worst_R = std::max(worst_R, (R - t.R).cwiseAbs().maxCoeff());
+  }
+  RecordProperty("worst_position_m", std::to_string(worst_p));
+  EXPECT_LE(worst_p, 1e-9);
+  EXPECT_LE(worst_R, 1e-9);
+}
+
+TEST(SimArm, LoadErrorsNameTheFileAndMujocosMessage) {
+  try {
+    SimArm arm({"/nonexistent/hp3j.xml"});
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/hp3j.xml"), std::string::npos) << e.what();
+  }
+  const std::string bad = ::testing::TempDir() + "/bad.xml";
+  std::ofstream(bad) << "<mujoco><worldbody><body><joint type='hinge'/></body></worldbod></mujoco>";
+  try {
+    SimArm arm({bad});
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(bad), std::string::npos) << msg;
+    EXPECT_NE(msg.find("MuJoCo could not load"), std::string::npos) << msg;
+    EXPECT_GT(msg.size(), bad.size() + 40) << "MuJoCo's own message is included: " << msg;
+  }
+}
+
+TEST(SimArm, GravityPullsAnUnpoweredArm) {
+  SimArm arm({kModel});
+  JointVec q0 = JointVec::Zero();
+  q0[1] = 0.5;  // lower arm tilted forward: gravity drives q2 further forward
+  arm.set_state(q0);
+  for (int k = 0; k < 200; ++k) arm.step(JointVec::Zero());
+  EXPECT_GT(arm.q_rad()[1], 0.5 + 1e-3);
+  // The step is one loop period: 200 steps are 0.2 s.
+  EXPECT_NEAR(arm.time_s(), 0.2, 1e-9);
+}
+
+TEST(SimArm, EncoderQuantisation) {
+  SimArmConfig c{kModel};
+  c.encoder_counts_per_rev = 4096;
+  c.initial_q_rad[0] = 0.001;  // 0.65 counts of 1.53 mrad: reads as one count
+  SimArm arm(c);
+  const double per_count = 2 * 3.14159265358979323846 / 4096;
+  EXPECT_NEAR(arm.q_rad()[0], per_count, 1e-15);
+}
+
+TEST(SimArm, StepsAllocateNothing) {
+  DriverContext ctx;
+  ctx.config_dir = std::string(RTMS_SOURCE_DIR) + "/config";
+  Params p;
+  auto encoder = open_encoder("sim", p, ctx);
+  auto servo = open_servo("sim", p, ctx);
+  servo->enable();
+  JointReading r;
+  JointVec u = JointVec::Zero();
+  u[1] = 20.0;
+  ASSERT_TRUE(rt::AllocGuard::hooks_active());
+  rt::AllocGuard guard;
+  guard.arm();
+  for (int k = 0; k < 5'000; ++k) {
+    (void)encoder->read(r);
+    (void)servo->command(u);
+  }
+  guard.disarm();
+  EXPECT_EQ(guard.counts().total(), 0u);
+  EXPECT_TRUE(servo->status().enabled);
+  EXPECT_TRUE(r.q_rad.allFinite());
+}
+
+TEST(Registry, UnknownNameListsTheKnownOnes) {
+  DriverContext ctx;
+  try {
+    (void)open_encoder("simm", Params{}, ctx);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("unknown encoder driver 'simm'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find(" sim"), std::string::npos) << msg;
+  }
+  EXPECT_NE(list_drivers_text().find("sim"), std::string::npos);
+}
+
+TEST(Params, TypedGettersSayWhatWasWrong) {
+  Params p("drivers.servo.params");
+  p.set("rate", "fast", "sim.yaml:12:9");
+  p.set("gains", std::vector<std::string>{"1", "2"}, "sim.yaml:13:9");
+  p.set("node", "0x7f");
+  p.set("typo", "1");
+  try {
+    (void)p.number("rate", 1.0, 0.0, 10.0);
+    FAIL();
+  } catch (const ParamError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("sim.yaml:12:9: drivers.servo.params.rate = 'fast'"), std::string::npos)
+        << msg;
+    EXPECT_NE(msg.find("a number within 0 … 10"), std::string::npos) << msg;
+  }
+  EXPECT_THROW((void)p.numbers("gains", 3, {}, 0, 10), ParamError);
+  EXPECT_EQ(p.integer("node", 1, 1, 127), 127);
+  EXPECT_EQ(p.number("absent", 2.5, 0, 10), 2.5);
+  const auto unused = p.unused();
+  ASSERT_EQ(unused.size(), 1u);
+  EXPECT_NE(unused[0].find("typo"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace rtms::drivers
