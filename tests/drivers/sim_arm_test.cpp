@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <fstream>
 
 #include "random_poses.hpp"
@@ -29,7 +31,8 @@ TEST(SimArm, ToolPointEqualsForwardKinematics) {
     worst_p = std::max(worst_p, (p - t.p).cwiseAbs().maxCoeff());
     worst_R = std::max(worst_R, (R - t.R).cwiseAbs().maxCoeff());
   }
-  RecordProperty("worst_position_m", std::to_string(worst_p));
+  RecordProperty("worst_position_m", ::testing::PrintToString(worst_p));
+  std::printf("worst_position_m = %.3e\n", worst_p);
   EXPECT_LE(worst_p, 1e-9);
   EXPECT_LE(worst_R, 1e-9);
 }

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <Eigen/LU>
 #include <kdl/chainfksolverpos_recursive.hpp>
 #include <kdl/chainjnttojacsolver.hpp>
@@ -73,7 +75,8 @@ TEST(Hp3j, PositionJacobianMatchesCentralDifferences) {
       ASSERT_LE(err, 1e-7) << "column " << j;
     }
   }
-  RecordProperty("worst_fd_error", std::to_string(worst));
+  RecordProperty("worst_fd_error", ::testing::PrintToString(worst));
+  std::printf("worst_fd_error = %.3e\n", worst);
 }
 
 TEST(Hp3j, GeometricJacobianMatchesCentralDifferences) {
@@ -128,7 +131,8 @@ TEST(Hp3j, AgreesWithKdl) {
     ASSERT_LE((Jp - J.block<3, 3>(0, 0)).cwiseAbs().maxCoeff(), 1e-15);
     ASSERT_LE(worst, 1e-12);
   }
-  RecordProperty("worst_kdl_difference", std::to_string(worst));
+  RecordProperty("worst_kdl_difference", ::testing::PrintToString(worst));
+  std::printf("worst_kdl_difference = %.3e\n", worst);
 }
 
 TEST(Hp3j, LinkLengthsComeFromConfig) {
