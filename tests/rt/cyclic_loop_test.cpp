@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <cstdlib>
 #include <stdexcept>
 #include <vector>
@@ -211,6 +214,38 @@ TEST(CyclicLoop, ArmsTheGuardAfterWarmUpOnTheLoopThread) {
   void* (*volatile do_malloc)(std::size_t) = std::malloc;
   std::free(do_malloc(64));
   EXPECT_EQ(guard.counts().allocations(), 1u);
+}
+
+TEST(CyclicLoop, SamplesPageFaultsWhileRunning) {
+  VirtualClock clock(kT0);
+  LoopConfig c = config_1ms();
+  c.guard_warmup_cycles = 2;
+  c.guard_checkpoint_ns = 2 * kMs;
+  CyclicLoop loop(clock, c);
+  AllocGuard guard;
+  loop.attach_guard(&guard);
+  struct TouchesFreshPages final : CycleTask {
+    AllocGuard* guard = nullptr;
+    std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+    void* area = nullptr;
+    std::uint64_t seen_at_cycle_8 = 0;
+    void on_cycle(const CycleInfo& info) noexcept override {
+      if (info.cycle == 3) {
+        auto* bytes = static_cast<volatile unsigned char*>(area);
+        for (std::size_t i = 0; i < 32; ++i) bytes[i * page] = 1;
+      }
+      if (info.cycle == 8) seen_at_cycle_8 = guard->page_faults().minor;
+    }
+  } task;
+  task.guard = &guard;
+  ::munlockall();  // fresh pages must fault on first touch
+  task.area =
+      ::mmap(nullptr, 32 * task.page, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  ASSERT_NE(task.area, MAP_FAILED);
+  loop.run(task, 10);
+  ::munmap(task.area, 32 * task.page);
+  // Known before the run ended: a checkpoint at a cycle's end brought the count up.
+  EXPECT_GE(task.seen_at_cycle_8, 32u);
 }
 
 TEST(CyclicLoop, RejectsBadConfig) {

@@ -27,6 +27,21 @@
 namespace rtms::rt {
 namespace {
 
+// TSan keeps a per-thread trace of memory events and maps fresh trace pages as the
+// thread runs, so under TSan the rt thread takes page faults that are the sanitizer's
+// own; the zero-fault check is made in the plain and ASan builds.
+#if defined(__SANITIZE_THREAD__)
+constexpr bool kThreadSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+constexpr bool kThreadSanitizer = true;
+#else
+constexpr bool kThreadSanitizer = false;
+#endif
+#else
+constexpr bool kThreadSanitizer = false;
+#endif
+
 constexpr std::uint64_t kWarmupCycles = 500;
 constexpr std::uint64_t kMeasuredCycles = 5'000;
 
@@ -165,8 +180,11 @@ TEST(RealLoop, NoAllocationAndNoPageFaultAfterWarmUp) {
   ASSERT_TRUE(AllocGuard::hooks_active());
   EXPECT_EQ(o.cycles, kWarmupCycles + kMeasuredCycles);
   EXPECT_EQ(o.allocs.total(), 0u);
-  EXPECT_EQ(o.faults.minor, 0u) << o.rt.to_string();
-  EXPECT_EQ(o.faults.major, 0u);
+  RecordProperty("minor_faults", std::to_string(o.faults.minor));
+  if (!kThreadSanitizer) {
+    EXPECT_EQ(o.faults.minor, 0u) << o.rt.to_string();
+    EXPECT_EQ(o.faults.major, 0u);
+  }
 }
 
 // Allocates once, in the first measured cycle.

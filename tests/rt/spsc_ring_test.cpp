@@ -54,7 +54,10 @@ TEST(SpscRing, WrapsAroundManyTimesInOrder) {
   for (int round = 0; round < 1000; ++round) {
     const int batch = 1 + round % 4;
     for (int k = 0; k < batch; ++k) {
-      if (ring.try_push({next_in, static_cast<double>(next_in)})) ++next_in;
+      // A push succeeds exactly when there is room.
+      const bool room = ring.size_approx() < 4;
+      ASSERT_EQ(ring.try_push({next_in, static_cast<double>(next_in)}), room);
+      if (room) ++next_in;
     }
     const int take = 1 + (round * 7) % 4;
     for (int k = 0; k < take && ring.try_pop(out); ++k) {

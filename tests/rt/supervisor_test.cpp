@@ -105,6 +105,18 @@ TEST(Supervisor, StaleInputHoldsAndFreshInputResumes) {
   expect_transition(log[3], 206 * kMs, S::kHold, S::kRunning, Reason::kInputFresh);
 }
 
+TEST(Supervisor, AnOlderSampleDoesNotRewindTheInputAge) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  s.note_input(300 * kMs);
+  s.note_input(250 * kMs);  // arrives late (reordered): the newest stays 300 ms
+  s.start(300 * kMs);
+  s.update(395 * kMs);  // 95 ms after the newest sample: fresh
+  EXPECT_EQ(s.state(), S::kRunning);
+  s.update(401 * kMs);
+  EXPECT_EQ(s.state(), S::kHold);
+}
+
 TEST(Supervisor, FaultLatchesUntilResetThenStartsAgain) {
   Supervisor s(config());
   s.mark_ready(0);

@@ -118,6 +118,10 @@ TEST(TimingHistogram, PercentileRankIsExactForWholeProducts) {
   EXPECT_EQ(h.percentile_ns(0.5), 499'000);
   EXPECT_EQ(h.percentile_ns(1.0), 999'000);
   EXPECT_EQ(h.percentile_ns(0.0), 0);
+  // 0.07 · 100 is 7.000000000000001 in binary: still the 7th smallest of 100.
+  TimingHistogram h100(2'000'000);
+  for (int i = 0; i < 100; ++i) h100.record_ns(std::int64_t{i} * 1000);
+  EXPECT_EQ(h100.percentile_ns(0.07), 6'000);
 }
 
 TEST(TimingHistogram, ResetForgetsEverything) {
