@@ -62,6 +62,23 @@ const std::vector<Row>& table() {
     r.push_back({{"sim", DriverKind::kServo, "joint torques into the simulated HP3J (MuJoCo)"},
                  nullptr,
                  detail::make_sim_servo});
+    r.push_back({{"scripted", DriverKind::kHaptic,
+                  "Touch angles from sines, a pose, or a sweep into the axis-2 limit"},
+                 nullptr,
+                 nullptr,
+                 detail::make_scripted_touch});
+    r.push_back(
+        {{"replay", DriverKind::kHaptic, "Touch angles from a recorded CSV (t_s, m1_deg … m6_deg)"},
+         nullptr,
+         nullptr,
+         detail::make_replay_touch});
+#if defined(RTMS_HAVE_OPENHAPTICS)
+    r.push_back(
+        {{"openhaptics", DriverKind::kHaptic, "3D Systems Touch through the OpenHaptics HD API"},
+         nullptr,
+         nullptr,
+         detail::make_openhaptics_touch});
+#endif
     return r;
   }();
   return rows;

@@ -1,0 +1,58 @@
+#pragma once
+// A scripted Touch: the master's six angles as a function of time, for simulation,
+// tests and the demo. Time advances by one loop period per read(), so a run is
+// deterministic whatever the wall clock does.
+//
+// Modes (angles in rtms's master convention, degrees in the config):
+//   sines  — m_i(t) = offset_i + amplitude_i · sin(2π f_i t + phase_i)
+//   pose   — a smooth ramp (cosine blend) from offset to target over ramp_s, then held
+//   sweep  — axis `sweep_axis` from sweep_from_deg to sweep_to_deg at sweep_speed_deg_s
+//            (the others at offset), then held: the drive into the axis-2 limit
+//   demo   — sines for sines_s (all six axes move, the seed's Fig. 6), a ramp over
+//            ramp_s to the sweep's start, then the sweep (Fig. 7)
+
+#include <array>
+
+#include "rtms/drivers/interfaces.hpp"
+#include "rtms/drivers/params.hpp"
+
+namespace rtms::drivers {
+
+struct ScriptedTouchConfig {
+  enum class Mode { kSines, kPose, kSweep, kDemo } mode = Mode::kDemo;
+  double period_s = 0.001;
+  std::array<double, 6> offset_deg{0, 30, 20, 0, -50, 0};
+  std::array<double, 6> amplitude_deg{30, 20, 20, 40, 30, 60};
+  std::array<double, 6> frequency_hz{0.05, 0.07, 0.06, 0.08, 0.09, 0.1};
+  std::array<double, 6> phase_deg{0, 0, 0, 0, 0, 0};
+  std::array<double, 6> target_deg{0, 45, 30, 0, -60, 0};
+  double ramp_s = 4.0;
+  double sines_s = 30.0;
+  int sweep_axis = 2;  ///< 1-based
+  double sweep_from_deg = 50.0;
+  double sweep_to_deg = 89.0;
+  double sweep_speed_deg_s = 4.0;
+
+  /// From a driver's params (keys as the field names; `mode` one of sines, pose, sweep, demo).
+  static ScriptedTouchConfig from_params(const Params& p, double period_s);
+};
+
+class ScriptedTouch final : public HapticDevice {
+ public:
+  explicit ScriptedTouch(const ScriptedTouchConfig& c) noexcept : c_(c) {}
+  IoStatus read(HapticReading& out) noexcept override;
+  IoStatus apply_force(const Vec3& force_n) noexcept override;
+  IoStatus apply_joint_torque(const Vec3& torque_nm) noexcept override;
+  [[nodiscard]] std::string_view name() const noexcept override { return "scripted"; }
+
+  /// The angles at script time t (rad). rt-safe.
+  [[nodiscard]] JointVec angles_at(double t_s) const noexcept;
+  [[nodiscard]] const Vec3& last_force_n() const noexcept { return last_force_n_; }
+
+ private:
+  ScriptedTouchConfig c_;
+  std::uint64_t cycle_ = 0;
+  Vec3 last_force_n_ = Vec3::Zero();
+};
+
+}  // namespace rtms::drivers

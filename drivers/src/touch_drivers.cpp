@@ -1,0 +1,163 @@
+// The scripted and replay Touch drivers.
+
+#include <cmath>
+#include <numbers>
+
+#include "factories.hpp"
+#include "rtms/drivers/master_csv.hpp"
+#include "rtms/drivers/scripted_touch.hpp"
+
+namespace rtms::drivers {
+namespace {
+
+constexpr double kDegToRad = std::numbers::pi / 180.0;
+
+std::array<double, 6> six(const Params& p, const std::string& key,
+                          const std::array<double, 6>& fallback, double lo, double hi) {
+  const auto v = p.numbers(key, 6, std::vector<double>(fallback.begin(), fallback.end()), lo, hi);
+  std::array<double, 6> out{};
+  for (std::size_t i = 0; i < 6; ++i) out[i] = v[i];
+  return out;
+}
+
+// 0 → 1 with zero slope at both ends.
+double blend(double x) noexcept {
+  if (x <= 0.0) return 0.0;
+  if (x >= 1.0) return 1.0;
+  return 0.5 - 0.5 * std::cos(std::numbers::pi * x);
+}
+
+}  // namespace
+
+ScriptedTouchConfig ScriptedTouchConfig::from_params(const Params& p, double period_s) {
+  ScriptedTouchConfig c;
+  c.period_s = period_s;
+  const std::string mode = p.choice("mode", "demo", {"sines", "pose", "sweep", "demo"});
+  c.mode = mode == "sines"   ? Mode::kSines
+           : mode == "pose"  ? Mode::kPose
+           : mode == "sweep" ? Mode::kSweep
+                             : Mode::kDemo;
+  c.offset_deg = six(p, "offset_deg", c.offset_deg, -360, 360);
+  c.amplitude_deg = six(p, "amplitude_deg", c.amplitude_deg, 0, 180);
+  c.frequency_hz = six(p, "frequency_hz", c.frequency_hz, 0, 10);
+  c.phase_deg = six(p, "phase_deg", c.phase_deg, -360, 360);
+  c.target_deg = six(p, "target_deg", c.target_deg, -360, 360);
+  c.ramp_s = p.number("ramp_s", c.ramp_s, 0.001, 600);
+  c.sines_s = p.number("sines_s", c.sines_s, 0, 3600);
+  c.sweep_axis = static_cast<int>(p.integer("sweep_axis", c.sweep_axis, 1, 6));
+  c.sweep_from_deg = p.number("sweep_from_deg", c.sweep_from_deg, -360, 360);
+  c.sweep_to_deg = p.number("sweep_to_deg", c.sweep_to_deg, -360, 360);
+  c.sweep_speed_deg_s = p.number("sweep_speed_deg_s", c.sweep_speed_deg_s, 0.01, 360);
+  return c;
+}
+
+JointVec ScriptedTouch::angles_at(double t) const noexcept {
+  JointVec deg = JointVec::Zero();
+  auto sines = [&](double ts) {
+    JointVec d = JointVec::Zero();
+    for (std::size_t i = 0; i < 6; ++i)
+      d[static_cast<int>(i)] =
+          c_.offset_deg[i] +
+          c_.amplitude_deg[i] * std::sin(2 * std::numbers::pi * c_.frequency_hz[i] * ts +
+                                         c_.phase_deg[i] * kDegToRad);
+    return d;
+  };
+  auto offsets = [&] {
+    JointVec d = JointVec::Zero();
+    for (std::size_t i = 0; i < 6; ++i) d[static_cast<int>(i)] = c_.offset_deg[i];
+    return d;
+  };
+  const int ax = c_.sweep_axis - 1;
+  const double sweep_span = std::abs(c_.sweep_to_deg - c_.sweep_from_deg);
+  auto sweep_value = [&](double ts) {
+    const double travelled = std::min(std::max(ts, 0.0) * c_.sweep_speed_deg_s, sweep_span);
+    return c_.sweep_from_deg + std::copysign(travelled, c_.sweep_to_deg - c_.sweep_from_deg);
+  };
+  switch (c_.mode) {
+    case ScriptedTouchConfig::Mode::kSines:
+      deg = sines(t);
+      break;
+    case ScriptedTouchConfig::Mode::kPose: {
+      const double w = blend(t / c_.ramp_s);
+      for (std::size_t i = 0; i < 6; ++i)
+        deg[static_cast<int>(i)] = (1 - w) * c_.offset_deg[i] + w * c_.target_deg[i];
+      break;
+    }
+    case ScriptedTouchConfig::Mode::kSweep:
+      deg = offsets();
+      deg[ax] = sweep_value(t);
+      break;
+    case ScriptedTouchConfig::Mode::kDemo: {
+      if (t < c_.sines_s) {
+        deg = sines(t);
+        break;
+      }
+      JointVec start = offsets();
+      start[ax] = c_.sweep_from_deg;
+      if (t < c_.sines_s + c_.ramp_s) {
+        const double w = blend((t - c_.sines_s) / c_.ramp_s);
+        deg = (1 - w) * sines(c_.sines_s) + w * start;
+        break;
+      }
+      deg = start;
+      deg[ax] = sweep_value(t - c_.sines_s - c_.ramp_s);
+      break;
+    }
+  }
+  return deg * kDegToRad;
+}
+
+IoStatus ScriptedTouch::read(HapticReading& out) noexcept {
+  const double t = static_cast<double>(cycle_) * c_.period_s;
+  out.angles_rad = angles_at(t);
+  out.buttons = 0;
+  out.t_ns = static_cast<std::uint64_t>(std::llround(t * 1e9));
+  ++cycle_;
+  return IoStatus::kOk;
+}
+
+IoStatus ScriptedTouch::apply_force(const Vec3& force_n) noexcept {
+  last_force_n_ = force_n;  // a scripted hand is infinitely stiff: the force moves nothing
+  return IoStatus::kOk;
+}
+
+IoStatus ScriptedTouch::apply_joint_torque(const Vec3&) noexcept { return IoStatus::kOk; }
+
+namespace {
+
+class ReplayTouch final : public HapticDevice {
+ public:
+  ReplayTouch(MasterTrack track, double period_s) : track_(std::move(track)), period_s_(period_s) {}
+  IoStatus read(HapticReading& out) noexcept override {
+    const double t = track_.start_s() + static_cast<double>(cycle_) * period_s_;
+    out.angles_rad = track_.sample(t);
+    out.buttons = 0;
+    out.t_ns = static_cast<std::uint64_t>(std::llround((t - track_.start_s()) * 1e9));
+    ++cycle_;
+    return t > track_.end_s() ? IoStatus::kStale : IoStatus::kOk;  // past the end: held
+  }
+  IoStatus apply_force(const Vec3&) noexcept override { return IoStatus::kOk; }
+  IoStatus apply_joint_torque(const Vec3&) noexcept override { return IoStatus::kOk; }
+  std::string_view name() const noexcept override { return "replay"; }
+
+ private:
+  MasterTrack track_;
+  double period_s_;
+  std::uint64_t cycle_ = 0;
+};
+
+}  // namespace
+
+namespace detail {
+
+std::unique_ptr<HapticDevice> make_scripted_touch(const Params& p, DriverContext& ctx) {
+  return std::make_unique<ScriptedTouch>(ScriptedTouchConfig::from_params(p, ctx.period_s));
+}
+
+std::unique_ptr<HapticDevice> make_replay_touch(const Params& p, DriverContext& ctx) {
+  return std::make_unique<ReplayTouch>(MasterTrack::load(ctx.resolve(p.required_text("csv"))),
+                                       ctx.period_s);
+}
+
+}  // namespace detail
+}  // namespace rtms::drivers
