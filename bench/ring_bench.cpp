@@ -85,10 +85,13 @@ void single_thread(benchmark::State& state) {
 
 template <typename Ring>
 void two_thread_stream(benchmark::State& state) {
-  auto ring = std::make_unique<Ring>();
+  const auto ring_owner = std::make_unique<Ring>();
+  // The threads share only the ring: captured by value, so nothing on the benchmark
+  // thread's stack sits on a cache line the consumer keeps reading.
+  Ring* const ring = ring_owner.get();
   const cpu_set_t old = pin_to(0);
   const auto items = static_cast<std::uint64_t>(state.max_iterations);
-  std::thread consumer([&] {
+  std::thread consumer([ring, items] {
     pin_to(1);
     Message m{};
     std::uint64_t sum = 0;
@@ -114,14 +117,17 @@ void two_thread_stream(benchmark::State& state) {
 
 template <typename Ring>
 void round_trip(benchmark::State& state) {
-  auto ping = std::make_unique<Ring>();
-  auto pong = std::make_unique<Ring>();
+  const auto ping_owner = std::make_unique<Ring>();
+  const auto pong_owner = std::make_unique<Ring>();
+  const auto stop_owner = std::make_unique<std::atomic<bool>>(false);
+  Ring* const ping = ping_owner.get();  // by value into the thread, as in the stream test
+  Ring* const pong = pong_owner.get();
+  std::atomic<bool>* const stop = stop_owner.get();
   const cpu_set_t old = pin_to(0);
-  std::atomic<bool> stop{false};
-  std::thread echo([&] {
+  std::thread echo([ping, pong, stop] {
     pin_to(1);
     Message m{};
-    while (!stop.load(std::memory_order_relaxed)) {
+    while (!stop->load(std::memory_order_relaxed)) {
       if (ping->pop(m)) {
         while (!pong->push(m)) cpu_relax();
       } else {
@@ -143,7 +149,7 @@ void round_trip(benchmark::State& state) {
     if (timed) samples.push_back(now_ns() - t0);
     ++seq;
   }
-  stop.store(true);
+  stop->store(true);
   echo.join();
   restore(old);
   std::sort(samples.begin(), samples.end());
