@@ -126,6 +126,12 @@ std::vector<double> Params::numbers(const std::string& key, std::size_t count,
   return out;
 }
 
+std::vector<std::pair<std::string, std::vector<std::string>>> Params::items() const {
+  std::vector<std::pair<std::string, std::vector<std::string>>> out;
+  for (const auto& [k, e] : entries_) out.emplace_back(k, e.values);
+  return out;
+}
+
 std::vector<std::string> Params::unused() const {
   std::vector<std::string> out;
   for (const auto& [k, e] : entries_)

@@ -54,6 +54,9 @@ class Params {
   /// "key (where)" for messages.
   [[nodiscard]] std::string describe(const std::string& key) const;
   [[nodiscard]] const std::string& path() const { return path_; }
+  void set_path(std::string path) { path_ = std::move(path); }
+  /// Every key and its values, in key order (for printing the effective config).
+  [[nodiscard]] std::vector<std::pair<std::string, std::vector<std::string>>> items() const;
 
  private:
   struct Entry {

@@ -1,0 +1,83 @@
+#pragma once
+// The two programs' configs: every module's Config struct under one roof, read from
+// YAML. Loading is set-up code: it throws ConfigErrors listing every problem found.
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "rtms/control/control_step.hpp"
+#include "rtms/drivers/params.hpp"
+#include "rtms/net/link_config.hpp"
+#include "rtms/rt/cyclic_loop.hpp"
+#include "rtms/rt/rt_setup.hpp"
+#include "rtms/rt/supervisor.hpp"
+#include "rtms/rt/telemetry.hpp"
+
+namespace rtms::config {
+
+/// Every problem of a config file; what() is all of them, one per line.
+class ConfigErrors : public std::runtime_error {
+ public:
+  explicit ConfigErrors(std::vector<std::string> errors);
+  [[nodiscard]] const std::vector<std::string>& errors() const noexcept { return errors_; }
+
+ private:
+  std::vector<std::string> errors_;
+};
+
+struct DriverChoice {
+  std::string name;
+  drivers::Params params;
+};
+
+struct TelemetryOutput {
+  bool enabled = true;
+  std::string path = "out/telemetry.csv";  ///< relative to the working directory
+  rt::TelemetryConfig writer{};
+};
+
+struct LoopSettings {
+  rt::LoopConfig loop{};
+  rt::RtConfig rt{};
+};
+
+struct SlaveConfig {
+  std::string file;        ///< where it was read from ("" for defaults)
+  std::string config_dir;  ///< its folder: relative driver files resolve against it
+  LoopSettings loop{};
+  control::ControlConfig control{};
+  net::LinkConfig net{};
+  DriverChoice encoder{"sim", drivers::Params("drivers.encoder.params")};
+  DriverChoice servo{"sim", drivers::Params("drivers.servo.params")};
+  TelemetryOutput telemetry{};
+  rt::SupervisorConfig supervisor{};
+  double status_interval_s = 1.0;
+};
+
+struct MasterConfig {
+  std::string file;
+  std::string config_dir;
+  LoopSettings loop{};
+  net::LinkConfig net{};
+  DriverChoice haptic{"scripted", drivers::Params("drivers.haptic.params")};
+  /// The master clamps and slews the force itself, whatever the slave sends.
+  control::ForceLimiterConfig force{};
+  /// No feedback for this long: the force fades to zero through the slew limiter.
+  double feedback_timeout_s = 0.1;
+  TelemetryOutput telemetry{};
+  double status_interval_s = 1.0;
+};
+
+/// Read and validate; throws ConfigErrors (a missing file is one error naming it).
+SlaveConfig load_slave_config(const std::string& path);
+MasterConfig load_master_config(const std::string& path);
+
+/// The effective config as YAML, every key with its value, defaults filled in.
+std::string effective_yaml(SlaveConfig& c);
+std::string effective_yaml(MasterConfig& c);
+
+/// Markdown tables of every key: path, unit, default, range, meaning.
+std::string reference_markdown();
+
+}  // namespace rtms::config

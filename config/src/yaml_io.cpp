@@ -1,0 +1,442 @@
+// Reading YAML through the schema, printing the effective config, writing the reference.
+
+#include <yaml-cpp/yaml.h>
+
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "rtms/drivers/params.hpp"
+#include "schema_visit.hpp"
+
+namespace rtms::config {
+
+ConfigErrors::ConfigErrors(std::vector<std::string> errors)
+    : std::runtime_error([&] {
+        std::string all;
+        for (const auto& e : errors) all += (all.empty() ? "" : "\n") + e;
+        return all;
+      }()),
+      errors_(std::move(errors)) {}
+
+namespace {
+
+std::string shortest(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+std::string range_text(double lo, double hi) { return shortest(lo) + " … " + shortest(hi); }
+
+class YamlReader final : public Visitor {
+ public:
+  YamlReader(const YAML::Node& root, std::string file) : file_(std::move(file)) {
+    stack_.push_back({root, "", {}, root.IsMap()});
+    if (!root.IsMap() && !root.IsNull()) error(root, "", "the file must be a YAML mapping of sections");
+  }
+
+  void finish() {
+    check_unknown(stack_.back());
+  }
+  std::vector<std::string>& errors() { return errors_; }
+  bool reading() const override { return true; }
+
+  void begin(const char* key, const char*) override {
+    Frame& top = stack_.back();
+    top.seen.insert(key);
+    YAML::Node child = lookup(key);
+    const std::string path = join(top.path, key);
+    if (child && !child.IsMap() && !child.IsNull()) {
+      error(child, path, "expected a mapping of keys, got " + describe(child));
+      stack_.push_back({YAML::Node(), path, {}, false});
+      return;
+    }
+    stack_.push_back({child ? child : YAML::Node(), path, {}, child && child.IsMap()});
+  }
+
+  void end() override {
+    check_unknown(stack_.back());
+    stack_.pop_back();
+  }
+
+  bool number(const char* key, double& v, double lo, double hi, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    double x = 0;
+    if (!scalar_number(n, x)) return wrong(n, key, "a number within " + range_text(lo, hi));
+    if (!(x >= lo && x <= hi)) return wrong(n, key, "a number within " + range_text(lo, hi));
+    v = x;
+    return true;
+  }
+
+  bool integer(const char* key, std::int64_t& v, std::int64_t lo, std::int64_t hi, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    const std::string expected = "an integer within " + std::to_string(lo) + " … " + std::to_string(hi);
+    if (!n.IsScalar()) return wrong(n, key, expected);
+    const std::string& s = n.Scalar();
+    std::int64_t x = 0;
+    const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), x);
+    if (ec != std::errc() || ptr != s.data() + s.size() || s.empty() || x < lo || x > hi)
+      return wrong(n, key, expected);
+    v = x;
+    return true;
+  }
+
+  bool boolean(const char* key, bool& v, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    if (n.IsScalar() && (n.Scalar() == "true" || n.Scalar() == "false")) {
+      v = n.Scalar() == "true";
+      return true;
+    }
+    return wrong(n, key, "true or false");
+  }
+
+  bool text(const char* key, std::string& v, bool allow_empty, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    if (n.IsNull() && allow_empty) {
+      v.clear();
+      return true;
+    }
+    if (!n.IsScalar() || (!allow_empty && n.Scalar().empty())) return wrong(n, key, "a string");
+    v = n.Scalar();
+    return true;
+  }
+
+  bool choice(const char* key, std::string& v, const std::vector<std::string>& choices, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    std::string expected = "one of";
+    for (const auto& c : choices) expected += " " + c;
+    if (n.IsScalar())
+      for (const auto& c : choices)
+        if (n.Scalar() == c) {
+          v = c;
+          return true;
+        }
+    return wrong(n, key, expected);
+  }
+
+  bool numbers(const char* key, double* v, std::size_t count, double lo, double hi, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    const std::string expected = "a list of " + std::to_string(count) + " numbers, each within " + range_text(lo, hi);
+    if (!n.IsSequence() || n.size() != count) return wrong(n, key, expected);
+    std::vector<double> tmp(count);
+    bool ok = true;
+    for (std::size_t i = 0; i < count; ++i) {
+      double x = 0;
+      if (!scalar_number(n[i], x) || !(x >= lo && x <= hi)) {
+        error(n[i], join(stack_.back().path, key) + "[" + std::to_string(i) + "]",
+              "value " + describe(n[i]) + ": expected a number within " + range_text(lo, hi));
+        ok = false;
+      }
+      tmp[i] = x;
+    }
+    if (!ok) return false;
+    for (std::size_t i = 0; i < count; ++i) v[i] = tmp[i];
+    return true;
+  }
+
+  bool texts(const char* key, std::vector<std::string>& v, Doc) override {
+    YAML::Node n = field(key);
+    if (!n) return false;
+    if (!n.IsSequence()) return wrong(n, key, "a list of strings");
+    std::vector<std::string> out;
+    for (const auto& item : n) {
+      if (!item.IsScalar()) return wrong(n, key, "a list of strings");
+      out.push_back(item.Scalar());
+    }
+    v = std::move(out);
+    return true;
+  }
+
+  bool params(const char* key, drivers::Params& p, Doc) override {
+    const std::string path = join(stack_.back().path, key);
+    p = drivers::Params(path);
+    YAML::Node n = field(key);
+    if (!n) return false;
+    if (n.IsNull()) return true;
+    if (!n.IsMap()) return wrong(n, key, "a mapping of the driver's parameters");
+    flatten(n, "", p, path);
+    return true;
+  }
+
+  void invalid(const std::string& message) override {
+    const Frame& top = stack_.back();
+    const std::string section = top.path.substr(top.path.rfind('.') + 1);
+    const bool named = section.empty() || message.rfind(section, 0) == 0;
+    const std::string text = named ? message : top.path + ": " + message;
+    if (top.present)
+      error(top.node, "", text);
+    else
+      errors_.push_back(file_ + ": " + text);
+  }
+
+ private:
+  struct Frame {
+    YAML::Node node;
+    std::string path;
+    std::set<std::string> seen;
+    bool present;
+  };
+
+  static std::string join(const std::string& a, const std::string& b) { return a.empty() ? b : a + "." + b; }
+
+  static std::string describe(const YAML::Node& n) {
+    if (n.IsScalar()) return "'" + n.Scalar() + "'";
+    if (n.IsSequence()) return "a list of " + std::to_string(n.size());
+    if (n.IsMap()) return "a mapping";
+    return "nothing";
+  }
+
+  static bool scalar_number(const YAML::Node& n, double& x) {
+    if (!n.IsScalar()) return false;
+    const std::string& s = n.Scalar();
+    const char* first = s.data();
+    const char* last = first + s.size();
+    if (first != last && *first == '+') ++first;
+    const auto [ptr, ec] = std::from_chars(first, last, x);
+    return ec == std::errc() && ptr == last && first != last && std::isfinite(x);
+  }
+
+  YAML::Node lookup(const char* key) {
+    const Frame& top = stack_.back();
+    if (!top.present) return YAML::Node(YAML::NodeType::Undefined);
+    for (auto it = top.node.begin(); it != top.node.end(); ++it)
+      if (it->first.IsScalar() && it->first.Scalar() == key) return it->second;
+    return YAML::Node(YAML::NodeType::Undefined);
+  }
+
+  YAML::Node field(const char* key) {
+    stack_.back().seen.insert(key);
+    YAML::Node n = lookup(key);
+    return n.IsDefined() ? n : YAML::Node(YAML::NodeType::Undefined);
+  }
+
+  bool wrong(const YAML::Node& n, const char* key, const std::string& expected) {
+    error(n, join(stack_.back().path, key), "value " + describe(n) + ": expected " + expected);
+    return false;
+  }
+
+  void error(const YAML::Node& n, const std::string& path, const std::string& message) {
+    std::ostringstream m;
+    m << file_;
+    const YAML::Mark mark = n.Mark();
+    if (mark.line >= 0) m << ":" << mark.line + 1 << ":" << mark.column + 1;
+    m << ": " << (path.empty() ? "" : path + ": ") << message;
+    errors_.push_back(m.str());
+  }
+
+  void check_unknown(const Frame& f) {
+    if (!f.present) return;
+    for (auto it = f.node.begin(); it != f.node.end(); ++it) {
+      const std::string k = it->first.IsScalar() ? it->first.Scalar() : "?";
+      if (f.seen.count(k)) continue;
+      std::string known;
+      for (const auto& s : f.seen) known += (known.empty() ? "" : ", ") + s;
+      error(it->first, join(f.path, k), "unknown key; known keys here: " + known);
+    }
+  }
+
+  void flatten(const YAML::Node& n, const std::string& prefix, drivers::Params& p, const std::string& path) {
+    for (auto it = n.begin(); it != n.end(); ++it) {
+      const std::string k = prefix + it->first.Scalar();
+      const YAML::Node val = it->second;
+      const YAML::Mark mark = val.Mark();
+      const std::string where = file_ + ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
+      if (val.IsMap()) {
+        flatten(val, k + ".", p, path);
+      } else if (val.IsSequence()) {
+        std::vector<std::string> items;
+        for (const auto& item : val) {
+          if (!item.IsScalar()) {
+            error(item, path + "." + k, "expected a list of scalars");
+            break;
+          }
+          items.push_back(item.Scalar());
+        }
+        p.set(k, items, where);
+      } else {
+        p.set(k, val.IsNull() ? std::string() : val.Scalar(), where);
+      }
+    }
+  }
+
+  std::string file_;
+  std::vector<Frame> stack_;
+  std::vector<std::string> errors_;
+};
+
+// Prints the config as YAML, each key with its unit and meaning as a comment.
+class YamlWriter final : public Visitor {
+ public:
+  bool reading() const override { return false; }
+  std::string str() const { return out_.str(); }
+  void begin(const char* key, const char* text) override {
+    line(std::string(key) + ":", text, "");
+    ++depth_;
+  }
+  void end() override { --depth_; }
+  bool number(const char* key, double& v, double, double, Doc d) override { return put(key, shortest(v), d); }
+  bool integer(const char* key, std::int64_t& v, std::int64_t, std::int64_t, Doc d) override {
+    return put(key, std::to_string(v), d);
+  }
+  bool boolean(const char* key, bool& v, Doc d) override { return put(key, v ? "true" : "false", d); }
+  bool text(const char* key, std::string& v, bool, Doc d) override { return put(key, quote(v), d); }
+  bool choice(const char* key, std::string& v, const std::vector<std::string>&, Doc d) override { return put(key, v, d); }
+  bool numbers(const char* key, double* v, std::size_t n, double, double, Doc d) override {
+    std::string s = "[";
+    for (std::size_t i = 0; i < n; ++i) s += (i ? ", " : "") + shortest(v[i]);
+    return put(key, s + "]", d);
+  }
+  bool texts(const char* key, std::vector<std::string>& v, Doc d) override {
+    std::string s = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + quote(v[i]);
+    return put(key, s + "]", d);
+  }
+  bool params(const char* key, drivers::Params& p, Doc d) override {
+    const auto items = p.items();
+    if (items.empty()) return put(key, "{}", d);
+    line(std::string(key) + ":", d.text, "");
+    ++depth_;
+    for (const auto& [k, values] : items) {
+      std::string s;
+      if (values.size() == 1) {
+        s = quote(values[0]);
+      } else {
+        s = "[";
+        for (std::size_t i = 0; i < values.size(); ++i) s += (i ? ", " : "") + quote(values[i]);
+        s += "]";
+      }
+      line(k + ": " + s, "", "");
+    }
+    --depth_;
+    return false;
+  }
+  void invalid(const std::string&) override {}
+
+ private:
+  static std::string quote(const std::string& s) {
+    if (s.empty()) return "\"\"";
+    const bool plain = s.find_first_of(":#{}[],&*!|>'\"%@`") == std::string::npos && s.front() != ' ' &&
+                       s.back() != ' ' && s != "true" && s != "false" && s != "null";
+    if (plain) return s;
+    std::string q = "\"";
+    for (char c : s) q += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
+    return q + "\"";
+  }
+  bool put(const char* key, const std::string& value, Doc d) {
+    line(std::string(key) + ": " + value, d.text, d.unit);
+    return false;
+  }
+  void line(const std::string& body, const char* text, const char* unit) {
+    std::string l(static_cast<std::size_t>(2 * depth_), ' ');
+    l += body;
+    const std::string comment = std::string(*unit ? std::string("[") + unit + "] " : "") + text;
+    if (!comment.empty()) {
+      if (l.size() < 44) l.resize(44, ' ');
+      l += "  # " + comment;
+    }
+    out_ << l << "\n";
+  }
+  std::ostringstream out_;
+  int depth_ = 0;
+};
+
+// Rows of the README's config reference.
+class ReferenceWriter final : public Visitor {
+ public:
+  bool reading() const override { return false; }
+  std::string str() const { return out_.str(); }
+  void begin(const char* key, const char*) override { path_.push_back(key); }
+  void end() override { path_.pop_back(); }
+  bool number(const char* key, double& v, double lo, double hi, Doc d) override {
+    return row(key, d, shortest(v), range_text(lo, hi));
+  }
+  bool integer(const char* key, std::int64_t& v, std::int64_t lo, std::int64_t hi, Doc d) override {
+    return row(key, d, std::to_string(v), std::to_string(lo) + " … " + std::to_string(hi));
+  }
+  bool boolean(const char* key, bool& v, Doc d) override { return row(key, d, v ? "true" : "false", "true, false"); }
+  bool text(const char* key, std::string& v, bool, Doc d) override { return row(key, d, v.empty() ? "\"\"" : v, "string"); }
+  bool choice(const char* key, std::string& v, const std::vector<std::string>& choices, Doc d) override {
+    std::string c;
+    for (const auto& s : choices) c += (c.empty() ? "" : ", ") + s;
+    return row(key, d, v, c);
+  }
+  bool numbers(const char* key, double* v, std::size_t n, double lo, double hi, Doc d) override {
+    std::string s = "[";
+    for (std::size_t i = 0; i < n; ++i) s += (i ? ", " : "") + shortest(v[i]);
+    return row(key, d, s + "]", std::to_string(n) + " × " + range_text(lo, hi));
+  }
+  bool texts(const char* key, std::vector<std::string>& v, Doc d) override {
+    return row(key, d, v.empty() ? "[]" : "…", "list of strings");
+  }
+  bool params(const char* key, drivers::Params&, Doc d) override { return row(key, d, "{}", "see the driver"); }
+  void invalid(const std::string&) override {}
+
+ private:
+  bool row(const char* key, Doc d, const std::string& def, const std::string& range) {
+    std::string p;
+    for (const auto& s : path_) p += s + ".";
+    out_ << "| `" << p << key << "` | " << d.unit << " | " << def << " | " << range << " | " << d.text << " |\n";
+    return false;
+  }
+  std::vector<std::string> path_;
+  std::ostringstream out_;
+};
+
+template <typename C>
+C load(const std::string& path) {
+  C c;
+  c.file = path;
+  if (!std::filesystem::exists(path)) throw ConfigErrors({"config file '" + path + "' does not exist"});
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigErrors({path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
+                        ": YAML syntax error: " + e.msg});
+  } catch (const YAML::Exception& e) {
+    throw ConfigErrors({path + ": cannot read: " + e.what()});
+  }
+  c.config_dir = std::filesystem::absolute(path).parent_path().string();
+  YamlReader reader(root, path);
+  visit(reader, c);
+  reader.finish();
+  if (!reader.errors().empty()) throw ConfigErrors(std::move(reader.errors()));
+  return c;
+}
+
+template <typename C>
+std::string dump(C& c) {
+  YamlWriter w;
+  visit(w, c);
+  return w.str();
+}
+
+}  // namespace
+
+SlaveConfig load_slave_config(const std::string& path) { return load<SlaveConfig>(path); }
+MasterConfig load_master_config(const std::string& path) { return load<MasterConfig>(path); }
+std::string effective_yaml(SlaveConfig& c) { return dump(c); }
+std::string effective_yaml(MasterConfig& c) { return dump(c); }
+
+std::string reference_markdown() {
+  const std::string head = "| key | unit | default | range | meaning |\n|---|---|---|---|---|\n";
+  SlaveConfig s;
+  ReferenceWriter ws;
+  visit(ws, s);
+  MasterConfig m;
+  ReferenceWriter wm;
+  visit(wm, m);
+  return "#### rtms-slave\n\n" + head + ws.str() + "\n#### rtms-master\n\n" + head + wm.str();
+}
+
+}  // namespace rtms::config

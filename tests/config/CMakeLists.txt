@@ -1,0 +1,3 @@
+rtms_add_test(config_tests
+  SOURCES config_test.cpp
+  LIBS rtms::config)
