@@ -1,0 +1,64 @@
+#pragma once
+// The link's plain configuration (what the YAML config maps onto) and its validation.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rtms/net/text_codec.hpp"
+#include "rtms/rt/clock.hpp"
+
+namespace rtms::net {
+
+enum class WireCodec : std::uint8_t { kBinary, kText };
+enum class AuthMode : std::uint8_t { kKeyFile, kNone };
+
+/// One allow-list entry: an IPv4 address, and a port or 0 for any port.
+struct PeerEndpoint {
+  std::string address;
+  std::uint16_t port = 0;
+};
+
+struct LinkConfig {
+  /// Local IPv4 address and UDP port to receive on. Port 0 lets the kernel pick (tests).
+  std::string bind_address = "0.0.0.0";
+  std::uint16_t bind_port = 0;
+  /// Where this side sends. An empty address replies to the source of the newest
+  /// accepted datagram (what a slave does when the master's address is not fixed).
+  std::string dest_address;
+  std::uint16_t dest_port = 0;
+  /// Sources accepted; anything else is refused as kPeer before it is decoded. Empty:
+  /// any source (allowed only for the binary codec).
+  std::vector<PeerEndpoint> allowed_peers;
+
+  WireCodec codec = WireCodec::kBinary;
+  /// kKeyFile needs key_file; kNone must be chosen explicitly and logs a warning.
+  AuthMode auth = AuthMode::kKeyFile;
+  std::string key_file;
+  /// The text codec has no authentication, session or sequence: it must be asked for.
+  bool insecure_text = false;
+  TextCodecConfig text{};
+
+  /// The link thread's longest sleep in poll(): how long an item pushed into the tx ring
+  /// may wait before it is sent, and how soon stop() is noticed. 100 µs keeps the send
+  /// well inside one 1 ms cycle (DESIGN.md §6).
+  std::int64_t poll_timeout_us = 100;
+  /// Kernel receive buffer (SO_RCVBUF, forced as root); 0 keeps the kernel's default.
+  std::int32_t rcvbuf_bytes = 1 << 20;
+  /// Histograms of the rx age at consumption and of the round-trip time (master): bins
+  /// of histogram_bin_ns up to *_max_ns, larger values count as overflow.
+  std::int64_t rx_age_histogram_max_ns = 50 * rt::kNsPerMs;
+  std::int64_t rtt_histogram_max_ns = 50 * rt::kNsPerMs;
+  std::int64_t histogram_bin_ns = rt::kNsPerUs;
+};
+
+/// Every problem of the config, one sentence each naming the field; empty when valid.
+/// It checks the config's own consistency; the key file and the bind are checked when
+/// the link opens them.
+[[nodiscard]] std::vector<std::string> validate(const LinkConfig& config);
+
+/// What the link logs at start for a valid but weakened config (auth: none, text codec,
+/// no allow-list), one sentence each.
+[[nodiscard]] std::vector<std::string> startup_warnings(const LinkConfig& config);
+
+}  // namespace rtms::net

@@ -1,0 +1,91 @@
+#pragma once
+// The two messages rtms exchanges over UDP, as the programs see them (decoded, in SI
+// units), and the reasons a datagram can be refused. The byte layout is the codecs'
+// business (wire.hpp, text_codec.hpp); these structs are what crosses the rings between
+// the link thread and the rt thread, so they are trivially copyable and fixed-size.
+
+#include <array>
+#include <cstdint>
+#include <type_traits>
+
+#include "rtms/net/limits.hpp"
+#include "rtms/rt/supervisor.hpp"
+
+namespace rtms::net {
+
+/// A program's supervisor state as it travels on the wire. kUnknown is what a codec that
+/// carries no state (the text codec) reports; the others mirror rt::SupervisorState.
+enum class PeerState : std::uint8_t {
+  kUnknown = 0,
+  kBoot = 1,
+  kReady = 2,
+  kRunning = 3,
+  kHold = 4,
+  kFault = 5,
+  kStopping = 6,
+};
+inline constexpr std::uint8_t kPeerStateMax = 6;
+
+[[nodiscard]] PeerState to_peer_state(rt::SupervisorState state) noexcept;
+[[nodiscard]] const char* to_string(PeerState state) noexcept;
+
+/// Master → slave, every cycle: the Touch's joint angles and buttons.
+struct MasterSample {
+  std::array<double, kMasterJoints> joint_rad{};
+  std::uint8_t buttons = 0;  ///< bit i: button i pressed; every pattern is valid
+  PeerState state = PeerState::kUnknown;
+};
+
+/// What the slave echoes of the newest master sample its rt loop consumed, so the master
+/// can measure the round trip (now − master_sent_ns) and see the slave's share of it
+/// (feedback sent − slave_rx_ns). All zero before the slave has consumed a sample.
+struct Echo {
+  std::uint64_t master_session_id = 0;
+  std::uint64_t master_seq = 0;     ///< 0: no master sample consumed yet
+  std::int64_t master_sent_ns = 0;  ///< the master's send time (master's clock)
+  std::int64_t slave_rx_ns = 0;     ///< when the slave received it (slave's clock)
+};
+
+/// Slave → master, every cycle: the force to render and the slave's condition.
+struct SlaveFeedback {
+  std::array<double, kForceAxes> force_n{};                    ///< F_d in the master frame
+  bool has_master_torque = false;                              ///< master_torque_nm is meaningful
+  std::array<double, kMasterTorqueJoints> master_torque_nm{};  ///< τ_m on joints 1–3
+  std::array<double, kSlaveJoints> joint_rad{};                ///< slave q
+  Echo echo{};
+  PeerState state = PeerState::kUnknown;
+};
+
+/// The packet header's per-datagram fields.
+struct PacketMeta {
+  std::uint64_t session_id = 0;  ///< random per sender start, never 0
+  std::uint64_t seq = 0;         ///< 1, 2, 3, … within a session
+  std::int64_t sent_ns = 0;      ///< sender's monotonic clock when it produced the message
+};
+
+/// Why a datagram was refused. Every refused datagram is counted under exactly one.
+enum class RejectReason : std::uint8_t {
+  kNone = 0,   ///< accepted
+  kSize,       ///< not the exact size of its message type (or empty, or too long)
+  kMagic,      ///< does not start with "RTMS"
+  kVersion,    ///< protocol version this build does not speak
+  kType,       ///< not the message type this side receives
+  kTag,        ///< authentication tag does not match (wrong key, altered, unsigned)
+  kFlags,      ///< unknown flag bit, or a reserved or absent field not zero
+  kNonFinite,  ///< NaN or ±Inf in a value
+  kRange,      ///< a value outside its physical range (limits.hpp) or an invalid id
+  kOld,        ///< sequence older than the newest accepted, or a retired session
+  kDuplicate,  ///< sequence already accepted
+  kPeer,       ///< source address or port not on the allow-list
+  kSyntax,     ///< text codec: not a list of the expected count of decimal numbers
+};
+inline constexpr std::size_t kRejectReasonCount = 13;
+
+/// Short name for counters and logs, e.g. "non_finite".
+[[nodiscard]] const char* to_string(RejectReason reason) noexcept;
+
+static_assert(std::is_trivially_copyable_v<MasterSample>);
+static_assert(std::is_trivially_copyable_v<SlaveFeedback>);
+static_assert(std::is_trivially_copyable_v<PacketMeta>);
+
+}  // namespace rtms::net

@@ -1,0 +1,229 @@
+#include "rtms/net/wire.hpp"
+
+#include <cmath>
+#include <cstring>
+
+#include "little_endian.hpp"
+
+namespace rtms::net {
+
+namespace {
+
+// Header offsets (README "UDP link").
+constexpr std::size_t kOffMagic = 0;
+constexpr std::size_t kOffVersion = 4;
+constexpr std::size_t kOffType = 5;
+constexpr std::size_t kOffFlags = 6;
+constexpr std::size_t kOffSession = 8;
+constexpr std::size_t kOffSeq = 16;
+constexpr std::size_t kOffSentNs = 24;
+static_assert(kOffSentNs + 8 == kHeaderBytes);
+
+// MasterSample payload.
+constexpr std::size_t kOffMJoints = 32;
+constexpr std::size_t kOffMButtons = kOffMJoints + 8 * kMasterJoints;  // 80
+constexpr std::size_t kOffMState = kOffMButtons + 1;                   // 81
+constexpr std::size_t kOffMReserved = kOffMState + 1;                  // 82
+constexpr std::size_t kOffMTag = 88;
+static_assert(kOffMTag + kTagBytes == kMasterSampleBytes);
+
+// SlaveFeedback payload.
+constexpr std::size_t kOffFForce = 32;
+constexpr std::size_t kOffFTorque = kOffFForce + 8 * kForceAxes;            // 56
+constexpr std::size_t kOffFJoints = kOffFTorque + 8 * kMasterTorqueJoints;  // 80
+constexpr std::size_t kOffFEchoSession = kOffFJoints + 8 * kSlaveJoints;    // 128
+constexpr std::size_t kOffFEchoSeq = kOffFEchoSession + 8;                  // 136
+constexpr std::size_t kOffFEchoSent = kOffFEchoSeq + 8;                     // 144
+constexpr std::size_t kOffFEchoRx = kOffFEchoSent + 8;                      // 152
+constexpr std::size_t kOffFState = kOffFEchoRx + 8;                         // 160
+constexpr std::size_t kOffFReserved = kOffFState + 1;                       // 161
+constexpr std::size_t kOffFTag = 168;
+static_assert(kOffFTag + kTagBytes == kSlaveFeedbackBytes);
+
+constexpr std::uint16_t kKnownFlags[] = {0, kFlagMasterTorque};  // by MessageType - 1
+
+void put_header(std::uint8_t* p, MessageType type, std::uint16_t flags,
+                const PacketMeta& meta) noexcept {
+  std::memcpy(p + kOffMagic, kMagic, sizeof kMagic);
+  p[kOffVersion] = kProtocolVersion;
+  p[kOffType] = static_cast<std::uint8_t>(type);
+  le::put_u16(p + kOffFlags, flags);
+  le::put_u64(p + kOffSession, meta.session_id);
+  le::put_u64(p + kOffSeq, meta.seq);
+  le::put_i64(p + kOffSentNs, meta.sent_ns);
+}
+
+void put_tag(std::uint8_t* p, std::size_t tag_offset, const Authenticator* auth) noexcept {
+  std::span<std::uint8_t, kTagBytes> tag(p + tag_offset, kTagBytes);
+  if (auth != nullptr) {
+    auth->sign({p, tag_offset}, tag);
+  } else {
+    std::memset(tag.data(), 0, kTagBytes);
+  }
+}
+
+template <std::size_t N>
+void put_f64s(std::uint8_t* p, const std::array<double, N>& v) noexcept {
+  for (std::size_t i = 0; i < N; ++i) le::put_f64(p + 8 * i, v[i]);
+}
+
+template <std::size_t N>
+void get_f64s(const std::uint8_t* p, std::array<double, N>& v) noexcept {
+  for (std::size_t i = 0; i < N; ++i) v[i] = le::get_f64(p + 8 * i);
+}
+
+bool all_zero(const std::uint8_t* p, std::size_t n) noexcept {
+  std::uint8_t acc = 0;
+  for (std::size_t i = 0; i < n; ++i) acc |= p[i];
+  return acc == 0;
+}
+
+template <std::size_t N>
+bool all_finite(const std::array<double, N>& v) noexcept {
+  for (double x : v) {
+    if (!std::isfinite(x)) return false;
+  }
+  return true;
+}
+
+template <std::size_t N>
+bool all_within(const std::array<double, N>& v, double max_abs) noexcept {
+  for (double x : v) {
+    if (!(std::fabs(x) <= max_abs)) return false;
+  }
+  return true;
+}
+
+/// The checks shared by both message types, up to and including the tag. On kNone,
+/// meta is filled and *flags holds the header's flags.
+RejectReason check_frame(std::span<const std::uint8_t> in, MessageType want, std::size_t want_size,
+                         const Authenticator* auth, PacketMeta& meta,
+                         std::uint16_t& flags) noexcept {
+  if (in.size() < kHeaderBytes) return RejectReason::kSize;
+  const std::uint8_t* p = in.data();
+  if (std::memcmp(p + kOffMagic, kMagic, sizeof kMagic) != 0) return RejectReason::kMagic;
+  if (p[kOffVersion] != kProtocolVersion) return RejectReason::kVersion;
+  if (p[kOffType] != static_cast<std::uint8_t>(want)) return RejectReason::kType;
+  if (in.size() != want_size) return RejectReason::kSize;
+  const std::size_t tag_offset = want_size - kTagBytes;
+  if (auth != nullptr && !auth->verify({p, tag_offset}, std::span<const std::uint8_t, kTagBytes>(
+                                                            p + tag_offset, kTagBytes))) {
+    return RejectReason::kTag;
+  }
+  flags = le::get_u16(p + kOffFlags);
+  if ((flags & ~kKnownFlags[static_cast<std::size_t>(want) - 1]) != 0) {
+    return RejectReason::kFlags;
+  }
+  meta.session_id = le::get_u64(p + kOffSession);
+  meta.seq = le::get_u64(p + kOffSeq);
+  meta.sent_ns = le::get_i64(p + kOffSentNs);
+  return RejectReason::kNone;
+}
+
+/// Header values that no sender produces: session 0 is "none" in an echo, sequences
+/// start at 1, and a monotonic clock is never negative.
+bool meta_in_range(const PacketMeta& meta) noexcept {
+  return meta.session_id != 0 && meta.seq != 0 && meta.sent_ns >= 0;
+}
+
+}  // namespace
+
+std::size_t encode(const PacketMeta& meta, const MasterSample& msg, const Authenticator* auth,
+                   std::span<std::uint8_t> out) noexcept {
+  if (out.size() < kMasterSampleBytes) return 0;
+  std::uint8_t* p = out.data();
+  put_header(p, MessageType::kMasterSample, 0, meta);
+  put_f64s(p + kOffMJoints, msg.joint_rad);
+  p[kOffMButtons] = msg.buttons;
+  p[kOffMState] = static_cast<std::uint8_t>(msg.state);
+  std::memset(p + kOffMReserved, 0, kOffMTag - kOffMReserved);
+  put_tag(p, kOffMTag, auth);
+  return kMasterSampleBytes;
+}
+
+std::size_t encode(const PacketMeta& meta, const SlaveFeedback& msg, const Authenticator* auth,
+                   std::span<std::uint8_t> out) noexcept {
+  if (out.size() < kSlaveFeedbackBytes) return 0;
+  std::uint8_t* p = out.data();
+  put_header(p, MessageType::kSlaveFeedback, msg.has_master_torque ? kFlagMasterTorque : 0, meta);
+  put_f64s(p + kOffFForce, msg.force_n);
+  if (msg.has_master_torque) {
+    put_f64s(p + kOffFTorque, msg.master_torque_nm);
+  } else {
+    std::memset(p + kOffFTorque, 0, 8 * kMasterTorqueJoints);
+  }
+  put_f64s(p + kOffFJoints, msg.joint_rad);
+  le::put_u64(p + kOffFEchoSession, msg.echo.master_session_id);
+  le::put_u64(p + kOffFEchoSeq, msg.echo.master_seq);
+  le::put_i64(p + kOffFEchoSent, msg.echo.master_sent_ns);
+  le::put_i64(p + kOffFEchoRx, msg.echo.slave_rx_ns);
+  p[kOffFState] = static_cast<std::uint8_t>(msg.state);
+  std::memset(p + kOffFReserved, 0, kOffFTag - kOffFReserved);
+  put_tag(p, kOffFTag, auth);
+  return kSlaveFeedbackBytes;
+}
+
+RejectReason decode(std::span<const std::uint8_t> in, const Authenticator* auth, PacketMeta& meta,
+                    MasterSample& msg) noexcept {
+  std::uint16_t flags = 0;
+  const RejectReason frame =
+      check_frame(in, MessageType::kMasterSample, kMasterSampleBytes, auth, meta, flags);
+  if (frame != RejectReason::kNone) return frame;
+  const std::uint8_t* p = in.data();
+  if (!all_zero(p + kOffMReserved, kOffMTag - kOffMReserved)) return RejectReason::kFlags;
+
+  get_f64s(p + kOffMJoints, msg.joint_rad);
+  msg.buttons = p[kOffMButtons];
+  const std::uint8_t state = p[kOffMState];
+  if (!all_finite(msg.joint_rad)) return RejectReason::kNonFinite;
+  if (!meta_in_range(meta) || state > kPeerStateMax ||
+      !all_within(msg.joint_rad, kMaxMasterJointAbsRad)) {
+    return RejectReason::kRange;
+  }
+  msg.state = static_cast<PeerState>(state);
+  return RejectReason::kNone;
+}
+
+RejectReason decode(std::span<const std::uint8_t> in, const Authenticator* auth, PacketMeta& meta,
+                    SlaveFeedback& msg) noexcept {
+  std::uint16_t flags = 0;
+  const RejectReason frame =
+      check_frame(in, MessageType::kSlaveFeedback, kSlaveFeedbackBytes, auth, meta, flags);
+  if (frame != RejectReason::kNone) return frame;
+  const std::uint8_t* p = in.data();
+  if (!all_zero(p + kOffFReserved, kOffFTag - kOffFReserved)) return RejectReason::kFlags;
+  msg.has_master_torque = (flags & kFlagMasterTorque) != 0;
+  // An absent τ_m must be all-zero bytes, so the encoding of a message is unique.
+  if (!msg.has_master_torque && !all_zero(p + kOffFTorque, 8 * kMasterTorqueJoints)) {
+    return RejectReason::kFlags;
+  }
+
+  get_f64s(p + kOffFForce, msg.force_n);
+  get_f64s(p + kOffFTorque, msg.master_torque_nm);
+  get_f64s(p + kOffFJoints, msg.joint_rad);
+  msg.echo.master_session_id = le::get_u64(p + kOffFEchoSession);
+  msg.echo.master_seq = le::get_u64(p + kOffFEchoSeq);
+  msg.echo.master_sent_ns = le::get_i64(p + kOffFEchoSent);
+  msg.echo.slave_rx_ns = le::get_i64(p + kOffFEchoRx);
+  const std::uint8_t state = p[kOffFState];
+
+  if (!all_finite(msg.force_n) || !all_finite(msg.master_torque_nm) || !all_finite(msg.joint_rad)) {
+    return RejectReason::kNonFinite;
+  }
+  const Echo& e = msg.echo;
+  // No echo yet means every echo field is zero; a real echo names a session and a
+  // sequence number, and both of its times come from monotonic clocks.
+  const bool echo_ok =
+      e.master_seq == 0 ? e.master_session_id == 0 && e.master_sent_ns == 0 && e.slave_rx_ns == 0
+                        : e.master_session_id != 0 && e.master_sent_ns >= 0 && e.slave_rx_ns >= 0;
+  if (!meta_in_range(meta) || !echo_ok || state > kPeerStateMax ||
+      !all_within(msg.force_n, kMaxForceAbsN) ||
+      !all_within(msg.master_torque_nm, kMaxMasterTorqueAbsNm) ||
+      !all_within(msg.joint_rad, kMaxSlaveJointAbsRad)) {
+    return RejectReason::kRange;
+  }
+  msg.state = static_cast<PeerState>(state);
+  return RejectReason::kNone;
+}
+
+}  // namespace rtms::net

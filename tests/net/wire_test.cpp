@@ -1,0 +1,354 @@
+// Binary v1: the byte layout the README documents, round trips of both messages, and
+// every rejection reason the decoder has, each triggered by one crafted packet.
+
+#include "rtms/net/wire.hpp"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "little_endian_reader.hpp"
+#include "net_test_support.hpp"
+
+namespace rtms::net {
+namespace {
+
+using Packet = std::vector<std::uint8_t>;
+
+PacketMeta meta(std::uint64_t seq = 7) { return {0x1122334455667788ull, seq, 123'456'789}; }
+
+MasterSample master_sample() {
+  MasterSample m;
+  m.joint_rad = {0.1, -0.2, 0.3, -0.4, 0.5, -0.6};
+  m.buttons = 0b10;
+  m.state = PeerState::kRunning;
+  return m;
+}
+
+SlaveFeedback feedback(bool torque = true) {
+  SlaveFeedback f;
+  f.force_n = {1.5, -2.25, 3.0};
+  f.has_master_torque = torque;
+  if (torque) f.master_torque_nm = {0.125, -0.25, 0.5};
+  f.joint_rad = {0.01, 0.02, -0.03, 0.04, -0.05, 0.06};
+  f.echo = {0xAABBCCDDEEFF0011ull, 41, 1'000'000, 2'000'000};
+  f.state = PeerState::kHold;
+  return f;
+}
+
+class Wire : public ::testing::Test {
+ protected:
+  Key key_{test::key_bytes()};
+  Authenticator auth_{key_};
+  Key other_key_{test::key_bytes(1)};
+  Authenticator other_auth_{other_key_};
+
+  template <typename T>
+  Packet encoded(const T& msg, const PacketMeta& m = meta(), const Authenticator* a = nullptr) {
+    Packet p(kPacketBytes<T>);
+    EXPECT_EQ(encode(m, msg, a == nullptr ? &auth_ : a, p), p.size());
+    return p;
+  }
+  /// Re-signs a packet after a test changed its content, so only that change is seen.
+  void resign(Packet& p) {
+    auth_.sign({p.data(), p.size() - kTagBytes},
+               std::span<std::uint8_t, kTagBytes>(p.data() + p.size() - kTagBytes, kTagBytes));
+  }
+  RejectReason decode_master(const Packet& p) {
+    PacketMeta m;
+    MasterSample s;
+    return decode(p, &auth_, m, s);
+  }
+  RejectReason decode_feedback(const Packet& p) {
+    PacketMeta m;
+    SlaveFeedback f;
+    return decode(p, &auth_, m, f);
+  }
+};
+
+TEST_F(Wire, MasterSampleLayoutIsTheDocumentedOne) {
+  const Packet p = encoded(master_sample());
+  ASSERT_EQ(p.size(), 120u);
+  EXPECT_EQ(std::memcmp(p.data(), "RTMS", 4), 0);
+  EXPECT_EQ(p[4], 1);  // version
+  EXPECT_EQ(p[5], 1);  // type: master sample
+  EXPECT_EQ(test::le_u16(p, 6), 0);
+  EXPECT_EQ(test::le_u64(p, 8), 0x1122334455667788ull);
+  EXPECT_EQ(p[8], 0x88);  // little-endian: least significant byte first
+  EXPECT_EQ(test::le_u64(p, 16), 7u);
+  EXPECT_EQ(test::le_u64(p, 24), 123'456'789u);
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(test::le_f64(p, 32 + 8 * i), master_sample().joint_rad[i]) << i;
+  }
+  EXPECT_EQ(p[80], 0b10);  // buttons
+  EXPECT_EQ(p[81], 3);     // RUNNING
+  for (std::size_t i = 82; i < 88; ++i) EXPECT_EQ(p[i], 0) << i;
+  std::array<std::uint8_t, kTagBytes> tag{};
+  auth_.sign({p.data(), 88}, tag);
+  EXPECT_EQ(std::memcmp(p.data() + 88, tag.data(), kTagBytes), 0);
+}
+
+TEST_F(Wire, SlaveFeedbackLayoutIsTheDocumentedOne) {
+  const Packet p = encoded(feedback());
+  ASSERT_EQ(p.size(), 200u);
+  EXPECT_EQ(p[5], 2);
+  EXPECT_EQ(test::le_u16(p, 6), 1);  // τ_m present
+  EXPECT_EQ(test::le_f64(p, 32), 1.5);
+  EXPECT_EQ(test::le_f64(p, 40), -2.25);
+  EXPECT_EQ(test::le_f64(p, 48), 3.0);
+  EXPECT_EQ(test::le_f64(p, 56), 0.125);
+  EXPECT_EQ(test::le_f64(p, 72), 0.5);
+  EXPECT_EQ(test::le_f64(p, 80), 0.01);
+  EXPECT_EQ(test::le_f64(p, 120), 0.06);
+  EXPECT_EQ(test::le_u64(p, 128), 0xAABBCCDDEEFF0011ull);
+  EXPECT_EQ(test::le_u64(p, 136), 41u);
+  EXPECT_EQ(test::le_u64(p, 144), 1'000'000u);
+  EXPECT_EQ(test::le_u64(p, 152), 2'000'000u);
+  EXPECT_EQ(p[160], 4);  // HOLD
+  for (std::size_t i = 161; i < 168; ++i) EXPECT_EQ(p[i], 0) << i;
+  std::array<std::uint8_t, kTagBytes> tag{};
+  auth_.sign({p.data(), 168}, tag);
+  EXPECT_EQ(std::memcmp(p.data() + 168, tag.data(), kTagBytes), 0);
+
+  const Packet without = encoded(feedback(false));
+  EXPECT_EQ(test::le_u16(without, 6), 0);
+  for (std::size_t i = 56; i < 80; ++i) EXPECT_EQ(without[i], 0) << i;
+}
+
+TEST_F(Wire, AuthNoneWritesAZeroTagAndSkipsTheCheck) {
+  Packet p(kMasterSampleBytes);
+  ASSERT_EQ(encode(meta(), master_sample(), nullptr, p), kMasterSampleBytes);
+  for (std::size_t i = 88; i < 120; ++i) EXPECT_EQ(p[i], 0);
+  PacketMeta m;
+  MasterSample s;
+  EXPECT_EQ(decode(p, nullptr, m, s), RejectReason::kNone);
+  // The same packet at a receiver that holds a key is unsigned, so refused.
+  EXPECT_EQ(decode(p, &auth_, m, s), RejectReason::kTag);
+}
+
+TEST_F(Wire, EncoderRefusesABufferTooSmall) {
+  std::array<std::uint8_t, kMasterSampleBytes - 1> small{};
+  EXPECT_EQ(encode(meta(), master_sample(), &auth_, small), 0u);
+  std::array<std::uint8_t, kSlaveFeedbackBytes - 1> small2{};
+  EXPECT_EQ(encode(meta(), feedback(), &auth_, small2), 0u);
+}
+
+TEST_F(Wire, RoundTripsOfSeededRandomMessagesAreExact) {
+  std::mt19937_64 rng(20240605);
+  std::uniform_real_distribution<double> angle(-kMaxMasterJointAbsRad, kMaxMasterJointAbsRad);
+  std::uniform_real_distribution<double> q(-kMaxSlaveJointAbsRad, kMaxSlaveJointAbsRad);
+  std::uniform_real_distribution<double> force(-kMaxForceAbsN, kMaxForceAbsN);
+  std::uniform_real_distribution<double> torque(-kMaxMasterTorqueAbsNm, kMaxMasterTorqueAbsNm);
+  for (int k = 0; k < 20'000; ++k) {
+    const PacketMeta pm{rng() | 1, (rng() >> 1) | 1, static_cast<std::int64_t>(rng() >> 1)};
+    MasterSample m;
+    for (double& a : m.joint_rad) a = angle(rng);
+    m.buttons = static_cast<std::uint8_t>(rng());
+    m.state = static_cast<PeerState>(rng() % (kPeerStateMax + 1));
+    PacketMeta got_meta;
+    MasterSample got;
+    ASSERT_EQ(decode(encoded(m, pm), &auth_, got_meta, got), RejectReason::kNone);
+    EXPECT_EQ(got_meta.session_id, pm.session_id);
+    EXPECT_EQ(got_meta.seq, pm.seq);
+    EXPECT_EQ(got_meta.sent_ns, pm.sent_ns);
+    EXPECT_EQ(got.joint_rad, m.joint_rad);
+    EXPECT_EQ(got.buttons, m.buttons);
+    EXPECT_EQ(got.state, m.state);
+
+    SlaveFeedback f;
+    for (double& x : f.force_n) x = force(rng);
+    f.has_master_torque = (rng() & 1) != 0;
+    if (f.has_master_torque) {
+      for (double& x : f.master_torque_nm) x = torque(rng);
+    }
+    for (double& x : f.joint_rad) x = q(rng);
+    if ((rng() & 3) != 0) {
+      f.echo = {rng() | 1, (rng() >> 1) | 1, static_cast<std::int64_t>(rng() >> 1),
+                static_cast<std::int64_t>(rng() >> 1)};
+    }
+    f.state = static_cast<PeerState>(rng() % (kPeerStateMax + 1));
+    SlaveFeedback got_f;
+    ASSERT_EQ(decode(encoded(f, pm), &auth_, got_meta, got_f), RejectReason::kNone);
+    EXPECT_EQ(got_f.force_n, f.force_n);
+    EXPECT_EQ(got_f.has_master_torque, f.has_master_torque);
+    EXPECT_EQ(got_f.master_torque_nm, f.master_torque_nm);
+    EXPECT_EQ(got_f.joint_rad, f.joint_rad);
+    EXPECT_EQ(got_f.echo.master_session_id, f.echo.master_session_id);
+    EXPECT_EQ(got_f.echo.master_seq, f.echo.master_seq);
+    EXPECT_EQ(got_f.echo.master_sent_ns, f.echo.master_sent_ns);
+    EXPECT_EQ(got_f.echo.slave_rx_ns, f.echo.slave_rx_ns);
+    EXPECT_EQ(got_f.state, f.state);
+  }
+}
+
+TEST_F(Wire, ValuesAtTheirRangeLimitsAreAccepted) {
+  MasterSample m = master_sample();
+  m.joint_rad[0] = kMaxMasterJointAbsRad;
+  m.joint_rad[5] = -kMaxMasterJointAbsRad;
+  EXPECT_EQ(decode_master(encoded(m)), RejectReason::kNone);
+  SlaveFeedback f = feedback();
+  f.force_n = {kMaxForceAbsN, -kMaxForceAbsN, 0.0};
+  f.master_torque_nm = {kMaxMasterTorqueAbsNm, 0.0, -kMaxMasterTorqueAbsNm};
+  f.joint_rad[2] = -kMaxSlaveJointAbsRad;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kNone);
+}
+
+// ---- every rejection reason ------------------------------------------------------------
+
+TEST_F(Wire, SizeShortLongAndEmptyAreRefused) {
+  const Packet good = encoded(master_sample());
+  for (std::size_t n : {std::size_t{0}, std::size_t{1}, kHeaderBytes - 1}) {
+    EXPECT_EQ(decode_master(Packet(good.begin(), good.begin() + static_cast<long>(n))),
+              RejectReason::kSize)
+        << n;
+  }
+  // A valid header but truncated payload or extra bytes: the size names the problem.
+  EXPECT_EQ(decode_master(Packet(good.begin(), good.end() - 1)), RejectReason::kSize);
+  Packet longer = good;
+  longer.push_back(0);
+  EXPECT_EQ(decode_master(longer), RejectReason::kSize);
+  const Packet fb = encoded(feedback());
+  EXPECT_EQ(decode_feedback(Packet(fb.begin(), fb.begin() + kMasterSampleBytes)),
+            RejectReason::kSize);
+}
+
+TEST_F(Wire, MagicVersionAndTypeAreChecked) {
+  Packet p = encoded(master_sample());
+  p[0] = 'X';
+  EXPECT_EQ(decode_master(p), RejectReason::kMagic);
+  p = encoded(master_sample());
+  p[3] = 'T';
+  EXPECT_EQ(decode_master(p), RejectReason::kMagic);
+  p = encoded(master_sample());
+  p[4] = 2;
+  EXPECT_EQ(decode_master(p), RejectReason::kVersion);
+  p[4] = 0;
+  EXPECT_EQ(decode_master(p), RejectReason::kVersion);
+  // The other side's message, or an unknown type, is not for this receiver.
+  EXPECT_EQ(decode_master(encoded(feedback())), RejectReason::kType);
+  EXPECT_EQ(decode_feedback(encoded(master_sample())), RejectReason::kType);
+  p = encoded(master_sample());
+  p[5] = 9;
+  EXPECT_EQ(decode_master(p), RejectReason::kType);
+}
+
+TEST_F(Wire, AnyChangedBitOrAWrongKeyFailsTheTag) {
+  const Packet good = encoded(master_sample());
+  // Every bit of the signed bytes and of the tag.
+  for (std::size_t byte = 0; byte < good.size(); ++byte) {
+    if (byte < 6) continue;  // magic, version, type: refused before the tag
+    for (int bit = 0; bit < 8; ++bit) {
+      Packet p = good;
+      p[byte] ^= static_cast<std::uint8_t>(1u << bit);
+      ASSERT_EQ(decode_master(p), RejectReason::kTag) << "byte " << byte << " bit " << bit;
+    }
+  }
+  EXPECT_EQ(decode_master(encoded(master_sample(), meta(), &other_auth_)), RejectReason::kTag);
+  EXPECT_EQ(decode_feedback(encoded(feedback(), meta(), &other_auth_)), RejectReason::kTag);
+}
+
+TEST_F(Wire, UnknownFlagsAndNonZeroReservedBytesAreRefused) {
+  Packet p = encoded(master_sample());
+  test::set_le_u16(p, 6, kFlagMasterTorque);  // τ_m means nothing in a master sample
+  resign(p);
+  EXPECT_EQ(decode_master(p), RejectReason::kFlags);
+  p = encoded(master_sample());
+  p[85] = 1;
+  resign(p);
+  EXPECT_EQ(decode_master(p), RejectReason::kFlags);
+
+  p = encoded(feedback());
+  test::set_le_u16(p, 6, 0x8001);
+  resign(p);
+  EXPECT_EQ(decode_feedback(p), RejectReason::kFlags);
+  p = encoded(feedback());
+  p[167] = 0x40;
+  resign(p);
+  EXPECT_EQ(decode_feedback(p), RejectReason::kFlags);
+  // τ_m bytes present while the flag says absent.
+  p = encoded(feedback(false));
+  p[60] = 1;
+  resign(p);
+  EXPECT_EQ(decode_feedback(p), RejectReason::kFlags);
+}
+
+TEST_F(Wire, NaNAndInfinityInAnyValueAreRefused) {
+  const double bad[] = {std::numeric_limits<double>::quiet_NaN(),
+                        std::numeric_limits<double>::infinity(),
+                        -std::numeric_limits<double>::infinity()};
+  for (double b : bad) {
+    for (std::size_t i = 0; i < kMasterJoints; ++i) {
+      MasterSample m = master_sample();
+      m.joint_rad[i] = b;
+      EXPECT_EQ(decode_master(encoded(m)), RejectReason::kNonFinite) << i;
+    }
+    for (std::size_t i = 0; i < kForceAxes; ++i) {
+      SlaveFeedback f = feedback();
+      f.force_n[i] = b;
+      EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kNonFinite) << i;
+      f = feedback();
+      f.master_torque_nm[i] = b;
+      EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kNonFinite) << i;
+    }
+    for (std::size_t i = 0; i < kSlaveJoints; ++i) {
+      SlaveFeedback f = feedback();
+      f.joint_rad[i] = b;
+      EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kNonFinite) << i;
+    }
+  }
+}
+
+TEST_F(Wire, ValuesOutsideTheirPhysicalRangeAreRefused) {
+  const double eps = 1e-9;
+  for (std::size_t i = 0; i < kMasterJoints; ++i) {
+    MasterSample m = master_sample();
+    m.joint_rad[i] = (i % 2 == 0 ? 1 : -1) * (kMaxMasterJointAbsRad + eps);
+    EXPECT_EQ(decode_master(encoded(m)), RejectReason::kRange) << i;
+  }
+  MasterSample m = master_sample();
+  m.state = static_cast<PeerState>(kPeerStateMax + 1);
+  EXPECT_EQ(decode_master(encoded(m)), RejectReason::kRange);
+  EXPECT_EQ(decode_master(encoded(master_sample(), {0, 1, 0})), RejectReason::kRange);  // session 0
+  EXPECT_EQ(decode_master(encoded(master_sample(), {5, 0, 0})), RejectReason::kRange);  // seq 0
+  EXPECT_EQ(decode_master(encoded(master_sample(), {5, 1, -1})), RejectReason::kRange);
+
+  SlaveFeedback f = feedback();
+  f.force_n[1] = kMaxForceAbsN + eps;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+  f = feedback();
+  f.master_torque_nm[2] = -kMaxMasterTorqueAbsNm - eps;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+  f = feedback();
+  f.joint_rad[3] = kMaxSlaveJointAbsRad + eps;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+  f = feedback();
+  f.state = static_cast<PeerState>(200);
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+  // Echo: either all zero (none yet) or a session, a sequence and non-negative times.
+  f = feedback();
+  f.echo = {};
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kNone);
+  f.echo.master_sent_ns = 5;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+  f = feedback();
+  f.echo.master_session_id = 0;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+  f = feedback();
+  f.echo.slave_rx_ns = -1;
+  EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+}
+
+TEST_F(Wire, RejectionNamesEveryReasonString) {
+  for (std::size_t i = 0; i < kRejectReasonCount; ++i) {
+    EXPECT_STRNE(to_string(static_cast<RejectReason>(i)), "?") << i;
+  }
+}
+
+}  // namespace
+}  // namespace rtms::net
