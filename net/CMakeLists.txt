@@ -7,7 +7,9 @@ pkg_check_modules(rtms_sodium REQUIRED IMPORTED_TARGET GLOBAL libsodium)
 
 add_library(rtms_net
   src/auth.cpp
+  src/link.cpp
   src/link_config.cpp
+  src/link_stats.cpp
   src/messages.cpp
   src/sequence.cpp
   src/text_codec.cpp

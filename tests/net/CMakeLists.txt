@@ -7,3 +7,13 @@ rtms_add_test(net_tests
     text_codec_test.cpp
     wire_test.cpp
   LIBS rtms::net PkgConfig::rtms_sodium)
+
+# Real sockets on 127.0.0.1 and the link thread: the TSan run takes these (label
+# "threaded"). The proxy test streams for 5.5 s; the flood sends 100,000+ datagrams.
+rtms_add_test(net_threaded_tests
+  SOURCES
+    flood_test.cpp
+    link_test.cpp
+    proxy_test.cpp
+  LIBS rtms::net
+  LABELS threaded)

@@ -1,0 +1,231 @@
+#pragma once
+// The UDP link: one non-rt thread owns the socket; the rt thread only touches two SPSC
+// rings (DESIGN.md §3).
+//
+//   link thread:  poll(timeout) → recv → allow-list → decode → sequence → rx ring
+//                 tx ring → stamp session → encode (+ tag) → sendto
+//   rt thread:    poll_newest(): drain the rx ring, keep the newest, record its age
+//                 send(): stamp sequence and time, push into the tx ring
+//
+// The same class serves both programs: MasterLink sends MasterSample and receives
+// SlaveFeedback, SlaveLink the reverse. The slave's send() fills the feedback's echo from
+// the newest sample poll_newest() returned, and the master's poll_newest() turns each
+// new echo of its own session into a round-trip time (now − echoed send time, so the
+// RTT includes both links, both rings and the slave's wait for its cycle).
+//
+// The rt loop, each cycle (slave shown):
+//
+//   rtms::net::Received<rtms::net::MasterSample> in;
+//   if (link.poll_newest(in)) supervisor.note_input(in.rx_ns);  // its age drives HOLD
+//   supervisor.update(clock.now_ns());
+//   ... control step on in.message ...
+//   link.send(feedback);
+//
+// Time comes from the Clock given at construction: the link thread stamps each accepted
+// datagram with clock.now_ns() (rx_ns), and the rt side measures ages and stamps sends on
+// the same clock, so a VirtualClock makes the whole path deterministic in tests.
+
+#include <array>
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <type_traits>
+#include <vector>
+
+#include "rtms/net/auth.hpp"
+#include "rtms/net/link_config.hpp"
+#include "rtms/net/link_stats.hpp"
+#include "rtms/net/messages.hpp"
+#include "rtms/net/sequence.hpp"
+#include "rtms/rt/clock.hpp"
+#include "rtms/rt/spsc_ring.hpp"
+#include "rtms/rt/timing_histogram.hpp"
+
+namespace rtms::net {
+
+/// An accepted message as the rt thread receives it.
+template <typename T>
+struct Received {
+  T message{};
+  PacketMeta meta{};       ///< text codec: session 0, seq = arrival count, sent_ns = rx_ns
+  std::int64_t rx_ns = 0;  ///< when the link thread received it, on the link's Clock
+};
+
+/// An IPv4 endpoint in network byte order (what the socket calls use).
+struct Ipv4Endpoint {
+  std::uint32_t address_be = 0;
+  std::uint16_t port_be = 0;  ///< 0 in an allow-list entry: any port
+};
+
+template <typename Tx, typename Rx>
+class BasicLink {
+  static_assert((std::is_same_v<Tx, MasterSample> && std::is_same_v<Rx, SlaveFeedback>) ||
+                    (std::is_same_v<Tx, SlaveFeedback> && std::is_same_v<Rx, MasterSample>),
+                "BasicLink is MasterLink or SlaveLink");
+
+ public:
+  using TxMessage = Tx;
+  using RxMessage = Rx;
+  static constexpr bool kIsMaster = std::is_same_v<Tx, MasterSample>;
+  /// 256 cycles of slack at 1 kHz each way before a ring drops.
+  static constexpr std::size_t kRxRingCapacity = 256;
+  static constexpr std::size_t kTxRingCapacity = 256;
+
+  /// Validates the config (std::invalid_argument listing every problem), reads the key
+  /// file, opens and binds the socket (std::runtime_error naming the address and the
+  /// system's reason), draws the session id, and writes the startup warnings to stderr.
+  /// The thread starts with start(). Set-up code.
+  BasicLink(const LinkConfig& config, const rt::Clock& clock);
+  ~BasicLink();
+  BasicLink(const BasicLink&) = delete;
+  BasicLink& operator=(const BasicLink&) = delete;
+
+  /// Starts the link thread (once). Throws std::system_error if it cannot.
+  void start();
+  /// Stops and joins the link thread (within one poll timeout). Idempotent.
+  void stop() noexcept;
+
+  /// The bound port (the kernel's pick when bind_port is 0).
+  [[nodiscard]] std::uint16_t local_port() const noexcept { return local_port_; }
+  /// This side's session id, random per construction, never 0.
+  [[nodiscard]] std::uint64_t session_id() const noexcept { return session_id_; }
+  [[nodiscard]] const LinkConfig& config() const noexcept { return config_; }
+  [[nodiscard]] const std::vector<std::string>& warnings() const noexcept { return warnings_; }
+
+  // ---- rt thread -------------------------------------------------------------------
+
+  /// Stamps msg with the next sequence number and clock.now_ns() (and, on the slave,
+  /// the echo of the newest consumed master sample, replacing msg.echo) and pushes it
+  /// for the link thread. False when the tx ring is full: the item is dropped and its
+  /// sequence number is skipped, so the peer counts it as lost. rt-safe: noexcept, no
+  /// allocation, no lock, no system call but the clock.
+  bool send(const Tx& msg) noexcept {
+    TxItem item{msg, PacketMeta{session_id_, ++tx_seq_, clock_.now_ns()}};
+    if constexpr (!kIsMaster) item.message.echo = echo_;
+    return tx_ring_->try_push(item);
+  }
+
+  /// Drains the rx ring. If anything arrived since the last call, copies the newest into
+  /// out, records its age (now − rx_ns) and, on the master, the round trip of a new echo,
+  /// and returns true; otherwise leaves out alone and returns false. rt-safe: noexcept,
+  /// no allocation, no lock, no system call but the clock.
+  bool poll_newest(Received<Rx>& out) noexcept {
+    std::uint64_t n = 0;
+    while (rx_ring_->try_pop(out)) ++n;
+    if (n == 0) return false;
+    bump(rt_counters_.consumed, n);
+    bump(rt_counters_.superseded, n - 1);
+    const std::int64_t now_ns = clock_.now_ns();
+    rx_age_.record_ns(now_ns - out.rx_ns);
+    if constexpr (kIsMaster) {
+      record_rtt(out.message.echo, now_ns);
+    } else {
+      echo_ = Echo{out.meta.session_id, out.meta.seq, out.meta.sent_ns, out.rx_ns};
+    }
+    return true;
+  }
+
+  // ---- any thread ------------------------------------------------------------------
+
+  [[nodiscard]] LinkStats stats() const noexcept;
+  /// Age of the sample at consumption: now − rx_ns, written by the rt thread.
+  [[nodiscard]] const rt::TimingHistogram& rx_age_histogram() const noexcept { return rx_age_; }
+  /// Round-trip times from echoes (master only; stays empty on the slave).
+  [[nodiscard]] const rt::TimingHistogram& rtt_histogram() const noexcept { return rtt_; }
+  /// Stats and both histograms' count, p50, p99, p99.9 and max, for the programs'
+  /// summary. Not rt-safe (allocates).
+  [[nodiscard]] std::string summary() const;
+
+ private:
+  struct TxItem {
+    Tx message{};
+    PacketMeta meta{};
+  };
+  static_assert(std::is_trivially_copyable_v<TxItem>);
+  static_assert(std::is_trivially_copyable_v<Received<Rx>>);
+
+  using Counter = std::atomic<std::uint64_t>;
+  // Each counter has one writing thread: a load and a store, no locked instruction.
+  static void bump(Counter& c, std::uint64_t n = 1) noexcept {
+    c.store(c.load(std::memory_order_relaxed) + n, std::memory_order_relaxed);
+  }
+  static void put(Counter& c, std::uint64_t v) noexcept { c.store(v, std::memory_order_relaxed); }
+
+  void record_rtt(const Echo& echo, std::int64_t now_ns) noexcept {
+    // Only a new echo of this run's own samples is a round trip; an echo of an earlier
+    // master session, a repeat, or a time from the future (a faulty peer) is not.
+    if (echo.master_session_id != session_id_ || echo.master_seq <= last_rtt_seq_ ||
+        echo.master_seq > tx_seq_ || echo.master_sent_ns > now_ns) {
+      return;
+    }
+    last_rtt_seq_ = echo.master_seq;
+    rtt_.record_ns(now_ns - echo.master_sent_ns);
+  }
+
+  void run() noexcept;
+  void receive_ready() noexcept;
+  void handle_datagram(const std::uint8_t* data, std::size_t size, std::size_t wire_size,
+                       const Ipv4Endpoint& from, std::int64_t rx_ns) noexcept;
+  [[nodiscard]] RejectReason decode_datagram(const std::uint8_t* data, std::size_t size,
+                                             Received<Rx>& out) noexcept;
+  [[nodiscard]] bool peer_allowed(const Ipv4Endpoint& from) const noexcept;
+  void flush_tx() noexcept;
+
+  LinkConfig config_;
+  const rt::Clock& clock_;
+  std::vector<std::string> warnings_;
+  std::unique_ptr<Authenticator> auth_;  // null with auth: none
+  std::uint64_t session_id_ = 0;
+  int fd_ = -1;
+  std::uint16_t local_port_ = 0;
+  std::vector<Ipv4Endpoint> allowed_;
+  Ipv4Endpoint dest_{};
+  bool reply_to_sender_ = false;
+
+  // Link thread only.
+  SequenceTracker tracker_;
+  std::uint64_t text_seq_ = 0;
+  bool have_reply_dest_ = false;
+  Ipv4Endpoint reply_dest_{};
+
+  struct alignas(rt::kCacheLineBytes) LinkCounters {
+    Counter datagrams_received{0};
+    Counter accepted{0};
+    std::array<Counter, kRejectReasonCount> rejected{};
+    Counter lost{0};
+    Counter reordered{0};
+    Counter session_changes{0};
+    Counter kernel_drops{0};
+    Counter sent{0};
+    Counter send_errors{0};
+    Counter tx_no_destination{0};
+  } link_counters_;
+
+  // rt thread only (the counters are read by stats() from anywhere).
+  struct alignas(rt::kCacheLineBytes) RtCounters {
+    Counter consumed{0};
+    Counter superseded{0};
+  } rt_counters_;
+  std::uint64_t tx_seq_ = 0;
+  Echo echo_{};
+  std::uint64_t last_rtt_seq_ = 0;
+  rt::TimingHistogram rx_age_;
+  rt::TimingHistogram rtt_;
+
+  std::unique_ptr<rt::SpscRing<Received<Rx>, kRxRingCapacity>> rx_ring_;
+  std::unique_ptr<rt::SpscRing<TxItem, kTxRingCapacity>> tx_ring_;
+
+  std::atomic<bool> stop_requested_{false};
+  std::thread thread_;
+};
+
+using MasterLink = BasicLink<MasterSample, SlaveFeedback>;
+using SlaveLink = BasicLink<SlaveFeedback, MasterSample>;
+
+extern template class BasicLink<MasterSample, SlaveFeedback>;
+extern template class BasicLink<SlaveFeedback, MasterSample>;
+
+}  // namespace rtms::net

@@ -1,0 +1,339 @@
+#include "rtms/net/link.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <pthread.h>
+#include <sys/prctl.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <stdexcept>
+
+#include "rtms/net/text_codec.hpp"
+#include "rtms/net/wire.hpp"
+
+namespace rtms::net {
+
+namespace {
+
+/// Large enough for every datagram rtms accepts; a longer one is truncated by the
+/// kernel, and MSG_TRUNC still reports its real size, so it is refused as kSize.
+constexpr std::size_t kRecvBufferBytes = 2048;
+static_assert(kRecvBufferBytes > kMaxPacketBytes && kRecvBufferBytes > kMaxTextBytes);
+/// Datagrams read per wake-up before the tx ring gets a turn, so a flood cannot delay
+/// the outgoing stream by more than one batch.
+constexpr int kRecvBatch = 64;
+/// The link thread's timer slack: poll's 100 µs timeout should not stretch by the
+/// default 50 µs slack of a normal thread.
+constexpr unsigned long kTimerSlackNs = 1000;
+
+Ipv4Endpoint endpoint(const std::string& address, std::uint16_t port) {
+  in_addr a{};
+  if (::inet_pton(AF_INET, address.c_str(), &a) != 1) {
+    // validate() has already refused it; this guards direct misuse.
+    throw std::invalid_argument("not an IPv4 address: '" + address + "'");
+  }
+  return {a.s_addr, htons(port)};
+}
+
+sockaddr_in to_sockaddr(const Ipv4Endpoint& e) noexcept {
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_addr.s_addr = e.address_be;
+  sa.sin_port = e.port_be;
+  return sa;
+}
+
+std::string errno_text(int err) { return std::strerror(err); }
+
+const LinkConfig& validated(const LinkConfig& config) {
+  const std::vector<std::string> problems = validate(config);
+  if (!problems.empty()) {
+    std::string msg = "link config:";
+    for (const std::string& p : problems) msg += "\n  - " + p;
+    throw std::invalid_argument(msg);
+  }
+  return config;
+}
+
+}  // namespace
+
+template <typename Tx, typename Rx>
+BasicLink<Tx, Rx>::BasicLink(const LinkConfig& config, const rt::Clock& clock)
+    : config_(validated(config)),
+      clock_(clock),
+      rx_age_(config_.rx_age_histogram_max_ns, config_.histogram_bin_ns),
+      rtt_(config_.rtt_histogram_max_ns, config_.histogram_bin_ns),
+      rx_ring_(std::make_unique<rt::SpscRing<Received<Rx>, kRxRingCapacity>>()),
+      tx_ring_(std::make_unique<rt::SpscRing<TxItem, kTxRingCapacity>>()) {
+  if (config_.auth == AuthMode::kKeyFile) {
+    auth_ = std::make_unique<Authenticator>(load_key_file(config_.key_file));
+  }
+  session_id_ = random_session_id();
+  for (const PeerEndpoint& p : config_.allowed_peers)
+    allowed_.push_back(endpoint(p.address, p.port));
+  reply_to_sender_ = config_.dest_address.empty();
+  if (!reply_to_sender_) dest_ = endpoint(config_.dest_address, config_.dest_port);
+
+  const std::string where = "UDP " + config_.bind_address + ":" + std::to_string(config_.bind_port);
+  fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd_ < 0) throw std::runtime_error("link: cannot open a UDP socket: " + errno_text(errno));
+  try {
+    if (config_.rcvbuf_bytes > 0) {
+      const int bytes = config_.rcvbuf_bytes;
+      // FORCE exceeds net.core.rmem_max, which needs CAP_NET_ADMIN; without it the
+      // kernel caps the plain request, and the kernel_drops counter shows any shortfall.
+      if (::setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &bytes, sizeof bytes) != 0 &&
+          ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &bytes, sizeof bytes) != 0) {
+        throw std::runtime_error("link: cannot set SO_RCVBUF on " + where + ": " +
+                                 errno_text(errno));
+      }
+    }
+    // The kernel reports its running count of datagrams dropped for a full buffer with
+    // every datagram received (SO_RXQ_OVFL), so overload is counted, not guessed.
+    const int on = 1;
+    if (::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on) != 0) {
+      throw std::runtime_error("link: cannot enable SO_RXQ_OVFL on " + where + ": " +
+                               errno_text(errno));
+    }
+    const sockaddr_in local = to_sockaddr(endpoint(config_.bind_address, config_.bind_port));
+    if (::bind(fd_, reinterpret_cast<const sockaddr*>(&local), sizeof local) != 0) {
+      const int err = errno;
+      throw std::runtime_error("link: cannot bind " + where + ": " + errno_text(err) +
+                               (err == EADDRINUSE ? " (is another rtms program running?)" : ""));
+    }
+    sockaddr_in bound{};
+    socklen_t len = sizeof bound;
+    if (::getsockname(fd_, reinterpret_cast<sockaddr*>(&bound), &len) != 0) {
+      throw std::runtime_error("link: getsockname on " + where + ": " + errno_text(errno));
+    }
+    local_port_ = ntohs(bound.sin_port);
+  } catch (...) {
+    ::close(fd_);
+    throw;
+  }
+  // Name the port actually bound (the kernel's pick when bind_port is 0).
+  LinkConfig bound_config = config_;
+  bound_config.bind_port = local_port_;
+  warnings_ = startup_warnings(bound_config);
+  for (const std::string& w : warnings_) std::fprintf(stderr, "rtms net: warning: %s\n", w.c_str());
+}
+
+template <typename Tx, typename Rx>
+BasicLink<Tx, Rx>::~BasicLink() {
+  stop();
+  if (fd_ >= 0) ::close(fd_);
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::start() {
+  if (thread_.joinable()) return;
+  stop_requested_.store(false, std::memory_order_release);
+  thread_ = std::thread([this] { run(); });
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::stop() noexcept {
+  stop_requested_.store(true, std::memory_order_release);
+  if (thread_.joinable()) thread_.join();
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::run() noexcept {
+  ::pthread_setname_np(::pthread_self(), "rtms-net");
+  ::prctl(PR_SET_TIMERSLACK, kTimerSlackNs, 0, 0, 0);
+  const timespec timeout{static_cast<time_t>(config_.poll_timeout_us / 1'000'000),
+                         static_cast<long>((config_.poll_timeout_us % 1'000'000) * 1000)};
+  pollfd pfd{fd_, POLLIN, 0};
+  while (!stop_requested_.load(std::memory_order_acquire)) {
+    pfd.revents = 0;
+    const int ready = ::ppoll(&pfd, 1, &timeout, nullptr);
+    if (ready > 0 && (pfd.revents & POLLIN) != 0) receive_ready();
+    flush_tx();
+  }
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::receive_ready() noexcept {
+  alignas(8) std::uint8_t buf[kRecvBufferBytes];
+  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(std::uint32_t))];
+  for (int i = 0; i < kRecvBatch; ++i) {
+    sockaddr_in from{};
+    iovec iov{buf, sizeof buf};
+    msghdr msg{};
+    msg.msg_name = &from;
+    msg.msg_namelen = sizeof from;
+    msg.msg_iov = &iov;
+    msg.msg_iovlen = 1;
+    msg.msg_control = control;
+    msg.msg_controllen = sizeof control;
+    const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT | MSG_TRUNC);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return;  // EAGAIN: drained; anything else the next poll reports again
+    }
+    const std::int64_t rx_ns = clock_.now_ns();
+    for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+      if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+        std::uint32_t dropped = 0;
+        std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
+        put(link_counters_.kernel_drops, dropped);
+      }
+    }
+    const auto wire_size = static_cast<std::size_t>(n);
+    const std::size_t size = wire_size < sizeof buf ? wire_size : sizeof buf;
+    handle_datagram(buf, size, wire_size, {from.sin_addr.s_addr, from.sin_port}, rx_ns);
+  }
+}
+
+template <typename Tx, typename Rx>
+bool BasicLink<Tx, Rx>::peer_allowed(const Ipv4Endpoint& from) const noexcept {
+  if (allowed_.empty()) return true;
+  for (const Ipv4Endpoint& a : allowed_) {
+    if (a.address_be == from.address_be && (a.port_be == 0 || a.port_be == from.port_be)) {
+      return true;
+    }
+  }
+  return false;
+}
+
+template <typename Tx, typename Rx>
+RejectReason BasicLink<Tx, Rx>::decode_datagram(const std::uint8_t* data, std::size_t size,
+                                                Received<Rx>& out) noexcept {
+  const std::span<const std::uint8_t> in(data, size);
+  if (config_.codec == WireCodec::kText) {
+    const RejectReason r = decode_text(config_.text, in, out.message);
+    if (r == RejectReason::kNone) out.meta = PacketMeta{0, ++text_seq_, out.rx_ns};
+    return r;
+  }
+  const RejectReason r = decode(in, auth_.get(), out.meta, out.message);
+  if (r != RejectReason::kNone) return r;
+  const SequenceVerdict v = tracker_.check(out.meta.session_id, out.meta.seq);
+  put(link_counters_.lost, tracker_.lost());
+  put(link_counters_.reordered, tracker_.reordered());
+  put(link_counters_.session_changes, tracker_.session_changes());
+  switch (v) {
+    case SequenceVerdict::kAccept:
+    case SequenceVerdict::kNewSession:
+      return RejectReason::kNone;
+    case SequenceVerdict::kDuplicate:
+      return RejectReason::kDuplicate;
+    case SequenceVerdict::kOld:
+      return RejectReason::kOld;
+  }
+  return RejectReason::kOld;
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::handle_datagram(const std::uint8_t* data, std::size_t size,
+                                        std::size_t wire_size, const Ipv4Endpoint& from,
+                                        std::int64_t rx_ns) noexcept {
+  bump(link_counters_.datagrams_received);
+  RejectReason r = RejectReason::kNone;
+  Received<Rx> item;
+  item.rx_ns = rx_ns;
+  if (!peer_allowed(from)) {
+    r = RejectReason::kPeer;
+  } else if (wire_size != size) {
+    r = RejectReason::kSize;
+  } else {
+    r = decode_datagram(data, size, item);
+  }
+  if (r != RejectReason::kNone) {
+    bump(link_counters_.rejected[static_cast<std::size_t>(r)]);
+    return;
+  }
+  bump(link_counters_.accepted);
+  if (reply_to_sender_) {
+    reply_dest_ = from;
+    have_reply_dest_ = true;
+  }
+  // A full ring refuses the item and counts the drop itself (rx_ring_drops).
+  (void)rx_ring_->try_push(item);
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::flush_tx() noexcept {
+  TxItem item;
+  alignas(8) std::uint8_t buf[kRecvBufferBytes];
+  while (tx_ring_->try_pop(item)) {
+    const Ipv4Endpoint* dest = &dest_;
+    if (reply_to_sender_) {
+      if (!have_reply_dest_) {
+        bump(link_counters_.tx_no_destination);
+        continue;
+      }
+      dest = &reply_dest_;
+    }
+    std::size_t n = 0;
+    if (config_.codec == WireCodec::kText) {
+      n = encode_text(config_.text, item.message,
+                      std::span<char>(reinterpret_cast<char*>(buf), sizeof buf));
+    } else {
+      n = encode(item.meta, item.message, auth_.get(), buf);
+    }
+    const sockaddr_in sa = to_sockaddr(*dest);
+    ssize_t sent = -1;
+    do {
+      sent = ::sendto(fd_, buf, n, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&sa), sizeof sa);
+    } while (sent < 0 && errno == EINTR);
+    bump(sent == static_cast<ssize_t>(n) && n > 0 ? link_counters_.sent
+                                                  : link_counters_.send_errors);
+  }
+}
+
+template <typename Tx, typename Rx>
+LinkStats BasicLink<Tx, Rx>::stats() const noexcept {
+  const auto get = [](const Counter& c) { return c.load(std::memory_order_relaxed); };
+  LinkStats s;
+  s.datagrams_received = get(link_counters_.datagrams_received);
+  s.accepted = get(link_counters_.accepted);
+  for (std::size_t i = 0; i < kRejectReasonCount; ++i)
+    s.rejected[i] = get(link_counters_.rejected[i]);
+  s.lost = get(link_counters_.lost);
+  s.reordered = get(link_counters_.reordered);
+  s.session_changes = get(link_counters_.session_changes);
+  s.rx_ring_drops = rx_ring_->drops();
+  s.kernel_drops = get(link_counters_.kernel_drops);
+  s.sent = get(link_counters_.sent);
+  s.send_errors = get(link_counters_.send_errors);
+  s.tx_no_destination = get(link_counters_.tx_no_destination);
+  s.tx_pushed = tx_ring_->pushed();
+  s.tx_ring_drops = tx_ring_->drops();
+  s.consumed = get(rt_counters_.consumed);
+  s.superseded = get(rt_counters_.superseded);
+  return s;
+}
+
+namespace {
+std::string histogram_line(const char* name, const rt::TimingHistogram& h) {
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "%s: n %" PRIu64
+                ", p50 %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us, "
+                "overflow %" PRIu64 "\n",
+                name, h.count(), static_cast<double>(h.percentile_ns(0.5)) / 1e3,
+                static_cast<double>(h.percentile_ns(0.99)) / 1e3,
+                static_cast<double>(h.percentile_ns(0.999)) / 1e3,
+                static_cast<double>(h.max_ns()) / 1e3, h.overflow());
+  return line;
+}
+}  // namespace
+
+template <typename Tx, typename Rx>
+std::string BasicLink<Tx, Rx>::summary() const {
+  std::string s = to_string(stats());
+  s += histogram_line("rx age", rx_age_);
+  if constexpr (kIsMaster) s += histogram_line("rtt", rtt_);
+  return s;
+}
+
+template class BasicLink<MasterSample, SlaveFeedback>;
+template class BasicLink<SlaveFeedback, MasterSample>;
+
+}  // namespace rtms::net
