@@ -1,3 +1,20 @@
 add_executable(rtms-kin kin/rtms_kin.cpp)
 target_link_libraries(rtms-kin PRIVATE rtms::kinematics CLI11::CLI11)
 rtms_set_warnings(rtms-kin)
+
+# The executive: the cycle that the programs, the replay tool and the tests share.
+add_library(rtms_executive
+  executive/src/slave_executive.cpp
+  executive/src/master_executive.cpp)
+add_library(rtms::executive ALIAS rtms_executive)
+target_include_directories(rtms_executive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/executive/include
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/executive/src)
+target_link_libraries(rtms_executive PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers)
+rtms_set_warnings(rtms_executive)
+target_sources(rtms_executive PRIVATE executive/src/program.cpp)
+
+foreach(program slave master replay)
+  add_executable(rtms-${program} ${program}/rtms_${program}.cpp)
+  target_link_libraries(rtms-${program} PRIVATE rtms::executive CLI11::CLI11)
+  rtms_set_warnings(rtms-${program})
+endforeach()

@@ -38,8 +38,8 @@ void vec3(Visitor& v, const char* key, kinematics::Vec3& a, double lo, double hi
 }
 
 // Nanoseconds inside, a coarser unit in the file.
-void ns_as(Visitor& v, const char* key, std::int64_t& ns, std::int64_t per_unit, std::int64_t lo, std::int64_t hi,
-           Doc d) {
+void ns_as(Visitor& v, const char* key, std::int64_t& ns, std::int64_t per_unit, std::int64_t lo,
+           std::int64_t hi, Doc d) {
   std::int64_t x = ns / per_unit;
   if (v.integer(key, x, lo, hi, d)) ns = x * per_unit;
 }
@@ -51,7 +51,8 @@ void integer(Visitor& v, const char* key, Int& value, std::int64_t lo, std::int6
 }
 
 template <typename E>
-void enumeration(Visitor& v, const char* key, E& e, const std::vector<std::pair<const char*, E>>& names, Doc d) {
+void enumeration(Visitor& v, const char* key, E& e,
+                 const std::vector<std::pair<const char*, E>>& names, Doc d) {
   std::vector<std::string> choices;
   std::string current;
   for (const auto& [n, val] : names) {
@@ -72,13 +73,15 @@ std::string parse_peer(const std::string& s, net::PeerEndpoint& out) {
   const std::size_t colon = s.find(':');
   out.address = s.substr(0, colon);
   in_addr a{};
-  if (inet_pton(AF_INET, out.address.c_str(), &a) != 1) return "expected an IPv4 address such as 127.0.0.1";
+  if (inet_pton(AF_INET, out.address.c_str(), &a) != 1)
+    return "expected an IPv4 address such as 127.0.0.1";
   out.port = 0;
   if (colon != std::string::npos) {
     const std::string port = s.substr(colon + 1);
     unsigned v = 0;
     const auto [ptr, ec] = std::from_chars(port.data(), port.data() + port.size(), v);
-    if (ec != std::errc() || ptr != port.data() + port.size() || port.empty() || v == 0 || v > 65535)
+    if (ec != std::errc() || ptr != port.data() + port.size() || port.empty() || v == 0 ||
+        v > 65535)
       return "expected a port 1 … 65535 after ':'";
     out.port = static_cast<std::uint16_t>(v);
   }
@@ -101,21 +104,28 @@ void report_throwing(Visitor& v, F&& check) {
 
 void visit_loop(Visitor& v, LoopSettings& c) {
   v.begin("loop", "the rt thread: period, scheduling, memory");
-  ns_as(v, "period_us", c.loop.period_ns, 1000, 100, 100'000, {"µs", "control period (1000 = 1 kHz)"});
-  integer(v, "priority", c.rt.priority, 0, 99, {"", "SCHED_FIFO priority of the rt thread; 0 = normal scheduler"});
+  ns_as(v, "period_us", c.loop.period_ns, 1000, 100, 100'000,
+        {"µs", "control period (1000 = 1 kHz)"});
+  integer(v, "priority", c.rt.priority, 0, 99,
+          {"", "SCHED_FIFO priority of the rt thread; 0 = normal scheduler"});
   integer(v, "cpu", c.rt.cpu, -1, 1023, {"", "CPU the rt thread is pinned to; -1 = no pinning"});
   v.boolean("lock_memory", c.rt.lock_memory, {"", "mlockall(MCL_CURRENT | MCL_FUTURE)"});
-  v.boolean("tune_malloc", c.rt.tune_malloc, {"", "malloc never trims nor uses mmap (no page faults later)"});
+  v.boolean("tune_malloc", c.rt.tune_malloc,
+            {"", "malloc never trims nor uses mmap (no page faults later)"});
   {
     std::int64_t mb = static_cast<std::int64_t>(c.rt.prefault_heap_bytes >> 20);
-    if (v.integer("prefault_heap_mb", mb, 0, 4096, {"MiB", "heap touched at start-up so it is resident"}))
+    if (v.integer("prefault_heap_mb", mb, 0, 4096,
+                  {"MiB", "heap touched at start-up so it is resident"}))
       c.rt.prefault_heap_bytes = static_cast<std::size_t>(mb) << 20;
     std::int64_t kb = static_cast<std::int64_t>(c.rt.prefault_stack_bytes >> 10);
-    if (v.integer("prefault_stack_kb", kb, 0, 65536, {"KiB", "rt thread stack touched at start-up"}))
+    if (v.integer("prefault_stack_kb", kb, 0, 65536,
+                  {"KiB", "rt thread stack touched at start-up"}))
       c.rt.prefault_stack_bytes = static_cast<std::size_t>(kb) << 10;
   }
-  v.boolean("hold_dma_latency", c.rt.hold_dma_latency, {"", "hold /dev/cpu_dma_latency open (no deep C-states)"});
-  integer(v, "dma_latency_us", c.rt.dma_latency_us, 0, 1000, {"µs", "the latency target written there"});
+  v.boolean("hold_dma_latency", c.rt.hold_dma_latency,
+            {"", "hold /dev/cpu_dma_latency open (no deep C-states)"});
+  integer(v, "dma_latency_us", c.rt.dma_latency_us, 0, 1000,
+          {"µs", "the latency target written there"});
   v.boolean("require_rt", c.rt.require_rt, {"", "refuse to start when any RT set-up step fails"});
   ns_as(v, "histogram_max_us", c.loop.histogram_max_ns, 1000, 10, 1'000'000,
         {"µs", "wake-latency and period histograms: 1 µs bins up to this"});
@@ -140,13 +150,16 @@ void visit_kinematics(Visitor& v, control::ControlConfig& c) {
   v.begin("master", "Touch kinematics (published Phantom Omni figures; the seed gives none)");
   v.number("l1_m", c.master.l1_m, 0.01, 1, {"m", "upper arm"});
   v.number("l2_m", c.master.l2_m, 0.01, 1, {"m", "forearm"});
-  nums(v, "joint_sign", c.master.joint_sign, -1, 1, {"", "model angle = sign·master angle + offset, joints 1–3"});
-  degs(v, "joint_offset_deg", c.master.joint_offset_rad, -360, 360, {"°", "model angle offsets, joints 1–3"});
+  nums(v, "joint_sign", c.master.joint_sign, -1, 1,
+       {"", "model angle = sign·master angle + offset, joints 1–3"});
+  degs(v, "joint_offset_deg", c.master.joint_offset_rad, -360, 360,
+       {"°", "model angle offsets, joints 1–3"});
   v.end();
   {
     double r[9];
     for (int i = 0; i < 9; ++i) r[i] = c.master_from_slave(i / 3, i % 3);
-    if (v.numbers("master_from_slave", r, 9, -1, 1, {"", "rotation Σ0 → Σt0, row-major (proper: RᵀR = I, det +1)"}))
+    if (v.numbers("master_from_slave", r, 9, -1, 1,
+                  {"", "rotation Σ0 → Σt0, row-major (proper: RᵀR = I, det +1)"}))
       for (int i = 0; i < 9; ++i) c.master_from_slave(i / 3, i % 3) = r[i];
   }
   v.end();
@@ -156,8 +169,10 @@ void visit_control(Visitor& v, control::ControlConfig& c) {
   v.begin("joint_map", "θ = clamp(sign·θ_m + offset, lower, upper) per joint");
   nums(v, "sign", c.joint_map.sign, -1, 1, {"", "+1 or -1 per joint"});
   degs(v, "offset_deg", c.joint_map.offset_rad, -360, 360, {"°", "offset per joint"});
-  degs(v, "lower_deg", c.joint_map.lower_rad, -360, 360, {"°", "target lower limits (axis 5: −95°, the seed)"});
-  degs(v, "upper_deg", c.joint_map.upper_rad, -360, 360, {"°", "target upper limits (axis 2: +80°, the seed)"});
+  degs(v, "lower_deg", c.joint_map.lower_rad, -360, 360,
+       {"°", "target lower limits (axis 5: −95°, the seed)"});
+  degs(v, "upper_deg", c.joint_map.upper_rad, -360, 360,
+       {"°", "target upper limits (axis 2: +80°, the seed)"});
   v.end();
 
   v.begin("shaping", "target shaping G_S(s) = 1/(Ts + 1)², exact ZOH");
@@ -170,18 +185,22 @@ void visit_control(Visitor& v, control::ControlConfig& c) {
   nums(v, "kd_nm_s_per_rad", c.pid.kd_nm_s_per_rad, 0, 1e4, {"N·m·s/rad", "derivative gains"});
   nums(v, "u_max_nm", c.pid.u_max_nm, 1e-6, 1e4, {"N·m", "output saturation"});
   nums(v, "i_max_nm", c.pid.i_max_nm, 0, 1e4, {"N·m", "integrator bound"});
-  v.number("pseudo_diff_n_rad_s", c.pid.pseudo_diff_n_rad_s, 0.01, 1000, {"rad/s", "N of H(s); the seed's 6"});
+  v.number("pseudo_diff_n_rad_s", c.pid.pseudo_diff_n_rad_s, 0.01, 1000,
+           {"rad/s", "N of H(s); the seed's 6"});
   v.end();
 
   v.begin("reaction", "the reaction torque law on axes 1–3");
-  enumeration(v, "law", c.reaction.law, {{"barrier", control::ReactionLaw::kBarrier}, {"paper", control::ReactionLaw::kPaper}},
-              {"", "barrier (zero outside a margin) or paper (the seed's 1/distance law)"});
+  enumeration(
+      v, "law", c.reaction.law,
+      {{"barrier", control::ReactionLaw::kBarrier}, {"paper", control::ReactionLaw::kPaper}},
+      {"", "barrier (zero outside a margin) or paper (the seed's 1/distance law)"});
   v.begin("paper", "τ = [0, −k_q2/|q2 − pole2|, −k_q3/|q3 − pole3|], angles in degrees");
   v.number("kq2", c.reaction.kq2, 0, 1000, {"N·m·°", "the seed's 14.5"});
   v.number("kq3", c.reaction.kq3, 0, 1000, {"N·m·°", "the seed's 8.0"});
   v.number("pole_q2_deg", c.reaction.pole_q2_deg, -180, 180, {"°", "the seed's 85"});
   v.number("pole_q3_deg", c.reaction.pole_q3_deg, -180, 180, {"°", "the seed's 65"});
-  v.number("min_distance_deg", c.reaction.min_distance_deg, 0.01, 45, {"°", "distance floor that bounds the law"});
+  v.number("min_distance_deg", c.reaction.min_distance_deg, 0.01, 45,
+           {"°", "distance floor that bounds the law"});
   v.end();
   static const char* const kAxes[3] = {"axis1", "axis2", "axis3"};
   for (std::size_t i = 0; i < 3; ++i) {
@@ -192,8 +211,10 @@ void visit_control(Visitor& v, control::ControlConfig& c) {
     v.boolean("upper_enabled", b.upper.enabled, {"", "render the upper limit"});
     deg(v, "upper_deg", b.upper.limit_rad, -360, 360, {"°", "upper limit"});
     deg(v, "margin_deg", b.margin_rad, 0.01, 57, {"°", "activation margin before each limit"});
-    v.number("stiffness_nm_per_rad", b.stiffness_nm_per_rad, 0, 1e4, {"N·m/rad", "spring inside the margin"});
-    v.number("damping_nm_s_per_rad", b.damping_nm_s_per_rad, 0, 1e3, {"N·m·s/rad", "damper inside the margin"});
+    v.number("stiffness_nm_per_rad", b.stiffness_nm_per_rad, 0, 1e4,
+             {"N·m/rad", "spring inside the margin"});
+    v.number("damping_nm_s_per_rad", b.damping_nm_s_per_rad, 0, 1e3,
+             {"N·m·s/rad", "damper inside the margin"});
     v.end();
   }
   if (v.reading()) report(v, control::validate(c.reaction));
@@ -201,19 +222,27 @@ void visit_control(Visitor& v, control::ControlConfig& c) {
 
   v.begin("mapping", "from τ_d to the force on the Touch");
   enumeration(v, "mode", c.mapping.mapping,
-              {{"master_joint", control::ForceMapping::kMasterJoint}, {"jacobian", control::ForceMapping::kJacobian}},
+              {{"master_joint", control::ForceMapping::kMasterJoint},
+               {"jacobian", control::ForceMapping::kJacobian}},
               {"", "master_joint (rtms) or jacobian (the seed: F = (Jᵀ)⁻¹τ_d)"});
-  nums(v, "master_torque_scale", c.mapping.master_torque_scale, 0, 10, {"", "master torque per slave torque, axes 1–3"});
-  v.number("slave_det_threshold_m3", c.mapping.slave.det_threshold_m3, 1e-9, 1, {"m³", "damp the slave solve below |det J|"});
-  v.number("slave_lambda_max_m", c.mapping.slave.lambda_max_m, 1e-6, 1, {"m", "damping at a singular pose"});
-  v.number("master_det_threshold_m3", c.mapping.master.det_threshold_m3, 1e-9, 1, {"m³", "damp the Touch solve below |det J_m|"});
-  v.number("master_lambda_max_m", c.mapping.master.lambda_max_m, 1e-6, 1, {"m", "damping at a singular pose"});
+  nums(v, "master_torque_scale", c.mapping.master_torque_scale, 0, 10,
+       {"", "master torque per slave torque, axes 1–3"});
+  v.number("slave_det_threshold_m3", c.mapping.slave.det_threshold_m3, 1e-9, 1,
+           {"m³", "damp the slave solve below |det J|"});
+  v.number("slave_lambda_max_m", c.mapping.slave.lambda_max_m, 1e-6, 1,
+           {"m", "damping at a singular pose"});
+  v.number("master_det_threshold_m3", c.mapping.master.det_threshold_m3, 1e-9, 1,
+           {"m³", "damp the Touch solve below |det J_m|"});
+  v.number("master_lambda_max_m", c.mapping.master.lambda_max_m, 1e-6, 1,
+           {"m", "damping at a singular pose"});
   v.begin("task_box", "F_p: keeps the slave's tool point inside a box");
   v.boolean("enabled", c.mapping.box.enabled, {"", "off by default"});
   vec3(v, "min_m", c.mapping.box.min_m, -2, 2, {"m", "box corner in Σ0"});
   vec3(v, "max_m", c.mapping.box.max_m, -2, 2, {"m", "box corner in Σ0"});
-  v.number("stiffness_n_per_m", c.mapping.box.stiffness_n_per_m, 0, 1e5, {"N/m", "spring outside the box"});
-  v.number("damping_n_s_per_m", c.mapping.box.damping_n_s_per_m, 0, 1e4, {"N·s/m", "damper outside the box"});
+  v.number("stiffness_n_per_m", c.mapping.box.stiffness_n_per_m, 0, 1e5,
+           {"N/m", "spring outside the box"});
+  v.number("damping_n_s_per_m", c.mapping.box.damping_n_s_per_m, 0, 1e4,
+           {"N·s/m", "damper outside the box"});
   v.end();
   if (v.reading()) report(v, control::validate(c.mapping));
   v.end();
@@ -221,7 +250,8 @@ void visit_control(Visitor& v, control::ControlConfig& c) {
 
 void visit_force(Visitor& v, control::ForceLimiterConfig& f) {
   v.begin("force", "saturation and slew of the force sent to the Touch");
-  enumeration(v, "saturation", f.mode, {{"norm", control::Saturation::kNorm}, {"per_axis", control::Saturation::kPerAxis}},
+  enumeration(v, "saturation", f.mode,
+              {{"norm", control::Saturation::kNorm}, {"per_axis", control::Saturation::kPerAxis}},
               {"", "norm (keeps direction) or per_axis (the seed's clamp)"});
   v.number("limit_n", f.limit_n, 0.01, 3.3, {"N", "the Touch's peak force, 3.3 N"});
   v.number("slew_n_per_ms", f.slew_n_per_ms, 1e-6, 0.1, {"N/ms", "the seed's 0.002"});
@@ -232,12 +262,15 @@ void visit_net(Visitor& v, net::LinkConfig& n) {
   v.begin("net", "the UDP link");
   v.text("bind_address", n.bind_address, false, {"", "local IPv4 address to receive on"});
   integer(v, "bind_port", n.bind_port, 0, 65535, {"", "local UDP port (0: the kernel picks)"});
-  v.text("peer_address", n.dest_address, true, {"", "where to send; empty: reply to the newest accepted source"});
+  v.text("peer_address", n.dest_address, true,
+         {"", "where to send; empty: reply to the newest accepted source"});
   integer(v, "peer_port", n.dest_port, 0, 65535, {"", "the peer's UDP port"});
   {
     std::vector<std::string> peers;
     for (const auto& p : n.allowed_peers) peers.push_back(peer_text(p));
-    if (v.texts("allowed_peers", peers, {"", "accepted sources, \"address\" or \"address:port\"; empty: any (binary only)"})) {
+    if (v.texts(
+            "allowed_peers", peers,
+            {"", "accepted sources, \"address\" or \"address:port\"; empty: any (binary only)"})) {
       n.allowed_peers.clear();
       for (const auto& s : peers) {
         net::PeerEndpoint e;
@@ -248,24 +281,29 @@ void visit_net(Visitor& v, net::LinkConfig& n) {
       }
     }
   }
-  enumeration(v, "codec", n.codec, {{"binary", net::WireCodec::kBinary}, {"text", net::WireCodec::kText}},
+  enumeration(v, "codec", n.codec,
+              {{"binary", net::WireCodec::kBinary}, {"text", net::WireCodec::kText}},
               {"", "binary (authenticated) or text (the seed's, insecure)"});
-  enumeration(v, "auth", n.auth, {{"key_file", net::AuthMode::kKeyFile}, {"none", net::AuthMode::kNone}},
+  enumeration(v, "auth", n.auth,
+              {{"key_file", net::AuthMode::kKeyFile}, {"none", net::AuthMode::kNone}},
               {"", "key_file: HMAC-SHA-512-256 with the key in key_file; none must be explicit"});
   v.text("key_file", n.key_file, true, {"", "32-byte key file, not world-readable"});
   v.boolean("insecure_text", n.insecure_text, {"", "must be true to use the text codec"});
   {
     std::string sep(1, n.text.separator);
-    if (v.text("text_separator", sep, false, {"", "one character between the text codec's numbers"})) {
+    if (v.text("text_separator", sep, false,
+               {"", "one character between the text codec's numbers"})) {
       if (sep.size() != 1)
         v.invalid("net.text_separator: expected one character, got '" + sep + "'");
       else
         n.text.separator = sep[0];
     }
   }
-  enumeration(v, "text_angle_unit", n.text.angle_unit, {{"rad", net::AngleUnit::kRad}, {"deg", net::AngleUnit::kDeg}},
+  enumeration(v, "text_angle_unit", n.text.angle_unit,
+              {{"rad", net::AngleUnit::kRad}, {"deg", net::AngleUnit::kDeg}},
               {"", "unit of the angles in the text codec"});
-  integer(v, "poll_timeout_us", n.poll_timeout_us, 10, 100'000, {"µs", "longest wait of the link thread"});
+  integer(v, "poll_timeout_us", n.poll_timeout_us, 10, 100'000,
+          {"µs", "longest wait of the link thread"});
   integer(v, "rcvbuf_bytes", n.rcvbuf_bytes, 0, 1 << 28, {"B", "SO_RCVBUF; 0 keeps the kernel's"});
   if (v.reading()) report(v, net::validate(n));
   v.end();
@@ -304,16 +342,18 @@ void visit(Visitor& v, SlaveConfig& c) {
         {"ms", "master sample older than this: RUNNING → HOLD"});
   integer(v, "overrun_fault_consecutive", c.supervisor.overrun_fault_consecutive, 1, 1000,
           {"", "this many overruns in a row: FAULT"});
-  integer(v, "overrun_fault_per_s", c.supervisor.overrun_fault_per_s, 1, 1000, {"", "this many overruns within a second: FAULT"});
+  integer(v, "overrun_fault_per_s", c.supervisor.overrun_fault_per_s, 1, 1000,
+          {"", "this many overruns within a second: FAULT"});
   if (v.reading()) report_throwing(v, [&] { c.supervisor.validate(); });
   v.end();
-  v.number("status_interval_s", c.status_interval_s, 0.1, 3600, {"s", "one status line on stdout this often"});
+  v.number("status_interval_s", c.status_interval_s, 0.1, 3600,
+           {"s", "one status line on stdout this often"});
   if (v.reading()) {
     // The parts of the control config no section checks alone.
     for (const auto& e : control::validate(c.control))
       if (e.rfind("master_from_slave", 0) == 0 || e.rfind("slave kinematics", 0) == 0 ||
-          e.rfind("master kinematics", 0) == 0 || e.rfind("joint_map", 0) == 0 || e.rfind("pid", 0) == 0 ||
-          e.rfind("shaping", 0) == 0 || e.rfind("force", 0) == 0)
+          e.rfind("master kinematics", 0) == 0 || e.rfind("joint_map", 0) == 0 ||
+          e.rfind("pid", 0) == 0 || e.rfind("shaping", 0) == 0 || e.rfind("force", 0) == 0)
         v.invalid(e);
   }
 }
@@ -325,9 +365,11 @@ void visit(Visitor& v, MasterConfig& c) {
   visit_driver(v, "haptic", c.haptic, "the haptic device");
   v.end();
   visit_force(v, c.force);
-  v.number("feedback_timeout_s", c.feedback_timeout_s, 0.001, 10, {"s", "no feedback this long: the force fades to zero"});
+  v.number("feedback_timeout_s", c.feedback_timeout_s, 0.001, 10,
+           {"s", "no feedback this long: the force fades to zero"});
   visit_telemetry(v, c.telemetry);
-  v.number("status_interval_s", c.status_interval_s, 0.1, 3600, {"s", "one status line on stdout this often"});
+  v.number("status_interval_s", c.status_interval_s, 0.1, 3600,
+           {"s", "one status line on stdout this often"});
   if (v.reading()) report(v, control::validate(c.force));
 }
 

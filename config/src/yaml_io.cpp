@@ -36,12 +36,11 @@ class YamlReader final : public Visitor {
  public:
   YamlReader(const YAML::Node& root, std::string file) : file_(std::move(file)) {
     stack_.push_back({root, "", {}, root.IsMap()});
-    if (!root.IsMap() && !root.IsNull()) error(root, "", "the file must be a YAML mapping of sections");
+    if (!root.IsMap() && !root.IsNull())
+      error(root, "", "the file must be a YAML mapping of sections");
   }
 
-  void finish() {
-    check_unknown(stack_.back());
-  }
+  void finish() { check_unknown(stack_.back()); }
   std::vector<std::string>& errors() { return errors_; }
   bool reading() const override { return true; }
 
@@ -76,7 +75,8 @@ class YamlReader final : public Visitor {
   bool integer(const char* key, std::int64_t& v, std::int64_t lo, std::int64_t hi, Doc) override {
     YAML::Node n = field(key);
     if (!n) return false;
-    const std::string expected = "an integer within " + std::to_string(lo) + " … " + std::to_string(hi);
+    const std::string expected =
+        "an integer within " + std::to_string(lo) + " … " + std::to_string(hi);
     if (!n.IsScalar()) return wrong(n, key, expected);
     const std::string& s = n.Scalar();
     std::int64_t x = 0;
@@ -109,7 +109,8 @@ class YamlReader final : public Visitor {
     return true;
   }
 
-  bool choice(const char* key, std::string& v, const std::vector<std::string>& choices, Doc) override {
+  bool choice(const char* key, std::string& v, const std::vector<std::string>& choices,
+              Doc) override {
     YAML::Node n = field(key);
     if (!n) return false;
     std::string expected = "one of";
@@ -126,7 +127,8 @@ class YamlReader final : public Visitor {
   bool numbers(const char* key, double* v, std::size_t count, double lo, double hi, Doc) override {
     YAML::Node n = field(key);
     if (!n) return false;
-    const std::string expected = "a list of " + std::to_string(count) + " numbers, each within " + range_text(lo, hi);
+    const std::string expected =
+        "a list of " + std::to_string(count) + " numbers, each within " + range_text(lo, hi);
     if (!n.IsSequence() || n.size() != count) return wrong(n, key, expected);
     std::vector<double> tmp(count);
     bool ok = true;
@@ -187,7 +189,9 @@ class YamlReader final : public Visitor {
     bool present;
   };
 
-  static std::string join(const std::string& a, const std::string& b) { return a.empty() ? b : a + "." + b; }
+  static std::string join(const std::string& a, const std::string& b) {
+    return a.empty() ? b : a + "." + b;
+  }
 
   static std::string describe(const YAML::Node& n) {
     if (n.IsScalar()) return "'" + n.Scalar() + "'";
@@ -245,12 +249,14 @@ class YamlReader final : public Visitor {
     }
   }
 
-  void flatten(const YAML::Node& n, const std::string& prefix, drivers::Params& p, const std::string& path) {
+  void flatten(const YAML::Node& n, const std::string& prefix, drivers::Params& p,
+               const std::string& path) {
     for (auto it = n.begin(); it != n.end(); ++it) {
       const std::string k = prefix + it->first.Scalar();
       const YAML::Node val = it->second;
       const YAML::Mark mark = val.Mark();
-      const std::string where = file_ + ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
+      const std::string where =
+          file_ + ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
       if (val.IsMap()) {
         flatten(val, k + ".", p, path);
       } else if (val.IsSequence()) {
@@ -284,13 +290,19 @@ class YamlWriter final : public Visitor {
     ++depth_;
   }
   void end() override { --depth_; }
-  bool number(const char* key, double& v, double, double, Doc d) override { return put(key, shortest(v), d); }
+  bool number(const char* key, double& v, double, double, Doc d) override {
+    return put(key, shortest(v), d);
+  }
   bool integer(const char* key, std::int64_t& v, std::int64_t, std::int64_t, Doc d) override {
     return put(key, std::to_string(v), d);
   }
-  bool boolean(const char* key, bool& v, Doc d) override { return put(key, v ? "true" : "false", d); }
+  bool boolean(const char* key, bool& v, Doc d) override {
+    return put(key, v ? "true" : "false", d);
+  }
   bool text(const char* key, std::string& v, bool, Doc d) override { return put(key, quote(v), d); }
-  bool choice(const char* key, std::string& v, const std::vector<std::string>&, Doc d) override { return put(key, v, d); }
+  bool choice(const char* key, std::string& v, const std::vector<std::string>&, Doc d) override {
+    return put(key, v, d);
+  }
   bool numbers(const char* key, double* v, std::size_t n, double, double, Doc d) override {
     std::string s = "[";
     for (std::size_t i = 0; i < n; ++i) s += (i ? ", " : "") + shortest(v[i]);
@@ -325,8 +337,9 @@ class YamlWriter final : public Visitor {
  private:
   static std::string quote(const std::string& s) {
     if (s.empty()) return "\"\"";
-    const bool plain = s.find_first_of(":#{}[],&*!|>'\"%@`") == std::string::npos && s.front() != ' ' &&
-                       s.back() != ' ' && s != "true" && s != "false" && s != "null";
+    const bool plain = s.find_first_of(":#{}[],&*!|>'\"%@`") == std::string::npos &&
+                       s.front() != ' ' && s.back() != ' ' && s != "true" && s != "false" &&
+                       s != "null";
     if (plain) return s;
     std::string q = "\"";
     for (char c : s) q += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
@@ -363,9 +376,14 @@ class ReferenceWriter final : public Visitor {
   bool integer(const char* key, std::int64_t& v, std::int64_t lo, std::int64_t hi, Doc d) override {
     return row(key, d, std::to_string(v), std::to_string(lo) + " … " + std::to_string(hi));
   }
-  bool boolean(const char* key, bool& v, Doc d) override { return row(key, d, v ? "true" : "false", "true, false"); }
-  bool text(const char* key, std::string& v, bool, Doc d) override { return row(key, d, v.empty() ? "\"\"" : v, "string"); }
-  bool choice(const char* key, std::string& v, const std::vector<std::string>& choices, Doc d) override {
+  bool boolean(const char* key, bool& v, Doc d) override {
+    return row(key, d, v ? "true" : "false", "true, false");
+  }
+  bool text(const char* key, std::string& v, bool, Doc d) override {
+    return row(key, d, v.empty() ? "\"\"" : v, "string");
+  }
+  bool choice(const char* key, std::string& v, const std::vector<std::string>& choices,
+              Doc d) override {
     std::string c;
     for (const auto& s : choices) c += (c.empty() ? "" : ", ") + s;
     return row(key, d, v, c);
@@ -378,35 +396,83 @@ class ReferenceWriter final : public Visitor {
   bool texts(const char* key, std::vector<std::string>& v, Doc d) override {
     return row(key, d, v.empty() ? "[]" : "…", "list of strings");
   }
-  bool params(const char* key, drivers::Params&, Doc d) override { return row(key, d, "{}", "see the driver"); }
+  bool params(const char* key, drivers::Params&, Doc d) override {
+    return row(key, d, "{}", "see the driver");
+  }
   void invalid(const std::string&) override {}
 
  private:
   bool row(const char* key, Doc d, const std::string& def, const std::string& range) {
     std::string p;
     for (const auto& s : path_) p += s + ".";
-    out_ << "| `" << p << key << "` | " << d.unit << " | " << def << " | " << range << " | " << d.text << " |\n";
+    out_ << "| `" << p << key << "` | " << d.unit << " | " << def << " | " << range << " | "
+         << d.text << " |\n";
     return false;
   }
   std::vector<std::string> path_;
   std::ostringstream out_;
 };
 
+// Applies "a.b.c=value" onto the document; the value is parsed as YAML.
+void apply_override(YAML::Node& root, const std::string& item, std::vector<std::string>& errors) {
+  const std::size_t eq = item.find('=');
+  if (eq == std::string::npos || eq == 0) {
+    errors.push_back("--set '" + item + "': expected key.path=value");
+    return;
+  }
+  const std::string key = item.substr(0, eq);
+  YAML::Node value;
+  try {
+    value = YAML::Load(item.substr(eq + 1));
+  } catch (const YAML::Exception& e) {
+    errors.push_back("--set '" + item + "': the value is not valid YAML: " + e.msg);
+    return;
+  }
+  if (!root.IsMap()) root = YAML::Node(YAML::NodeType::Map);
+  std::vector<YAML::Node> chain{root};
+  std::size_t start = 0;
+  for (;;) {
+    const std::size_t dot = key.find('.', start);
+    const std::string part =
+        key.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+    if (part.empty()) {
+      errors.push_back("--set '" + item + "': empty key component");
+      return;
+    }
+    YAML::Node parent = chain.back();
+    if (dot == std::string::npos) {
+      parent[part] = value;
+      return;
+    }
+    YAML::Node child = parent[part];
+    if (!child.IsMap()) {
+      parent[part] = YAML::Node(YAML::NodeType::Map);
+      child = parent[part];
+    }
+    chain.push_back(child);
+    start = dot + 1;
+  }
+}
+
 template <typename C>
-C load(const std::string& path) {
+C load(const std::string& path, const std::vector<std::string>& overrides) {
   C c;
   c.file = path;
-  if (!std::filesystem::exists(path)) throw ConfigErrors({"config file '" + path + "' does not exist"});
+  if (!std::filesystem::exists(path))
+    throw ConfigErrors({"config file '" + path + "' does not exist"});
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
   } catch (const YAML::ParserException& e) {
-    throw ConfigErrors({path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) +
-                        ": YAML syntax error: " + e.msg});
+    throw ConfigErrors({path + ":" + std::to_string(e.mark.line + 1) + ":" +
+                        std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg});
   } catch (const YAML::Exception& e) {
     throw ConfigErrors({path + ": cannot read: " + e.what()});
   }
   c.config_dir = std::filesystem::absolute(path).parent_path().string();
+  std::vector<std::string> override_errors;
+  for (const auto& o : overrides) apply_override(root, o, override_errors);
+  if (!override_errors.empty()) throw ConfigErrors(std::move(override_errors));
   YamlReader reader(root, path);
   visit(reader, c);
   reader.finish();
@@ -423,8 +489,13 @@ std::string dump(C& c) {
 
 }  // namespace
 
-SlaveConfig load_slave_config(const std::string& path) { return load<SlaveConfig>(path); }
-MasterConfig load_master_config(const std::string& path) { return load<MasterConfig>(path); }
+SlaveConfig load_slave_config(const std::string& path, const std::vector<std::string>& overrides) {
+  return load<SlaveConfig>(path, overrides);
+}
+MasterConfig load_master_config(const std::string& path,
+                                const std::vector<std::string>& overrides) {
+  return load<MasterConfig>(path, overrides);
+}
 std::string effective_yaml(SlaveConfig& c) { return dump(c); }
 std::string effective_yaml(MasterConfig& c) { return dump(c); }
 

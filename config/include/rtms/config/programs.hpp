@@ -70,8 +70,12 @@ struct MasterConfig {
 };
 
 /// Read and validate; throws ConfigErrors (a missing file is one error naming it).
-SlaveConfig load_slave_config(const std::string& path);
-MasterConfig load_master_config(const std::string& path);
+/// `overrides` are "dotted.key=value" pairs applied on top of the file (the value is read
+/// as YAML, so "[1, 2, 3]" is a list), as `--set` gives them on the command line.
+SlaveConfig load_slave_config(const std::string& path,
+                              const std::vector<std::string>& overrides = {});
+MasterConfig load_master_config(const std::string& path,
+                                const std::vector<std::string>& overrides = {});
 
 /// The effective config as YAML, every key with its value, defaults filled in.
 std::string effective_yaml(SlaveConfig& c);

@@ -30,13 +30,16 @@ class Visitor {
   virtual void begin(const char* key, const char* text) = 0;
   virtual void end() = 0;
   virtual bool number(const char* key, double& v, double lo, double hi, Doc doc) = 0;
-  virtual bool integer(const char* key, std::int64_t& v, std::int64_t lo, std::int64_t hi, Doc doc) = 0;
+  virtual bool integer(const char* key, std::int64_t& v, std::int64_t lo, std::int64_t hi,
+                       Doc doc) = 0;
   virtual bool boolean(const char* key, bool& v, Doc doc) = 0;
   /// A string; `allow_empty` false demands a non-empty one.
   virtual bool text(const char* key, std::string& v, bool allow_empty, Doc doc) = 0;
-  virtual bool choice(const char* key, std::string& v, const std::vector<std::string>& choices, Doc doc) = 0;
+  virtual bool choice(const char* key, std::string& v, const std::vector<std::string>& choices,
+                      Doc doc) = 0;
   /// Exactly n numbers, each within [lo, hi].
-  virtual bool numbers(const char* key, double* v, std::size_t n, double lo, double hi, Doc doc) = 0;
+  virtual bool numbers(const char* key, double* v, std::size_t n, double lo, double hi,
+                       Doc doc) = 0;
   /// A list of strings (any length).
   virtual bool texts(const char* key, std::vector<std::string>& v, Doc doc) = 0;
   /// A free-form mapping handed to a driver as its Params.

@@ -1,0 +1,35 @@
+# rtms-master with the scripted Touch, talking to config/sim.yaml's slave on loopback.
+
+loop:
+  period_us: 1000
+  priority: 70
+  lock_memory: true
+
+net:
+  bind_address: 127.0.0.1
+  bind_port: 47002
+  peer_address: 127.0.0.1
+  peer_port: 47001
+  allowed_peers: ["127.0.0.1"]
+  codec: binary
+  auth: key_file
+  key_file: out/rtms-sim.key
+
+drivers:
+  haptic:
+    name: scripted
+    params:
+      mode: demo                # 30 s of all six axes, then axis 2 into its limit
+      sines_s: 30
+      sweep_from_deg: 50
+      sweep_to_deg: 89
+      sweep_speed_deg_s: 4
+
+force:
+  saturation: norm
+  limit_n: 3.3
+  slew_n_per_ms: 0.002
+feedback_timeout_s: 0.1
+
+telemetry:
+  path: out/master-telemetry.csv

@@ -1,0 +1,54 @@
+# rtms-slave on the simulated HP3J (MuJoCo), master link on loopback.
+# Run: build/bin/rtms-slave --config config/sim.yaml   (tools/demo runs both programs)
+# Every key and its default: build/bin/rtms-slave --config-reference, or README.
+
+loop:
+  period_us: 1000
+  priority: 80          # SCHED_FIFO; without CAP_SYS_NICE rtms warns and runs normally
+  cpu: -1
+  lock_memory: true
+  require_rt: false     # a development machine: warn, do not refuse
+
+shaping:
+  T_s: 1.0              # the seed's ≈2 s lag is 2T
+
+pid:                    # tuned on the simulated arm (config/hp3j.xml)
+  kp_nm_per_rad: [400, 800, 400, 60, 40, 20]
+  ki_nm_per_rad_s: [200, 400, 200, 30, 20, 10]
+  kd_nm_s_per_rad: [40, 80, 40, 4, 3, 1]
+  u_max_nm: [80, 80, 40, 8, 8, 4]
+  i_max_nm: [60, 70, 35, 6, 6, 3]
+
+reaction:
+  law: barrier
+mapping:
+  mode: master_joint
+force:
+  saturation: norm
+  limit_n: 3.3
+  slew_n_per_ms: 0.002
+
+net:
+  bind_address: 127.0.0.1
+  bind_port: 47001
+  peer_address: 127.0.0.1
+  peer_port: 47002
+  allowed_peers: ["127.0.0.1"]
+  codec: binary
+  auth: key_file
+  key_file: out/rtms-sim.key   # tools/demo creates it (32 random bytes, mode 600)
+
+drivers:
+  encoder:
+    name: sim
+    params:
+      model: hp3j.xml           # relative to this file's folder
+      initial_q_deg: [0, 30, 20, 0, -50, 0]
+  servo:
+    name: sim
+
+telemetry:
+  path: out/slave-telemetry.csv
+
+supervisor:
+  input_timeout_ms: 100
