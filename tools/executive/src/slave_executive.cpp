@@ -39,7 +39,12 @@ void SlaveRecord::csv_row(std::FILE* f) const {
 // The cycle. Everything it touches was allocated before the first cycle.
 class SlaveExecutive::Task final : public rt::CycleTask {
  public:
-  explicit Task(SlaveExecutive& e) : e_(e) {}
+  /// Until the first master sample, the master is taken to be where the arm is (the
+  /// inverse of the joint map), so HOLD's target and the telemetry start there.
+  Task(SlaveExecutive& e, const kinematics::JointVec& q_now) : e_(e) {
+    const auto& map = e.config_.control.joint_map;
+    for (std::size_t i = 0; i < 6; ++i) theta_m_[i] = (q_now[static_cast<int>(i)] - map.offset_rad[i]) / map.sign[i];
+  }
 
   void on_cycle(const rt::CycleInfo& info) noexcept override {
     SlaveExecutive& e = e_;
@@ -236,7 +241,7 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
   guard_.set_abort_on_alloc(options_.abort_on_alloc);
   loop_.attach_supervisor(&supervisor_);
   loop_.attach_guard(&guard_);
-  task_ = std::make_unique<Task>(*this);
+  task_ = std::make_unique<Task>(*this, first.q_rad);
 }
 
 SlaveExecutive::~SlaveExecutive() { finish(); }
