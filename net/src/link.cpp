@@ -248,13 +248,16 @@ void BasicLink<Tx, Rx>::handle_datagram(const std::uint8_t* data, std::size_t si
     bump(link_counters_.rejected[static_cast<std::size_t>(r)]);
     return;
   }
-  bump(link_counters_.accepted);
   if (reply_to_sender_) {
     reply_dest_ = from;
     have_reply_dest_ = true;
   }
   // A full ring refuses the item and counts the drop itself (rx_ring_drops).
   (void)rx_ring_->try_push(item);
+  // Counted after the push, with release: whoever sees the new count (stats() loads it
+  // with acquire) also sees the item in the ring.
+  auto& accepted = link_counters_.accepted;
+  accepted.store(accepted.load(std::memory_order_relaxed) + 1, std::memory_order_release);
 }
 
 template <typename Tx, typename Rx>
@@ -292,7 +295,7 @@ LinkStats BasicLink<Tx, Rx>::stats() const noexcept {
   const auto get = [](const Counter& c) { return c.load(std::memory_order_relaxed); };
   LinkStats s;
   s.datagrams_received = get(link_counters_.datagrams_received);
-  s.accepted = get(link_counters_.accepted);
+  s.accepted = link_counters_.accepted.load(std::memory_order_acquire);
   for (std::size_t i = 0; i < kRejectReasonCount; ++i)
     s.rejected[i] = get(link_counters_.rejected[i]);
   s.lost = get(link_counters_.lost);

@@ -17,7 +17,9 @@ namespace rtms::net {
 struct LinkStats {
   // Link thread, receive side.
   std::uint64_t datagrams_received = 0;  ///< every datagram read from the socket
-  std::uint64_t accepted = 0;            ///< passed every check, pushed (or ring drop)
+  /// Passed every check and went into the rx ring (or was a ring drop). A thread that
+  /// reads a count here finds that many items pushed: poll_newest() sees them.
+  std::uint64_t accepted = 0;
   std::array<std::uint64_t, kRejectReasonCount> rejected{};  ///< by RejectReason
   std::uint64_t lost = 0;             ///< sequence numbers never received (gaps)
   std::uint64_t reordered = 0;        ///< arrived late (refused as old)
