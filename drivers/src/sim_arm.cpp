@@ -39,8 +39,26 @@ SimArm::~SimArm() {
 }
 
 void SimArm::step(const JointVec& torque_nm) noexcept {
+  braked_ = false;
   for (int i = 0; i < 6; ++i) data_->ctrl[i] = std::isfinite(torque_nm[i]) ? torque_nm[i] : 0.0;
   mj_step(model_, data_);
+}
+
+void SimArm::step_braked() noexcept {
+  if (!braked_) {
+    for (int i = 0; i < 6; ++i) brake_q_rad_[i] = data_->qpos[i];
+    braked_ = true;
+  }
+  for (int i = 0; i < 6; ++i) {
+    data_->ctrl[i] = 0.0;
+    data_->qpos[i] = brake_q_rad_[i];
+    data_->qvel[i] = 0.0;
+  }
+  mj_step(model_, data_);
+  for (int i = 0; i < 6; ++i) {
+    data_->qpos[i] = brake_q_rad_[i];
+    data_->qvel[i] = 0.0;
+  }
 }
 
 JointVec SimArm::q_rad() const noexcept {
@@ -121,9 +139,11 @@ class SimServo final : public Servo {
   void disable() noexcept override { enabled_ = false; }
   void reset_fault() noexcept override {}
   IoStatus command(const JointVec& torque_nm) noexcept override {
-    // A disabled drive delivers no torque; the physics still runs (the arm falls onto
-    // its brakes' stand-in, the joint friction and damping).
-    arm_->step(enabled_ ? torque_nm : JointVec::Zero());
+    // A disabled drive delivers no torque and its holding brake is closed.
+    if (enabled_)
+      arm_->step(torque_nm);
+    else
+      arm_->step_braked();
     return IoStatus::kOk;
   }
   ServoStatus status() const noexcept override {

@@ -66,6 +66,11 @@ TEST(SimArm, GravityPullsAnUnpoweredArm) {
   EXPECT_GT(arm.q_rad()[1], 0.5 + 1e-3);
   // The step is one loop period: 200 steps are 0.2 s.
   EXPECT_NEAR(arm.time_s(), 0.2, 1e-9);
+  // The brakes hold it exactly where they closed.
+  const JointVec held = arm.q_rad();
+  for (int k = 0; k < 500; ++k) arm.step_braked();
+  EXPECT_EQ(arm.q_rad(), held);
+  EXPECT_EQ(arm.qdot_rad_s(), JointVec::Zero());
 }
 
 TEST(SimArm, EncoderQuantisation) {

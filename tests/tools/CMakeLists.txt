@@ -3,3 +3,13 @@ add_test(NAME rtms_kin_cli COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_D
 if(RTMS_BUILD_BENCH)
   add_test(NAME rtms_leak_goals COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/rtms_leak_test.py $<TARGET_FILE:rtms-leak>)
 endif()
+
+# The programs: recorded sessions through rtms-replay (golden, properties, lag), and two
+# real processes on loopback (run alone: it measures the slave's reaction in its own cycles).
+add_test(NAME rtms_replay_sessions
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/replay_test.sh $<TARGET_FILE_DIR:rtms-replay> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/replay_work)
+add_test(NAME rtms_end_to_end
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/e2e_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/e2e_work)
+set_tests_properties(rtms_end_to_end PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)

@@ -17,7 +17,7 @@ void MasterRecord::csv_header(std::FILE* f) {
 }
 
 void MasterRecord::csv_row(std::FILE* f) const {
-  std::fprintf(f, "%.3f", t_s);
+  std::fprintf(f, "%.6f", t_s);
   for (double v : m_deg) std::fprintf(f, ",%.6f", v);
   for (const auto* a : {&Fs, &Fd})
     for (double v : *a) std::fprintf(f, ",%.6f", v);

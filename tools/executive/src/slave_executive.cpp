@@ -26,7 +26,7 @@ void SlaveRecord::csv_header(std::FILE* f) {
 }
 
 void SlaveRecord::csv_row(std::FILE* f) const {
-  std::fprintf(f, "%.3f,%s", t_s, rt::to_string(static_cast<rt::SupervisorState>(state)));
+  std::fprintf(f, "%.6f,%s", t_s, rt::to_string(static_cast<rt::SupervisorState>(state)));
   for (const auto* a : {&m_deg, &th_deg, &thd_deg, &q_deg})
     for (double v : *a) std::fprintf(f, ",%.6f", v);
   for (double v : u_nm) std::fprintf(f, ",%.6f", v);
@@ -43,14 +43,17 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   /// inverse of the joint map), so HOLD's target and the telemetry start there.
   Task(SlaveExecutive& e, const kinematics::JointVec& q_now) : e_(e) {
     const auto& map = e.config_.control.joint_map;
-    for (std::size_t i = 0; i < 6; ++i) theta_m_[i] = (q_now[static_cast<int>(i)] - map.offset_rad[i]) / map.sign[i];
+    for (std::size_t i = 0; i < 6; ++i)
+      theta_m_[i] = (q_now[static_cast<int>(i)] - map.offset_rad[i]) / map.sign[i];
   }
 
   void on_cycle(const rt::CycleInfo& info) noexcept override {
     SlaveExecutive& e = e_;
     rt::Supervisor& sup = e.supervisor_;
     const std::int64_t now = info.wake_ns;
-    const std::int64_t t_ns = info.deadline_ns - e.start_ns_ - e.loop_.config().period_ns;
+    // Telemetry time is the wake time: the period the slew limiter scales by is the
+    // difference of two rows' t_s. (On the virtual clock wake = deadline.)
+    const std::int64_t t_ns = info.wake_ns - e.start_ns_ - e.loop_.config().period_ns;
 
     const drivers::IoStatus enc = e.encoder_->read(reading_);
     if (enc == drivers::IoStatus::kFault || enc == drivers::IoStatus::kDown)

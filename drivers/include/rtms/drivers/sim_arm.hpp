@@ -33,6 +33,9 @@ class SimArm {
 
   /// Applies `torque_nm` (clamped by the model's ctrlrange) for one timestep. rt-safe.
   void step(const JointVec& torque_nm) noexcept;
+  /// One timestep with the holding brakes on: every joint stays where it was when the
+  /// brakes closed, as the HP3J's do when its servos are off (an ideal brake: no slip).
+  void step_braked() noexcept;
   /// Joint positions as the encoders report them (quantised if configured). rt-safe.
   [[nodiscard]] JointVec q_rad() const noexcept;
   [[nodiscard]] JointVec qdot_rad_s() const noexcept;
@@ -49,6 +52,8 @@ class SimArm {
   mjModel_* model_ = nullptr;
   mjData_* data_ = nullptr;
   int tool_site_ = -1;
+  bool braked_ = false;
+  JointVec brake_q_rad_ = JointVec::Zero();
 };
 
 }  // namespace rtms::drivers
