@@ -27,3 +27,10 @@ if(OPENHAPTICS_INCLUDE_DIR AND OPENHAPTICS_HD_LIBRARY)
 else()
   message(STATUS "OpenHaptics not found: the openhaptics driver is built for its tests only")
 endif()
+
+# CAN transports (SocketCAN, in-process bus, candump logs) and the CANopen master with
+# the CiA 402 servo and CiA 406 encoder drivers.
+target_sources(rtms_drivers PRIVATE
+  src/can/frame.cpp
+  src/can/error_frame.cpp
+  src/can/inproc_bus.cpp)
