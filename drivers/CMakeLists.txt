@@ -33,4 +33,5 @@ endif()
 target_sources(rtms_drivers PRIVATE
   src/can/frame.cpp
   src/can/error_frame.cpp
-  src/can/inproc_bus.cpp)
+  src/can/inproc_bus.cpp
+  src/can/candump.cpp)
