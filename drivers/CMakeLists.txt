@@ -34,4 +34,5 @@ target_sources(rtms_drivers PRIVATE
   src/can/frame.cpp
   src/can/error_frame.cpp
   src/can/inproc_bus.cpp
-  src/can/candump.cpp)
+  src/can/candump.cpp
+  src/can/socketcan.cpp)
