@@ -16,5 +16,5 @@ rtms_set_warnings(rtms-leak)
 # rtms-jitter: the real cyclic loop measured like cyclictest (see bench/compare-cyclictest).
 add_executable(rtms-jitter jitter/rtms_jitter.cpp jitter/workload.cpp)
 target_include_directories(rtms-jitter PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/jitter)
-target_link_libraries(rtms-jitter PRIVATE rtms::rt CLI11::CLI11)
+target_link_libraries(rtms-jitter PRIVATE rtms::rt rtms::control CLI11::CLI11)
 rtms_set_warnings(rtms-jitter)

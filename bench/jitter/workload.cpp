@@ -1,5 +1,7 @@
 #include "workload.hpp"
 
+#include "rtms/control/control_step.hpp"
+
 #include <array>
 #include <cmath>
 #include <stdexcept>
@@ -49,6 +51,35 @@ class SyntheticWorkload final : public Workload {
   volatile double sink_ = 0.0;  // keeps the work observable
 };
 
+// The full control chain: one ControlStep per cycle on simulated inputs. The master's
+// six angles move on slow sines (axis 2 through its barrier, so the force path works),
+// and the arm is taken to follow its shaped target exactly (q ← θ_d), so the inputs stay
+// those of a real session.
+class ControlWorkload final : public Workload {
+ public:
+  ControlWorkload() {
+    input_.qdot_measured = false;
+    input_.dt_s = 1e-3;
+    step_.reset(input_.q_rad);
+  }
+  [[nodiscard]] const char* name() const noexcept override { return "control"; }
+  void on_cycle(const rt::CycleInfo& info) noexcept override {
+    const double t = static_cast<double>(info.cycle) * 1e-3;
+    for (int i = 0; i < 6; ++i) input_.theta_m_rad[i] = 0.4 * std::sin(0.5 * t + 0.7 * i);
+    input_.theta_m_rad[1] = 1.15 + 0.25 * std::sin(0.3 * t);  // 52° … 80°+: into the barrier
+    input_.master_joint_rad = input_.theta_m_rad.head<3>();
+    if (info.period_ns > 0) input_.dt_s = 1e-9 * static_cast<double>(info.period_ns);
+    const control::ControlOutput& o = step_.step(input_);
+    input_.q_rad = o.theta_d_rad;
+    sink_ = o.Fd_n.x() + o.u_nm[1];
+  }
+
+ private:
+  control::ControlStep step_{control::ControlConfig{}};
+  control::ControlInput input_{};
+  volatile double sink_ = 0.0;
+};
+
 template <typename W>
 std::unique_ptr<Workload> make() {
   return std::make_unique<W>();
@@ -61,6 +92,9 @@ const std::vector<WorkloadInfo>& workloads() {
       {"none", "an empty cycle: the loop and its accounting only", make<NoWorkload>},
       {"synthetic", "fixed floating-point work the size of a 6-joint control step",
        make<SyntheticWorkload>},
+      {"control",
+       "the full ControlStep (6 joints, barrier law, master_joint mapping) on simulated inputs",
+       make<ControlWorkload>},
   };
   return table;
 }

@@ -13,3 +13,8 @@ add_test(NAME rtms_end_to_end
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/e2e_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/e2e_work)
 set_tests_properties(rtms_end_to_end PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)
+if(RTMS_BUILD_BENCH)
+  add_test(NAME rtms_jitter_control_no_alloc
+    COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/jitter_alloc_test.py $<TARGET_FILE:rtms-jitter>)
+  set_tests_properties(rtms_jitter_control_no_alloc PROPERTIES RUN_SERIAL TRUE)
+endif()
