@@ -35,4 +35,5 @@ target_sources(rtms_drivers PRIVATE
   src/can/error_frame.cpp
   src/can/inproc_bus.cpp
   src/can/candump.cpp
-  src/can/socketcan.cpp)
+  src/can/socketcan.cpp
+  src/can/replay.cpp)

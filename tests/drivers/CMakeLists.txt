@@ -4,6 +4,7 @@ rtms_add_test(drivers_tests
     inproc_bus_test.cpp
     candump_test.cpp
     socketcan_test.cpp
+    can_replay_test.cpp
   LIBS rtms::drivers rtms::rt rtms_kdl_reference)
 target_compile_definitions(drivers_tests PRIVATE RTMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
