@@ -36,4 +36,9 @@ target_sources(rtms_drivers PRIVATE
   src/can/inproc_bus.cpp
   src/can/candump.cpp
   src/can/socketcan.cpp
-  src/can/replay.cpp)
+  src/can/replay.cpp
+  src/can/canopen.cpp
+  src/can/sdo.cpp
+  src/can/pdo.cpp
+  src/can/bus.cpp
+  src/can/startup.cpp)

@@ -5,6 +5,8 @@ rtms_add_test(drivers_tests
     candump_test.cpp
     socketcan_test.cpp
     can_replay_test.cpp
+    fake_canopen_node.cpp
+    canopen_test.cpp
   LIBS rtms::drivers rtms::rt rtms_kdl_reference)
 target_compile_definitions(drivers_tests PRIVATE RTMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

@@ -1,0 +1,126 @@
+#pragma once
+// The CANopen master's side of one bus, shared by every driver on it (DriverContext::
+// shared): the CiA 402 servo and the CiA 406 encoder drivers attach their nodes, and
+// each cycle call drains the transport through poll(), which hands every frame to the
+// node it belongs to and tracks the controller's error state from error frames. The
+// master's heartbeat producer and SYNC live here too, so two drivers on one bus send one
+// heartbeat and one SYNC per cycle.
+//
+// Single-threaded by design: every driver on a bus runs its cycle calls on the rt
+// thread, so poll(), send() and the sinks never race (no locks needed, none taken).
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "rtms/drivers/can/canopen.hpp"
+#include "rtms/drivers/can/error_frame.hpp"
+#include "rtms/drivers/can/transport.hpp"
+#include "rtms/rt/clock.hpp"
+
+namespace rtms::drivers::canopen {
+
+/// DriverContext keys: the bus of an interface, and the clock every CAN driver times
+/// itself with (a RealClock unless a test or the replay put another there first).
+inline std::string bus_context_key(std::string_view interface) {
+  return "canopen-bus:" + std::string(interface);
+}
+inline constexpr const char* kClockContextKey = "clock";
+
+/// What a driver implements to receive its nodes' frames (called inside poll()).
+class NodeSink {
+ public:
+  virtual void on_frame(const can::TimedFrame& f) noexcept = 0;
+
+ protected:
+  ~NodeSink() = default;
+};
+
+struct BusConfig {
+  std::uint8_t master_node_id = 127;  ///< the id of the master's own heartbeat
+  /// The master's heartbeat period (0: no heartbeat). The drives' consumer (0x1016)
+  /// watches it, so a dead master stops the drives.
+  std::int64_t master_heartbeat_ns = 100 * rt::kNsPerMs;
+  /// SYNC counter overflow value (object 0x1019): 0 = SYNC without counter, or 2…240.
+  std::uint8_t sync_counter_overflow = 0;
+  /// Most frames one poll() takes, so a babbling node cannot stretch a cycle.
+  std::uint32_t max_frames_per_poll = 512;
+};
+
+struct BusHealth {
+  can::BusState state = can::BusState::kErrorActive;
+  bool transport_down = false;  ///< the last send found the interface down
+  std::uint64_t error_frames = 0;
+  std::uint64_t bus_off_events = 0;    ///< entries into bus-off
+  std::uint64_t restarts = 0;          ///< bus-off → error active
+  std::uint64_t passive_events = 0;    ///< entries into error passive
+  std::uint64_t warning_events = 0;    ///< entries into error warning
+  std::uint64_t tx_failures = 0;       ///< sends refused for a full queue or buffer
+  std::uint64_t tx_down = 0;           ///< sends refused because the bus was down
+  std::uint64_t unhandled_frames = 0;  ///< frames for no attached node
+  std::uint64_t truncated_polls = 0;   ///< polls that stopped at max_frames_per_poll
+  /// No frame can go out: bus-off or interface down.
+  [[nodiscard]] bool off() const noexcept {
+    return state == can::BusState::kBusOff || transport_down;
+  }
+};
+
+class CanopenBus {
+ public:
+  /// Owns `transport`; `clock` must outlive the bus, or be kept alive by `keep_alive`.
+  CanopenBus(std::unique_ptr<can::Transport> transport, const rt::Clock& clock, BusConfig config,
+             std::shared_ptr<const void> keep_alive = {});
+  CanopenBus(const CanopenBus&) = delete;
+  CanopenBus& operator=(const CanopenBus&) = delete;
+
+  /// Routes node `node`'s frames to `sink` and updates the transport's filters.
+  /// Throws std::invalid_argument for an id outside 1…127, the master's own id, or a
+  /// node already attached (naming its owner). Set-up.
+  void attach(std::uint8_t node, NodeSink& sink, const std::string& owner);
+  void detach(std::uint8_t node) noexcept;
+  /// The driver that sends the SYNC each cycle (the servo, so SYNC follows its RPDOs).
+  /// Throws if another owner has it. Set-up.
+  void claim_sync(const std::string& owner);
+  void release_sync() noexcept { sync_owner_.clear(); }
+  [[nodiscard]] bool sync_claimed() const noexcept { return !sync_owner_.empty(); }
+
+  /// Drains the transport (at most max_frames_per_poll frames), dispatches, updates
+  /// the bus state, and sends the master heartbeat when due. rt-safe.
+  void poll() noexcept;
+  /// Sends one frame, counting refusals. rt-safe.
+  can::SendResult send(const can::CanFrame& f) noexcept;
+  /// Sends the SYNC. Counts the attempt whether or not it went out: a cycle whose SYNC
+  /// could not be sent is still a cycle without fresh PDOs. rt-safe.
+  can::SendResult send_sync() noexcept;
+  /// SYNC attempts so far; a driver compares it between cycles to know a SYNC was due.
+  [[nodiscard]] std::uint64_t sync_cycles() const noexcept { return sync_cycles_; }
+  /// When the last SYNC was sent (the sampling instant of the PDOs that answer it).
+  [[nodiscard]] std::int64_t last_sync_ns() const noexcept { return last_sync_ns_; }
+
+  [[nodiscard]] const BusHealth& health() const noexcept { return health_; }
+  [[nodiscard]] const rt::Clock& clock() const noexcept { return clock_; }
+  [[nodiscard]] const BusConfig& config() const noexcept { return config_; }
+  [[nodiscard]] can::Transport& transport() noexcept { return *transport_; }
+  [[nodiscard]] const can::Transport& transport() const noexcept { return *transport_; }
+
+ private:
+  void apply_filters();
+  void on_error_frame(const can::CanFrame& f) noexcept;
+
+  std::unique_ptr<can::Transport> transport_;
+  const rt::Clock& clock_;
+  std::shared_ptr<const void> keep_alive_;
+  BusConfig config_;
+  std::array<NodeSink*, kMaxNodeId + 1> sinks_{};
+  std::array<std::string, kMaxNodeId + 1> owners_{};
+  std::string sync_owner_;
+  SyncProducer sync_;
+  HeartbeatProducer heartbeat_;
+  std::uint64_t sync_cycles_ = 0;
+  std::int64_t last_sync_ns_ = 0;
+  BusHealth health_{};
+};
+
+}  // namespace rtms::drivers::canopen

@@ -1,0 +1,317 @@
+#include "fake_canopen_node.hpp"
+
+#include <algorithm>
+
+#include "rtms/drivers/can/pdo.hpp"
+#include "rtms/drivers/can/sdo.hpp"
+
+namespace rtms::drivers::testing {
+
+using namespace canopen;
+namespace sdo = canopen::sdo;
+
+FakeCanopenNode::FakeCanopenNode(can::Transport& endpoint, const rt::Clock& clock,
+                                 std::uint8_t node)
+    : ep_(endpoint), clock_(clock), node_(node) {
+  define(0x1001, 0, 0, 1, false);
+  define(0x1006, 0, 0, 4);
+  define(0x1016, 0, 1, 1, false);
+  define(0x1016, 1, 0, 4);
+  define(0x1017, 0, 0, 2);
+  define(0x1400, 1, cob::kRpdo1 + node, 4);
+  define(0x1400, 2, 0xFF, 1);
+  define(0x1400, 5, 0, 2);
+  define(0x1800, 1, cob::kTpdo1 + node, 4);
+  define(0x1800, 2, 0xFE, 1);
+  for (std::uint8_t s = 0; s <= 8; ++s) {
+    define(0x1600, s, 0, s == 0 ? 1 : 4);
+    define(0x1A00, s, 0, s == 0 ? 1 : 4);
+  }
+}
+
+void FakeCanopenNode::define(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                             std::uint8_t size, bool writable) {
+  od_[{index, sub}] = Entry{value, size, writable, value};
+}
+
+std::uint32_t FakeCanopenNode::get(std::uint16_t index, std::uint8_t sub) const {
+  const auto it = od_.find({index, sub});
+  return it == od_.end() ? 0 : it->second.value;
+}
+
+void FakeCanopenNode::set(std::uint16_t index, std::uint8_t sub, std::uint32_t value) {
+  auto& e = od_[{index, sub}];
+  const std::uint32_t mask = e.size >= 4 ? 0xFFFF'FFFFU : ((1U << (8U * e.size)) - 1U);
+  e.value = value & mask;
+}
+
+void FakeCanopenNode::send(const CanFrame& f) {
+  if (!silent_) ep_.send(f);
+}
+
+void FakeCanopenNode::send_emcy(std::uint16_t code, std::uint8_t error_register) {
+  set(0x1001, 0, error_register);
+  Emcy e;
+  e.error_code = code;
+  e.error_register = error_register;
+  ++emcys_sent_;
+  send(emcy_frame(node_, e));
+}
+
+void FakeCanopenNode::enter(NmtState s) {
+  state_ = s;
+  // Heartbeat at once on a state change (as CANopenNode does), then periodically.
+  const std::uint32_t hb_ms = get(0x1017, 0);
+  if (hb_ms > 0) {
+    send(heartbeat_frame(node_, state_));
+    next_heartbeat_ns_ = clock_.now_ns() + static_cast<std::int64_t>(hb_ms) * rt::kNsPerMs;
+  }
+}
+
+void FakeCanopenNode::reset_communication() {
+  for (auto& [key, e] : od_)
+    if (key.first >= 0x1000 && key.first < 0x2000) e.value = e.initial;
+  pending_rpdo_.reset();
+  last_master_hb_ns_ = -1;
+  master_lost_ = false;
+  last_rpdo_ns_ = -1;
+  rpdo_deadline_hit_ = false;
+  drop_tpdos_ = 0;
+  send(heartbeat_frame(node_, NmtState::kBootUp));
+  state_ = NmtState::kPreOperational;
+  next_heartbeat_ns_ = clock_.now_ns();
+}
+
+void FakeCanopenNode::reboot() {
+  for (auto& [key, e] : od_) e.value = e.initial;
+  reset_communication();
+}
+
+void FakeCanopenNode::force_nmt_state(NmtState state) { enter(state); }
+
+void FakeCanopenNode::on_written(std::uint16_t, std::uint8_t, std::uint32_t) {}
+void FakeCanopenNode::on_read(std::uint16_t, std::uint8_t) {}
+void FakeCanopenNode::on_step(std::int64_t) {}
+void FakeCanopenNode::on_master_lost() { send_emcy(emcy::kHeartbeat, 0x11); }
+void FakeCanopenNode::on_rpdo_deadline() { send_emcy(emcy::kRpdoTimeout, 0x11); }
+
+void FakeCanopenNode::step() {
+  can::TimedFrame f;
+  while (ep_.receive(f))
+    if (!silent_) handle(f);
+  if (silent_) return;
+  const std::int64_t now = clock_.now_ns();
+  const std::uint32_t hb_ms = get(0x1017, 0);
+  if (hb_ms > 0 && now >= next_heartbeat_ns_) {
+    send(heartbeat_frame(node_, state_));
+    next_heartbeat_ns_ = now + static_cast<std::int64_t>(hb_ms) * rt::kNsPerMs;
+  }
+  const std::uint32_t consumer = get(0x1016, 1);
+  const std::int64_t consumer_ns = static_cast<std::int64_t>(consumer & 0xFFFF) * rt::kNsPerMs;
+  if (consumer_ns > 0 && last_master_hb_ns_ >= 0 && !master_lost_ &&
+      now - last_master_hb_ns_ > consumer_ns) {
+    master_lost_ = true;
+    on_master_lost();
+  }
+  const std::int64_t deadline_ns = static_cast<std::int64_t>(get(0x1400, 5)) * rt::kNsPerMs;
+  if (state_ == NmtState::kOperational && deadline_ns > 0 && last_rpdo_ns_ >= 0 &&
+      !rpdo_deadline_hit_ && now - last_rpdo_ns_ > deadline_ns) {
+    rpdo_deadline_hit_ = true;
+    on_rpdo_deadline();
+  }
+  on_step(now);
+}
+
+void FakeCanopenNode::handle(const can::TimedFrame& tf) {
+  const CanFrame& f = tf.frame;
+  if (f.error() || f.extended() || f.rtr()) return;
+  if (f.id == cob::kNmt) {
+    handle_nmt(f);
+    return;
+  }
+  if (f.id == cob::kSync) {
+    ++syncs_;
+    if (state_ != NmtState::kOperational) return;
+    if (pending_rpdo_) {
+      apply_rpdo1(*pending_rpdo_);
+      pending_rpdo_.reset();
+    }
+    on_sync(tf.t_ns);
+    const std::uint32_t type = get(0x1800, 2);
+    if (tpdo1_valid() && type >= 1 && type <= 240 && syncs_ % type == 0) {
+      if (drop_tpdos_ > 0) {
+        --drop_tpdos_;
+      } else {
+        ++tpdos_sent_;
+        send(build_tpdo1());
+      }
+    }
+    return;
+  }
+  const std::uint32_t rpdo_cob = get(0x1400, 1);
+  if ((rpdo_cob & cob::kPdoInvalid) == 0 && f.id == (rpdo_cob & 0x7FF)) {
+    if (state_ != NmtState::kOperational) return;
+    last_rpdo_ns_ = tf.t_ns;
+    rpdo_deadline_hit_ = false;
+    if (get(0x1400, 2) <= 240)
+      pending_rpdo_ = f;  // synchronous: takes effect at the next SYNC
+    else
+      apply_rpdo1(f);
+    return;
+  }
+  if (f.id == cob::kSdoRx + node_) {
+    handle_sdo(f);
+    return;
+  }
+  const std::uint32_t consumer = get(0x1016, 1);
+  if (consumer != 0 && f.id == cob::kHeartbeat + ((consumer >> 16) & 0x7F)) {
+    last_master_hb_ns_ = tf.t_ns;
+    master_lost_ = false;
+  }
+}
+
+void FakeCanopenNode::handle_nmt(const CanFrame& f) {
+  if (f.len != 2 || (f.data[1] != 0 && f.data[1] != node_)) return;
+  switch (static_cast<NmtCommand>(f.data[0])) {
+    case NmtCommand::kStart:
+      enter(NmtState::kOperational);
+      break;
+    case NmtCommand::kStop:
+      enter(NmtState::kStopped);
+      break;
+    case NmtCommand::kEnterPreOperational:
+      enter(NmtState::kPreOperational);
+      break;
+    case NmtCommand::kResetNode:
+      ++resets_;
+      reboot();
+      break;
+    case NmtCommand::kResetCommunication:
+      ++resets_;
+      reset_communication();
+      break;
+  }
+}
+
+std::optional<std::uint32_t> FakeCanopenNode::check_write(std::uint16_t index, std::uint8_t sub,
+                                                          std::uint32_t value,
+                                                          std::uint8_t size) const {
+  const auto it = od_.find({index, sub});
+  if (it == od_.end()) {
+    const bool index_exists = std::any_of(
+        od_.begin(), od_.end(), [index](const auto& kv) { return kv.first.first == index; });
+    return index_exists ? sdo::kAbortNoSubindex : sdo::kAbortNoObject;
+  }
+  if (!it->second.writable) return sdo::kAbortReadOnly;
+  if (it->second.size != size) return sdo::kAbortLengthMismatch;
+  const bool mapping = index == 0x1600 || index == 0x1A00;
+  if (mapping) {
+    const std::uint16_t comm = index == 0x1600 ? 0x1400 : 0x1800;
+    const bool pdo_valid = (get(comm, 1) & cob::kPdoInvalid) == 0;
+    if (sub == 0) {
+      if (pdo_valid) return sdo::kAbortDeviceState;
+      if (value > 8) return sdo::kAbortValueRange;
+      unsigned bits = 0;
+      for (std::uint8_t k = 1; k <= value; ++k) bits += get(index, k) & 0xFF;
+      if (bits > 64) return 0x0604'0042;
+    } else {
+      if (get(index, 0) != 0) return sdo::kAbortDeviceState;
+      const PdoEntry e = PdoLayout::from_mapping_word(value);
+      const auto target = od_.find({e.index, e.sub});
+      if (target == od_.end() || target->second.size * 8U != e.bits) return sdo::kAbortCannotMap;
+    }
+  }
+  if ((index == 0x1400 || index == 0x1800) && sub == 1) {
+    const std::uint32_t old = get(index, 1);
+    const bool old_valid = (old & cob::kPdoInvalid) == 0;
+    const bool new_valid = (value & cob::kPdoInvalid) == 0;
+    // CiA 301: a PDO's COB-ID may change only while the PDO is invalid.
+    if (old_valid && new_valid && (old & 0x7FF) != (value & 0x7FF)) return sdo::kAbortValueRange;
+  }
+  return std::nullopt;
+}
+
+void FakeCanopenNode::handle_sdo(const CanFrame& f) {
+  if (f.len != 8) return;
+  const std::uint8_t cs = f.data[0];
+  const auto index = static_cast<std::uint16_t>(get_le(f, 1, 2));
+  const std::uint8_t sub = f.data[3];
+  const std::uint32_t reply_cob = cob::kSdoTx + node_;
+  if (cs == sdo::kAbort) return;
+  if (const auto it = sdo_aborts_.find({index, sub}); it != sdo_aborts_.end()) {
+    send(sdo_abort(reply_cob, index, sub, it->second));
+    return;
+  }
+  if ((cs & 0xE0) == sdo::kDownloadRequest) {
+    if ((cs & sdo::kExpedited) == 0) {
+      send(sdo_abort(reply_cob, index, sub, sdo::kAbortCommandSpecifier));
+      return;
+    }
+    const std::uint8_t size =
+        (cs & sdo::kSizeIndicated) != 0 ? static_cast<std::uint8_t>(4 - ((cs >> 2) & 3)) : 4;
+    const auto value = static_cast<std::uint32_t>(get_le(f, 4, size));
+    if (const auto abort = check_write(index, sub, value, size)) {
+      send(sdo_abort(reply_cob, index, sub, *abort));
+      return;
+    }
+    set(index, sub, value);
+    sdo_writes_.emplace_back((static_cast<std::uint32_t>(index) << 8) | sub, value);
+    on_written(index, sub, value);
+    CanFrame r = can::standard_frame(reply_cob, {sdo::kDownloadResponse, 0, 0, sub, 0, 0, 0, 0});
+    put_le(r, 1, index, 2);
+    send(r);
+    return;
+  }
+  if (cs == sdo::kUploadRequest) {
+    const auto it = od_.find({index, sub});
+    if (it == od_.end()) {
+      send(sdo_abort(reply_cob, index, sub, sdo::kAbortNoObject));
+      return;
+    }
+    on_read(index, sub);
+    const Entry& e = od_.at({index, sub});
+    CanFrame r = can::standard_frame(
+        reply_cob, {static_cast<std::uint8_t>(sdo::kUploadResponse | ((4 - e.size) << 2) |
+                                              sdo::kExpedited | sdo::kSizeIndicated),
+                    0, 0, sub, 0, 0, 0, 0});
+    put_le(r, 1, index, 2);
+    put_le(r, 4, e.value, e.size);
+    send(r);
+    return;
+  }
+  send(sdo_abort(reply_cob, index, sub, sdo::kAbortCommandSpecifier));
+}
+
+void FakeCanopenNode::apply_rpdo1(const CanFrame& f) {
+  const std::uint32_t n = get(0x1600, 0);
+  std::size_t offset = 0;
+  for (std::uint8_t k = 1; k <= n; ++k) offset += (get(0x1600, k) & 0xFF) / 8;
+  if (f.len < offset) {
+    send_emcy(emcy::kPdoLength, 0x11);
+    return;
+  }
+  offset = 0;
+  for (std::uint8_t k = 1; k <= n; ++k) {
+    const PdoEntry e = PdoLayout::from_mapping_word(get(0x1600, k));
+    set(e.index, e.sub, static_cast<std::uint32_t>(get_le(f, offset, e.bits / 8U)));
+    offset += e.bits / 8U;
+  }
+}
+
+CanFrame FakeCanopenNode::build_tpdo1() const {
+  CanFrame f;
+  f.id = get(0x1800, 1) & 0x7FF;
+  const std::uint32_t n = get(0x1A00, 0);
+  std::size_t offset = 0;
+  for (std::uint8_t k = 1; k <= n; ++k) {
+    const PdoEntry e = PdoLayout::from_mapping_word(get(0x1A00, k));
+    put_le(f, offset, get(e.index, e.sub), e.bits / 8U);
+    offset += e.bits / 8U;
+  }
+  f.len = static_cast<std::uint8_t>(offset);
+  return f;
+}
+
+bool FakeCanopenNode::tpdo1_valid() const { return (get(0x1800, 1) & cob::kPdoInvalid) == 0; }
+
+}  // namespace rtms::drivers::testing

@@ -1,0 +1,141 @@
+#pragma once
+// Test-only CANopen device on the in-process bus: NMT, an expedited SDO server, the
+// heartbeat producer and consumer, RPDO deadline monitoring, and PDOs laid out from its
+// own object dictionary. The CiA 402 drive and CiA 406 encoder fakes build on it; they
+// play the rig's side of the bus, the way libfranka's mock server plays the robot's.
+//
+// It is strict where the standard is: mapping changes only while a PDO is invalid and
+// its count is 0, COB-IDs change only while invalid, PDOs only in operational. A driver
+// that takes a shortcut fails against it.
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "rtms/drivers/can/canopen.hpp"
+#include "rtms/drivers/can/transport.hpp"
+#include "rtms/rt/clock.hpp"
+
+namespace rtms::drivers::testing {
+
+using can::CanFrame;
+using canopen::NmtState;
+
+class FakeCanopenNode {
+ public:
+  FakeCanopenNode(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node);
+  virtual ~FakeCanopenNode() = default;
+
+  /// Takes everything the bus delivered and reacts; produces heartbeats. Call once per
+  /// cycle (or more often), after the master's cycle call.
+  void step();
+
+  // The object dictionary: (index, sub) → value of `size` bytes.
+  void define(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
+              bool writable = true);
+  [[nodiscard]] std::uint32_t get(std::uint16_t index, std::uint8_t sub) const;
+  void set(std::uint16_t index, std::uint8_t sub, std::uint32_t value);
+  [[nodiscard]] NmtState nmt_state() const noexcept { return state_; }
+  [[nodiscard]] std::uint8_t node() const noexcept { return node_; }
+
+  // Fault injection.
+  /// A silent node sends nothing and hears nothing (unplugged, or dead).
+  void set_silent(bool silent) noexcept { silent_ = silent; }
+  /// Power cycle: the dictionary goes back to its defaults; the boot-up message goes out.
+  void reboot();
+  /// The node answers an SDO to (index, sub) with this abort code.
+  void abort_sdo_on(std::uint16_t index, std::uint8_t sub, std::uint32_t code) {
+    sdo_aborts_[{index, sub}] = code;
+  }
+  /// Switches to `state` on its own (e.g. pre-operational mid-run).
+  void force_nmt_state(NmtState state);
+  /// The next `count` TPDOs are not sent.
+  void drop_tpdos(int count) noexcept { drop_tpdos_ = count; }
+
+  // What the master did, for the tests to check.
+  [[nodiscard]] const std::vector<std::pair<std::uint32_t, std::uint32_t>>& sdo_writes() const {
+    return sdo_writes_;  // (index << 8 | sub, value)
+  }
+  [[nodiscard]] int resets_received() const noexcept { return resets_; }
+  [[nodiscard]] std::uint64_t syncs_seen() const noexcept { return syncs_; }
+  [[nodiscard]] std::uint64_t tpdos_sent() const noexcept { return tpdos_sent_; }
+  [[nodiscard]] std::uint64_t emcys_sent() const noexcept { return emcys_sent_; }
+
+ protected:
+  /// Called on each SYNC while operational, after the RPDO received since the last
+  /// SYNC was applied to the dictionary.
+  virtual void on_sync(std::int64_t now_ns) = 0;
+  /// After an SDO download has been written.
+  virtual void on_written(std::uint16_t index, std::uint8_t sub, std::uint32_t value);
+  /// An SDO upload is about to read (index, sub): a chance to refresh the value.
+  virtual void on_read(std::uint16_t index, std::uint8_t sub);
+  /// Each step, with the time (monitoring).
+  virtual void on_step(std::int64_t now_ns);
+  /// The heartbeat of the master stopped for longer than 0x1016 says.
+  virtual void on_master_lost();
+  /// No RPDO within the deadline of 0x1400:05.
+  virtual void on_rpdo_deadline();
+
+  void send(const CanFrame& f);
+  void send_emcy(std::uint16_t code, std::uint8_t error_register);
+  /// The TPDO1 payload as 0x1A00 maps it.
+  [[nodiscard]] CanFrame build_tpdo1() const;
+  [[nodiscard]] bool tpdo1_valid() const;
+  [[nodiscard]] const rt::Clock& clock() const noexcept { return clock_; }
+
+ private:
+  struct Entry {
+    std::uint32_t value = 0;
+    std::uint8_t size = 4;
+    bool writable = true;
+    std::uint32_t initial = 0;
+  };
+  void handle(const can::TimedFrame& f);
+  void handle_sdo(const CanFrame& f);
+  void handle_nmt(const CanFrame& f);
+  void reset_communication();
+  void enter(NmtState s);
+  std::optional<std::uint32_t> check_write(std::uint16_t index, std::uint8_t sub,
+                                           std::uint32_t value, std::uint8_t size) const;
+  void apply_rpdo1(const CanFrame& f);
+
+  can::Transport& ep_;
+  const rt::Clock& clock_;
+  std::uint8_t node_;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, Entry> od_;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> sdo_aborts_;
+  NmtState state_ = NmtState::kPreOperational;
+  bool silent_ = false;
+  int drop_tpdos_ = 0;
+  std::optional<CanFrame> pending_rpdo_;
+  std::int64_t next_heartbeat_ns_ = 0;
+  std::int64_t last_master_hb_ns_ = -1;
+  bool master_lost_ = false;
+  std::int64_t last_rpdo_ns_ = -1;
+  bool rpdo_deadline_hit_ = false;
+  int resets_ = 0;
+  std::uint64_t syncs_ = 0;
+  std::uint64_t tpdos_sent_ = 0;
+  std::uint64_t emcys_sent_ = 0;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> sdo_writes_;
+};
+
+/// Forwards to a transport owned elsewhere (a CanopenBus owns its transport; the tests
+/// keep the endpoint).
+class BorrowedTransport final : public can::Transport {
+ public:
+  explicit BorrowedTransport(can::Transport& t) : t_(t) {}
+  can::SendResult send(const can::CanFrame& f) noexcept override { return t_.send(f); }
+  bool receive(can::TimedFrame& out) noexcept override { return t_.receive(out); }
+  void set_filters(std::span<const can::CanFilter> f) override { t_.set_filters(f); }
+  [[nodiscard]] can::TransportCounters counters() const noexcept override { return t_.counters(); }
+  [[nodiscard]] bool fd_capable() const noexcept override { return t_.fd_capable(); }
+  [[nodiscard]] std::string_view name() const noexcept override { return t_.name(); }
+
+ private:
+  can::Transport& t_;
+};
+
+}  // namespace rtms::drivers::testing
