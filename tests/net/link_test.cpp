@@ -341,7 +341,8 @@ TEST_F(LinkTest, StaleInputHoldsTheSupervisorAndFreshInputResumesOnTheVirtualClo
   std::uint64_t seq = 0;
   const auto send_sample = [&] {
     std::array<std::uint8_t, kMasterSampleBytes> p{};
-    encode({77, ++seq, vc.now_ns()}, sample(0.3), &auth, p);
+    // The sender's clock reads 5 ms behind: the age counts from the arrival, not from it.
+    encode({77, ++seq, vc.now_ns() - 5 * rt::kNsPerMs}, sample(0.3), &auth, p);
     ASSERT_TRUE(master_socket.send_to(slave.local_port(), p));
     ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == seq; }));
   };

@@ -15,6 +15,8 @@
 
 #include "little_endian_reader.hpp"
 #include "net_test_support.hpp"
+#include "rtms/net/text_codec.hpp"
+#include "rtms/rt/alloc_guard.hpp"
 
 namespace rtms::net {
 namespace {
@@ -342,6 +344,36 @@ TEST_F(Wire, ValuesOutsideTheirPhysicalRangeAreRefused) {
   f = feedback();
   f.echo.slave_rx_ns = -1;
   EXPECT_EQ(decode_feedback(encoded(f)), RejectReason::kRange);
+}
+
+// The codecs run on the link thread, but they are declared rt-safe: prove it, including
+// std::from_chars and std::to_chars in the text codec.
+TEST_F(Wire, EncodingAndDecodingAllocateNothing) {
+  ASSERT_TRUE(rt::AllocGuard::hooks_active());
+  const Packet mp = encoded(master_sample());
+  const Packet fp = encoded(feedback());
+  const std::string text = "0.1,-0.2,0.3,-0.4,0.5,-0.6\n";
+  const std::span<const std::uint8_t> text_bytes(reinterpret_cast<const std::uint8_t*>(text.data()),
+                                                 text.size());
+  std::array<std::uint8_t, kMaxPacketBytes> out{};
+  std::array<char, kMaxTextBytes> text_out{};
+  PacketMeta m;
+  MasterSample s;
+  SlaveFeedback f;
+  std::size_t ok = 0;
+  rt::AllocGuard guard;
+  guard.arm();
+  for (int i = 0; i < 1000; ++i) {
+    ok += encode(meta(), master_sample(), &auth_, out) == kMasterSampleBytes;
+    ok += encode(meta(), feedback(), &auth_, out) == kSlaveFeedbackBytes;
+    ok += decode(mp, &auth_, m, s) == RejectReason::kNone;
+    ok += decode(fp, &auth_, m, f) == RejectReason::kNone;
+    ok += decode_text({}, text_bytes, s) == RejectReason::kNone;
+    ok += encode_text({' ', AngleUnit::kDeg}, s, text_out) > 0;
+  }
+  guard.disarm();
+  EXPECT_EQ(guard.counts().total(), 0u);
+  EXPECT_EQ(ok, 6000u);
 }
 
 TEST_F(Wire, RejectionNamesEveryReasonString) {
