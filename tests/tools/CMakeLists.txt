@@ -18,3 +18,6 @@ if(RTMS_BUILD_BENCH)
     COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/jitter_alloc_test.py $<TARGET_FILE:rtms-jitter>)
   set_tests_properties(rtms_jitter_control_no_alloc PROPERTIES RUN_SERIAL TRUE)
 endif()
+add_test(NAME rtms_check_config
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_test.sh $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/check_config_work)
