@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""Writes the fuzzers' seed corpus: tests/net/corpus/{binary,text}/.
+
+The binary packets are built here from the README's byte table with Python's struct and
+hmac modules, independently of the C++ encoder; tests/net/wire_test.cpp decodes every
+valid_* file, so the documented layout, the C++ codec and this script must agree.
+
+Binary corpus files are runs of records [options u8][length u16 LE][datagram], as
+fuzz_binary_decoder.cpp reads them (options bit 0: receiver holds the key, bit 1: decode
+as SlaveFeedback). Text files are [options u8][text] (fuzz_text_decoder.cpp).
+
+    tests/net/corpus/make_corpus.py    # rewrites both folders
+"""
+import hashlib
+import hmac
+import math
+import os
+import struct
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+KEY = bytes((i * 7 + 1) & 0xFF for i in range(32))  # the unit tests' key_bytes()
+MAGIC = b"RTMS"
+VERSION = 1
+MASTER, FEEDBACK = 1, 2
+FLAG_TORQUE = 1
+RUNNING, HOLD = 3, 4
+
+
+def tag(data, key):
+    return hmac.new(key, data, hashlib.sha512).digest()[:32] if key else bytes(32)
+
+
+def header(msg_type, flags, session, seq, sent_ns):
+    return struct.pack("<4sBBHQQq", MAGIC, VERSION, msg_type, flags, session, seq, sent_ns)
+
+
+def master(session, seq, sent_ns=1000, joints=(0.1, -0.2, 0.3, -0.4, 0.5, -0.6), buttons=0,
+           state=RUNNING, key=KEY):
+    body = header(MASTER, 0, session, seq, sent_ns) + struct.pack("<6dBB6x", *joints, buttons, state)
+    assert len(body) == 88
+    return body + tag(body, key)
+
+
+def feedback(session, seq, sent_ns=2000, force=(0.5, -1.0, 1.5), torque=None,
+             joints=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5), echo=(0, 0, 0, 0), state=RUNNING, key=KEY):
+    flags = FLAG_TORQUE if torque is not None else 0
+    body = (header(FEEDBACK, flags, session, seq, sent_ns) + struct.pack("<3d", *force) +
+            struct.pack("<3d", *(torque if torque is not None else (0.0, 0.0, 0.0))) +
+            struct.pack("<6d", *joints) + struct.pack("<QQqq", *echo) + struct.pack("<B7x", state))
+    assert len(body) == 168
+    return body + tag(body, key)
+
+
+def record(packet, keyed=True, is_feedback=False):
+    return struct.pack("<BH", (1 if keyed else 0) | (2 if is_feedback else 0), len(packet)) + packet
+
+
+def write(folder, name, data):
+    os.makedirs(os.path.join(HERE, folder), exist_ok=True)
+    with open(os.path.join(HERE, folder, name), "wb") as f:
+        f.write(data)
+
+
+def binary():
+    s, t = 0x1122334455667788, 0x99AABBCCDDEEFF00
+    write("binary", "valid_master_keyed.bin", record(master(s, 1)))
+    write("binary", "valid_master_unkeyed.bin", record(master(s, 1, key=None), keyed=False))
+    write("binary", "valid_master_limits.bin",
+          record(master(s, 2, joints=(2 * math.pi, -2 * math.pi, 0.0, -0.0, 1e-300, 3.0),
+                        buttons=0xFF, state=6)))
+    write("binary", "valid_feedback_torque.bin",
+          record(feedback(t, 1, torque=(0.1, -0.2, 0.3), echo=(s, 41, 1000, 1500)), is_feedback=True))
+    write("binary", "valid_feedback_no_echo.bin",
+          record(feedback(t, 1, key=None, state=HOLD), keyed=False, is_feedback=True))
+    write("binary", "valid_feedback_limits.bin",
+          record(feedback(t, 9, force=(10.0, -10.0, 0.0), torque=(5.0, -5.0, 0.0),
+                          joints=(4 * math.pi, -4 * math.pi, 0, 0, 0, 0), echo=(1, 2**64 - 1, 0, 0)),
+                 is_feedback=True))
+    write("binary", "valid_session_in_order.bin", b"".join(record(master(s, q)) for q in range(1, 21)))
+    # Loss, a duplicate, a late arrival, the newest again, one far behind.
+    order = [1, 2, 4, 5, 5, 3, 9, 7, 9, 8, 12, 1]
+    write("binary", "valid_session_disorder.bin", b"".join(record(master(s, q, key=None), keyed=False)
+                                                           for q in order))
+    # A restart (new session), then a late packet of the retired session.
+    write("binary", "valid_session_change.bin",
+          b"".join([record(master(s, 1)), record(master(s, 2)), record(master(t, 1)),
+                    record(master(s, 3)), record(master(t, 2))]))
+    write("binary", "valid_both_directions.bin",
+          b"".join([record(master(s, 1)), record(feedback(t, 1, echo=(s, 1, 1000, 1100)), is_feedback=True),
+                    record(master(s, 2)), record(feedback(t, 2, echo=(s, 2, 2000, 2100)), is_feedback=True)]))
+    # Near misses: one wrong thing each.
+    good = master(s, 1)
+    write("binary", "bad_version.bin", record(good[:4] + b"\x02" + good[5:]))
+    write("binary", "bad_type.bin", record(good, is_feedback=True))
+    write("binary", "bad_truncated.bin", record(good[:100]))
+    write("binary", "bad_oversized.bin", record(good + b"\x00"))
+    write("binary", "bad_nan.bin", record(master(s, 1, joints=(float("nan"), 0, 0, 0, 0, 0))))
+    write("binary", "bad_range.bin", record(master(s, 1, joints=(7.0, 0, 0, 0, 0, 0))))
+    write("binary", "bad_tag.bin", record(good[:-1] + bytes([good[-1] ^ 1])))
+    write("binary", "bad_seq_zero.bin", record(master(s, 0)))
+    write("binary", "bad_torque_absent_nonzero.bin",
+          record(feedback(t, 1, key=None)[:60] + b"\x01" + feedback(t, 1, key=None)[61:], keyed=False,
+                 is_feedback=True))
+
+
+def text():
+    def t(options, s):
+        return bytes([options]) + s.encode()
+    write("text", "master_rad_comma", t(0, "0.1,-0.2,0.3,-0.4,0.5,-0.6"))
+    write("text", "master_deg_comma_nul", t(8, "10.000000,-20.500000,30.000000,0.000000,90.000000,-150.000000") + b"\0")
+    write("text", "master_rad_space_crlf", t(1, "1e-3 2.5E-1  -3\t4 5 6\r\n"))
+    write("text", "master_deg_semicolon", t(10, " 1 ; 2 ;3;4;5;359.9"))
+    write("text", "feedback_comma", t(16, "1.25,-3.3,0"))
+    write("text", "feedback_tab", t(16 | 3, "0.5\t-0.25\t3.3\n"))
+    write("text", "bad_count", t(0, "1,2,3,4,5"))
+    write("text", "bad_nan", t(0, "nan,0,0,0,0,0"))
+    write("text", "bad_range", t(8, "0,0,0,0,0,400"))
+    write("text", "bad_plus", t(0, "+1,2,3,4,5,6"))
+
+
+if __name__ == "__main__":
+    binary()
+    text()
