@@ -12,6 +12,9 @@ target_include_directories(rtms_executive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/exe
 target_link_libraries(rtms_executive PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers)
 rtms_set_warnings(rtms_executive)
 target_sources(rtms_executive PRIVATE executive/src/program.cpp)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+target_link_libraries(rtms_executive PRIVATE PkgConfig::SYSTEMD)
 
 foreach(program slave master replay)
   add_executable(rtms-${program} ${program}/rtms_${program}.cpp)

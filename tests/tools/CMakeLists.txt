@@ -21,3 +21,12 @@ endif()
 add_test(NAME rtms_check_config
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_test.sh $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/check_config_work)
+
+# Deployment: systemd's notify protocol and watchdog, and the shipped units.
+add_test(NAME rtms_sd_notify_watchdog
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/notify_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/notify_work)
+set_tests_properties(rtms_sd_notify_watchdog PROPERTIES RUN_SERIAL TRUE)
+add_test(NAME rtms_systemd_units
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd_unit_test.sh $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/systemd_work)

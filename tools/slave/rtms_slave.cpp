@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
                "abort on the rt thread's first heap allocation after warm-up");
   app.add_flag("--config-reference", reference, "print every config key as Markdown and exit");
   app.add_flag("-q,--quiet", quiet, "no status lines (logs and the summary only)");
+  double hang_after_s = 0.0;
+  app.add_option("--inject-rt-hang-after-s", hang_after_s,
+                 "fault injection (tests): the rt thread blocks for good after S seconds")
+      ->check(CLI::NonNegativeNumber);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -90,6 +94,7 @@ int main(int argc, char** argv) {
     executive::SlaveOptions opt;
     opt.abort_on_alloc = abort_on_alloc;
     opt.telemetry_path = telemetry;
+    opt.inject_rt_hang_after_s = hang_after_s;
     exec = std::make_unique<executive::SlaveExecutive>(cfg, clock, opt);
     exec->start_io();
   } catch (const std::exception& e) {

@@ -1,5 +1,7 @@
 #include "rtms/executive/slave_executive.hpp"
 
+#include <unistd.h>
+
 #include <cinttypes>
 #include <cmath>
 #include <filesystem>
@@ -54,6 +56,10 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     // Telemetry time is the wake time: the period the slew limiter scales by is the
     // difference of two rows' t_s. (On the virtual clock wake = deadline.)
     const std::int64_t t_ns = info.wake_ns - e.start_ns_ - e.loop_.config().period_ns;
+
+    if (e.options_.inject_rt_hang_after_s > 0 &&
+        1e-9 * static_cast<double>(t_ns) >= e.options_.inject_rt_hang_after_s)
+      for (;;) ::pause();  // the injected hang: blocked, no heartbeat, no CPU burnt
 
     const drivers::IoStatus enc = e.encoder_->read(reading_);
     if (enc == drivers::IoStatus::kFault || enc == drivers::IoStatus::kDown)

@@ -55,6 +55,8 @@ class MasterExecutive {
   [[nodiscard]] std::string summary_json() const;
   [[nodiscard]] const rt::CyclicLoop& loop() const noexcept { return loop_; }
   [[nodiscard]] const net::MasterLink& link() const noexcept { return *link_; }
+  /// The loop runs (systemd READY=1).
+  [[nodiscard]] bool operational() const noexcept { return heartbeat() > 10; }
   [[nodiscard]] std::uint64_t heartbeat() const noexcept {
     return heartbeat_.load(std::memory_order_relaxed);
   }

@@ -33,13 +33,38 @@ SignalFlags& install_signal_handlers();
 /// Writes `json` as the final line `rtms-summary {json}` on stdout and flushes.
 void print_summary(const std::string& json);
 
+/// systemd's notify protocol (Type=notify), a no-op when not run by systemd.
+///   READY=1     once the executive says it is operational (drivers enabled, cycles run)
+///   WATCHDOG=1  every half WatchdogSec, but only if the rt thread's heartbeat advanced
+///               since the last one: a hung rt loop stops the pings and systemd kills it
+///   STATUS=…    the status line;  STOPPING=1  when the stop begins
+class Notifier {
+ public:
+  Notifier();
+  [[nodiscard]] bool active() const noexcept { return active_; }
+  /// Main thread, often (every 20 ms): sends what is due.
+  void poll(std::int64_t now_ns, bool operational, std::uint64_t heartbeat);
+  void status(const std::string& line);
+  void stopping();
+  [[nodiscard]] std::uint64_t watchdog_pings() const noexcept { return pings_; }
+
+ private:
+  bool active_ = false;
+  bool ready_sent_ = false;
+  std::int64_t watchdog_interval_ns_ = 0;  ///< half of WatchdogSec; 0 = no watchdog
+  std::int64_t next_ping_ns_ = 0;
+  std::uint64_t last_heartbeat_ = 0;
+  std::uint64_t pings_ = 0;
+};
+
 /// The main thread while the rt thread runs `exec`: forwards signals, prints the log
-/// lines as they come and one status line per interval, stops after duration_s (0: no
-/// limit), and returns once `done` is set by the rt thread.
+/// lines as they come and one status line per interval, talks to systemd, stops after
+/// duration_s (0: no limit), and returns once `done` is set by the rt thread.
 template <typename Exec>
 void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_interval_s,
                       double duration_s, bool quiet = false) {
   SignalFlags& sig = install_signal_handlers();
+  Notifier notify;
   rt::RealClock clock;
   const std::int64_t start = clock.now_ns();
   std::int64_t next_status = start + static_cast<std::int64_t>(status_interval_s * 1e9);
@@ -51,14 +76,18 @@ void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_i
         (sig.stop.load() ||
          (duration_s > 0 && now - start >= static_cast<std::int64_t>(duration_s * 1e9)))) {
       exec.request_stop();
+      notify.stopping();
       stop_sent = true;
     }
+    notify.poll(now, exec.operational(), exec.heartbeat());
     if constexpr (requires { exec.request_reset(); }) {
       if (sig.reset.exchange(false)) exec.request_reset();
     }
     for (const auto& line : exec.drain_log(now)) std::printf("%s\n", line.c_str());
-    if (!quiet && now >= next_status) {
-      std::printf("%s\n", exec.status_line().c_str());
+    if (now >= next_status) {
+      const std::string line = exec.status_line();
+      if (!quiet) std::printf("%s\n", line.c_str());
+      notify.status(line);
       next_status += static_cast<std::int64_t>(status_interval_s * 1e9);
     }
     std::fflush(stdout);

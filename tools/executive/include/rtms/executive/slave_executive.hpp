@@ -49,6 +49,9 @@ struct SlaveOptions {
   std::string telemetry_path;
   /// READY → start without an operator command (the programs' default).
   bool autostart = true;
+  /// Fault injection for the watchdog test: after this many seconds the rt thread
+  /// blocks for good (as in a driver call that never returns). 0: never.
+  double inject_rt_hang_after_s = 0.0;
 };
 
 class SlaveExecutive {
