@@ -41,4 +41,6 @@ target_sources(rtms_drivers PRIVATE
   src/can/sdo.cpp
   src/can/pdo.cpp
   src/can/bus.cpp
-  src/can/startup.cpp)
+  src/can/startup.cpp
+  src/can/cia402.cpp
+  src/can/cia406.cpp)

@@ -62,7 +62,7 @@ void FakeCanopenNode::enter(NmtState s) {
   state_ = s;
   // Heartbeat at once on a state change (as CANopenNode does), then periodically.
   const std::uint32_t hb_ms = get(0x1017, 0);
-  if (hb_ms > 0) {
+  if (hb_ms > 0 && !heartbeat_muted_) {
     send(heartbeat_frame(node_, state_));
     next_heartbeat_ns_ = clock_.now_ns() + static_cast<std::int64_t>(hb_ms) * rt::kNsPerMs;
   }
@@ -102,7 +102,7 @@ void FakeCanopenNode::step() {
   if (silent_) return;
   const std::int64_t now = clock_.now_ns();
   const std::uint32_t hb_ms = get(0x1017, 0);
-  if (hb_ms > 0 && now >= next_heartbeat_ns_) {
+  if (hb_ms > 0 && now >= next_heartbeat_ns_ && !heartbeat_muted_) {
     send(heartbeat_frame(node_, state_));
     next_heartbeat_ns_ = now + static_cast<std::int64_t>(hb_ms) * rt::kNsPerMs;
   }

@@ -51,6 +51,8 @@ class FakeCanopenNode {
   }
   /// Switches to `state` on its own (e.g. pre-operational mid-run).
   void force_nmt_state(NmtState state);
+  /// Heartbeats stop (everything else goes on).
+  void set_heartbeat_muted(bool muted) noexcept { heartbeat_muted_ = muted; }
   /// The next `count` TPDOs are not sent.
   void drop_tpdos(int count) noexcept { drop_tpdos_ = count; }
 
@@ -108,6 +110,7 @@ class FakeCanopenNode {
   std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> sdo_aborts_;
   NmtState state_ = NmtState::kPreOperational;
   bool silent_ = false;
+  bool heartbeat_muted_ = false;
   int drop_tpdos_ = 0;
   std::optional<CanFrame> pending_rpdo_;
   std::int64_t next_heartbeat_ns_ = 0;

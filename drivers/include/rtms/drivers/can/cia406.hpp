@@ -1,0 +1,132 @@
+#pragma once
+// CiA 406 encoder driver: six absolute encoders, one CANopen node each, sampled on SYNC.
+//
+// Start-up per encoder (startup.hpp): NMT reset communication, boot-up, SDO: TPDO1 =
+// {position value 0x6004 u32, and optionally alarms 0x6503 u16 and warnings 0x6505 u16}
+// on every SYNC, heartbeat producer 0x1017; NMT start.
+//
+// read() drains the bus and returns the positions the encoders latched at the last
+// SYNC (t_ns = that SYNC). The servo driver sends the SYNC when it shares the bus;
+// alone on a bus the encoder driver sends it at the end of read().
+//
+// Health, per encoder (the worst one is what read() returns):
+// - a TPDO missing for one or two SYNCs: the last position is held (kStale); for
+//   tpdo_fault_cycles (3) SYNCs: kFault until TPDOs come back;
+// - an alarm bit (0x6503) or an EMCY with a non-zero code (until the EMCY "error
+//   reset"): kFault; warnings (0x6505) are reported and counted, the reading stays good;
+// - heartbeat loss, an unexpected boot-up or a non-operational heartbeat: kDown, and the
+//   start-up runs again by itself (an encoder has no fault to reset; the supervisor
+//   latches what it must from the readings);
+// - bus-off: kDown.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string_view>
+
+#include "rtms/drivers/can/bus.hpp"
+#include "rtms/drivers/can/pdo.hpp"
+#include "rtms/drivers/can/startup.hpp"
+#include "rtms/drivers/interfaces.hpp"
+
+namespace rtms::drivers::canopen {
+
+inline constexpr std::size_t kEncoders = 6;
+
+namespace od406 {
+inline constexpr std::uint16_t kMeasuringUnitsPerRevolution = 0x6001;
+inline constexpr std::uint16_t kTotalMeasuringRange = 0x6002;
+inline constexpr std::uint16_t kPositionValue = 0x6004;
+inline constexpr std::uint16_t kAlarms = 0x6503;
+inline constexpr std::uint16_t kWarnings = 0x6505;
+}  // namespace od406
+
+const PdoLayout& cia406_tpdo_layout(bool with_alarms);
+
+/// Joint angle = direction · wrap(raw − offset) · 2π / (counts_per_rev · gear_ratio),
+/// where wrap maps into [−range/2, range/2) so a multi-turn value crossing its end (or
+/// zero) stays continuous around the joint's zero.
+struct EncoderScale {
+  double counts_per_rev = 262144.0;  ///< measuring units per encoder revolution (0x6001)
+  double gear_ratio = 1.0;           ///< encoder revolutions per joint revolution
+  double direction = 1.0;            ///< +1 or −1
+  std::int64_t offset_counts = 0;    ///< raw value at joint angle 0
+  /// Total measuring range (0x6002) in counts; 0 means the full 32-bit range.
+  std::uint64_t range_counts = 0;
+
+  [[nodiscard]] double q_rad(std::uint32_t raw) const noexcept;
+  /// The raw value an encoder reports at joint angle q (for test devices).
+  [[nodiscard]] std::uint32_t raw(double q_rad) const noexcept;
+};
+
+struct Cia406Config {
+  std::array<std::uint8_t, kEncoders> node_ids{11, 12, 13, 14, 15, 16};
+  std::array<EncoderScale, kEncoders> scale{};
+  bool map_alarms = true;  ///< map 0x6503/0x6505 into the TPDO (encoders that allow it)
+  std::int64_t sdo_timeout_ns = 100 * rt::kNsPerMs;
+  std::int64_t boot_timeout_ns = 2 * rt::kNsPerS;
+  std::uint16_t heartbeat_period_ms = 100;
+  std::int64_t heartbeat_timeout_ns = 350 * rt::kNsPerMs;
+  std::uint32_t tpdo_fault_cycles = 3;
+  void validate() const;
+};
+
+struct EncoderStatus {
+  bool running = false;  ///< start-up done, node operational
+  IoStatus health = IoStatus::kDown;
+  std::uint32_t raw = 0;
+  double q_rad = 0.0;
+  std::uint16_t alarms = 0;
+  std::uint16_t warnings = 0;
+  bool emcy_active = false;  ///< an EMCY with a non-zero code, not yet reset
+  std::uint16_t last_emcy_code = 0;
+  bool have_tpdo = false;
+  bool fresh = false;
+  std::uint32_t missed_cycles = 0;
+  std::int64_t sample_ns = 0;
+  StartupError startup_error = StartupError::kNone;
+  std::uint32_t startup_abort_code = 0;
+  std::uint64_t tpdos = 0;
+  std::uint64_t bad_tpdos = 0;
+  std::uint64_t losses = 0;           ///< heartbeat losses and unexpected boot-ups
+  std::uint64_t startups = 0;         ///< start-ups begun (1 + restarts)
+  std::uint64_t warning_reports = 0;  ///< TPDOs that carried a warning bit
+};
+
+class Cia406Encoder final : public Encoder {
+ public:
+  /// Attaches the six nodes to `bus`. Throws std::invalid_argument for a bad config or
+  /// a node id in use. Set-up.
+  Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config& config);
+  ~Cia406Encoder() override;
+  Cia406Encoder(const Cia406Encoder&) = delete;
+  Cia406Encoder& operator=(const Cia406Encoder&) = delete;
+
+  IoStatus read(JointReading& out) noexcept override;
+  [[nodiscard]] std::string_view name() const noexcept override { return "cia406"; }
+  [[nodiscard]] const EncoderStatus& encoder(std::size_t i) const noexcept { return units_[i].s; }
+  [[nodiscard]] const Cia406Config& config() const noexcept { return config_; }
+
+ private:
+  struct Unit final : NodeSink {
+    Cia406Encoder* owner = nullptr;
+    std::size_t index = 0;
+    std::uint8_t node = 0;
+    NodeStartup startup;
+    HeartbeatConsumer heartbeat;
+    EncoderStatus s;
+    bool tpdo_new = false;
+    bool lost = false;
+    void on_frame(const can::TimedFrame& f) noexcept override;
+  };
+  void on_unit_frame(Unit& u, const can::TimedFrame& f) noexcept;
+  void restart(Unit& u) noexcept;
+
+  std::shared_ptr<CanopenBus> bus_;
+  Cia406Config config_;
+  const PdoLayout& layout_;
+  std::array<Unit, kEncoders> units_{};
+  std::uint64_t sync_checked_ = 0;
+};
+
+}  // namespace rtms::drivers::canopen

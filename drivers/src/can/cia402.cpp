@@ -1,0 +1,578 @@
+#include "rtms/drivers/can/cia402.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+namespace rtms::drivers::canopen {
+
+DriveState decode_statusword(std::uint16_t v) noexcept {
+  // CiA 402 Table 30: the state is in bits 0–3, 5 and 6; "x" bits are masked out.
+  if ((v & 0x4F) == 0x00) return DriveState::kNotReadyToSwitchOn;
+  if ((v & 0x4F) == 0x40) return DriveState::kSwitchOnDisabled;
+  if ((v & 0x6F) == 0x21) return DriveState::kReadyToSwitchOn;
+  if ((v & 0x6F) == 0x23) return DriveState::kSwitchedOn;
+  if ((v & 0x6F) == 0x27) return DriveState::kOperationEnabled;
+  if ((v & 0x6F) == 0x07) return DriveState::kQuickStopActive;
+  if ((v & 0x4F) == 0x0F) return DriveState::kFaultReactionActive;
+  if ((v & 0x4F) == 0x08) return DriveState::kFault;
+  return DriveState::kUnknown;
+}
+
+std::string_view to_string(DriveState s) noexcept {
+  switch (s) {
+    case DriveState::kNotReadyToSwitchOn:
+      return "not ready to switch on";
+    case DriveState::kSwitchOnDisabled:
+      return "switch on disabled";
+    case DriveState::kReadyToSwitchOn:
+      return "ready to switch on";
+    case DriveState::kSwitchedOn:
+      return "switched on";
+    case DriveState::kOperationEnabled:
+      return "operation enabled";
+    case DriveState::kQuickStopActive:
+      return "quick stop active";
+    case DriveState::kFaultReactionActive:
+      return "fault reaction active";
+    case DriveState::kFault:
+      return "fault";
+    case DriveState::kUnknown:
+      return "unknown";
+  }
+  return "?";
+}
+
+std::string_view to_string(AxisPhase p) noexcept {
+  switch (p) {
+    case AxisPhase::kStartup:
+      return "startup";
+    case AxisPhase::kReady:
+      return "ready";
+    case AxisPhase::kEnabling:
+      return "enabling";
+    case AxisPhase::kEnabled:
+      return "enabled";
+    case AxisPhase::kResetting:
+      return "resetting";
+  }
+  return "?";
+}
+
+std::string_view to_string(AxisFault f) noexcept {
+  switch (f) {
+    case AxisFault::kNone:
+      return "none";
+    case AxisFault::kEmcy:
+      return "emcy";
+    case AxisFault::kDriveFault:
+      return "drive-fault";
+    case AxisFault::kLeftOperation:
+      return "left-operation";
+    case AxisFault::kTpdoMissing:
+      return "tpdo-missing";
+    case AxisFault::kHeartbeatLost:
+      return "heartbeat-lost";
+    case AxisFault::kUnexpectedBootUp:
+      return "unexpected-boot-up";
+    case AxisFault::kNmtStateChanged:
+      return "nmt-state-changed";
+    case AxisFault::kBusOff:
+      return "bus-off";
+    case AxisFault::kStartupFailed:
+      return "startup-failed";
+    case AxisFault::kEnableTimeout:
+      return "enable-timeout";
+  }
+  return "?";
+}
+
+const PdoLayout& cia402_rpdo_layout() {
+  static const PdoLayout layout{{od402::kControlword, 0, 16}, {od402::kTargetTorque, 0, 16}};
+  return layout;
+}
+
+const PdoLayout& cia402_tpdo_layout() {
+  static const PdoLayout layout{
+      {od402::kStatusword, 0, 16}, {od402::kPositionActual, 0, 32}, {od402::kTorqueActual, 0, 16}};
+  return layout;
+}
+
+double AxisScale::q_rad(std::int64_t c) const noexcept {
+  return direction * static_cast<double>(c - offset_counts) * 2.0 * std::numbers::pi /
+         (counts_per_rev * gear_ratio);
+}
+
+std::int64_t AxisScale::counts(double q) const noexcept {
+  return offset_counts +
+         std::llround(direction * q * counts_per_rev * gear_ratio / (2.0 * std::numbers::pi));
+}
+
+double AxisScale::permille(double joint_torque_nm) const noexcept {
+  if (!std::isfinite(joint_torque_nm)) return 0.0;
+  return direction * joint_torque_nm / (gear_ratio * rated_torque_nm) * 1000.0;
+}
+
+double AxisScale::joint_torque_nm(double pm) const noexcept {
+  return direction * pm / 1000.0 * rated_torque_nm * gear_ratio;
+}
+
+void Cia402Config::validate() const {
+  const auto bad = [](const std::string& m) { throw std::invalid_argument("cia402: " + m); };
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    const std::string axis = "axis " + std::to_string(i + 1) + ": ";
+    if (node_ids[i] < 1 || node_ids[i] > kMaxNodeId) bad(axis + "node id outside 1…127");
+    for (std::size_t j = 0; j < i; ++j)
+      if (node_ids[j] == node_ids[i])
+        bad(axis + "node id " + std::to_string(node_ids[i]) + " is also axis " +
+            std::to_string(j + 1) + "'s");
+    const AxisScale& s = scale[i];
+    if (!(s.counts_per_rev > 0)) bad(axis + "counts_per_rev must be > 0");
+    if (!(s.gear_ratio > 0)) bad(axis + "gear_ratio must be > 0");
+    if (!(s.rated_torque_nm > 0)) bad(axis + "rated_torque_nm must be > 0");
+    if (s.direction != 1.0 && s.direction != -1.0) bad(axis + "direction must be +1 or -1");
+  }
+  if (max_torque_permille < 1 || max_torque_permille > 32767)
+    bad("max_torque_permille must be within 1…32767");
+  if (sdo_timeout_ns <= 0 || boot_timeout_ns <= 0 || state_timeout_ns <= 0)
+    bad("the SDO, boot and state timeouts must be > 0");
+  if (heartbeat_period_ms == 0)
+    bad("heartbeat_period_ms must be > 0 (the axis-lost rule needs it)");
+  if (heartbeat_timeout_ns <= static_cast<std::int64_t>(heartbeat_period_ms) * rt::kNsPerMs)
+    bad("heartbeat_timeout_ms must be longer than heartbeat_period_ms");
+  if (tpdo_fault_cycles < 2) bad("tpdo_fault_cycles must be at least 2 (one missing TPDO holds)");
+  if (cycle_period_us == 0) bad("cycle_period_us must be > 0");
+}
+
+Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config)
+    : bus_(std::move(bus)), config_(config) {
+  if (!bus_) throw std::invalid_argument("cia402: no CANopen bus");
+  config_.validate();
+  const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
+                                 config_.state_timeout_ns};
+  const PdoLayout& rpdo = cia402_rpdo_layout();
+  const PdoLayout& tpdo = cia402_tpdo_layout();
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    Axis& a = axes_[i];
+    a.owner = this;
+    a.index = i;
+    a.node = config_.node_ids[i];
+    a.startup = NodeStartup(a.node, timeouts);
+    NodeStartup& st = a.startup;
+    const std::uint32_t rpdo_cob = cob::kRpdo1 + a.node;
+    const std::uint32_t tpdo_cob = cob::kTpdo1 + a.node;
+    // CiA 301 §7.4.8: a PDO's mapping may change only while the PDO is invalid and its
+    // mapping count is 0.
+    st.add_write(od301::kRpdo1Communication, 1, rpdo_cob | cob::kPdoInvalid, 4);
+    st.add_write(od301::kRpdo1Mapping, 0, 0, 1);
+    for (std::size_t k = 0; k < rpdo.size(); ++k)
+      st.add_write(od301::kRpdo1Mapping, static_cast<std::uint8_t>(k + 1), rpdo.mapping_word(k), 4);
+    st.add_write(od301::kRpdo1Mapping, 0, static_cast<std::uint32_t>(rpdo.size()), 1);
+    st.add_write(od301::kRpdo1Communication, 2, od301::kSynchronousEverySync, 1);
+    if (config_.rpdo_deadline_ms > 0)
+      st.add_write(od301::kRpdo1Communication, 5, config_.rpdo_deadline_ms, 2);
+    st.add_write(od301::kRpdo1Communication, 1, rpdo_cob, 4);
+    st.add_write(od301::kTpdo1Communication, 1, tpdo_cob | cob::kPdoInvalid, 4);
+    st.add_write(od301::kTpdo1Mapping, 0, 0, 1);
+    for (std::size_t k = 0; k < tpdo.size(); ++k)
+      st.add_write(od301::kTpdo1Mapping, static_cast<std::uint8_t>(k + 1), tpdo.mapping_word(k), 4);
+    st.add_write(od301::kTpdo1Mapping, 0, static_cast<std::uint32_t>(tpdo.size()), 1);
+    st.add_write(od301::kTpdo1Communication, 2, od301::kSynchronousEverySync, 1);
+    st.add_write(od301::kTpdo1Communication, 1, tpdo_cob, 4);
+    st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2);
+    st.add_write(od402::kTargetTorque, 0, 0, 2);
+    st.add_write(od402::kModesOfOperation, 0,
+                 static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque), 1);
+    st.add_verify(od402::kModesOfOperationDisplay, 0,
+                  static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque), 1);
+    st.add_write(od301::kCyclePeriod, 0, config_.cycle_period_us, 4);
+    st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
+    if (config_.drive_master_timeout_ms > 0)
+      st.add_write(od301::kConsumerHeartbeat, 1,
+                   (static_cast<std::uint32_t>(bus_->config().master_node_id) << 16) |
+                       config_.drive_master_timeout_ms,
+                   4);
+  }
+  std::size_t attached = 0;
+  try {
+    for (; attached < kAxes; ++attached)
+      bus_->attach(axes_[attached].node, axes_[attached],
+                   "cia402 axis " + std::to_string(attached + 1));
+    bus_->claim_sync("cia402");
+  } catch (...) {
+    for (std::size_t i = 0; i < attached; ++i) bus_->detach(axes_[i].node);
+    throw;
+  }
+  sync_checked_ = bus_->sync_cycles();
+  bus_off_seen_ = bus_->health().bus_off_events;
+  for (Axis& a : axes_) a.startup.begin();
+}
+
+Cia402Servo::~Cia402Servo() {
+  for (const Axis& a : axes_) bus_->detach(a.node);
+  bus_->release_sync();
+}
+
+void Cia402Servo::Axis::on_frame(const can::TimedFrame& f) noexcept {
+  owner->on_axis_frame(*this, f);
+}
+
+void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
+  const can::CanFrame& f = tf.frame;
+  AxisStatus& s = a.s;
+  switch (function_of(f.id)) {
+    case cob::kHeartbeat: {
+      const auto state = decode_heartbeat(f);
+      if (!state) return;
+      if (s.phase == AxisPhase::kStartup) {
+        a.startup.on_frame(tf);
+        return;
+      }
+      a.heartbeat.on_heartbeat(*state, tf.t_ns);
+      if (*state == NmtState::kBootUp)
+        latch(a, AxisFault::kUnexpectedBootUp, emcy::kHeartbeat, true);
+      else if (*state != NmtState::kOperational)
+        latch(a, AxisFault::kNmtStateChanged, emcy::kHeartbeat, true);
+      return;
+    }
+    case cob::kSdoTx:
+      if (s.phase == AxisPhase::kStartup) a.startup.on_frame(tf);
+      return;
+    case cob::kEmcy: {
+      const auto e = decode_emcy(f);
+      if (!e) return;
+      ++s.emcys;
+      s.last_emcy_code = e->error_code;
+      s.last_error_register = e->error_register;
+      // During start-up a drive reports what it stored before the reset; the fault
+      // bit of its first statusword is what counts then.
+      if (e->error_code != emcy::kNoError && s.phase != AxisPhase::kStartup)
+        latch(a, AxisFault::kEmcy, e->error_code, false);
+      return;
+    }
+    case cob::kTpdo1: {
+      if (s.phase == AxisPhase::kStartup) return;
+      const PdoLayout& layout = cia402_tpdo_layout();
+      if (f.len != layout.bytes()) {
+        ++s.bad_tpdos;
+        return;
+      }
+      if (a.tpdo_new) ++s.late_tpdos;
+      a.tpdo_new = true;
+      ++s.tpdos;
+      s.statusword = static_cast<std::uint16_t>(layout.get(f, 0));
+      s.position_counts = layout.get_signed(f, 1);
+      s.torque_actual_permille = static_cast<std::int16_t>(layout.get_signed(f, 2));
+      const AxisScale& scale = config_.scale[a.index];
+      s.q_rad = scale.q_rad(s.position_counts);
+      s.torque_actual_nm = scale.joint_torque_nm(s.torque_actual_permille);
+      s.drive_state = decode_statusword(s.statusword);
+      s.have_tpdo = true;
+      s.sample_ns = bus_->last_sync_ns();
+      return;
+    }
+    default:
+      return;
+  }
+}
+
+bool Cia402Servo::any_fault() const noexcept {
+  for (const Axis& a : axes_)
+    if (a.s.fault != AxisFault::kNone) return true;
+  return false;
+}
+
+void Cia402Servo::latch(Axis& a, AxisFault why, std::uint32_t code, bool lost) noexcept {
+  AxisStatus& s = a.s;
+  if (s.fault == AxisFault::kNone) {
+    if (!any_fault()) first_fault_code_ = code;
+    s.fault = why;
+    s.fault_code = code;
+    ++s.faults;
+  }
+  if (lost) {
+    s.lost = true;
+    // A lost node's start-up cannot go on; its reset starts it again.
+    if (s.phase == AxisPhase::kStartup) a.startup.abort();
+  }
+  // Any fault stops the arm, not only the axis: torque goes to zero everywhere and a
+  // new enable() is needed after the reset.
+  enable_requested_ = false;
+  for (Axis& b : axes_)
+    if (b.s.phase == AxisPhase::kEnabling || b.s.phase == AxisPhase::kEnabled)
+      b.s.phase = AxisPhase::kReady;
+}
+
+void Cia402Servo::clear(Axis& a) noexcept {
+  a.s.fault = AxisFault::kNone;
+  a.s.fault_code = 0;
+  a.s.lost = false;
+  a.s.reset_failed = false;
+  if (!any_fault()) first_fault_code_ = 0;
+}
+
+void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool reset) noexcept {
+  AxisStatus& s = a.s;
+  bool reset_started = false;
+  if (reset && s.fault != AxisFault::kNone) {
+    s.reset_failed = false;
+    if (s.lost) {
+      if (bus_off_now_) {
+        s.reset_failed = true;  // nothing can be started on a bus that is off
+      } else {
+        s.phase = AxisPhase::kStartup;
+        a.startup.begin();
+        a.heartbeat.stop();
+        a.tpdo_new = false;
+        s.have_tpdo = false;
+        s.fresh = false;
+      }
+    } else if (s.phase != AxisPhase::kStartup) {
+      s.phase = AxisPhase::kResetting;
+      a.reset_step = ResetStep::kLow;
+      reset_started = true;
+    }
+  }
+
+  if (s.phase == AxisPhase::kStartup) {
+    a.startup.step(*bus_, now);
+    if (a.startup.done()) {
+      s.phase = AxisPhase::kReady;
+      s.missed_cycles = 0;
+      s.fresh = false;
+      a.tpdo_new = false;
+      a.heartbeat.start(now, config_.heartbeat_timeout_ns);
+      // latch() aborts a start-up, so a faulted axis that gets here was restarted by
+      // its reset. Communication is back; the reset goes on with the bit-7 edge, since
+      // a drive cut off from its master has most likely faulted on its own.
+      if (s.fault != AxisFault::kNone) {
+        s.lost = false;
+        s.phase = AxisPhase::kResetting;
+        a.reset_step = ResetStep::kLow;
+      }
+    } else if (a.startup.failed()) {
+      s.startup_error = a.startup.error();
+      s.startup_abort_code = a.startup.abort_code();
+      s.startup_failed_index = a.startup.current_step().index;
+      s.startup_failed_sub = a.startup.current_step().sub;
+      if (s.fault == AxisFault::kNone)
+        latch(a, AxisFault::kStartupFailed, emcy::kMasterStartupFailed, true);
+      else
+        s.reset_failed = true;
+      a.startup.abort();
+    }
+    return;
+  }
+
+  if (sync_was_due) {
+    s.fresh = a.tpdo_new;
+    s.missed_cycles = a.tpdo_new ? 0 : s.missed_cycles + 1;
+    if (s.missed_cycles >= config_.tpdo_fault_cycles)
+      latch(a, AxisFault::kTpdoMissing, emcy::kRpdoTimeout, false);
+  }
+  a.tpdo_new = false;
+  if (a.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired)
+    latch(a, AxisFault::kHeartbeatLost, emcy::kHeartbeat, true);
+  if (s.have_tpdo && (s.statusword & sw::kFault) != 0)
+    latch(a, AxisFault::kDriveFault, s.last_emcy_code != 0 ? s.last_emcy_code : emcy::kGeneric,
+          false);
+  if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state != DriveState::kOperationEnabled)
+    latch(a, AxisFault::kLeftOperation, emcy::kMasterLeftOperation, false);
+
+  if (s.phase == AxisPhase::kResetting && !reset_started) {
+    if (s.lost) {
+      s.phase = AxisPhase::kReady;
+      s.reset_failed = true;
+      return;
+    }
+    switch (a.reset_step) {
+      case ResetStep::kLow:
+        // Bit 7 was low for a cycle; now the rising edge.
+        a.reset_step = ResetStep::kHigh;
+        a.step_start_ns = now;
+        break;
+      case ResetStep::kHigh:
+      case ResetStep::kWait:
+        a.reset_step = ResetStep::kWait;
+        if (s.fresh && s.missed_cycles == 0 && (s.statusword & sw::kFault) == 0) {
+          clear(a);
+          s.phase = AxisPhase::kReady;
+        } else if (now - a.step_start_ns > config_.state_timeout_ns) {
+          s.reset_failed = true;
+          s.phase = AxisPhase::kReady;
+        }
+        break;
+    }
+  }
+}
+
+void Cia402Servo::step_enable(std::int64_t now) noexcept {
+  if (!enable_requested_ || any_fault()) return;
+  for (const Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kStartup || a.s.phase == AxisPhase::kResetting) return;
+  for (Axis& a : axes_) {
+    AxisStatus& s = a.s;
+    if (s.phase == AxisPhase::kReady) {
+      s.phase = AxisPhase::kEnabling;
+      a.enable_seen = DriveState::kUnknown;
+      a.step_start_ns = now;
+    }
+    if (s.phase != AxisPhase::kEnabling) continue;
+    const DriveState ds = s.have_tpdo ? s.drive_state : DriveState::kUnknown;
+    if (ds != a.enable_seen) {
+      // Progress: each state of the walk gets its own timeout.
+      a.enable_seen = ds;
+      a.step_start_ns = now;
+    }
+    if (ds == DriveState::kOperationEnabled) {
+      s.phase = AxisPhase::kEnabled;
+    } else if (now - a.step_start_ns > config_.state_timeout_ns) {
+      latch(a, AxisFault::kEnableTimeout, emcy::kMasterEnableTimeout, false);
+      return;
+    }
+  }
+}
+
+void Cia402Servo::compute_outputs(const JointVec& torque_nm) noexcept {
+  const bool fault = any_fault();
+  bool all_enabled = !fault;
+  for (const Axis& a : axes_) all_enabled = all_enabled && a.s.phase == AxisPhase::kEnabled;
+  const double max_pm = config_.max_torque_permille;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    Axis& a = axes_[i];
+    AxisStatus& s = a.s;
+    std::uint16_t c = cw::kDisableVoltage;
+    if (s.phase == AxisPhase::kStartup) {
+      c = cw::kDisableVoltage;
+    } else if (s.fault != AxisFault::kNone) {
+      if (s.phase == AxisPhase::kResetting)
+        c = a.reset_step == ResetStep::kLow ? cw::kDisableVoltage : cw::kFaultReset;
+      else
+        // A drive in fault waits with bit 7 low for a reset edge; any other drive of a
+        // faulted axis is brought to a stop by its own quick-stop ramp.
+        c = (s.have_tpdo && (s.statusword & sw::kFault) != 0) ? cw::kDisableVoltage
+                                                              : cw::kQuickStop;
+    } else if (fault) {
+      c = cw::kQuickStop;
+    } else {
+      switch (s.phase) {
+        case AxisPhase::kEnabling:
+          switch (a.enable_seen) {
+            case DriveState::kSwitchOnDisabled:
+              c = cw::kShutdown;
+              break;
+            case DriveState::kReadyToSwitchOn:
+              c = cw::kSwitchOn;
+              break;
+            case DriveState::kSwitchedOn:
+            case DriveState::kOperationEnabled:
+              c = cw::kEnableOperation;
+              break;
+            default:
+              c = cw::kDisableVoltage;
+              break;
+          }
+          break;
+        case AxisPhase::kEnabled:
+          c = cw::kEnableOperation;
+          break;
+        default:
+          c = cw::kDisableVoltage;
+          break;
+      }
+    }
+    s.controlword = c;
+    double pm = 0.0;
+    if (all_enabled)
+      pm = std::clamp(config_.scale[i].permille(torque_nm[static_cast<Eigen::Index>(i)]), -max_pm,
+                      max_pm);
+    s.target_permille = static_cast<std::int16_t>(std::lround(pm));
+  }
+}
+
+IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
+  bus_->poll();
+  const std::int64_t now = bus_->clock().now_ns();
+  const BusHealth& h = bus_->health();
+  bus_off_now_ = h.off();
+  // A bus-off that began and ended between two cycles still stopped the drives' PDOs.
+  if (bus_off_now_ || h.bus_off_events != bus_off_seen_) {
+    bus_off_seen_ = h.bus_off_events;
+    for (Axis& a : axes_) latch(a, AxisFault::kBusOff, emcy::kBusOffRecovered, true);
+  }
+  const bool sync_due = bus_->sync_cycles() != sync_checked_;
+  sync_checked_ = bus_->sync_cycles();
+  const bool reset = reset_requested_;
+  reset_requested_ = false;
+  for (Axis& a : axes_) step_axis(a, now, sync_due, reset);
+  step_enable(now);
+  compute_outputs(torque_nm);
+
+  const PdoLayout& rpdo = cia402_rpdo_layout();
+  for (const Axis& a : axes_) {
+    if (a.s.phase == AxisPhase::kStartup) continue;  // its PDOs are not configured
+    can::CanFrame f = rpdo.frame(cob::kRpdo1 + a.node);
+    rpdo.put(f, 0, a.s.controlword);
+    rpdo.put(f, 1, static_cast<std::uint16_t>(a.s.target_permille));
+    bus_->send(f);
+  }
+  bus_->send_sync();
+
+  if (bus_off_now_) return IoStatus::kDown;
+  if (any_fault()) return IoStatus::kFault;
+  for (const Axis& a : axes_)
+    if (!a.s.fresh) return IoStatus::kStale;
+  return IoStatus::kOk;
+}
+
+void Cia402Servo::enable() noexcept {
+  if (!any_fault()) enable_requested_ = true;
+}
+
+void Cia402Servo::disable() noexcept {
+  enable_requested_ = false;
+  for (Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kEnabling || a.s.phase == AxisPhase::kEnabled)
+      a.s.phase = AxisPhase::kReady;
+}
+
+void Cia402Servo::reset_fault() noexcept { reset_requested_ = true; }
+
+ServoStatus Cia402Servo::status() const noexcept {
+  ServoStatus st;
+  bool all_enabled = true;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    if (axes_[i].s.fault != AxisFault::kNone) st.fault_axes |= 1U << i;
+    all_enabled = all_enabled && axes_[i].s.phase == AxisPhase::kEnabled;
+  }
+  st.fault = st.fault_axes != 0;
+  st.fault_code = st.fault ? first_fault_code_ : 0;
+  st.enabled = !st.fault && all_enabled;
+  st.enabling = !st.fault && enable_requested_ && !st.enabled;
+  return st;
+}
+
+IoStatus Cia402Servo::feedback(JointReading& out) const noexcept {
+  out.qdot_valid = false;
+  out.qdot_rad_s = JointVec::Zero();
+  std::int64_t t = 0;
+  bool stale = false;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    out.q_rad[static_cast<Eigen::Index>(i)] = axes_[i].s.q_rad;
+    t = std::max(t, axes_[i].s.sample_ns);
+    stale = stale || !axes_[i].s.fresh;
+  }
+  out.t_ns = static_cast<std::uint64_t>(t < 0 ? 0 : t);
+  if (bus_off_now_) return IoStatus::kDown;
+  if (any_fault()) return IoStatus::kFault;
+  return stale ? IoStatus::kStale : IoStatus::kOk;
+}
+
+bool Cia402Servo::started() const noexcept {
+  for (const Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kStartup) return false;
+  return true;
+}
+
+}  // namespace rtms::drivers::canopen

@@ -1,0 +1,608 @@
+// The CiA 402 servo driver against six fake drives on the in-process bus: start-up,
+// the enable walk, scaling, and every fault rule of issue 6. All time is virtual: a
+// timeout is a number of cycles, never a wall-clock wait.
+
+#include "rtms/drivers/can/cia402.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "can_rig.hpp"
+#include "rtms/rt/alloc_guard.hpp"
+
+namespace rtms::drivers::testing {
+namespace {
+
+using canopen::AxisFault;
+using canopen::AxisPhase;
+using canopen::DriveState;
+namespace cw = canopen::cw;
+
+// 3.2 N·m at the joint = 0.064 N·m at the motor (gear 50) = 100 ‰ of 0.64 N·m.
+constexpr double kTorque100PermilleNm = 3.2;
+
+JointVec all(double v) { return JointVec::Constant(v); }
+
+int edges_of_bit7(const std::vector<std::uint16_t>& history) {
+  int edges = 0;
+  for (std::size_t i = 1; i < history.size(); ++i)
+    if ((history[i] & cw::kFaultReset) != 0 && (history[i - 1] & cw::kFaultReset) == 0) ++edges;
+  return edges;
+}
+
+bool any_bit7(const std::vector<std::uint16_t>& history) {
+  return std::any_of(history.begin(), history.end(),
+                     [](std::uint16_t c) { return (c & cw::kFaultReset) != 0; });
+}
+
+// --- Start-up and enable -----------------------------------------------------------------
+
+TEST(Cia402Startup, ConfiguresPdoMappingModeHeartbeatsAndDeadlines) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    const FakeCia402Drive& d = rig.drive(i);
+    const std::uint32_t n = d.node();
+    SCOPED_TRACE("axis " + std::to_string(i + 1));
+    EXPECT_EQ(d.resets_received(), 1) << "reset communication first";
+    EXPECT_EQ(d.nmt_state(), canopen::NmtState::kOperational);
+    EXPECT_EQ(d.get(0x1400, 1), 0x200 + n);
+    EXPECT_EQ(d.get(0x1400, 2), 1U) << "RPDO acts on the next SYNC";
+    EXPECT_EQ(d.get(0x1400, 5), 10U) << "RPDO deadline monitoring, ms";
+    EXPECT_EQ(d.get(0x1600, 0), 2U);
+    EXPECT_EQ(d.get(0x1600, 1), 0x60400010U);
+    EXPECT_EQ(d.get(0x1600, 2), 0x60710010U);
+    EXPECT_EQ(d.get(0x1800, 1), 0x180 + n);
+    EXPECT_EQ(d.get(0x1800, 2), 1U) << "TPDO on every SYNC";
+    EXPECT_EQ(d.get(0x1A00, 0), 3U);
+    EXPECT_EQ(d.get(0x1A00, 1), 0x60410010U);
+    EXPECT_EQ(d.get(0x1A00, 2), 0x60640020U);
+    EXPECT_EQ(d.get(0x1A00, 3), 0x60770010U);
+    EXPECT_EQ(d.get(0x6060, 0), 10U) << "cyclic synchronous torque";
+    EXPECT_EQ(d.get(0x6061, 0), 10U);
+    EXPECT_EQ(d.get(0x6071, 0), 0U);
+    EXPECT_EQ(d.get(0x6072, 0), 1000U);
+    EXPECT_EQ(d.get(0x1017, 0), 100U);
+    EXPECT_EQ(d.get(0x1016, 1), (127U << 16) | 300U) << "the drive watches the master";
+    EXPECT_EQ(d.get(0x1006, 0), 1000U);
+    EXPECT_EQ(rig.servo().axis(i).phase, AxisPhase::kReady);
+  }
+  const ServoStatus s = rig.servo().status();
+  EXPECT_FALSE(s.enabled || s.enabling || s.fault);
+}
+
+TEST(Cia402Startup, EnableWalksShutdownSwitchOnEnableOperation) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  rig.servo().enable();
+  rig.cycle();
+  EXPECT_TRUE(rig.servo().status().enabling);
+  EXPECT_FALSE(rig.servo().status().enabled);
+  ASSERT_TRUE(rig.run_until([&] { return rig.servo().status().enabled; }, 20));
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(rig.drive(i).controlword_history(),
+              (std::vector<std::uint16_t>{cw::kDisableVoltage, cw::kShutdown, cw::kSwitchOn,
+                                          cw::kEnableOperation}));
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kOperationEnabled);
+  }
+  rig.servo().disable();
+  EXPECT_FALSE(rig.servo().status().enabled);
+  rig.run(3);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i)
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled) << "power stage off";
+}
+
+TEST(Cia402Startup, ModeConfirmationMayTakeSeveralReads) {
+  CanRig rig;
+  rig.drive(2).set_mode_delay_reads(5);
+  ASSERT_TRUE(rig.enable());
+}
+
+TEST(Cia402Startup, ModeTenNeverConfirmedFailsTheStartup) {
+  CanRig rig;
+  rig.drive(1).set_refuse_mode(true);
+  rig.run(300);
+  const auto& a = rig.servo().axis(1);
+  EXPECT_EQ(a.fault, AxisFault::kStartupFailed);
+  EXPECT_EQ(a.startup_error, canopen::StartupError::kVerifyFailed);
+  EXPECT_EQ(a.startup_failed_index, 0x6061);
+  const ServoStatus s = rig.servo().status();
+  EXPECT_TRUE(s.fault);
+  EXPECT_EQ(s.fault_axes, 1U << 1);
+  EXPECT_EQ(s.fault_code, canopen::emcy::kMasterStartupFailed);
+  rig.servo().enable();
+  rig.run(20);
+  EXPECT_FALSE(rig.servo().status().enabled) << "a faulted servo does not enable";
+}
+
+TEST(Cia402Startup, AnSdoAbortNamesTheObjectAndCode) {
+  CanRig rig;
+  rig.drive(4).abort_sdo_on(0x1400, 5, canopen::sdo::kAbortNoSubindex);
+  rig.run(100);
+  const auto& a = rig.servo().axis(4);
+  EXPECT_EQ(a.fault, AxisFault::kStartupFailed);
+  EXPECT_EQ(a.startup_error, canopen::StartupError::kSdoAborted);
+  EXPECT_EQ(a.startup_abort_code, canopen::sdo::kAbortNoSubindex);
+  EXPECT_EQ(a.startup_failed_index, 0x1400);
+  EXPECT_EQ(a.startup_failed_sub, 5);
+  EXPECT_TRUE(rig.servo().axis(3).phase == AxisPhase::kReady) << "the other drives start";
+}
+
+TEST(Cia402Startup, ADriveThatNeverBootsFaultsAfterTheBootTimeout) {
+  RigOptions o;
+  o.servo_config.boot_timeout_ns = 50 * rt::kNsPerMs;
+  CanRig rig(o);
+  rig.drive(5).set_silent(true);
+  rig.run(50);
+  EXPECT_EQ(rig.servo().axis(5).fault, AxisFault::kNone) << "50 ms is within the timeout";
+  rig.run(2);
+  EXPECT_EQ(rig.servo().axis(5).fault, AxisFault::kStartupFailed);
+  EXPECT_EQ(rig.servo().axis(5).startup_error, canopen::StartupError::kNoBootUp);
+  EXPECT_TRUE(rig.servo().axis(5).lost);
+}
+
+// --- Scaling ------------------------------------------------------------------------------
+
+TEST(Cia402Scaling, CountsToRadiansAndNewtonMetresToPermille) {
+  canopen::AxisScale s;
+  s.counts_per_rev = 131072;
+  s.gear_ratio = 50;
+  s.rated_torque_nm = 0.64;
+  s.direction = -1;
+  s.offset_counts = 1000;
+  EXPECT_NEAR(s.q_rad(1000 + 131072 * 50), -2 * 3.14159265358979323846, 1e-12);
+  EXPECT_EQ(s.counts(s.q_rad(123456)), 123456);
+  EXPECT_NEAR(s.permille(3.2), -100.0, 1e-12);
+  EXPECT_NEAR(s.joint_torque_nm(-100), 3.2, 1e-12);
+  EXPECT_EQ(s.permille(std::numeric_limits<double>::quiet_NaN()), 0.0);
+}
+
+TEST(Cia402Scaling, CommandedTorqueReachesTheDrivesAndPositionsComeBack) {
+  CanRig rig;
+  ASSERT_TRUE(rig.enable());
+  rig.run(200, all(kTorque100PermilleNm));
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    const int sign = i % 2 == 0 ? 1 : -1;
+    EXPECT_EQ(rig.drive(i).applied_permille(), sign * 100) << "axis " << i + 1;
+    const auto& a = rig.servo().axis(i);
+    EXPECT_EQ(a.target_permille, sign * 100);
+    EXPECT_EQ(a.torque_actual_permille, sign * 100);
+    EXPECT_NEAR(a.torque_actual_nm, kTorque100PermilleNm, 1e-12);
+    // The drive's plant moved; the TPDO answers the previous SYNC, so compare the
+    // driver's angle with the angle the counts encode.
+    const double per_count = 2 * 3.14159265358979323846 / (131072.0 * 50);
+    EXPECT_GT(a.q_rad, 0.01) << "pushed forward in joint coordinates on every axis";
+    EXPECT_NEAR(a.q_rad, sign * a.position_counts * per_count, 1e-12);
+  }
+  JointReading fb;
+  EXPECT_EQ(rig.servo().feedback(fb), IoStatus::kOk);
+  EXPECT_NEAR(fb.q_rad[3], rig.servo().axis(3).q_rad, 0.0);
+  EXPECT_EQ(static_cast<std::int64_t>(fb.t_ns), rig.canopen().last_sync_ns() - rt::kNsPerMs)
+      << "sampled at the SYNC before last";
+}
+
+TEST(Cia402Scaling, TorqueIsClampedAndNonFiniteIsZero) {
+  CanRig rig;
+  ASSERT_TRUE(rig.enable());
+  JointVec t = all(1e6);
+  t[1] = std::numeric_limits<double>::infinity();
+  t[2] = std::numeric_limits<double>::quiet_NaN();
+  rig.run(3, t);
+  EXPECT_EQ(rig.servo().axis(0).target_permille, 1000);
+  EXPECT_EQ(rig.servo().axis(1).target_permille, 0);
+  EXPECT_EQ(rig.servo().axis(2).target_permille, 0);
+  EXPECT_EQ(rig.servo().axis(3).target_permille, -1000);
+}
+
+TEST(Cia402Scaling, NoTorqueUntilEveryAxisIsEnabled) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  rig.drive(3).set_ignore_controlword(true);
+  rig.servo().enable();
+  for (int k = 0; k < 30; ++k) {
+    rig.cycle(all(kTorque100PermilleNm));
+    for (std::size_t i = 0; i < canopen::kAxes; ++i)
+      ASSERT_EQ(rig.drive(i).applied_permille(), 0) << "cycle " << k << " axis " << i + 1;
+  }
+}
+
+// --- TPDO monitoring ---------------------------------------------------------------------
+
+struct Running : ::testing::Test {
+  CanRig rig;
+  void SetUp() override {
+    ASSERT_TRUE(rig.enable());
+    rig.run(20, all(kTorque100PermilleNm));
+  }
+  const canopen::AxisStatus& axis(std::size_t i) { return rig.servo().axis(i); }
+};
+
+TEST_F(Running, ATpdoMissingOneCycleHoldsTheLastValue) {
+  rig.drive(2).drop_tpdos(1);
+  rig.cycle(all(kTorque100PermilleNm));  // the SYNC whose answer is dropped goes out here
+  const std::int32_t held = axis(2).position_counts;
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.command_status(), IoStatus::kStale);
+  EXPECT_FALSE(axis(2).fresh);
+  EXPECT_EQ(axis(2).missed_cycles, 1U);
+  EXPECT_EQ(axis(2).position_counts, held) << "held";
+  EXPECT_TRUE(rig.servo().status().enabled) << "one missing TPDO does not stop the arm";
+  EXPECT_NE(rig.drive(2).applied_permille(), 0);
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.command_status(), IoStatus::kOk);
+  EXPECT_TRUE(axis(2).fresh);
+  EXPECT_NE(axis(2).position_counts, held) << "recovered: a new value";
+}
+
+TEST_F(Running, ATpdoMissingTwoCyclesHoldsThenRecovers) {
+  rig.drive(0).drop_tpdos(2);
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(0).missed_cycles, 2U);
+  EXPECT_EQ(rig.command_status(), IoStatus::kStale);
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(0).missed_cycles, 0U);
+  EXPECT_EQ(rig.command_status(), IoStatus::kOk);
+  EXPECT_FALSE(rig.servo().status().fault);
+}
+
+TEST_F(Running, ATpdoMissingThreeCyclesFaultsTheAxisAndStaysLatched) {
+  rig.drive(5).drop_tpdos(3);
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_FALSE(rig.servo().status().fault);
+  rig.cycle(all(kTorque100PermilleNm));
+  const ServoStatus s = rig.servo().status();
+  EXPECT_TRUE(s.fault);
+  EXPECT_EQ(s.fault_axes, 1U << 5);
+  EXPECT_EQ(s.fault_code, canopen::emcy::kRpdoTimeout);
+  EXPECT_EQ(axis(5).fault, AxisFault::kTpdoMissing);
+  EXPECT_EQ(rig.command_status(), IoStatus::kFault);
+  rig.run(20, all(kTorque100PermilleNm));
+  EXPECT_TRUE(rig.servo().status().fault) << "TPDOs are back, the fault stays";
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(rig.drive(i).applied_permille(), 0) << "every axis stops, axis " << i + 1;
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled) << "quick stop";
+  }
+  rig.servo().reset_fault();
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 10));
+  ASSERT_TRUE(rig.enable());
+}
+
+TEST_F(Running, ALateTpdoHoldsOneCycleAndCountsAsLate) {
+  const std::uint32_t id = 0x180 + rig.drive(1).node();
+  rig.bus().delay_next({id, 0x7FF}, 1, 1500 * rt::kNsPerUs);
+  rig.run(2, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(1).missed_cycles, 1U);
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(1).missed_cycles, 0U);
+  EXPECT_EQ(axis(1).late_tpdos, 1U) << "two answers in one cycle: the newer wins";
+  EXPECT_FALSE(rig.servo().status().fault);
+}
+
+// --- Drive faults and reset --------------------------------------------------------------
+
+TEST_F(Running, AnEmcyDuringMotionLatchesZeroTorqueOnEveryAxis) {
+  rig.drive(3).inject_fault(0x2310);  // over-current
+  rig.cycle(all(kTorque100PermilleNm));
+  const ServoStatus s = rig.servo().status();
+  EXPECT_TRUE(s.fault);
+  EXPECT_FALSE(s.enabled);
+  EXPECT_EQ(s.fault_axes, 1U << 3);
+  EXPECT_EQ(s.fault_code, 0x2310U);
+  EXPECT_EQ(axis(3).fault, AxisFault::kEmcy);
+  EXPECT_EQ(rig.command_status(), IoStatus::kFault);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(axis(i).target_permille, 0) << "torque 0 at once, axis " << i + 1;
+    EXPECT_EQ(rig.drive(i).applied_permille(), 0) << "axis " << i + 1;
+  }
+  EXPECT_EQ(axis(0).controlword, cw::kQuickStop);
+  rig.run(2, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(3).controlword, cw::kDisableVoltage)
+      << "once its statusword shows the fault: bit 7 low, waiting for a reset";
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.drive(0).drive_state(), DriveState::kSwitchOnDisabled);
+  EXPECT_EQ(rig.drive(3).drive_state(), DriveState::kFault);
+}
+
+TEST_F(Running, AFaultStatuswordWithoutEmcyLatchesToo) {
+  rig.drive(2).inject_fault(0x5441, /*emcy=*/false);
+  rig.run(2, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(2).fault, AxisFault::kDriveFault);
+  EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kGeneric);
+}
+
+TEST_F(Running, AFaultIsNeverResetAutomatically) {
+  rig.drive(4).set_auto_clear_fault(5);
+  rig.drive(4).inject_fault(0x3210);
+  rig.run(200, all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.drive(4).drive_state(), DriveState::kSwitchOnDisabled) << "the drive cleared";
+  EXPECT_TRUE(rig.servo().status().fault) << "the driver did not";
+  rig.servo().enable();
+  rig.run(20, all(kTorque100PermilleNm));
+  EXPECT_FALSE(rig.servo().status().enabled) << "enable() does not clear a fault";
+  for (std::size_t i = 0; i < canopen::kAxes; ++i)
+    EXPECT_FALSE(any_bit7(rig.drive(i).controlword_history())) << "no reset sent unasked";
+}
+
+TEST_F(Running, AResetSendsARisingEdgeOfBit7AndClears) {
+  rig.drive(1).inject_fault(0x4310);
+  rig.run(5, all(kTorque100PermilleNm));
+  rig.servo().reset_fault();
+  rig.cycle();
+  EXPECT_EQ(axis(1).phase, AxisPhase::kResetting);
+  EXPECT_EQ(axis(1).controlword, cw::kDisableVoltage) << "step 1: bit 7 low";
+  rig.cycle();
+  EXPECT_EQ(axis(1).controlword, cw::kFaultReset) << "step 2: the rising edge";
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 5));
+  EXPECT_EQ(rig.drive(1).drive_state(), DriveState::kSwitchOnDisabled);
+  EXPECT_EQ(edges_of_bit7(rig.drive(1).controlword_history()), 1);
+  EXPECT_EQ(rig.servo().status().fault_code, 0U);
+  rig.cycle();
+  EXPECT_EQ(axis(1).controlword, cw::kDisableVoltage) << "bit 7 low again";
+  rig.servo().enable();
+  ASSERT_TRUE(rig.run_until([&] { return rig.servo().status().enabled; }, 10));
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.drive(1).applied_permille(), -100);
+}
+
+TEST_F(Running, ADriveThatStaysInFaultKeepsTheAxisLatched) {
+  rig.drive(0).set_stay_in_fault(true);
+  rig.drive(0).inject_fault(0x7121);
+  rig.run(3);
+  rig.servo().reset_fault();
+  rig.run(99);
+  EXPECT_EQ(axis(0).phase, AxisPhase::kResetting) << "within the 100 ms step timeout";
+  rig.run(5);
+  EXPECT_TRUE(axis(0).reset_failed);
+  EXPECT_EQ(axis(0).fault, AxisFault::kEmcy);
+  EXPECT_EQ(rig.servo().status().fault_code, 0x7121U);
+  EXPECT_EQ(axis(0).controlword, cw::kDisableVoltage) << "bit 7 back low, ready for a retry";
+  rig.drive(0).set_stay_in_fault(false);
+  rig.servo().reset_fault();
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 10));
+  EXPECT_EQ(edges_of_bit7(rig.drive(0).controlword_history()), 2) << "a second edge";
+}
+
+TEST(Cia402Faults, ADriveIgnoringTheControlwordTimesOutTheEnable) {
+  CanRig rig;
+  ASSERT_TRUE(rig.start_up());
+  rig.drive(3).set_ignore_controlword(true);
+  rig.servo().enable();
+  rig.run(100);
+  EXPECT_FALSE(rig.servo().status().fault) << "100 ms per step";
+  rig.run(5);
+  EXPECT_EQ(rig.servo().axis(3).fault, AxisFault::kEnableTimeout);
+  EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kMasterEnableTimeout);
+}
+
+TEST_F(Running, ADriveLeavingOperationByItselfFaults) {
+  rig.drive(2).drop_out_of_operation();
+  rig.run(2, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(2).fault, AxisFault::kLeftOperation);
+}
+
+// --- Bus errors ---------------------------------------------------------------------------
+
+TEST_F(Running, ErrorPassiveAndWarningKeepTheArmRunning) {
+  rig.bus().set_error_warning();
+  rig.run(3, all(kTorque100PermilleNm));
+  rig.bus().set_error_passive();
+  rig.run(10, all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.canopen().health().state, can::BusState::kErrorPassive);
+  EXPECT_EQ(rig.canopen().health().passive_events, 1U);
+  EXPECT_TRUE(rig.servo().status().enabled);
+  EXPECT_EQ(rig.command_status(), IoStatus::kOk);
+  EXPECT_EQ(rig.drive(4).applied_permille(), 100);
+}
+
+TEST_F(Running, BusOffStopsEveryAxisWithoutBlockingAndAResetRestartsTheDrives) {
+  rig.bus().set_bus_off();
+  const std::uint64_t before = rig.master_endpoint().send_attempts();
+  for (int k = 0; k < 30; ++k) {
+    rig.cycle(all(kTorque100PermilleNm));
+    EXPECT_EQ(rig.command_status(), IoStatus::kDown);
+  }
+  // Six RPDOs, one SYNC, and a master heartbeat every 100 ms: nothing is retried.
+  EXPECT_LE(rig.master_endpoint().send_attempts() - before, 30U * 7U + 1U);
+  const ServoStatus s = rig.servo().status();
+  EXPECT_EQ(s.fault_axes, 0x3FU);
+  EXPECT_EQ(s.fault_code, canopen::emcy::kBusOffRecovered);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(axis(i).fault, AxisFault::kBusOff);
+    EXPECT_TRUE(axis(i).lost);
+    // Cut off from the master, each drive's RPDO deadline took its torque away.
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kFault) << "axis " << i + 1;
+    EXPECT_EQ(rig.drive(i).applied_permille(), 0);
+  }
+  rig.servo().reset_fault();
+  rig.cycle();
+  EXPECT_TRUE(axis(0).reset_failed) << "nothing restarts while the bus is off";
+  rig.bus().restart();
+  rig.run(5);
+  EXPECT_TRUE(rig.servo().status().fault) << "a restarted bus does not clear the fault";
+  rig.servo().reset_fault();
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 300));
+  for (std::size_t i = 0; i < canopen::kAxes; ++i)
+    EXPECT_EQ(rig.drive(i).resets_received(), 2) << "the start-up ran again";
+  // One reset covers both: the start-up, then the bit-7 edge for the drives' own fault
+  // (their RPDO deadline hit while the bus was off).
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled);
+    EXPECT_EQ(edges_of_bit7(rig.drive(i).controlword_history()), 1);
+  }
+  ASSERT_TRUE(rig.enable());
+}
+
+TEST_F(Running, AFullTransmitQueueNeverBlocksAndEveryAxisReachesASafeState) {
+  rig.master_endpoint().set_tx_result(can::SendResult::kNoBuffers);
+  const std::uint64_t before = rig.master_endpoint().send_attempts();
+  for (int k = 0; k < 20; ++k) rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_LE(rig.master_endpoint().send_attempts() - before, 20U * 7U + 1U) << "no retries";
+  EXPECT_GE(rig.canopen().health().tx_failures, 20U * 7U);
+  const ServoStatus s = rig.servo().status();
+  EXPECT_EQ(s.fault_axes, 0x3FU) << "no SYNC, no TPDO: three cycles and every axis faults";
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kFault) << "the RPDO deadline hit";
+    EXPECT_EQ(rig.drive(i).applied_permille(), 0);
+  }
+  rig.master_endpoint().set_tx_result(can::SendResult::kOk);
+  rig.run(3, all(kTorque100PermilleNm));
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) EXPECT_EQ(axis(i).target_permille, 0);
+  rig.servo().reset_fault();
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 10));
+  ASSERT_TRUE(rig.enable());
+}
+
+TEST_F(Running, ASocketBufferFullForTwoCyclesOnlyHolds) {
+  rig.master_endpoint().set_tx_result(can::SendResult::kWouldBlock);
+  rig.run(2, all(kTorque100PermilleNm));
+  rig.master_endpoint().set_tx_result(can::SendResult::kOk);
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_FALSE(rig.servo().status().fault);
+  EXPECT_TRUE(rig.servo().status().enabled);
+  EXPECT_EQ(rig.master_endpoint().counters().tx_would_block, 14U);
+}
+
+// --- Lost axes ----------------------------------------------------------------------------
+
+TEST_F(Running, HeartbeatLossMarksTheAxisLostAndItsResetRerunsTheStartup) {
+  rig.drive(3).set_heartbeat_muted(true);
+  rig.run(300, all(kTorque100PermilleNm));
+  EXPECT_FALSE(rig.servo().status().fault) << "within the 350 ms timeout";
+  rig.run(100, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(3).fault, AxisFault::kHeartbeatLost);
+  EXPECT_TRUE(axis(3).lost);
+  EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kHeartbeat);
+  rig.servo().reset_fault();
+  rig.run(2100);
+  EXPECT_TRUE(axis(3).reset_failed) << "still mute: no operational heartbeat within 2 s";
+  EXPECT_EQ(axis(3).startup_error, canopen::StartupError::kNotOperational);
+  EXPECT_EQ(rig.drive(3).resets_received(), 2);
+  rig.drive(3).set_heartbeat_muted(false);
+  rig.servo().reset_fault();
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 300));
+  ASSERT_TRUE(rig.enable());
+}
+
+TEST_F(Running, ASilentDriveFaultsOnItsTpdoAndIsLostOnItsHeartbeat) {
+  rig.drive(0).set_silent(true);
+  rig.run(4, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(0).fault, AxisFault::kTpdoMissing);
+  EXPECT_FALSE(axis(0).lost);
+  rig.run(400);
+  EXPECT_TRUE(axis(0).lost) << "then the heartbeat timeout";
+}
+
+TEST_F(Running, AnUnexpectedBootUpMarksTheAxisLostAndItsResetReconfigures) {
+  rig.drive(2).reboot();
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(2).fault, AxisFault::kUnexpectedBootUp);
+  EXPECT_TRUE(axis(2).lost);
+  EXPECT_EQ(rig.drive(2).get(0x1A00, 0), 1U) << "the reboot forgot the mapping";
+  rig.servo().reset_fault();
+  ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 300));
+  EXPECT_EQ(rig.drive(2).get(0x1A00, 0), 3U) << "configured again";
+  EXPECT_EQ(rig.drive(2).get(0x6060, 0), 10U);
+  ASSERT_TRUE(rig.enable());
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_EQ(rig.drive(2).applied_permille(), 100);
+}
+
+TEST_F(Running, ADriveLeavingOperationalMarksTheAxisLost) {
+  rig.drive(4).force_nmt_state(canopen::NmtState::kPreOperational);
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(4).fault, AxisFault::kNmtStateChanged);
+  EXPECT_TRUE(axis(4).lost);
+}
+
+// --- Overruns and jitter ------------------------------------------------------------------
+
+TEST_F(Running, AnOverrunShorterThanTheDeadlinesIsHarmless) {
+  rig.stall(5 * rt::kNsPerMs);
+  rig.run(5, all(kTorque100PermilleNm));
+  EXPECT_FALSE(rig.servo().status().fault);
+  EXPECT_TRUE(rig.servo().status().enabled);
+  EXPECT_EQ(rig.command_status(), IoStatus::kOk);
+}
+
+TEST_F(Running, AnOverrunLongerThanTheRpdoDeadlineFaultsTheDrives) {
+  rig.stall(20 * rt::kNsPerMs);
+  rig.cycle(all(kTorque100PermilleNm));
+  EXPECT_TRUE(rig.servo().status().fault);
+  EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kRpdoTimeout);
+  EXPECT_EQ(axis(0).fault, AxisFault::kEmcy) << "the drive's own EMCY";
+}
+
+TEST(Cia402Faults, AnOverrunLongerThanTheHeartbeatTimeoutIsNotAHeartbeatLoss) {
+  RigOptions o;
+  o.servo_config.rpdo_deadline_ms = 0;
+  o.servo_config.drive_master_timeout_ms = 0;
+  CanRig rig(o);
+  ASSERT_TRUE(rig.enable());
+  rig.stall(500 * rt::kNsPerMs);
+  rig.run(3, all(kTorque100PermilleNm));
+  EXPECT_FALSE(rig.servo().status().fault)
+      << "the heartbeats queued during the stall carry their arrival times";
+}
+
+TEST(Cia402Faults, TheDrivesStopWhenTheMastersHeartbeatStops) {
+  RigOptions o;
+  o.servo_config.rpdo_deadline_ms = 0;  // only the heartbeat consumer is left
+  CanRig rig(o);
+  ASSERT_TRUE(rig.enable());
+  // A drive's consumer starts with the first master heartbeat after its reset (CiA
+  // 301), which comes within one 100 ms period.
+  rig.run(150, all(kTorque100PermilleNm));
+  rig.stall(400 * rt::kNsPerMs);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kFault);
+    EXPECT_EQ(rig.drive(i).applied_permille(), 0);
+  }
+  rig.cycle();
+  EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kHeartbeat);
+}
+
+TEST(Cia402Faults, SyncJitterNeitherFaultsNorStales) {
+  CanRig rig;
+  ASSERT_TRUE(rig.enable());
+  std::mt19937 rng(402);
+  std::uniform_int_distribution<std::int64_t> period(600, 1400);
+  std::uniform_int_distribution<std::int64_t> delay(50, 550);
+  int stale = 0;
+  for (int k = 0; k < 3000; ++k) {
+    rig.set_period_ns(period(rng) * rt::kNsPerUs);
+    rig.set_response_delay_ns(delay(rng) * rt::kNsPerUs);
+    rig.cycle(all(kTorque100PermilleNm));
+    if (rig.command_status() != IoStatus::kOk) ++stale;
+  }
+  EXPECT_EQ(stale, 0);
+  EXPECT_TRUE(rig.servo().status().enabled);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) EXPECT_EQ(rig.servo().axis(i).late_tpdos, 0U);
+}
+
+// --- Real-time properties -----------------------------------------------------------------
+
+TEST(Cia402Servo, CycleCallsAllocateNothingThroughEveryPhase) {
+  CanRig rig;
+  rt::AllocGuard guard;
+  const auto guarded_cycle = [&](const JointVec& t) { rig.cycle(t, &guard); };
+  for (int k = 0; k < 200; ++k) guarded_cycle(JointVec::Zero());  // start-up
+  ASSERT_TRUE(rig.started());
+  rig.servo().enable();
+  for (int k = 0; k < 50; ++k) guarded_cycle(all(kTorque100PermilleNm));
+  ASSERT_TRUE(rig.servo().status().enabled);
+  rig.drive(2).inject_fault(0x2310);
+  for (int k = 0; k < 5; ++k) guarded_cycle(all(kTorque100PermilleNm));
+  rig.servo().reset_fault();
+  for (int k = 0; k < 10; ++k) guarded_cycle(JointVec::Zero());
+  ASSERT_FALSE(rig.servo().status().fault);
+  rig.bus().set_bus_off();
+  for (int k = 0; k < 10; ++k) guarded_cycle(JointVec::Zero());
+  EXPECT_TRUE(rt::AllocGuard::hooks_active());
+  EXPECT_EQ(guard.counts().allocations(), 0U);
+  EXPECT_GT(rig.cycles(), 250);
+}
+
+}  // namespace
+}  // namespace rtms::drivers::testing
