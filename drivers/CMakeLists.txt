@@ -43,4 +43,5 @@ target_sources(rtms_drivers PRIVATE
   src/can/bus.cpp
   src/can/startup.cpp
   src/can/cia402.cpp
-  src/can/cia406.cpp)
+  src/can/cia406.cpp
+  src/can/factories.cpp)

@@ -4,13 +4,14 @@ rtms_add_test(drivers_tests
     inproc_bus_test.cpp
     candump_test.cpp
     socketcan_test.cpp
+    canopen_test.cpp
     can_replay_test.cpp
     fake_canopen_node.cpp
-    canopen_test.cpp
     fake_cia402_drive.cpp
     fake_cia406_encoder.cpp
     cia402_servo_test.cpp
     cia406_encoder_test.cpp
+    can_registry_test.cpp
   LIBS rtms::drivers rtms::rt rtms_kdl_reference)
 target_compile_definitions(drivers_tests PRIVATE RTMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
