@@ -49,3 +49,5 @@ if(RTMS_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+include(cmake/install.cmake)

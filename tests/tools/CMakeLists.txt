@@ -30,3 +30,8 @@ set_tests_properties(rtms_sd_notify_watchdog PROPERTIES RUN_SERIAL TRUE)
 add_test(NAME rtms_systemd_units
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd_unit_test.sh $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/systemd_work)
+if(NOT RTMS_SANITIZE)
+  add_test(NAME rtms_install_and_package
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/install_work)
+  set_tests_properties(rtms_install_and_package PROPERTIES TIMEOUT 300)
+endif()

@@ -1,0 +1,84 @@
+# rtms-slave on the real rig: the MOTOMAN-HP3J's servo amplifiers (CANopen CiA 402,
+# cyclic synchronous torque) and absolute encoders (CiA 406) on SocketCAN.
+# A TEMPLATE: every value marked RIG-SPECIFIC must be checked against your rig before
+# the first enable. Installed as /etc/rtms/slave.yaml; check with
+#   rtms-check --config /etc/rtms/slave.yaml   and   rtms-slave --check-config /etc/rtms/slave.yaml
+
+loop:
+  period_us: 1000
+  priority: 80
+  cpu: 1                        # RIG-SPECIFIC: the isolated core (isolcpus=1 nohz_full=1)
+  lock_memory: true
+  hold_dma_latency: true        # keep the cores out of deep C-states
+  require_rt: true              # refuse to start without SCHED_FIFO and locked memory
+
+shaping:
+  T_s: 1.0
+
+pid:                            # RIG-SPECIFIC: tune on the arm, starting from the simulation's
+  kp_nm_per_rad: [400, 800, 400, 60, 40, 20]
+  ki_nm_per_rad_s: [200, 400, 200, 30, 20, 10]
+  kd_nm_s_per_rad: [40, 80, 40, 4, 3, 1]
+  u_max_nm: [80, 80, 40, 8, 8, 4]     # RIG-SPECIFIC: within the drives' peak torque
+  i_max_nm: [60, 70, 35, 6, 6, 3]
+
+joint_map:                      # RIG-SPECIFIC: signs and offsets between the Touch and the arm
+  sign: [1, 1, 1, 1, 1, 1]
+  offset_deg: [0, 0, 0, 0, 0, 0]
+  lower_deg: [-170, -80, -85, -170, -95, -170]
+  upper_deg: [170, 80, 65, 170, 90, 170]
+
+reaction:
+  law: barrier
+mapping:
+  mode: master_joint
+force:
+  saturation: norm
+  limit_n: 3.3
+  slew_n_per_ms: 0.002
+
+net:
+  bind_address: 0.0.0.0         # RIG-SPECIFIC: the RT PC's interface towards the host PC
+  bind_port: 47001
+  peer_address: 192.168.10.1    # RIG-SPECIFIC: the host PC
+  peer_port: 47002
+  allowed_peers: ["192.168.10.1"]   # RIG-SPECIFIC
+  codec: binary
+  auth: key_file
+  key_file: /etc/rtms/rtms.key  # 32 random bytes, mode 0640, group rtms
+
+drivers:
+  servo:
+    name: cia402
+    params:
+      interface: can0           # RIG-SPECIFIC
+      transport: socketcan
+      master_node_id: 127
+      node_ids: [1, 2, 3, 4, 5, 6]                          # RIG-SPECIFIC
+      counts_per_rev: [131072, 131072, 131072, 131072, 131072, 131072]  # RIG-SPECIFIC: motor encoder
+      gear_ratio: [1, 1, 1, 1, 1, 1]                        # RIG-SPECIFIC: motor turns per joint turn
+      rated_torque_nm: [1.27, 1.27, 0.64, 0.16, 0.16, 0.16] # RIG-SPECIFIC: 0x6076 of each drive, at the joint
+      direction: [1, 1, 1, 1, 1, 1]                         # RIG-SPECIFIC
+      offset_counts: [0, 0, 0, 0, 0, 0]                     # RIG-SPECIFIC
+      max_torque_permille: 1000
+      heartbeat_period_ms: 100
+      heartbeat_timeout_ms: 350
+  encoder:
+    name: cia406
+    params:
+      interface: can0           # the same bus as the drives
+      transport: socketcan
+      master_node_id: 127
+      node_ids: [11, 12, 13, 14, 15, 16]                    # RIG-SPECIFIC
+      counts_per_rev: [262144, 262144, 262144, 262144, 262144, 262144]  # RIG-SPECIFIC
+      direction: [1, 1, 1, 1, 1, 1]                         # RIG-SPECIFIC
+      offset_counts: [0, 0, 0, 0, 0, 0]                     # RIG-SPECIFIC: the reading at q = 0
+
+telemetry:
+  path: /var/lib/rtms/slave-telemetry.csv
+  decimation: 1
+
+supervisor:
+  input_timeout_ms: 100
+  overrun_fault_consecutive: 5
+  overrun_fault_per_s: 20

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# `cmake --install` lays rtms out as README "Deployment" says, and CPack builds a .deb
+# whose maintainer scripts create the rtms user and never enable a service.
+#   install_test.sh BUILD_DIR WORK_DIR
+set -uo pipefail
+build=$1 work=$2
+rm -rf "$work" && mkdir -p "$work"
+pass=0 fail=0
+ok() { echo "ok: $*"; pass=$((pass + 1)); }
+bad() { echo "FAIL: $*"; fail=$((fail + 1)); }
+DESTDIR="$work/root" cmake --install "$build" --prefix /usr >"$work/install.log" 2>&1 || bad "cmake --install: $(tail -3 "$work/install.log")"
+for f in usr/bin/rtms-slave usr/bin/rtms-master usr/bin/rtms-replay etc/rtms/master.yaml etc/rtms/slave.yaml \
+         usr/share/rtms/config/sim.yaml usr/share/rtms/config/hp3j.xml lib/systemd/system/rtms-slave.service \
+         lib/systemd/system/rtms-master.service usr/share/doc/rtms/README.md; do
+  [ -e "$work/root/$f" ] && ok "installs /$f" || bad "missing /$f"
+done
+"$work/root/usr/bin/rtms-slave" --check-config "$work/root/usr/share/rtms/config/sim.yaml" >/dev/null 2>&1 \
+  && ok "the installed sim config validates beside its model" || bad "installed sim config"
+(cd "$build" && cpack -G DEB -B "$work/deb" >"$work/cpack.log" 2>&1) || bad "cpack: $(tail -5 "$work/cpack.log")"
+deb=$(ls "$work"/deb/rtms_*.deb 2>/dev/null | head -1)
+if [ -n "$deb" ]; then
+  ok "built $(basename "$deb")"
+  dpkg-deb -c "$deb" | grep -q './usr/bin/rtms-slave' && ok ".deb carries rtms-slave" || bad ".deb contents"
+  dpkg-deb -e "$deb" "$work/control"
+  grep -q 'adduser --system' "$work/control/postinst" && ok "postinst creates the rtms system user" || bad "postinst user"
+  ! grep -rq 'systemctl enable\|deb-systemd-helper enable' "$work/control" && ok "no maintainer script enables a service" || bad "a service is enabled"
+  grep -q '/etc/rtms/slave.yaml' "$work/control/conffiles" && ok "configs are conffiles" || bad "conffiles"
+  grep -q '^Depends:.*libsodium' "$work/control/control" && ok "shlibdeps found the runtime libraries" || bad "Depends: $(grep Depends "$work/control/control")"
+else
+  bad "no .deb built"
+fi
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
