@@ -1,0 +1,174 @@
+// The golden test: a session of the fake rig — start-up, enable, motion, a drive fault
+// and its reset, a lost TPDO, an encoder warning — was recorded as the master saw it
+// (tests/data/can_session.log, candump format) together with every cycle's decoded
+// results (tests/data/can_session_decoded.csv). The log replays through fresh drivers
+// in lock-step with identical decoded results and identical frames sent, and the live
+// session still records exactly that log.
+//
+// To re-record after an intended change of behaviour:
+//   RTMS_UPDATE_GOLDEN=1 build/tests/drivers_tests --gtest_filter='CanGolden.*'
+
+#include <gtest/gtest.h>
+
+#include <cinttypes>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "can_rig.hpp"
+#include "rtms/drivers/can/candump.hpp"
+#include "rtms/drivers/can/replay.hpp"
+
+namespace rtms::drivers::testing {
+namespace {
+
+const std::string kLogPath = std::string(RTMS_SOURCE_DIR) + "/tests/data/can_session.log";
+const std::string kDecodedPath =
+    std::string(RTMS_SOURCE_DIR) + "/tests/data/can_session_decoded.csv";
+constexpr int kCycles = 220;
+
+// What the master does, cycle by cycle: the same in the live session and the replay.
+JointVec torque_at(int k) {
+  JointVec t;
+  for (int i = 0; i < 6; ++i)
+    t[i] = 0.032 * static_cast<double>((k * 7 + 13 * i) % 200 - 100);  // ±100 ‰
+  return t;
+}
+void master_actions(int k, Servo& servo) {
+  if (k == 80 || k == 140) servo.enable();
+  if (k == 130) servo.reset_fault();
+}
+// What the devices do besides answering: live only — the log carries their effect.
+void device_actions(int k, CanRig& rig) {
+  if (k == 120) rig.drive(2).inject_fault(0x2310);
+  if (k == 170) rig.drive(4).drop_tpdos(1);
+  if (k == 180) rig.encoder_device(1).set_warnings(0x0004);
+}
+
+std::string decoded_header() {
+  std::string h = "cycle,command,read,enabled,enabling,fault,fault_axes,fault_code";
+  for (int i = 1; i <= 6; ++i) {
+    const std::string a = "a" + std::to_string(i) + "_";
+    h += "," + a + "phase," + a + "statusword," + a + "position_counts," + a + "torque_permille," +
+         a + "fault," + a + "q_rad";
+  }
+  for (int i = 1; i <= 6; ++i) {
+    const std::string e = "e" + std::to_string(i) + "_";
+    h += "," + e + "health," + e + "raw," + e + "warnings," + e + "q_rad";
+  }
+  return h + "\n";
+}
+
+std::string decoded_line(int k, IoStatus command, IoStatus read, const canopen::Cia402Servo& servo,
+                         const canopen::Cia406Encoder& enc) {
+  char buf[256];
+  const ServoStatus s = servo.status();
+  std::snprintf(buf, sizeof buf, "%d,%d,%d,%d,%d,%d,%u,%u", k, static_cast<int>(command),
+                static_cast<int>(read), s.enabled, s.enabling, s.fault, s.fault_axes, s.fault_code);
+  std::string line = buf;
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    const auto& a = servo.axis(i);
+    std::snprintf(buf, sizeof buf, ",%d,%u,%" PRId32 ",%d,%d,%.17g", static_cast<int>(a.phase),
+                  a.statusword, a.position_counts, a.torque_actual_permille,
+                  static_cast<int>(a.fault), a.q_rad);
+    line += buf;
+  }
+  for (std::size_t i = 0; i < canopen::kEncoders; ++i) {
+    const auto& e = enc.encoder(i);
+    std::snprintf(buf, sizeof buf, ",%d,%u,%u,%.17g", static_cast<int>(e.health), e.raw, e.warnings,
+                  e.q_rad);
+    line += buf;
+  }
+  return line + "\n";
+}
+
+struct Recorded {
+  std::string log;
+  std::string decoded;
+};
+
+Recorded live_session() {
+  CanRig rig;
+  std::ostringstream log;
+  rig.record_to(log);
+  std::string decoded = decoded_header();
+  for (int k = 0; k < kCycles; ++k) {
+    master_actions(k, rig.servo());
+    rig.cycle(torque_at(k));
+    decoded += decoded_line(k, rig.command_status(), rig.read_status(), rig.servo(), rig.encoder());
+    device_actions(k, rig);
+  }
+  return {log.str(), decoded};
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+bool update_requested() { return std::getenv("RTMS_UPDATE_GOLDEN") != nullptr; }
+
+bool own_frame(const can::CanFrame& f, const void*) { return canopen::sent_by_master(f, 127); }
+
+TEST(CanGolden, TheLiveSessionStillRecordsTheCommittedLog) {
+  const Recorded r = live_session();
+  if (update_requested()) {
+    std::ofstream(kLogPath) << r.log;
+    std::ofstream(kDecodedPath) << r.decoded;
+    GTEST_SKIP() << "re-recorded " << kLogPath << " and " << kDecodedPath;
+  }
+  // The session itself exercises what the golden test is about.
+  EXPECT_NE(r.decoded.find(",1,4,8976,"), std::string::npos) << "the axis-3 fault (0x2310)";
+  const std::string log = read_file(kLogPath);
+  ASSERT_FALSE(log.empty()) << kLogPath << " is missing";
+  EXPECT_TRUE(r.log == log) << "the live session no longer records " << kLogPath
+                            << " (re-record with RTMS_UPDATE_GOLDEN=1 if the change is intended)";
+  EXPECT_TRUE(r.decoded == read_file(kDecodedPath)) << kDecodedPath;
+}
+
+TEST(CanGolden, TheCommittedLogReplaysWithIdenticalDecodedResults) {
+  const auto records = can::read_candump_file(kLogPath);
+  ASSERT_GT(records.size(), 1000U);
+  rt::VirtualClock clock(kRigStartNs);
+  auto transport = std::make_unique<can::ReplayTransport>(
+      records, clock, 0, can::OwnFrames{own_frame, nullptr}, "can0");
+  can::ReplayTransport& replay = *transport;
+  auto bus =
+      std::make_shared<canopen::CanopenBus>(std::move(transport), clock, canopen::BusConfig{});
+  canopen::Cia406Encoder encoder(bus, rig_encoder_config());
+  canopen::Cia402Servo servo(bus, rig_servo_config());
+  std::string decoded = decoded_header();
+  JointReading reading;
+  for (int k = 0; k < kCycles; ++k) {
+    clock.advance_to_ns(kRigStartNs + k * kRigPeriodNs);
+    master_actions(k, servo);
+    const IoStatus read = encoder.read(reading);
+    const IoStatus command = servo.command(torque_at(k));
+    decoded += decoded_line(k, command, read, servo, encoder);
+  }
+  const std::string golden = read_file(kDecodedPath);
+  ASSERT_FALSE(golden.empty()) << kDecodedPath << " is missing";
+  // Compare line by line so a difference names its cycle.
+  std::istringstream got(decoded), want(golden);
+  std::string g, w;
+  int line = 0;
+  while (std::getline(want, w)) {
+    ASSERT_TRUE(std::getline(got, g)) << "the replay ended early at line " << line;
+    ASSERT_EQ(g, w) << "decoded results differ at line " << line;
+    ++line;
+  }
+  EXPECT_FALSE(std::getline(got, g)) << "the replay decoded more cycles than the golden file";
+  EXPECT_EQ(replay.sends_mismatched(), 0U)
+      << "first mismatch at log record " << replay.first_mismatch().record_index << ": expected "
+      << can::format_frame(replay.first_mismatch().expected) << ", sent "
+      << can::format_frame(replay.first_mismatch().actual);
+  EXPECT_GT(replay.sends_matched(), 1000U);
+  EXPECT_EQ(replay.own_frames_left(), 0U) << "the driver sent fewer frames than the log has";
+  EXPECT_TRUE(replay.finished());
+}
+
+}  // namespace
+}  // namespace rtms::drivers::testing
