@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -241,6 +243,52 @@ TEST(Candump, FileErrorsNameTheFile) {
   ASSERT_EQ(records.size(), 2U);
   EXPECT_EQ(records[1].t_ns, 1'000'200'000);
   EXPECT_EQ(records[1].frame, standard_frame(0x181, {0x37, 0x02}));
+}
+
+TEST(Candump, DebianCanUtilsReadsWhatRtmsWrites) {
+  // can-utils' own parser (log2long shares it with canplayer) on the writer's output,
+  // where can-utils is installed (tools/debian-packages.txt lists it; no other test
+  // needs it).
+  if (!std::filesystem::exists("/usr/bin/log2long")) GTEST_SKIP() << "can-utils is not installed";
+  const std::string path = ::testing::TempDir() + "/rtms_for_log2long.log";
+  {
+    std::ofstream out(path);
+    CandumpWriter w(out, "can0");
+    w.write(1'436'509'052'249'713'000, standard_frame(0x123, {0xDE, 0xAD, 0xBE, 0xEF}));
+    CanFrame ext;
+    ext.flags = kExtended;
+    ext.id = 0x12345678;
+    ext.len = 1;
+    w.write(1'436'509'052'249'714'000, ext);
+    CanFrame rtr = standard_frame(0x123, {});
+    rtr.flags |= kRtr;
+    rtr.len = 5;
+    w.write(1'436'509'052'249'715'000, rtr);
+    CanFrame fd;
+    fd.flags = kFd | kBrs;
+    fd.id = 0x123;
+    fd.len = 4;
+    fd.data = {0xDE, 0xAD, 0xBE, 0xEF};
+    w.write(1'436'509'052'249'716'000, fd);
+    CanFrame err;
+    err.flags = kError;
+    err.id = 0x40;
+    err.len = 8;
+    w.write(1'436'509'052'249'717'000, err);
+  }
+  FILE* p = popen(("/usr/bin/log2long < " + path).c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
+  ASSERT_EQ(pclose(p), 0) << out;
+  EXPECT_NE(out.find("(1436509052.249713)  can0       123   [4]  DE AD BE EF"), std::string::npos)
+      << out;
+  EXPECT_NE(out.find("12345678   [1]  00"), std::string::npos) << out;
+  EXPECT_NE(out.find("123   [5]  remote request"), std::string::npos) << out;
+  EXPECT_NE(out.find("123  [04]  DE AD BE EF"), std::string::npos) << "an FD frame: " << out;
+  EXPECT_NE(out.find("20000040   [8]  00 00 00 00 00 00 00 00   ERRORFRAME"), std::string::npos)
+      << out;
 }
 
 }  // namespace
