@@ -10,8 +10,8 @@ ok() { echo "ok: $*"; pass=$((pass + 1)); }
 bad() { echo "FAIL: $*"; fail=$((fail + 1)); }
 DESTDIR="$work/root" cmake --install "$build" --prefix /usr >"$work/install.log" 2>&1 || bad "cmake --install: $(tail -3 "$work/install.log")"
 for f in usr/bin/rtms-slave usr/bin/rtms-master usr/bin/rtms-replay etc/rtms/master.yaml etc/rtms/slave.yaml \
-         usr/share/rtms/config/sim.yaml usr/share/rtms/config/hp3j.xml lib/systemd/system/rtms-slave.service \
-         lib/systemd/system/rtms-master.service usr/share/doc/rtms/README.md; do
+         usr/share/rtms/config/sim.yaml usr/share/rtms/config/hp3j.xml usr/lib/systemd/system/rtms-slave.service \
+         usr/lib/systemd/system/rtms-master.service usr/share/doc/rtms/README.md; do
   [ -e "$work/root/$f" ] && ok "installs /$f" || bad "missing /$f"
 done
 "$work/root/usr/bin/rtms-slave" --check-config "$work/root/usr/share/rtms/config/sim.yaml" >/dev/null 2>&1 \
@@ -20,10 +20,15 @@ done
 deb=$(ls "$work"/deb/rtms_*.deb 2>/dev/null | head -1)
 if [ -n "$deb" ]; then
   ok "built $(basename "$deb")"
-  dpkg-deb -c "$deb" | grep -q './usr/bin/rtms-slave' && ok ".deb carries rtms-slave" || bad ".deb contents"
+  dpkg-deb -c "$deb" >"$work/contents"
+  grep -q './usr/bin/rtms-slave' "$work/contents" && grep -q 'systemd/system/rtms-slave.service' "$work/contents" \
+    && ok ".deb carries the programs and the units" || bad ".deb contents"
+
   dpkg-deb -e "$deb" "$work/control"
   grep -q 'adduser --system' "$work/control/postinst" && ok "postinst creates the rtms system user" || bad "postinst user"
-  ! grep -rq 'systemctl enable\|deb-systemd-helper enable' "$work/control" && ok "no maintainer script enables a service" || bad "a service is enabled"
+  # (postinst tells the admin the enable command; no script runs one.)
+  ! grep -rh 'systemctl enable\|deb-systemd-helper enable' "$work/control" | grep -vq '^[[:space:]]*echo' \
+    && ok "no maintainer script enables a service" || bad "a service is enabled"
   grep -q '/etc/rtms/slave.yaml' "$work/control/conffiles" && ok "configs are conffiles" || bad "conffiles"
   grep -q '^Depends:.*libsodium' "$work/control/control" && ok "shlibdeps found the runtime libraries" || bad "Depends: $(grep Depends "$work/control/control")"
 else
