@@ -132,30 +132,59 @@ class SimEncoder final : public Encoder {
   bool rates_;
 };
 
+// Fault injection, for the fault suite: at `fault_at_s` of simulated time the drive of
+// `fault_axis` latches a fault with a CiA 402 EMCY-style code, as a real amplifier does
+// on overcurrent: power stage off (torque 0, brake closed) until reset_fault(); with
+// `fault_persists` a reset does not clear it (a drive that stays in fault).
+struct SimFaultInjection {
+  double at_s = 0.0;            ///< 0: never
+  int axis = 2;                 ///< 1-based
+  std::uint32_t code = 0x2310;  ///< CiA 301 EMCY: continuous overcurrent
+  bool persists = false;
+};
+
 class SimServo final : public Servo {
  public:
-  explicit SimServo(std::shared_ptr<SimArm> arm) : arm_(std::move(arm)) {}
-  void enable() noexcept override { enabled_ = true; }
+  SimServo(std::shared_ptr<SimArm> arm, SimFaultInjection fault)
+      : arm_(std::move(arm)), inject_(fault) {}
+  void enable() noexcept override {
+    if (!fault_) enabled_ = true;
+  }
   void disable() noexcept override { enabled_ = false; }
-  void reset_fault() noexcept override {}
+  void reset_fault() noexcept override {
+    if (fault_ && !inject_.persists) fault_ = false;
+  }
   IoStatus command(const JointVec& torque_nm) noexcept override {
-    // A disabled drive delivers no torque and its holding brake is closed.
+    if (inject_.at_s > 0.0 && !injected_ && arm_->time_s() >= inject_.at_s) {
+      injected_ = true;
+      fault_ = true;
+    }
+    if (fault_) enabled_ = false;
+    // A disabled or faulted drive delivers no torque and its holding brake is closed.
     if (enabled_)
       arm_->step(torque_nm);
     else
       arm_->step_braked();
-    return IoStatus::kOk;
+    return fault_ ? IoStatus::kFault : IoStatus::kOk;
   }
   ServoStatus status() const noexcept override {
     ServoStatus s;
     s.enabled = enabled_;
+    s.fault = fault_;
+    if (fault_) {
+      s.fault_axes = 1u << (inject_.axis - 1);
+      s.fault_code = inject_.code;
+    }
     return s;
   }
   std::string_view name() const noexcept override { return "sim"; }
 
  private:
   std::shared_ptr<SimArm> arm_;
+  SimFaultInjection inject_;
   bool enabled_ = false;
+  bool fault_ = false;
+  bool injected_ = false;
 };
 
 }  // namespace
@@ -168,7 +197,12 @@ std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx) {
 }
 
 std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx) {
-  return std::make_unique<SimServo>(shared_arm(p, ctx));
+  SimFaultInjection f;
+  f.at_s = p.number("fault_at_s", 0.0, 0.0, 1e6);
+  f.axis = static_cast<int>(p.integer("fault_axis", 2, 1, 6));
+  f.code = static_cast<std::uint32_t>(p.integer("fault_code", 0x2310, 0, 0xffff));
+  f.persists = p.flag("fault_persists", false);
+  return std::make_unique<SimServo>(shared_arm(p, ctx), f);
 }
 
 }  // namespace detail

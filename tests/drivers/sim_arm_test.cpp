@@ -105,6 +105,40 @@ TEST(SimArm, StepsAllocateNothing) {
   EXPECT_TRUE(r.q_rad.allFinite());
 }
 
+TEST(SimArm, InjectedDriveFaultLatchesUntilReset) {
+  DriverContext ctx;
+  ctx.config_dir = std::string(RTMS_SOURCE_DIR) + "/config";
+  Params p;
+  p.set("fault_at_s", "0.05");
+  p.set("fault_axis", "3");
+  auto servo = open_servo("sim", p, ctx);
+  servo->enable();
+  for (int k = 0; k < 49; ++k) ASSERT_EQ(servo->command(JointVec::Zero()), IoStatus::kOk);
+  for (int k = 0; k < 10; ++k) (void)servo->command(JointVec::Ones());
+  ServoStatus s = servo->status();
+  EXPECT_TRUE(s.fault);
+  EXPECT_FALSE(s.enabled);
+  EXPECT_EQ(s.fault_axes, 1u << 2);
+  EXPECT_EQ(s.fault_code, 0x2310u);
+  servo->enable();  // refused while faulted
+  EXPECT_FALSE(servo->status().enabled);
+  servo->reset_fault();
+  EXPECT_FALSE(servo->status().fault);
+  servo->enable();
+  EXPECT_TRUE(servo->status().enabled);
+  // A drive that stays in fault.
+  Params sticky;
+  sticky.set("fault_at_s", "0.001");
+  sticky.set("fault_persists", "true");
+  DriverContext ctx2;
+  ctx2.config_dir = ctx.config_dir;
+  auto bad = open_servo("sim", sticky, ctx2);
+  (void)bad->command(JointVec::Zero());
+  (void)bad->command(JointVec::Zero());
+  bad->reset_fault();
+  EXPECT_TRUE(bad->status().fault);
+}
+
 TEST(Registry, UnknownNameListsTheKnownOnes) {
   DriverContext ctx;
   try {

@@ -351,6 +351,13 @@ std::string SlaveExecutive::summary_json() const {
     j.num("rx_rejected", s.rejected_total());
     j.num("rx_lost", s.lost);
     j.num("rx_reordered", s.reordered);
+    j.num("rx_session_changes", s.session_changes);
+    j.num("rx_kernel_drops", s.kernel_drops);
+    j.num("rx_ring_drops", s.rx_ring_drops);
+    Json by;
+    for (std::size_t r = 1; r < net::kRejectReasonCount; ++r)
+      by.num(net::to_string(static_cast<net::RejectReason>(r)), s.rejected[r]);
+    j.raw("rx_rejected_by", by.str());
     j.num("rx_age_p99_ms",
           1e-6 * static_cast<double>(link_->rx_age_histogram().percentile_ns(0.99)));
     j.num("rx_age_max_ms", 1e-6 * static_cast<double>(link_->rx_age_histogram().max_ns()));
