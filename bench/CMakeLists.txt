@@ -18,3 +18,10 @@ add_executable(rtms-jitter jitter/rtms_jitter.cpp jitter/workload.cpp)
 target_include_directories(rtms-jitter PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/jitter)
 target_link_libraries(rtms-jitter PRIVATE rtms::rt rtms::control CLI11::CLI11)
 rtms_set_warnings(rtms-jitter)
+
+# net: the codec per packet in rtms-bench, and rtms-netbench for round trips on loopback.
+target_sources(rtms-bench PRIVATE net_bench.cpp)
+target_link_libraries(rtms-bench PRIVATE rtms::net PkgConfig::rtms_sodium)
+add_executable(rtms-netbench netbench.cpp)
+target_link_libraries(rtms-netbench PRIVATE rtms::net CLI11::CLI11)
+rtms_set_warnings(rtms-netbench)
