@@ -77,8 +77,8 @@ std::vector<std::string> validate(const LinkConfig& c) {
   if (c.poll_timeout_us < 1 || c.poll_timeout_us > 1'000'000) {
     p.push_back("poll_timeout_us must be in 1..1000000, got " + std::to_string(c.poll_timeout_us));
   }
-  if (c.rcvbuf_bytes < 0 || c.rcvbuf_bytes > (64 << 20)) {
-    p.push_back("rcvbuf_bytes must be in 0..67108864 (0: the kernel's default), got " +
+  if (c.rcvbuf_bytes < 0 || c.rcvbuf_bytes > (1 << 28)) {
+    p.push_back("rcvbuf_bytes must be in 0..268435456 (0: the kernel's default), got " +
                 std::to_string(c.rcvbuf_bytes));
   }
   if (c.histogram_bin_ns <= 0) {
