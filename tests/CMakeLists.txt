@@ -22,7 +22,7 @@ rtms_add_test(kinematics_tests
 add_subdirectory(tools)
 
 # Module suites register themselves here as their modules land.
-foreach(module control rt net drivers config)
+foreach(module control rt net drivers config fault)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
