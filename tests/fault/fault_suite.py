@@ -6,7 +6,7 @@ summaries and the slave's telemetry: the reaction, how long it took (in the slav
 own cycles), the state transitions, and that nothing was lost (telemetry rows = cycles
 − counted drops; every datagram counted under a reason).
 
-    fault_suite.py BIN_DIR SOURCE_DIR WORK_DIR [--only NAME ...] [--table FILE] [--flood N] [--long]
+    fault_suite.py BIN_DIR SOURCE_DIR WORK_DIR [--only NAME ...] [--table FILE] [--flood N]
 Prints one block per scenario, a results table, and 'N passed, N failed'."""
 import argparse
 import csv
@@ -27,7 +27,6 @@ ap.add_argument("work")
 ap.add_argument("--only", nargs="*")
 ap.add_argument("--table")
 ap.add_argument("--flood", type=int, default=100_000)
-ap.add_argument("--long", action="store_true", help="longer runs (bench/fault-long)")
 args = ap.parse_args()
 BIN, SRC, WORK = args.bin, args.src, args.work
 os.makedirs(WORK, exist_ok=True)
