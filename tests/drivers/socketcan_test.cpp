@@ -365,6 +365,17 @@ TEST(SocketCan, ErrorFdAndOddReadsAreSortedOut) {
   EXPECT_EQ(f.t_ns, sys.mono_now_ns) << "no stamp: now";
 }
 
+TEST(SocketCan, EndlessOddReadsDoNotHoldReceive) {
+  ScriptedSysCalls sys;
+  SocketCanTransport t({}, sys);
+  for (int i = 0; i < 100; ++i)
+    sys.incoming.push_back({std::vector<std::uint8_t>(3, 0), std::nullopt, std::nullopt, 0});
+  TimedFrame f;
+  EXPECT_FALSE(t.receive(f));
+  EXPECT_LT(t.counters().rx_malformed, 100U) << "one receive() gives up after a few reads";
+  EXPECT_GT(t.counters().rx_malformed, 0U);
+}
+
 TEST(SocketCan, ReceiveErrorsNeverBlockAndMarkTheInterfaceDown) {
   ScriptedSysCalls sys;
   SocketCanTransport t({}, sys);

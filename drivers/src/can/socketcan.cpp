@@ -69,6 +69,8 @@ void rtms_id(std::uint32_t can_id, CanFrame& f) noexcept {
 
 bool down_errno(int e) noexcept { return e == ENETDOWN || e == ENXIO || e == ENODEV; }
 
+constexpr int kMaxReadsPerReceive = 8;
+
 }  // namespace
 
 SysCalls& linux_syscalls() noexcept {
@@ -229,7 +231,8 @@ SendResult SocketCanTransport::send(const CanFrame& frame) noexcept {
 }
 
 bool SocketCanTransport::receive(TimedFrame& out) noexcept {
-  for (;;) {
+  // A few reads at most: reads that are not frames are skipped, but never without end.
+  for (int attempt = 0; attempt < kMaxReadsPerReceive; ++attempt) {
     iovec iov{rx_buf_.data(), rx_buf_.size()};
     msghdr msg{};
     msg.msg_iov = &iov;
@@ -284,6 +287,7 @@ bool SocketCanTransport::receive(TimedFrame& out) noexcept {
       ++counters_.rx_frames;
     return true;
   }
+  return false;
 }
 
 }  // namespace rtms::drivers::can
