@@ -69,6 +69,9 @@ class Slave:
         self.log = open(self.log_path, "w")
         self.p = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT)
         self.t0 = time.monotonic()
+        # Its socket is bound before anything is sent to it: a datagram sent earlier
+        # would be lost in the kernel, not counted by the slave.
+        self.wait_for("link on UDP port")
 
     def wait_for(self, text, timeout=15.0):
         end = time.monotonic() + timeout
