@@ -19,6 +19,7 @@
 #include "can_rig.hpp"
 #include "rtms/drivers/can/candump.hpp"
 #include "rtms/drivers/can/replay.hpp"
+#include "rtms/drivers/registry.hpp"
 
 namespace rtms::drivers::testing {
 namespace {
@@ -109,6 +110,21 @@ std::string read_file(const std::string& path) {
   return s.str();
 }
 
+// Compares line by line so that a difference names its cycle.
+void expect_golden(const std::string& decoded) {
+  const std::string golden = read_file(kDecodedPath);
+  ASSERT_FALSE(golden.empty()) << kDecodedPath << " is missing";
+  std::istringstream got(decoded), want(golden);
+  std::string g, w;
+  int line = 0;
+  while (std::getline(want, w)) {
+    ASSERT_TRUE(std::getline(got, g)) << "the replay ended early at line " << line;
+    ASSERT_EQ(g, w) << "decoded results differ at line " << line;
+    ++line;
+  }
+  EXPECT_FALSE(std::getline(got, g)) << "the replay decoded more cycles than the golden file";
+}
+
 bool update_requested() { return std::getenv("RTMS_UPDATE_GOLDEN") != nullptr; }
 
 bool own_frame(const can::CanFrame& f, const void*) { return canopen::sent_by_master(f, 127); }
@@ -149,24 +165,49 @@ TEST(CanGolden, TheCommittedLogReplaysWithIdenticalDecodedResults) {
     const IoStatus command = servo.command(torque_at(k));
     decoded += decoded_line(k, command, read, servo, encoder);
   }
-  const std::string golden = read_file(kDecodedPath);
-  ASSERT_FALSE(golden.empty()) << kDecodedPath << " is missing";
-  // Compare line by line so a difference names its cycle.
-  std::istringstream got(decoded), want(golden);
-  std::string g, w;
-  int line = 0;
-  while (std::getline(want, w)) {
-    ASSERT_TRUE(std::getline(got, g)) << "the replay ended early at line " << line;
-    ASSERT_EQ(g, w) << "decoded results differ at line " << line;
-    ++line;
-  }
-  EXPECT_FALSE(std::getline(got, g)) << "the replay decoded more cycles than the golden file";
+  expect_golden(decoded);
   EXPECT_EQ(replay.sends_mismatched(), 0U)
       << "first mismatch at log record " << replay.first_mismatch().record_index << ": expected "
       << can::format_frame(replay.first_mismatch().expected) << ", sent "
       << can::format_frame(replay.first_mismatch().actual);
   EXPECT_GT(replay.sends_matched(), 1000U);
   EXPECT_EQ(replay.own_frames_left(), 0U) << "the driver sent fewer frames than the log has";
+  EXPECT_TRUE(replay.finished());
+}
+
+TEST(CanGolden, TheLogReplaysThroughTheRegistryWithTransportReplay) {
+  // What a user does to replay a rig's log through the executive: transport: replay.
+  rt::VirtualClock clock(kRigStartNs);
+  DriverContext ctx;
+  std::shared_ptr<rt::Clock> shared_clock(&clock, [](rt::Clock*) {});
+  ctx.shared<rt::Clock>(canopen::kClockContextKey, [&] { return shared_clock; });
+  const auto replay_params = [&](Params p) {
+    p.set("transport", "replay");
+    p.set("replay_log", kLogPath);
+    p.set("direction", {"1", "-1", "1", "-1", "1", "-1"});
+    return p;
+  };
+  Params ep = replay_params(Params("drivers.encoder.params"));
+  Params sp = replay_params(Params("drivers.servo.params"));
+  sp.set("rated_torque_nm", {"0.64", "0.64", "0.64", "0.64", "0.64", "0.64"});
+  sp.set("gear_ratio", {"50", "50", "50", "50", "50", "50"});
+  auto encoder = open_encoder("cia406", ep, ctx);
+  auto servo = open_servo("cia402", sp, ctx);
+  EXPECT_TRUE(ep.unused().empty() && sp.unused().empty());
+  const auto& cia402 = dynamic_cast<const canopen::Cia402Servo&>(*servo);
+  const auto& cia406 = dynamic_cast<const canopen::Cia406Encoder&>(*encoder);
+  std::string decoded = decoded_header();
+  JointReading reading;
+  for (int k = 0; k < kCycles; ++k) {
+    clock.advance_to_ns(kRigStartNs + k * kRigPeriodNs);
+    master_actions(k, *servo);
+    const IoStatus read = encoder->read(reading);
+    const IoStatus command = servo->command(torque_at(k));
+    decoded += decoded_line(k, command, read, cia402, cia406);
+  }
+  expect_golden(decoded);
+  const auto& replay = dynamic_cast<const can::ReplayTransport&>(cia402.bus().transport());
+  EXPECT_EQ(replay.sends_mismatched(), 0U);
   EXPECT_TRUE(replay.finished());
 }
 

@@ -180,7 +180,7 @@ TEST(Pdo, MappingWordsAndPacking) {
   EXPECT_THROW((PdoLayout{{1, 0, 32}, {2, 0, 32}, {3, 0, 8}}), std::invalid_argument);
 }
 
-struct BusFixture : ::testing::Test {
+struct CanopenBusTest : ::testing::Test {
   rt::VirtualClock clock{0};
   can::InProcessBus wire{clock};
   can::InProcessEndpoint& master = wire.add_endpoint("can0");
@@ -193,7 +193,7 @@ struct Collect final : NodeSink {
   void on_frame(const can::TimedFrame& f) noexcept override { frames.push_back(f); }
 };
 
-TEST_F(BusFixture, DispatchesByNodeAndFiltersTheRest) {
+TEST_F(CanopenBusTest, DispatchesByNodeAndFiltersTheRest) {
   Collect five, six;
   bus.attach(5, five, "a");
   bus.attach(6, six, "b");
@@ -220,7 +220,7 @@ TEST_F(BusFixture, DispatchesByNodeAndFiltersTheRest) {
   EXPECT_EQ(five.frames.size(), 1U);
 }
 
-TEST_F(BusFixture, SendsTheMasterHeartbeatAndCountsSyncs) {
+TEST_F(CanopenBusTest, SendsTheMasterHeartbeatAndCountsSyncs) {
   Collect sink;
   bus.attach(5, sink, "a");
   bus.poll();
@@ -244,7 +244,7 @@ TEST_F(BusFixture, SendsTheMasterHeartbeatAndCountsSyncs) {
   EXPECT_THROW(bus.claim_sync("other"), std::invalid_argument);
 }
 
-TEST_F(BusFixture, TracksTheControllerStateFromErrorFrames) {
+TEST_F(CanopenBusTest, TracksTheControllerStateFromErrorFrames) {
   Collect sink;
   bus.attach(5, sink, "a");
   wire.set_error_warning();
@@ -271,7 +271,7 @@ TEST_F(BusFixture, TracksTheControllerStateFromErrorFrames) {
   EXPECT_EQ(bus.health().tx_failures, 1U);
 }
 
-TEST_F(BusFixture, OnePollTakesAtMostItsBudget) {
+TEST_F(CanopenBusTest, OnePollTakesAtMostItsBudget) {
   BusConfig small;
   small.max_frames_per_poll = 10;
   small.master_heartbeat_ns = 0;
@@ -299,14 +299,14 @@ class TestNode final : public testing::FakeCanopenNode {
   void on_sync(std::int64_t) override {}
 };
 
-struct StartupFixture : BusFixture {
+struct NodeStartupTest : CanopenBusTest {
   TestNode node{device, clock, 5};
   struct Route final : NodeSink {
     NodeStartup* s = nullptr;
     void on_frame(const can::TimedFrame& f) noexcept override { s->on_frame(f); }
   } route;
   NodeStartup startup{5, StartupTimeouts{50 * rt::kNsPerMs, 5 * rt::kNsPerMs, 10 * rt::kNsPerMs}};
-  StartupFixture() {
+  NodeStartupTest() {
     route.s = &startup;
     bus.attach(5, route, "test");
   }
@@ -323,7 +323,7 @@ struct StartupFixture : BusFixture {
   }
 };
 
-TEST_F(StartupFixture, ResetsConfiguresAndStartsANode) {
+TEST_F(NodeStartupTest, ResetsConfiguresAndStartsANode) {
   startup.add_write(0x1017, 0, 20, 2);
   startup.add_write(0x1800, 2, 1, 1);
   startup.add_verify(0x6001, 0, 262144, 4);
@@ -336,7 +336,7 @@ TEST_F(StartupFixture, ResetsConfiguresAndStartsANode) {
   EXPECT_EQ(startup.boot_ups(), 1U);
 }
 
-TEST_F(StartupFixture, AnAbortFailsTheStepAndKeepsTheCode) {
+TEST_F(NodeStartupTest, AnAbortFailsTheStepAndKeepsTheCode) {
   startup.add_write(0x1017, 0, 20, 2);
   startup.add_write(0x2000, 0, 1, 1);  // the node has no 0x2000
   startup.begin();
@@ -346,7 +346,7 @@ TEST_F(StartupFixture, AnAbortFailsTheStepAndKeepsTheCode) {
   EXPECT_EQ(startup.current_step().index, 0x2000);
 }
 
-TEST_F(StartupFixture, ASilentNodeFailsWithNoBootUp) {
+TEST_F(NodeStartupTest, ASilentNodeFailsWithNoBootUp) {
   node.set_silent(true);
   startup.add_write(0x1017, 0, 20, 2);
   startup.begin();
@@ -354,7 +354,7 @@ TEST_F(StartupFixture, ASilentNodeFailsWithNoBootUp) {
   EXPECT_EQ(startup.error(), StartupError::kNoBootUp);
 }
 
-TEST_F(StartupFixture, ACheckThatNeverHoldsFailsAfterItsTimeout) {
+TEST_F(NodeStartupTest, ACheckThatNeverHoldsFailsAfterItsTimeout) {
   startup.add_verify(0x6001, 0, 4096, 4);
   startup.begin();
   EXPECT_FALSE(run(200));
@@ -362,7 +362,7 @@ TEST_F(StartupFixture, ACheckThatNeverHoldsFailsAfterItsTimeout) {
   EXPECT_EQ(startup.read_value(), 262144U);
 }
 
-TEST_F(StartupFixture, ANodeThatStopsAnsweringTimesOut) {
+TEST_F(NodeStartupTest, ANodeThatStopsAnsweringTimesOut) {
   startup.add_write(0x1017, 0, 20, 2);
   startup.add_write(0x1800, 2, 1, 1);
   startup.begin();
@@ -372,7 +372,7 @@ TEST_F(StartupFixture, ANodeThatStopsAnsweringTimesOut) {
   EXPECT_EQ(startup.error(), StartupError::kSdoTimeout);
 }
 
-TEST_F(StartupFixture, ARebootWhileConfiguringStartsTheConfigurationOver) {
+TEST_F(NodeStartupTest, ARebootWhileConfiguringStartsTheConfigurationOver) {
   startup.add_write(0x1017, 0, 20, 2);
   startup.add_write(0x1800, 2, 1, 1);
   startup.add_write(0x1800, 2, 1, 1);

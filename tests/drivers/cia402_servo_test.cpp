@@ -210,7 +210,7 @@ TEST(Cia402Scaling, NoTorqueUntilEveryAxisIsEnabled) {
 
 // --- TPDO monitoring ---------------------------------------------------------------------
 
-struct Running : ::testing::Test {
+struct Cia402Running : ::testing::Test {
   CanRig rig;
   void SetUp() override {
     ASSERT_TRUE(rig.enable());
@@ -219,7 +219,7 @@ struct Running : ::testing::Test {
   const canopen::AxisStatus& axis(std::size_t i) { return rig.servo().axis(i); }
 };
 
-TEST_F(Running, ATpdoMissingOneCycleHoldsTheLastValue) {
+TEST_F(Cia402Running, ATpdoMissingOneCycleHoldsTheLastValue) {
   rig.drive(2).drop_tpdos(1);
   rig.cycle(all(kTorque100PermilleNm));  // the SYNC whose answer is dropped goes out here
   const std::int32_t held = axis(2).position_counts;
@@ -236,7 +236,7 @@ TEST_F(Running, ATpdoMissingOneCycleHoldsTheLastValue) {
   EXPECT_NE(axis(2).position_counts, held) << "recovered: a new value";
 }
 
-TEST_F(Running, ATpdoMissingTwoCyclesHoldsThenRecovers) {
+TEST_F(Cia402Running, ATpdoMissingTwoCyclesHoldsThenRecovers) {
   rig.drive(0).drop_tpdos(2);
   rig.run(3, all(kTorque100PermilleNm));
   EXPECT_EQ(axis(0).missed_cycles, 2U);
@@ -247,7 +247,7 @@ TEST_F(Running, ATpdoMissingTwoCyclesHoldsThenRecovers) {
   EXPECT_FALSE(rig.servo().status().fault);
 }
 
-TEST_F(Running, ATpdoMissingThreeCyclesFaultsTheAxisAndStaysLatched) {
+TEST_F(Cia402Running, ATpdoMissingThreeCyclesFaultsTheAxisAndStaysLatched) {
   rig.drive(5).drop_tpdos(3);
   rig.run(3, all(kTorque100PermilleNm));
   EXPECT_FALSE(rig.servo().status().fault);
@@ -269,7 +269,7 @@ TEST_F(Running, ATpdoMissingThreeCyclesFaultsTheAxisAndStaysLatched) {
   ASSERT_TRUE(rig.enable());
 }
 
-TEST_F(Running, ALateTpdoHoldsOneCycleAndCountsAsLate) {
+TEST_F(Cia402Running, ALateTpdoHoldsOneCycleAndCountsAsLate) {
   const std::uint32_t id = 0x180 + rig.drive(1).node();
   rig.bus().delay_next({id, 0x7FF}, 1, 1500 * rt::kNsPerUs);
   rig.run(2, all(kTorque100PermilleNm));
@@ -282,7 +282,7 @@ TEST_F(Running, ALateTpdoHoldsOneCycleAndCountsAsLate) {
 
 // --- Drive faults and reset --------------------------------------------------------------
 
-TEST_F(Running, AnEmcyDuringMotionLatchesZeroTorqueOnEveryAxis) {
+TEST_F(Cia402Running, AnEmcyDuringMotionLatchesZeroTorqueOnEveryAxis) {
   rig.drive(3).inject_fault(0x2310);  // over-current
   rig.cycle(all(kTorque100PermilleNm));
   const ServoStatus s = rig.servo().status();
@@ -305,14 +305,14 @@ TEST_F(Running, AnEmcyDuringMotionLatchesZeroTorqueOnEveryAxis) {
   EXPECT_EQ(rig.drive(3).drive_state(), DriveState::kFault);
 }
 
-TEST_F(Running, AFaultStatuswordWithoutEmcyLatchesToo) {
+TEST_F(Cia402Running, AFaultStatuswordWithoutEmcyLatchesToo) {
   rig.drive(2).inject_fault(0x5441, /*emcy=*/false);
   rig.run(2, all(kTorque100PermilleNm));
   EXPECT_EQ(axis(2).fault, AxisFault::kDriveFault);
   EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kGeneric);
 }
 
-TEST_F(Running, AFaultIsNeverResetAutomatically) {
+TEST_F(Cia402Running, AFaultIsNeverResetAutomatically) {
   rig.drive(4).set_auto_clear_fault(5);
   rig.drive(4).inject_fault(0x3210);
   rig.run(200, all(kTorque100PermilleNm));
@@ -325,7 +325,7 @@ TEST_F(Running, AFaultIsNeverResetAutomatically) {
     EXPECT_FALSE(any_bit7(rig.drive(i).controlword_history())) << "no reset sent unasked";
 }
 
-TEST_F(Running, AResetSendsARisingEdgeOfBit7AndClears) {
+TEST_F(Cia402Running, AResetSendsARisingEdgeOfBit7AndClears) {
   rig.drive(1).inject_fault(0x4310);
   rig.run(5, all(kTorque100PermilleNm));
   rig.servo().reset_fault();
@@ -346,7 +346,7 @@ TEST_F(Running, AResetSendsARisingEdgeOfBit7AndClears) {
   EXPECT_EQ(rig.drive(1).applied_permille(), -100);
 }
 
-TEST_F(Running, ADriveThatStaysInFaultKeepsTheAxisLatched) {
+TEST_F(Cia402Running, ADriveThatStaysInFaultKeepsTheAxisLatched) {
   rig.drive(0).set_stay_in_fault(true);
   rig.drive(0).inject_fault(0x7121);
   rig.run(3);
@@ -376,7 +376,7 @@ TEST(Cia402Faults, ADriveIgnoringTheControlwordTimesOutTheEnable) {
   EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kMasterEnableTimeout);
 }
 
-TEST_F(Running, ADriveLeavingOperationByItselfFaults) {
+TEST_F(Cia402Running, ADriveLeavingOperationByItselfFaults) {
   rig.drive(2).drop_out_of_operation();
   rig.run(2, all(kTorque100PermilleNm));
   EXPECT_EQ(axis(2).fault, AxisFault::kLeftOperation);
@@ -384,7 +384,7 @@ TEST_F(Running, ADriveLeavingOperationByItselfFaults) {
 
 // --- Bus errors ---------------------------------------------------------------------------
 
-TEST_F(Running, ErrorPassiveAndWarningKeepTheArmRunning) {
+TEST_F(Cia402Running, ErrorPassiveAndWarningKeepTheArmRunning) {
   rig.bus().set_error_warning();
   rig.run(3, all(kTorque100PermilleNm));
   rig.bus().set_error_passive();
@@ -396,7 +396,7 @@ TEST_F(Running, ErrorPassiveAndWarningKeepTheArmRunning) {
   EXPECT_EQ(rig.drive(4).applied_permille(), 100);
 }
 
-TEST_F(Running, BusOffStopsEveryAxisWithoutBlockingAndAResetRestartsTheDrives) {
+TEST_F(Cia402Running, BusOffStopsEveryAxisWithoutBlockingAndAResetRestartsTheDrives) {
   rig.bus().set_bus_off();
   const std::uint64_t before = rig.master_endpoint().send_attempts();
   for (int k = 0; k < 30; ++k) {
@@ -434,7 +434,7 @@ TEST_F(Running, BusOffStopsEveryAxisWithoutBlockingAndAResetRestartsTheDrives) {
   ASSERT_TRUE(rig.enable());
 }
 
-TEST_F(Running, AFullTransmitQueueNeverBlocksAndEveryAxisReachesASafeState) {
+TEST_F(Cia402Running, AFullTransmitQueueNeverBlocksAndEveryAxisReachesASafeState) {
   rig.master_endpoint().set_tx_result(can::SendResult::kNoBuffers);
   const std::uint64_t before = rig.master_endpoint().send_attempts();
   for (int k = 0; k < 20; ++k) rig.cycle(all(kTorque100PermilleNm));
@@ -454,7 +454,7 @@ TEST_F(Running, AFullTransmitQueueNeverBlocksAndEveryAxisReachesASafeState) {
   ASSERT_TRUE(rig.enable());
 }
 
-TEST_F(Running, ASocketBufferFullForTwoCyclesOnlyHolds) {
+TEST_F(Cia402Running, ASocketBufferFullForTwoCyclesOnlyHolds) {
   rig.master_endpoint().set_tx_result(can::SendResult::kWouldBlock);
   rig.run(2, all(kTorque100PermilleNm));
   rig.master_endpoint().set_tx_result(can::SendResult::kOk);
@@ -466,7 +466,7 @@ TEST_F(Running, ASocketBufferFullForTwoCyclesOnlyHolds) {
 
 // --- Lost axes ----------------------------------------------------------------------------
 
-TEST_F(Running, HeartbeatLossMarksTheAxisLostAndItsResetRerunsTheStartup) {
+TEST_F(Cia402Running, HeartbeatLossMarksTheAxisLostAndItsResetRerunsTheStartup) {
   rig.drive(3).set_heartbeat_muted(true);
   rig.run(300, all(kTorque100PermilleNm));
   EXPECT_FALSE(rig.servo().status().fault) << "within the 350 ms timeout";
@@ -485,7 +485,7 @@ TEST_F(Running, HeartbeatLossMarksTheAxisLostAndItsResetRerunsTheStartup) {
   ASSERT_TRUE(rig.enable());
 }
 
-TEST_F(Running, ASilentDriveFaultsOnItsTpdoAndIsLostOnItsHeartbeat) {
+TEST_F(Cia402Running, ASilentDriveFaultsOnItsTpdoAndIsLostOnItsHeartbeat) {
   rig.drive(0).set_silent(true);
   rig.run(4, all(kTorque100PermilleNm));
   EXPECT_EQ(axis(0).fault, AxisFault::kTpdoMissing);
@@ -494,7 +494,7 @@ TEST_F(Running, ASilentDriveFaultsOnItsTpdoAndIsLostOnItsHeartbeat) {
   EXPECT_TRUE(axis(0).lost) << "then the heartbeat timeout";
 }
 
-TEST_F(Running, AnUnexpectedBootUpMarksTheAxisLostAndItsResetReconfigures) {
+TEST_F(Cia402Running, AnUnexpectedBootUpMarksTheAxisLostAndItsResetReconfigures) {
   rig.drive(2).reboot();
   rig.cycle(all(kTorque100PermilleNm));
   EXPECT_EQ(axis(2).fault, AxisFault::kUnexpectedBootUp);
@@ -509,7 +509,7 @@ TEST_F(Running, AnUnexpectedBootUpMarksTheAxisLostAndItsResetReconfigures) {
   EXPECT_EQ(rig.drive(2).applied_permille(), 100);
 }
 
-TEST_F(Running, ADriveLeavingOperationalMarksTheAxisLost) {
+TEST_F(Cia402Running, ADriveLeavingOperationalMarksTheAxisLost) {
   rig.drive(4).force_nmt_state(canopen::NmtState::kPreOperational);
   rig.cycle(all(kTorque100PermilleNm));
   EXPECT_EQ(axis(4).fault, AxisFault::kNmtStateChanged);
@@ -518,7 +518,7 @@ TEST_F(Running, ADriveLeavingOperationalMarksTheAxisLost) {
 
 // --- Overruns and jitter ------------------------------------------------------------------
 
-TEST_F(Running, AnOverrunShorterThanTheDeadlinesIsHarmless) {
+TEST_F(Cia402Running, AnOverrunShorterThanTheDeadlinesIsHarmless) {
   rig.stall(5 * rt::kNsPerMs);
   rig.run(5, all(kTorque100PermilleNm));
   EXPECT_FALSE(rig.servo().status().fault);
@@ -526,7 +526,7 @@ TEST_F(Running, AnOverrunShorterThanTheDeadlinesIsHarmless) {
   EXPECT_EQ(rig.command_status(), IoStatus::kOk);
 }
 
-TEST_F(Running, AnOverrunLongerThanTheRpdoDeadlineFaultsTheDrives) {
+TEST_F(Cia402Running, AnOverrunLongerThanTheRpdoDeadlineFaultsTheDrives) {
   rig.stall(20 * rt::kNsPerMs);
   rig.cycle(all(kTorque100PermilleNm));
   EXPECT_TRUE(rig.servo().status().fault);
