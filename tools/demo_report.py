@@ -193,9 +193,10 @@ lines = [
     "## Tracking (session 1, while all six axes move)",
     "",
     "The slave follows the shaped target θ_d = G_S θ with G_S = 1/(Ts+1)², T = 1 s; the seed reports about 2 s (= 2T).",
-    "Lag = the shift that best aligns q with θ; for sines the lag of G_S is below 2T and depends on the frequency.",
+    "Lag = the shift that best aligns q with θ. The residual is mostly G_S's attenuation of the faster sines",
+    "(|G_S(jω)| = 1/(1 + (ωT)²): 0.72 at axis 6's 0.1 Hz), not tracking error of the PID.",
     "",
-    "| axis | lag (s) | rms error after the shift (°) |",
+    "| axis | lag (s) | rms residual after the shift (°) |",
     "|---|---|---|",
 ]
 for i, (lag, rms) in enumerate(lags, start=1):
