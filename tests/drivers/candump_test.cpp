@@ -180,6 +180,9 @@ struct Malformed {
   const char* says;
 };
 
+// Test names show the line, not the struct's bytes.
+void PrintTo(const Malformed& m, std::ostream* os) { *os << '"' << m.line << '"'; }
+
 class CandumpMalformed : public ::testing::TestWithParam<Malformed> {};
 
 TEST_P(CandumpMalformed, IsRejectedWithItsColumn) {
