@@ -152,7 +152,33 @@ int main(int argc, char** argv) {
   slave->start();
   master->start();
 
+  // The start-up handshake, as the programs do it by sending every cycle: each side acts
+  // only on datagrams that name its session, so both must have heard from the other.
+  {
+    net::Received<net::MasterSample> in;
+    net::Received<net::SlaveFeedback> fb0;
+    const std::int64_t give_up = clock.now_ns() + 5 * rt::kNsPerS;
+    while (master->stats().accepted == 0 || slave->stats().accepted == 0) {
+      master->send(net::MasterSample{});
+      slave->send(net::SlaveFeedback{});
+      clock.sleep_until_ns(clock.now_ns() + rt::kNsPerMs);
+      master->poll_newest(fb0);
+      slave->poll_newest(in);
+      if (clock.now_ns() > give_up) {
+        std::fprintf(stderr, "rtms-netbench: the links did not bind within 5 s\n");
+        return 1;
+      }
+    }
+    // Let the handshake's stragglers land, then start from empty rings.
+    clock.sleep_until_ns(clock.now_ns() + 20 * rt::kNsPerMs);
+    master->poll_newest(fb0);
+    slave->poll_newest(in);
+  }
+
   const std::uint64_t total = warmup + round_trips;
+  // The handshake used sequence numbers; the measured samples follow them.
+  const net::LinkStats after_handshake = master->stats();
+  const std::uint64_t seq0 = after_handshake.tx_pushed + after_handshake.tx_ring_drops;
   std::atomic<bool> stop{false};
   Series one_way, residence;  // slave side: master send → slave consume; slave rx → reply
   one_way.ns.reserve(total + 16);
@@ -187,7 +213,7 @@ int main(int argc, char** argv) {
   std::uint64_t timeouts = 0;
   rt_like();
   net::Received<net::SlaveFeedback> fb;
-  std::uint64_t last_echo = 0;
+  std::uint64_t last_echo = seq0;
   std::int64_t deadline = clock.now_ns();
   for (std::uint64_t seq = 1; seq <= total || (period_us > 0 && rtt.ns.size() < round_trips);
        ++seq) {
@@ -199,7 +225,7 @@ int main(int argc, char** argv) {
       if (master->poll_newest(fb) && fb.message.echo.master_seq > last_echo) {
         const std::int64_t now = clock.now_ns();
         last_echo = fb.message.echo.master_seq;
-        if (last_echo > warmup) {
+        if (last_echo > seq0 + warmup) {
           rtt.ns.push_back(now - fb.message.echo.master_sent_ns);
           back.ns.push_back(now - fb.meta.sent_ns);
         }
@@ -212,7 +238,7 @@ int main(int argc, char** argv) {
     const std::int64_t give_up = clock.now_ns() + rt::kNsPerS;
     for (;;) {
       clock.sleep_until_ns(clock.now_ns() + rt_poll_us * rt::kNsPerUs);
-      if (master->poll_newest(fb) && fb.message.echo.master_seq == seq) {
+      if (master->poll_newest(fb) && fb.message.echo.master_seq == seq0 + seq) {
         const std::int64_t now = clock.now_ns();
         if (seq > warmup) {
           rtt.ns.push_back(now - fb.message.echo.master_sent_ns);

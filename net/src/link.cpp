@@ -21,8 +21,8 @@ namespace rtms::net {
 
 namespace {
 
-/// Large enough for every datagram rtms accepts; a longer one is truncated by the
-/// kernel, and MSG_TRUNC still reports its real size, so it is refused as kSize.
+/// Larger than every datagram rtms accepts: a longer one arrives cut to this size, which
+/// is still longer than any valid datagram, so it is refused as kSize like any other.
 constexpr std::size_t kRecvBufferBytes = 2048;
 static_assert(kRecvBufferBytes > kMaxPacketBytes && kRecvBufferBytes > kMaxTextBytes);
 /// Datagrams read per wake-up before the tx ring gets a turn, so a flood cannot delay
@@ -172,7 +172,7 @@ void BasicLink<Tx, Rx>::receive_ready() noexcept {
     msg.msg_iovlen = 1;
     msg.msg_control = control;
     msg.msg_controllen = sizeof control;
-    const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT | MSG_TRUNC);
+    const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
     if (n < 0) {
       if (errno == EINTR) continue;
       return;  // EAGAIN: drained; anything else the next poll reports again
@@ -185,9 +185,7 @@ void BasicLink<Tx, Rx>::receive_ready() noexcept {
         put(link_counters_.kernel_drops, dropped);
       }
     }
-    const auto wire_size = static_cast<std::size_t>(n);
-    const std::size_t size = wire_size < sizeof buf ? wire_size : sizeof buf;
-    handle_datagram(buf, size, wire_size, {from.sin_addr.s_addr, from.sin_port}, rx_ns);
+    handle_datagram(buf, static_cast<std::size_t>(n), {from.sin_addr.s_addr, from.sin_port}, rx_ns);
   }
 }
 
@@ -204,15 +202,20 @@ bool BasicLink<Tx, Rx>::peer_allowed(const Ipv4Endpoint& from) const noexcept {
 
 template <typename Tx, typename Rx>
 RejectReason BasicLink<Tx, Rx>::decode_datagram(const std::uint8_t* data, std::size_t size,
-                                                Received<Rx>& out) noexcept {
+                                                Received<Rx>& out, bool& handshake) noexcept {
   const std::span<const std::uint8_t> in(data, size);
   if (config_.codec == WireCodec::kText) {
     const RejectReason r = decode_text(config_.text, in, out.message);
-    if (r == RejectReason::kNone) out.meta = PacketMeta{0, ++text_seq_, out.rx_ns};
+    if (r == RejectReason::kNone) out.meta = PacketMeta{0, 0, ++text_seq_, out.rx_ns};
     return r;
   }
   const RejectReason r = decode(in, auth_.get(), out.meta, out.message);
   if (r != RejectReason::kNone) return r;
+  if (out.meta.peer_session_id == 0) {
+    handshake = true;
+    return RejectReason::kNone;
+  }
+  if (out.meta.peer_session_id != session_id_) return RejectReason::kSession;
   const SequenceVerdict v = tracker_.check(out.meta.session_id, out.meta.seq);
   put(link_counters_.lost, tracker_.lost());
   put(link_counters_.reordered, tracker_.reordered());
@@ -230,28 +233,45 @@ RejectReason BasicLink<Tx, Rx>::decode_datagram(const std::uint8_t* data, std::s
 }
 
 template <typename Tx, typename Rx>
-void BasicLink<Tx, Rx>::handle_datagram(const std::uint8_t* data, std::size_t size,
-                                        std::size_t wire_size, const Ipv4Endpoint& from,
-                                        std::int64_t rx_ns) noexcept {
-  bump(link_counters_.datagrams_received);
-  RejectReason r = RejectReason::kNone;
-  Received<Rx> item;
-  item.rx_ns = rx_ns;
-  if (!peer_allowed(from)) {
-    r = RejectReason::kPeer;
-  } else if (wire_size != size) {
-    r = RejectReason::kSize;
-  } else {
-    r = decode_datagram(data, size, item);
-  }
-  if (r != RejectReason::kNone) {
-    bump(link_counters_.rejected[static_cast<std::size_t>(r)]);
-    return;
-  }
+void BasicLink<Tx, Rx>::learn_peer(std::uint64_t peer_session_id,
+                                   const Ipv4Endpoint& from) noexcept {
+  // A session this side has left (a recording of it, or its late datagrams) teaches
+  // nothing: it must not pull the binding away from the live peer.
+  if (peer_session_id != 0 && tracker_.is_retired(peer_session_id)) return;
+  peer_session_ = peer_session_id;
   if (reply_to_sender_) {
     reply_dest_ = from;
     have_reply_dest_ = true;
   }
+}
+
+template <typename Tx, typename Rx>
+void BasicLink<Tx, Rx>::handle_datagram(const std::uint8_t* data, std::size_t size,
+                                        const Ipv4Endpoint& from, std::int64_t rx_ns) noexcept {
+  bump(link_counters_.datagrams_received);
+  RejectReason r = RejectReason::kNone;
+  bool handshake = false;
+  Received<Rx> item;
+  item.rx_ns = rx_ns;
+  if (!peer_allowed(from)) {
+    r = RejectReason::kPeer;
+  } else {
+    r = decode_datagram(data, size, item, handshake);
+  }
+  if (handshake) {
+    bump(link_counters_.handshakes);
+    learn_peer(item.meta.session_id, from);
+    return;
+  }
+  if (r != RejectReason::kNone) {
+    bump(link_counters_.rejected[static_cast<std::size_t>(r)]);
+    // Valid and signed, but bound to another session of this side: the peer missed this
+    // side's restart (it re-binds from the reply), or it is a recording (the reply names
+    // a session the recording cannot answer).
+    if (r == RejectReason::kSession) learn_peer(item.meta.session_id, from);
+    return;
+  }
+  learn_peer(item.meta.session_id, from);
   // A full ring refuses the item and counts the drop itself (rx_ring_drops).
   (void)rx_ring_->try_push(item);
   // Counted after the push, with release: whoever sees the new count (stats() loads it
@@ -273,6 +293,7 @@ void BasicLink<Tx, Rx>::flush_tx() noexcept {
       }
       dest = &reply_dest_;
     }
+    item.meta.peer_session_id = peer_session_;
     std::size_t n = 0;
     if (config_.codec == WireCodec::kText) {
       n = encode_text(config_.text, item.message,
@@ -296,6 +317,7 @@ LinkStats BasicLink<Tx, Rx>::stats() const noexcept {
   LinkStats s;
   s.datagrams_received = get(link_counters_.datagrams_received);
   s.accepted = link_counters_.accepted.load(std::memory_order_acquire);
+  s.handshakes = get(link_counters_.handshakes);
   for (std::size_t i = 0; i < kRejectReasonCount; ++i)
     s.rejected[i] = get(link_counters_.rejected[i]);
   s.lost = get(link_counters_.lost);

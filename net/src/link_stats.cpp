@@ -15,11 +15,11 @@ std::string to_string(const LinkStats& s) {
   std::string out;
   char line[256];
   std::snprintf(line, sizeof line,
-                "rx: %" PRIu64 " datagrams, %" PRIu64 " accepted, %" PRIu64 " rejected, %" PRIu64
-                " lost, %" PRIu64 " reordered, %" PRIu64 " session changes, %" PRIu64
-                " rx-ring drops, %" PRIu64 " kernel drops\n",
-                s.datagrams_received, s.accepted, s.rejected_total(), s.lost, s.reordered,
-                s.session_changes, s.rx_ring_drops, s.kernel_drops);
+                "rx: %" PRIu64 " datagrams, %" PRIu64 " accepted, %" PRIu64 " handshakes, %" PRIu64
+                " rejected, %" PRIu64 " lost, %" PRIu64 " reordered, %" PRIu64
+                " session changes, %" PRIu64 " rx-ring drops, %" PRIu64 " kernel drops\n",
+                s.datagrams_received, s.accepted, s.handshakes, s.rejected_total(), s.lost,
+                s.reordered, s.session_changes, s.rx_ring_drops, s.kernel_drops);
   out += line;
   out += "rejected:";
   for (std::size_t i = 1; i < kRejectReasonCount; ++i) {

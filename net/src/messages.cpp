@@ -64,6 +64,8 @@ const char* to_string(RejectReason reason) noexcept {
       return "old";
     case RejectReason::kDuplicate:
       return "duplicate";
+    case RejectReason::kSession:
+      return "session";
     case RejectReason::kPeer:
       return "peer";
     case RejectReason::kSyntax:

@@ -20,6 +20,14 @@ void SequenceTracker::start_session(std::uint64_t session_id, std::uint64_t seq)
   mark(seq);
 }
 
+bool SequenceTracker::is_retired(std::uint64_t session_id) const noexcept {
+  for (std::uint64_t r : retired_) {
+    // 0 marks an empty slot; the decoders never pass session 0 (a range error).
+    if (r != 0 && r == session_id) return true;
+  }
+  return false;
+}
+
 SequenceVerdict SequenceTracker::check(std::uint64_t session_id, std::uint64_t seq) noexcept {
   if (!has_session_) {
     has_session_ = true;
@@ -27,10 +35,7 @@ SequenceVerdict SequenceTracker::check(std::uint64_t session_id, std::uint64_t s
     return SequenceVerdict::kNewSession;
   }
   if (session_id != session_) {
-    for (std::uint64_t r : retired_) {
-      // 0 marks an empty slot; the decoders never pass session 0 (a range error).
-      if (r != 0 && r == session_id) return SequenceVerdict::kOld;
-    }
+    if (is_retired(session_id)) return SequenceVerdict::kOld;
     retired_[retired_next_] = session_;
     retired_next_ = (retired_next_ + 1) % kRetiredSessions;
     ++session_changes_;

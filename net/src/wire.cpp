@@ -15,29 +15,30 @@ constexpr std::size_t kOffVersion = 4;
 constexpr std::size_t kOffType = 5;
 constexpr std::size_t kOffFlags = 6;
 constexpr std::size_t kOffSession = 8;
-constexpr std::size_t kOffSeq = 16;
-constexpr std::size_t kOffSentNs = 24;
+constexpr std::size_t kOffPeerSession = 16;
+constexpr std::size_t kOffSeq = 24;
+constexpr std::size_t kOffSentNs = 32;
 static_assert(kOffSentNs + 8 == kHeaderBytes);
 
 // MasterSample payload.
-constexpr std::size_t kOffMJoints = 32;
-constexpr std::size_t kOffMButtons = kOffMJoints + 8 * kMasterJoints;  // 80
-constexpr std::size_t kOffMState = kOffMButtons + 1;                   // 81
-constexpr std::size_t kOffMReserved = kOffMState + 1;                  // 82
-constexpr std::size_t kOffMTag = 88;
+constexpr std::size_t kOffMJoints = kHeaderBytes;                      // 40
+constexpr std::size_t kOffMButtons = kOffMJoints + 8 * kMasterJoints;  // 88
+constexpr std::size_t kOffMState = kOffMButtons + 1;                   // 89
+constexpr std::size_t kOffMReserved = kOffMState + 1;                  // 90
+constexpr std::size_t kOffMTag = 96;
 static_assert(kOffMTag + kTagBytes == kMasterSampleBytes);
 
 // SlaveFeedback payload.
-constexpr std::size_t kOffFForce = 32;
-constexpr std::size_t kOffFTorque = kOffFForce + 8 * kForceAxes;            // 56
-constexpr std::size_t kOffFJoints = kOffFTorque + 8 * kMasterTorqueJoints;  // 80
-constexpr std::size_t kOffFEchoSession = kOffFJoints + 8 * kSlaveJoints;    // 128
-constexpr std::size_t kOffFEchoSeq = kOffFEchoSession + 8;                  // 136
-constexpr std::size_t kOffFEchoSent = kOffFEchoSeq + 8;                     // 144
-constexpr std::size_t kOffFEchoRx = kOffFEchoSent + 8;                      // 152
-constexpr std::size_t kOffFState = kOffFEchoRx + 8;                         // 160
-constexpr std::size_t kOffFReserved = kOffFState + 1;                       // 161
-constexpr std::size_t kOffFTag = 168;
+constexpr std::size_t kOffFForce = kHeaderBytes;                            // 40
+constexpr std::size_t kOffFTorque = kOffFForce + 8 * kForceAxes;            // 64
+constexpr std::size_t kOffFJoints = kOffFTorque + 8 * kMasterTorqueJoints;  // 88
+constexpr std::size_t kOffFEchoSession = kOffFJoints + 8 * kSlaveJoints;    // 136
+constexpr std::size_t kOffFEchoSeq = kOffFEchoSession + 8;                  // 144
+constexpr std::size_t kOffFEchoSent = kOffFEchoSeq + 8;                     // 152
+constexpr std::size_t kOffFEchoRx = kOffFEchoSent + 8;                      // 160
+constexpr std::size_t kOffFState = kOffFEchoRx + 8;                         // 168
+constexpr std::size_t kOffFReserved = kOffFState + 1;                       // 169
+constexpr std::size_t kOffFTag = 176;
 static_assert(kOffFTag + kTagBytes == kSlaveFeedbackBytes);
 
 constexpr std::uint16_t kKnownFlags[] = {0, kFlagMasterTorque};  // by MessageType - 1
@@ -49,6 +50,7 @@ void put_header(std::uint8_t* p, MessageType type, std::uint16_t flags,
   p[kOffType] = static_cast<std::uint8_t>(type);
   le::put_u16(p + kOffFlags, flags);
   le::put_u64(p + kOffSession, meta.session_id);
+  le::put_u64(p + kOffPeerSession, meta.peer_session_id);
   le::put_u64(p + kOffSeq, meta.seq);
   le::put_i64(p + kOffSentNs, meta.sent_ns);
 }
@@ -115,13 +117,15 @@ RejectReason check_frame(std::span<const std::uint8_t> in, MessageType want, std
     return RejectReason::kFlags;
   }
   meta.session_id = le::get_u64(p + kOffSession);
+  meta.peer_session_id = le::get_u64(p + kOffPeerSession);
   meta.seq = le::get_u64(p + kOffSeq);
   meta.sent_ns = le::get_i64(p + kOffSentNs);
   return RejectReason::kNone;
 }
 
-/// Header values that no sender produces: session 0 is "none" in an echo, sequences
-/// start at 1, and a monotonic clock is never negative.
+/// Header values that no sender produces: session 0 means "none" (in the peer session
+/// and the echo), sequences start at 1, and a monotonic clock is never negative. The
+/// peer session may be 0: a sender that has not heard from this side yet.
 bool meta_in_range(const PacketMeta& meta) noexcept {
   return meta.session_id != 0 && meta.seq != 0 && meta.sent_ns >= 0;
 }

@@ -1,6 +1,7 @@
 // 100,000+ garbage datagrams at the slave's link while a valid 1 kHz stream runs: random
 // bytes, truncated and oversized packets, wrong and missing keys, replays of the stream's
-// own packets, well-signed packets with bad content, and a stranger off the allow-list.
+// own packets and of an earlier run, well-signed packets with bad content, and a stranger
+// off the allow-list.
 // Every valid sample must be accepted, every garbage datagram counted under the reason
 // the flooder predicted for it, and the process stays up.
 
@@ -27,7 +28,7 @@ using Packet = std::vector<std::uint8_t>;
 using test::UdpSocket;
 using test::wait_until;
 
-constexpr std::uint64_t kSession = 0x5EED;
+constexpr std::uint64_t kMasterSession = 0x5EED;
 
 double joint0_for(std::uint64_t seq) { return 1e-3 * static_cast<double>(seq % 1000); }
 
@@ -65,6 +66,13 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
   SlaveLink slave(c, clock);
   slave.start();
   const std::uint16_t port = slave.local_port();
+  // The stream's datagrams name the slave's session, as a master that has heard from it.
+  const auto bound = [&](std::uint64_t seq) {
+    return PacketMeta{.session_id = kMasterSession,
+                      .peer_session_id = slave.session_id(),
+                      .seq = seq,
+                      .sent_ns = 1};
+  };
 
   // The slave's rt side: 1 kHz, newest sample, checked for order and content.
   std::atomic<bool> stop{false};
@@ -77,7 +85,8 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
       clock.sleep_until_ns(deadline);
       if (slave.poll_newest(in)) {
         if (in.meta.seq <= last_seq) ++out_of_order;
-        if (in.meta.session_id != kSession || in.message.joint_rad[0] != joint0_for(in.meta.seq)) {
+        if (in.meta.session_id != kMasterSession ||
+            in.message.joint_rad[0] != joint0_for(in.meta.seq)) {
           ++wrong_content;
         }
         last_seq = in.meta.seq;
@@ -101,25 +110,29 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
   // A well-signed master sample whose content is wrong in one way.
   const auto signed_bad = [&](const auto& mutate) {
     MasterSample m = sample_for(1);
-    PacketMeta meta{kSession, valid_sent + 5000, 1};
+    PacketMeta meta = bound(valid_sent + 5000);
     mutate(m, meta);
     return packet(meta, m, &auth);
   };
 
   const auto start = std::chrono::steady_clock::now();
   auto next_valid = start;
-  while (garbage_sent < kGarbage || valid_sent < kMinValid) {
+  // Old replays need more than one window of accepted samples (over 1 s of stream), so
+  // the flood goes on until it has sent some of those too.
+  const auto done = [&] {
+    return garbage_sent >= kGarbage && valid_sent >= kMinValid &&
+           expected[static_cast<std::size_t>(RejectReason::kOld)] >= 100;
+  };
+  while (!done()) {
     const auto now = std::chrono::steady_clock::now();
     if (now >= next_valid) {
       const std::uint64_t seq = ++valid_sent;
-      history.push_back(packet({kSession, seq, clock.now_ns()}, sample_for(seq), &auth));
+      PacketMeta meta = bound(seq);
+      meta.sent_ns = clock.now_ns();
+      history.push_back(packet(meta, sample_for(seq), &auth));
       send(valid, history.back());
       next_valid += std::chrono::milliseconds(1);
       if (next_valid < now) next_valid = now;  // after a stall, no burst to catch up
-      continue;
-    }
-    if (garbage_sent >= kGarbage) {
-      std::this_thread::sleep_until(next_valid);
       continue;
     }
     const LinkStats s = slave.stats();
@@ -131,7 +144,7 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
     RejectReason want = RejectReason::kNone;
     Packet p;
     const UdpSocket* from = &garbage;
-    switch (rng() % 14) {
+    switch (rng() % 15) {
       case 0:
       case 1: {  // random bytes of any length up to a jumbo-ish 1500
         p = random_bytes(rng() % 1501);
@@ -140,13 +153,13 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
         break;
       }
       case 2: {  // a valid packet cut short anywhere
-        p = packet({kSession, valid_sent + 1, 1}, sample_for(1), &auth);
+        p = packet(bound(valid_sent + 1), sample_for(1), &auth);
         p.resize(rng() % kMasterSampleBytes);
         want = RejectReason::kSize;
         break;
       }
       case 3: {  // a valid packet with bytes appended, some beyond the link's buffer
-        p = packet({kSession, valid_sent + 1, 1}, sample_for(1), &auth);
+        p = packet(bound(valid_sent + 1), sample_for(1), &auth);
         const std::size_t extra = 1 + rng() % ((rng() & 1) != 0 ? 64 : 3000);
         const Packet tail = random_bytes(extra);
         p.insert(p.end(), tail.begin(), tail.end());
@@ -154,11 +167,11 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
         break;
       }
       case 4:  // signed with another key
-        p = packet({kSession, valid_sent + 1, 1}, sample_for(1), &wrong);
+        p = packet(bound(valid_sent + 1), sample_for(1), &wrong);
         want = RejectReason::kTag;
         break;
       case 5:  // unsigned (a sender running auth: none)
-        p = packet({kSession, valid_sent + 1, 1}, sample_for(1), nullptr);
+        p = packet(bound(valid_sent + 1), sample_for(1), nullptr);
         want = RejectReason::kTag;
         break;
       case 6:
@@ -181,13 +194,13 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
         want = RejectReason::kPeer;
         break;
       case 9:
-        p = packet({kSession, valid_sent + 1, 1}, sample_for(1), &auth);
+        p = packet(bound(valid_sent + 1), sample_for(1), &auth);
         p[4] = static_cast<std::uint8_t>(2 + rng() % 250);
         want = RejectReason::kVersion;
         break;
       case 10: {
         SlaveFeedback f;
-        p = packet({kSession, valid_sent + 1, 1}, f, &auth);
+        p = packet(bound(valid_sent + 1), f, &auth);
         want = RejectReason::kType;
         break;
       }
@@ -207,9 +220,16 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
         });
         want = RejectReason::kRange;
         break;
+      case 13: {  // validly signed, but bound to another run of the slave (a recording)
+        PacketMeta meta = bound(valid_sent + 1);
+        meta.peer_session_id = slave.session_id() + 1 + rng() % 1000;
+        p = packet(meta, sample_for(1), &auth);
+        want = RejectReason::kSession;
+        break;
+      }
       default: {  // a signed packet with a reserved byte set
-        p = packet({kSession, valid_sent + 1, 1}, sample_for(1), &auth);
-        p[82 + rng() % 6] = 1;
+        p = packet(bound(valid_sent + 1), sample_for(1), &auth);
+        p[90 + rng() % 6] = 1;
         auth.sign({p.data(), kMasterSampleBytes - kTagBytes},
                   std::span<std::uint8_t, kTagBytes>(p.data() + kMasterSampleBytes - kTagBytes,
                                                      kTagBytes));
@@ -240,6 +260,7 @@ TEST(LinkFlood, GarbageIsCountedByReasonAndNoValidSampleIsLost) {
               static_cast<unsigned long long>(valid_sent), seconds, slave.summary().c_str());
   EXPECT_EQ(s.datagrams_received, valid_sent + garbage_sent);
   EXPECT_EQ(s.accepted, valid_sent);  // no valid sample refused
+  EXPECT_EQ(s.handshakes, 0u);
   for (std::size_t r = 0; r < kRejectReasonCount; ++r) {
     EXPECT_EQ(s.rejected[r], expected[r]) << to_string(static_cast<RejectReason>(r));
   }

@@ -8,8 +8,11 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "net_test_support.hpp"
@@ -58,58 +61,105 @@ class LinkTest : public ::testing::Test {
   }
 };
 
-TEST_F(LinkTest, MasterAndSlaveExchangeSamplesFeedbackAndEchoes) {
+/// The start-up handshake as the programs do it, both sides sending every cycle: returns
+/// once each side has accepted a new datagram of the other, both tx rings are empty,
+/// every sample the master sent meanwhile has reached the slave, and the slave's rx ring
+/// is empty. (Feedback may still be in flight to the master: the tests that count on
+/// the master's side wait for it themselves.)
+void bind_links(MasterLink& m, SlaveLink& s) {
+  Received<MasterSample> in;
+  Received<SlaveFeedback> fb;
+  const LinkStats m0 = m.stats(), s0 = s.stats();
+  ASSERT_TRUE(wait_until([&] {
+    m.send(sample(0.0));
+    s.send(feedback(0.0));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    m.poll_newest(fb);
+    s.poll_newest(in);
+    return m.stats().accepted > m0.accepted && s.stats().accepted > s0.accepted;
+  }));
+  ASSERT_TRUE(wait_until([&] {
+    const LinkStats a = m.stats(), b = s.stats();
+    return a.tx_pushed == a.sent + a.tx_no_destination &&
+           b.tx_pushed == b.sent + b.tx_no_destination &&
+           b.datagrams_received - s0.datagrams_received == a.sent - m0.sent;
+  }));
+  m.poll_newest(fb);
+  s.poll_newest(in);
+}
+
+TEST_F(LinkTest, TheFirstExchangeBindsTheSessionsThenSamplesFeedbackAndEchoesFlow) {
   SlaveLink slave(slave_config(), clock_);
   MasterLink master(master_config(slave.local_port()), clock_);
   slave.start();
   master.start();
   EXPECT_NE(master.session_id(), slave.session_id());
 
+  // The master has not heard from the slave: its first sample is a handshake, which
+  // teaches the slave the master's session and address but moves nothing.
   ASSERT_TRUE(master.send(sample(0.5)));
+  ASSERT_TRUE(wait_until([&] { return slave.stats().handshakes == 1; }));
   Received<MasterSample> in;
-  ASSERT_TRUE(wait_until([&] { return slave.poll_newest(in); }));
-  EXPECT_EQ(in.message.joint_rad, sample(0.5).joint_rad);
-  EXPECT_EQ(in.message.buttons, 1);
-  EXPECT_EQ(in.message.state, PeerState::kRunning);
-  EXPECT_EQ(in.meta.session_id, master.session_id());
-  EXPECT_EQ(in.meta.seq, 1u);
-  EXPECT_LE(in.meta.sent_ns, in.rx_ns);  // one clock on one machine
+  EXPECT_FALSE(slave.poll_newest(in));
+  EXPECT_EQ(slave.stats().accepted, 0u);
+  EXPECT_EQ(slave.stats().rejected_total(), 0u);
 
-  // The slave replies to the sender it accepted, echoing the sample it consumed.
+  // The slave's reply names the master's session, so the master takes it (no echo yet).
   ASSERT_TRUE(slave.send(feedback(1.0)));
   Received<SlaveFeedback> fb;
   ASSERT_TRUE(wait_until([&] { return master.poll_newest(fb); }));
-  EXPECT_EQ(fb.message.force_n, feedback(1.0).force_n);
+  EXPECT_EQ(fb.meta.session_id, slave.session_id());
+  EXPECT_EQ(fb.meta.peer_session_id, master.session_id());
+  EXPECT_EQ(fb.message.echo.master_seq, 0u);
+  EXPECT_EQ(master.rtt_histogram().count(), 0u);
+
+  // Now the master's samples name the slave's session: accepted.
+  ASSERT_TRUE(master.send(sample(0.6)));
+  ASSERT_TRUE(wait_until([&] { return slave.poll_newest(in); }));
+  EXPECT_EQ(in.message.joint_rad, sample(0.6).joint_rad);
+  EXPECT_EQ(in.message.buttons, 1);
+  EXPECT_EQ(in.message.state, PeerState::kRunning);
+  EXPECT_EQ(in.meta.session_id, master.session_id());
+  EXPECT_EQ(in.meta.peer_session_id, slave.session_id());
+  EXPECT_EQ(in.meta.seq, 2u);
+  EXPECT_LE(in.meta.sent_ns, in.rx_ns);  // one clock on one machine
+
+  // The feedback echoes the sample the slave consumed.
+  ASSERT_TRUE(slave.send(feedback(2.0)));
+  ASSERT_TRUE(wait_until([&] { return master.poll_newest(fb); }));
+  EXPECT_EQ(fb.message.force_n, feedback(2.0).force_n);
   EXPECT_TRUE(fb.message.has_master_torque);
-  EXPECT_EQ(fb.message.master_torque_nm, feedback(1.0).master_torque_nm);
-  EXPECT_EQ(fb.message.joint_rad, feedback(1.0).joint_rad);
+  EXPECT_EQ(fb.message.master_torque_nm, feedback(2.0).master_torque_nm);
+  EXPECT_EQ(fb.message.joint_rad, feedback(2.0).joint_rad);
   EXPECT_EQ(fb.message.echo.master_session_id, master.session_id());
-  EXPECT_EQ(fb.message.echo.master_seq, 1u);
+  EXPECT_EQ(fb.message.echo.master_seq, 2u);
   EXPECT_EQ(fb.message.echo.master_sent_ns, in.meta.sent_ns);
   EXPECT_EQ(fb.message.echo.slave_rx_ns, in.rx_ns);
-  EXPECT_EQ(fb.meta.session_id, slave.session_id());
 
   // One round trip, measured on the master from its own send time.
   ASSERT_EQ(master.rtt_histogram().count(), 1u);
   EXPECT_GE(master.rtt_histogram().max_ns(), fb.rx_ns - in.meta.sent_ns);
   EXPECT_EQ(slave.rtt_histogram().count(), 0u);
   // A second feedback echoing the same sample is no new round trip.
-  ASSERT_TRUE(slave.send(feedback(2.0)));
+  ASSERT_TRUE(slave.send(feedback(3.0)));
   ASSERT_TRUE(wait_until([&] { return master.poll_newest(fb); }));
-  EXPECT_EQ(fb.message.force_n[0], 2.0);
+  EXPECT_EQ(fb.message.force_n[0], 3.0);
   EXPECT_EQ(master.rtt_histogram().count(), 1u);
 
   const LinkStats s = slave.stats();
-  EXPECT_EQ(s.datagrams_received, 1u);
+  EXPECT_EQ(s.datagrams_received, 2u);
+  EXPECT_EQ(s.handshakes, 1u);
   EXPECT_EQ(s.accepted, 1u);
   EXPECT_EQ(s.rejected_total(), 0u);
+  EXPECT_EQ(s.lost, 0u);  // the handshake's number is no gap
   EXPECT_EQ(s.consumed, 1u);
-  EXPECT_EQ(s.sent, 2u);
+  EXPECT_EQ(s.sent, 3u);
   EXPECT_EQ(slave.rx_age_histogram().count(), 1u);
   const LinkStats m = master.stats();
-  EXPECT_EQ(m.sent, 1u);
-  EXPECT_EQ(m.accepted, 2u);
-  EXPECT_EQ(m.tx_pushed, 1u);
+  EXPECT_EQ(m.sent, 2u);
+  EXPECT_EQ(m.accepted, 3u);
+  EXPECT_EQ(m.handshakes, 0u);
+  EXPECT_EQ(m.tx_pushed, 2u);
   EXPECT_NE(master.summary().find("rtt: n 1"), std::string::npos) << master.summary();
 }
 
@@ -130,7 +180,8 @@ TEST_F(LinkTest, SourcesOffTheAllowListAreRefusedAsPeer) {
   slave.start();
   const Authenticator auth{Key(test::key_bytes())};
   std::array<std::uint8_t, kMasterSampleBytes> p{};
-  encode({42, 1, 0}, sample(0.1), &auth, p);
+  encode({.session_id = 42, .peer_session_id = slave.session_id(), .seq = 1}, sample(0.1), &auth,
+         p);
   ASSERT_TRUE(stranger.send_to(slave.local_port(), p));
   ASSERT_TRUE(wait_until([&] { return slave.stats().datagrams_received == 1; }));
   EXPECT_EQ(slave.stats().rejected_by(RejectReason::kPeer), 1u);
@@ -144,6 +195,7 @@ TEST_F(LinkTest, SourcesOffTheAllowListAreRefusedAsPeer) {
   any_port.allowed_peers = {{test::kLoopback, 0}};
   SlaveLink open(any_port, clock_);
   open.start();
+  encode({.session_id = 42, .peer_session_id = open.session_id(), .seq = 1}, sample(0.1), &auth, p);
   ASSERT_TRUE(stranger.send_to(open.local_port(), p));
   ASSERT_TRUE(wait_until([&] { return open.stats().accepted == 1; }));
   LinkConfig other_host = slave_config();
@@ -160,6 +212,10 @@ TEST_F(LinkTest, AFullRxRingDropsAndCountsAndTheRtSideKeepsTheNewest) {
   MasterLink master(master_config(slave.local_port()), clock_);
   slave.start();
   master.start();
+  bind_links(master, slave);
+  const LinkStats base = slave.stats();
+  const LinkStats mbase = master.stats();
+  const std::uint64_t first_seq = mbase.tx_pushed + mbase.tx_ring_drops + 1;
   constexpr std::uint64_t kSent = SlaveLink::kRxRingCapacity + 20;
   for (std::uint64_t i = 1; i <= kSent; ++i) {
     // Keep the master's own tx ring from filling: a refused push would skip a number.
@@ -169,16 +225,16 @@ TEST_F(LinkTest, AFullRxRingDropsAndCountsAndTheRtSideKeepsTheNewest) {
     }));
     ASSERT_TRUE(master.send(sample(0.001 * static_cast<double>(i))));
   }
-  ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == kSent; }));
+  ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == base.accepted + kSent; }));
   LinkStats s = slave.stats();
   EXPECT_EQ(s.rx_ring_drops, 20u);
   Received<MasterSample> in;
   ASSERT_TRUE(slave.poll_newest(in));
-  // The ring kept the oldest 256: the newest of them is seq 256.
-  EXPECT_EQ(in.meta.seq, SlaveLink::kRxRingCapacity);
+  // The ring kept the oldest 256: the newest of them is the 256th sent.
+  EXPECT_EQ(in.meta.seq, first_seq + SlaveLink::kRxRingCapacity - 1);
   s = slave.stats();
-  EXPECT_EQ(s.consumed, SlaveLink::kRxRingCapacity);
-  EXPECT_EQ(s.superseded, SlaveLink::kRxRingCapacity - 1);
+  EXPECT_EQ(s.consumed - base.consumed, SlaveLink::kRxRingCapacity);
+  EXPECT_EQ(s.superseded - base.superseded, SlaveLink::kRxRingCapacity - 1);
   EXPECT_FALSE(slave.poll_newest(in));
 }
 
@@ -186,24 +242,30 @@ TEST_F(LinkTest, TxRingDropsBecomeSequenceGapsThePeerCountsAsLost) {
   SlaveLink slave(slave_config(), clock_);
   MasterLink master(master_config(slave.local_port()), clock_);
   slave.start();
-  // The master's link thread is not running yet, so its tx ring fills.
+  master.start();
+  bind_links(master, slave);
+  const std::uint64_t accepted0 = slave.stats().accepted;
+  // With the master's link thread stopped, its tx ring fills.
+  master.stop();
   std::uint64_t pushed = 0;
   for (int i = 0; i < 300; ++i) pushed += master.send(sample(0.0)) ? 1u : 0u;
   EXPECT_EQ(pushed, MasterLink::kTxRingCapacity);
   EXPECT_EQ(master.stats().tx_ring_drops, 300u - MasterLink::kTxRingCapacity);
   master.start();
-  ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == MasterLink::kTxRingCapacity; }));
+  ASSERT_TRUE(wait_until(
+      [&] { return slave.stats().accepted == accepted0 + MasterLink::kTxRingCapacity; }));
   Received<MasterSample> in;
   ASSERT_TRUE(slave.poll_newest(in));
-  ASSERT_TRUE(master.send(sample(0.0)));  // seq 301
-  ASSERT_TRUE(
-      wait_until([&] { return slave.stats().accepted == MasterLink::kTxRingCapacity + 1; }));
+  const std::uint64_t newest = in.meta.seq;
+  ASSERT_TRUE(master.send(sample(0.0)));  // after the 44 numbers that never left
+  ASSERT_TRUE(wait_until(
+      [&] { return slave.stats().accepted == accepted0 + MasterLink::kTxRingCapacity + 1; }));
   EXPECT_EQ(slave.stats().lost, 300u - MasterLink::kTxRingCapacity);
   ASSERT_TRUE(slave.poll_newest(in));
-  EXPECT_EQ(in.meta.seq, 301u);
+  EXPECT_EQ(in.meta.seq, newest + 300u - MasterLink::kTxRingCapacity + 1);
 }
 
-TEST_F(LinkTest, ARestartedMasterIsANewSessionAndItsOldSessionIsRetired) {
+TEST_F(LinkTest, ARestartedMasterRebindsAndNeitherItsOldSessionNorAnEarlierRunIsReplayed) {
   SlaveLink slave(slave_config(), clock_);
   slave.start();
   UdpSocket replayer;
@@ -213,23 +275,90 @@ TEST_F(LinkTest, ARestartedMasterIsANewSessionAndItsOldSessionIsRetired) {
   {
     MasterLink first(master_config(slave.local_port()), clock_);
     first.start();
+    bind_links(first, slave);
     first_session = first.session_id();
-    for (int i = 0; i < 10; ++i) ASSERT_TRUE(first.send(sample(0.1)));
-    ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == 10; }));
-    encode({first_session, 11, 0}, sample(0.1), &auth, old_packet);
+    // A validly signed datagram of the first master, newer than anything it sent.
+    encode({.session_id = first_session, .peer_session_id = slave.session_id(), .seq = 1'000'000},
+           sample(0.1), &auth, old_packet);
   }
   MasterLink second(master_config(slave.local_port()), clock_);
   second.start();
-  ASSERT_TRUE(second.send(sample(0.2)));
-  ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == 11; }));
+  bind_links(second, slave);
   EXPECT_EQ(slave.stats().session_changes, 1u);
-  // A valid datagram of the first session, even with a newer sequence, is refused.
+
+  // The first master's session is retired: its datagram is old, and teaches nothing.
+  const LinkStats before = slave.stats();
   ASSERT_TRUE(replayer.send_to(slave.local_port(), old_packet));
-  ASSERT_TRUE(wait_until([&] { return slave.stats().rejected_by(RejectReason::kOld) == 1; }));
+  ASSERT_TRUE(wait_until(
+      [&] { return slave.stats().datagrams_received == before.datagrams_received + 1; }));
+  EXPECT_EQ(slave.stats().rejected_by(RejectReason::kOld),
+            before.rejected_by(RejectReason::kOld) + 1);
+
+  // A recording from an earlier run of the slave names a session it no longer has: refused,
+  // however new its master session and sequence look.
+  std::array<std::uint8_t, kMasterSampleBytes> earlier_run{};
+  encode({.session_id = 0xBAD5E55, .peer_session_id = slave.session_id() ^ 1, .seq = 5},
+         sample(0.9), &auth, earlier_run);
+  ASSERT_TRUE(replayer.send_to(slave.local_port(), earlier_run));
+  ASSERT_TRUE(wait_until([&] { return slave.stats().rejected_by(RejectReason::kSession) == 1; }));
+  EXPECT_EQ(slave.stats().accepted, before.accepted);
+  EXPECT_EQ(slave.stats().session_changes, 1u);
+
+  // The live master goes on: its next sample is taken, the replays moved nothing.
   Received<MasterSample> in;
-  ASSERT_TRUE(slave.poll_newest(in));
+  EXPECT_FALSE(slave.poll_newest(in));
+  ASSERT_TRUE(second.send(sample(0.2)));
+  ASSERT_TRUE(wait_until([&] { return slave.poll_newest(in); }));
   EXPECT_EQ(in.meta.session_id, second.session_id());
-  EXPECT_EQ(in.meta.seq, 1u);
+  EXPECT_EQ(in.message.joint_rad, sample(0.2).joint_rad);
+
+  // (The refused recording above made the slave's replies stray until this sample: an
+  // attacker with a recording can disturb the feedback, never act on it.) Nor can a
+  // replayed handshake of the retired session pull the binding away: the slave's next
+  // feedback still names the live master, which takes it.
+  std::array<std::uint8_t, kMasterSampleBytes> old_hello{};
+  encode({.session_id = first_session, .peer_session_id = 0, .seq = 1}, sample(0.1), &auth,
+         old_hello);
+  const std::uint64_t handshakes = slave.stats().handshakes;
+  ASSERT_TRUE(replayer.send_to(slave.local_port(), old_hello));
+  ASSERT_TRUE(wait_until([&] { return slave.stats().handshakes == handshakes + 1; }));
+  ASSERT_TRUE(slave.send(feedback(1.5)));
+  Received<SlaveFeedback> fb;
+  bool got = false;
+  ASSERT_TRUE(wait_until([&] {
+    if (second.poll_newest(fb) && fb.message.force_n[0] == 1.5) got = true;
+    return got || second.stats().rejected_by(RejectReason::kSession) > 0;
+  }));
+  EXPECT_TRUE(got);
+  EXPECT_EQ(second.stats().rejected_by(RejectReason::kSession), 0u);
+}
+
+TEST_F(LinkTest, ARestartedSlaveRebindsWithinARoundTrip) {
+  auto slave = std::make_unique<SlaveLink>(slave_config(), clock_);
+  const std::uint16_t port = slave->local_port();
+  MasterLink master(master_config(port), clock_);
+  slave->start();
+  master.start();
+  bind_links(master, *slave);
+  const std::uint64_t first_slave_session = slave->session_id();
+
+  // The slave restarts on the same port with a new session; the master's samples still
+  // name the old one, so the new slave refuses them, learns the master from them, and its
+  // reply re-binds the master.
+  slave.reset();
+  LinkConfig c = slave_config();
+  c.bind_port = port;
+  slave = std::make_unique<SlaveLink>(c, clock_);
+  slave->start();
+  EXPECT_NE(slave->session_id(), first_slave_session);
+  bind_links(master, *slave);
+  EXPECT_GE(slave->stats().rejected_by(RejectReason::kSession), 1u);
+  EXPECT_GE(slave->stats().accepted, 1u);
+  ASSERT_TRUE(master.send(sample(0.4)));
+  Received<MasterSample> in;
+  ASSERT_TRUE(wait_until([&] { return slave->poll_newest(in); }));
+  EXPECT_EQ(in.meta.peer_session_id, slave->session_id());
+  EXPECT_EQ(in.message.joint_rad, sample(0.4).joint_rad);
 }
 
 TEST_F(LinkTest, TextLinkTalksToASeedStyleProgram) {
@@ -305,10 +434,9 @@ TEST_F(LinkTest, TheRtSideAllocatesNothing) {
   MasterLink master(master_config(slave.local_port()), clock_);
   slave.start();
   master.start();
-  // Warm-up: the first exchange (and the reply destination) before the guard is armed.
-  ASSERT_TRUE(master.send(sample(0.0)));
+  // Warm-up: the handshake (and the reply destination) before the guard is armed.
+  bind_links(master, slave);
   Received<MasterSample> in;
-  ASSERT_TRUE(wait_until([&] { return slave.poll_newest(in); }));
   rt::AllocGuard guard;
   std::uint64_t got = 0, got_fb = 0;
   Received<SlaveFeedback> fb;
@@ -342,7 +470,11 @@ TEST_F(LinkTest, StaleInputHoldsTheSupervisorAndFreshInputResumesOnTheVirtualClo
   const auto send_sample = [&] {
     std::array<std::uint8_t, kMasterSampleBytes> p{};
     // The sender's clock reads 5 ms behind: the age counts from the arrival, not from it.
-    encode({77, ++seq, vc.now_ns() - 5 * rt::kNsPerMs}, sample(0.3), &auth, p);
+    encode({.session_id = 77,
+            .peer_session_id = slave.session_id(),
+            .seq = ++seq,
+            .sent_ns = vc.now_ns() - 5 * rt::kNsPerMs},
+           sample(0.3), &auth, p);
     ASSERT_TRUE(master_socket.send_to(slave.local_port(), p));
     ASSERT_TRUE(wait_until([&] { return slave.stats().accepted == seq; }));
   };

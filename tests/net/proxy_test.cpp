@@ -63,21 +63,35 @@ TEST(LinkThroughProxy, CountersMatchTheProxysSeededActionsExactly) {
   // The master's rt side: 1 kHz on absolute deadlines, one sample per cycle.
   Received<SlaveFeedback> fb;
   std::uint64_t feedbacks = 0;
+  std::uint64_t seq = 0;
   std::int64_t deadline = clock.now_ns();
-  for (std::uint64_t seq = 1; seq <= kSamples; ++seq) {
+  const auto cycle = [&] {
     deadline += rt::kNsPerMs;
     clock.sleep_until_ns(deadline);
     if (master.poll_newest(fb)) ++feedbacks;
     MasterSample m;
-    m.joint_rad[0] = joint0_for(seq);
-    ASSERT_TRUE(master.send(m)) << seq;
+    m.joint_rad[0] = joint0_for(++seq);
+    return master.send(m);
+  };
+  // First the handshake, unimpaired, until both sides have taken a datagram of the
+  // other; then, with nothing in flight, the measured stream through the schedule.
+  while (master.stats().accepted == 0 || slave.stats().accepted == 0) {
+    ASSERT_TRUE(cycle());
+    ASSERT_LT(seq, 10'000u) << "the links never bound";
   }
+  ASSERT_TRUE(wait_until(
+      [&] { return proxy.client_datagrams() == seq && slave.stats().datagrams_received == seq; }));
+  const LinkStats base = slave.stats();
+  proxy.start_impairing();
+  for (std::uint64_t i = 1; i <= kSamples; ++i) ASSERT_TRUE(cycle()) << seq;
+
   ASSERT_TRUE(wait_until([&] { return proxy.finished(); }));
   proxy.stop();
   const test::ProxyCounts p = proxy.counts();
   const std::uint64_t expect_received = kSamples - p.dropped + p.duplicated;
-  ASSERT_TRUE(wait_until([&] { return slave.stats().datagrams_received == expect_received; }))
-      << slave.summary();
+  ASSERT_TRUE(wait_until([&] {
+    return slave.stats().datagrams_received - base.datagrams_received == expect_received;
+  })) << slave.summary();
   // Let the slave's rt side take the last sample, then stop it.
   ASSERT_TRUE(wait_until([&] {
     return slave.stats().consumed + slave.stats().rx_ring_drops == slave.stats().accepted;
@@ -85,7 +99,18 @@ TEST(LinkThroughProxy, CountersMatchTheProxysSeededActionsExactly) {
   stop.store(true);
   slave_rt.join();
 
-  const LinkStats s = slave.stats();
+  const LinkStats now = slave.stats();
+  // The stream's counters: what changed since the handshake.
+  LinkStats s = now;
+  s.datagrams_received -= base.datagrams_received;
+  s.accepted -= base.accepted;
+  s.handshakes -= base.handshakes;
+  for (std::size_t r = 0; r < kRejectReasonCount; ++r) s.rejected[r] -= base.rejected[r];
+  s.lost -= base.lost;
+  s.reordered -= base.reordered;
+  std::printf("handshake: %llu samples before the links bound, %llu handshakes at the slave\n",
+              static_cast<unsigned long long>(p.passed_before),
+              static_cast<unsigned long long>(base.handshakes));
   std::printf(
       "proxy: %llu sent, %llu dropped, %llu duplicated, %llu reordered, %llu delayed, %llu "
       "forwarded, %llu returned\n",
@@ -105,7 +130,8 @@ TEST(LinkThroughProxy, CountersMatchTheProxysSeededActionsExactly) {
   EXPECT_EQ(p.send_failures, 0u);
   EXPECT_EQ(p.kernel_drops, 0u);
   EXPECT_EQ(master.stats().tx_ring_drops, 0u);
-  EXPECT_EQ(master.stats().sent, kSamples);
+  EXPECT_EQ(master.stats().sent, seq);
+  EXPECT_EQ(p.passed_before + p.received, seq);
 
   EXPECT_EQ(s.datagrams_received, expect_received);
   EXPECT_EQ(s.accepted, kSamples - p.dropped - p.reordered);
@@ -116,14 +142,15 @@ TEST(LinkThroughProxy, CountersMatchTheProxysSeededActionsExactly) {
   EXPECT_EQ(s.reordered, p.reordered);
   EXPECT_EQ(s.session_changes, 0u);
   EXPECT_EQ(s.kernel_drops, 0u);
-  EXPECT_EQ(s.consumed + s.rx_ring_drops, s.accepted);
+  EXPECT_EQ(s.handshakes, 0u);
+  EXPECT_EQ(now.consumed + now.rx_ring_drops, now.accepted);
   EXPECT_EQ(out_of_order, 0u);
   EXPECT_EQ(wrong_content, 0u);
   EXPECT_GT(cycles_with_input, 0u);
 
   // The feedback direction passed unchanged; the master saw round trips from echoes.
   const LinkStats m = master.stats();
-  EXPECT_EQ(m.rejected_total(), 0u);
+  EXPECT_EQ(m.rejected_total(), 0u);  // only handshakes before the slave heard the master
   EXPECT_EQ(m.lost, 0u);
   EXPECT_GT(feedbacks, 0u);
   EXPECT_GT(master.rtt_histogram().count(), 0u);

@@ -13,8 +13,9 @@
 //   delay      forwarded 1…max_delay_ms later; the datagrams behind it wait too, so a
 //              delay shifts time but never changes the order
 //   pass       forwarded at once
-// The last `tail` datagrams of the expected total always pass, so a final drop or hold
-// cannot make a loss invisible to the receiver.
+// The schedule starts with start_impairing(); datagrams before it pass unchanged (the
+// links' handshake). The last `tail` datagrams of the expected total always pass, so a
+// final drop or hold cannot make a loss invisible to the receiver.
 
 #include <atomic>
 #include <chrono>
@@ -35,12 +36,13 @@ struct ProxyPlan {
   double delay_p = 0.02;
   int max_delay_ms = 5;
   std::uint64_t seed = 1;
-  std::uint64_t expected_total = 0;  ///< datagrams the sender will send
+  std::uint64_t expected_total = 0;  ///< datagrams the sender sends once impairing
   std::uint64_t tail = 10;
 };
 
 struct ProxyCounts {
-  std::uint64_t received = 0;
+  std::uint64_t passed_before = 0;  ///< client datagrams before start_impairing()
+  std::uint64_t received = 0;       ///< client datagrams since
   std::uint64_t dropped = 0;
   std::uint64_t duplicated = 0;
   std::uint64_t reordered = 0;
@@ -67,6 +69,11 @@ class UdpProxy {
     stop_.store(true);
     if (thread_.joinable()) thread_.join();
   }
+  /// From now on the client's datagrams follow the plan. Call it when nothing is in
+  /// flight (the test knows: it stopped sending and saw everything arrive).
+  void start_impairing() { impairing_.store(true); }
+  /// Client datagrams seen so far, in both phases.
+  [[nodiscard]] std::uint64_t client_datagrams() const noexcept { return client_.load(); }
   /// True once every expected datagram came in and went out (or was dropped).
   [[nodiscard]] bool finished() const noexcept { return finished_.load(); }
   /// Read after finished() or stop().
@@ -98,8 +105,13 @@ class UdpProxy {
   }
 
   void on_datagram(std::vector<std::uint8_t> bytes) {
-    const std::uint64_t i = counts_.received++;
     const auto now = Clock::now();
+    if (!impairing_.load()) {
+      ++counts_.passed_before;
+      enqueue(std::move(bytes), now);
+      return;
+    }
+    const std::uint64_t i = counts_.received++;
     const bool in_tail = i + plan_.tail >= plan_.expected_total;
     if (have_held_) {
       // The datagram after a held one passes, then the held one follows it.
@@ -149,6 +161,7 @@ class UdpProxy {
         } else {
           client_port_ = from;
           on_datagram(std::vector<std::uint8_t>(bytes.begin(), bytes.end()));
+          client_.store(client_.load() + 1);
         }
       }
       forward_due();
@@ -168,6 +181,8 @@ class UdpProxy {
   std::vector<std::uint8_t> held_;
   bool have_held_ = false;
   ProxyCounts counts_;
+  std::atomic<bool> impairing_{false};
+  std::atomic<std::uint64_t> client_{0};
   std::atomic<bool> finished_{false};
   std::atomic<bool> stop_{false};
   std::thread thread_;

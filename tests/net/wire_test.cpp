@@ -23,7 +23,12 @@ namespace {
 
 using Packet = std::vector<std::uint8_t>;
 
-PacketMeta meta(std::uint64_t seq = 7) { return {0x1122334455667788ull, seq, 123'456'789}; }
+PacketMeta meta(std::uint64_t seq = 7) {
+  return {.session_id = 0x1122334455667788ull,
+          .peer_session_id = 0x0A0B0C0D0E0F1011ull,
+          .seq = seq,
+          .sent_ns = 123'456'789};
+}
 
 MasterSample master_sample() {
   MasterSample m;
@@ -76,57 +81,59 @@ class Wire : public ::testing::Test {
 
 TEST_F(Wire, MasterSampleLayoutIsTheDocumentedOne) {
   const Packet p = encoded(master_sample());
-  ASSERT_EQ(p.size(), 120u);
+  ASSERT_EQ(p.size(), 128u);
   EXPECT_EQ(std::memcmp(p.data(), "RTMS", 4), 0);
   EXPECT_EQ(p[4], 1);  // version
   EXPECT_EQ(p[5], 1);  // type: master sample
   EXPECT_EQ(test::le_u16(p, 6), 0);
   EXPECT_EQ(test::le_u64(p, 8), 0x1122334455667788ull);
   EXPECT_EQ(p[8], 0x88);  // little-endian: least significant byte first
-  EXPECT_EQ(test::le_u64(p, 16), 7u);
-  EXPECT_EQ(test::le_u64(p, 24), 123'456'789u);
+  EXPECT_EQ(test::le_u64(p, 16), 0x0A0B0C0D0E0F1011ull);  // peer session
+  EXPECT_EQ(test::le_u64(p, 24), 7u);
+  EXPECT_EQ(test::le_u64(p, 32), 123'456'789u);
   for (std::size_t i = 0; i < 6; ++i) {
-    EXPECT_EQ(test::le_f64(p, 32 + 8 * i), master_sample().joint_rad[i]) << i;
+    EXPECT_EQ(test::le_f64(p, 40 + 8 * i), master_sample().joint_rad[i]) << i;
   }
-  EXPECT_EQ(p[80], 0b10);  // buttons
-  EXPECT_EQ(p[81], 3);     // RUNNING
-  for (std::size_t i = 82; i < 88; ++i) EXPECT_EQ(p[i], 0) << i;
+  EXPECT_EQ(p[88], 0b10);  // buttons
+  EXPECT_EQ(p[89], 3);     // RUNNING
+  for (std::size_t i = 90; i < 96; ++i) EXPECT_EQ(p[i], 0) << i;
   std::array<std::uint8_t, kTagBytes> tag{};
-  auth_.sign({p.data(), 88}, tag);
-  EXPECT_EQ(std::memcmp(p.data() + 88, tag.data(), kTagBytes), 0);
+  auth_.sign({p.data(), 96}, tag);
+  EXPECT_EQ(std::memcmp(p.data() + 96, tag.data(), kTagBytes), 0);
 }
 
 TEST_F(Wire, SlaveFeedbackLayoutIsTheDocumentedOne) {
   const Packet p = encoded(feedback());
-  ASSERT_EQ(p.size(), 200u);
+  ASSERT_EQ(p.size(), 208u);
   EXPECT_EQ(p[5], 2);
   EXPECT_EQ(test::le_u16(p, 6), 1);  // τ_m present
-  EXPECT_EQ(test::le_f64(p, 32), 1.5);
-  EXPECT_EQ(test::le_f64(p, 40), -2.25);
-  EXPECT_EQ(test::le_f64(p, 48), 3.0);
-  EXPECT_EQ(test::le_f64(p, 56), 0.125);
-  EXPECT_EQ(test::le_f64(p, 72), 0.5);
-  EXPECT_EQ(test::le_f64(p, 80), 0.01);
-  EXPECT_EQ(test::le_f64(p, 120), 0.06);
-  EXPECT_EQ(test::le_u64(p, 128), 0xAABBCCDDEEFF0011ull);
-  EXPECT_EQ(test::le_u64(p, 136), 41u);
-  EXPECT_EQ(test::le_u64(p, 144), 1'000'000u);
-  EXPECT_EQ(test::le_u64(p, 152), 2'000'000u);
-  EXPECT_EQ(p[160], 4);  // HOLD
-  for (std::size_t i = 161; i < 168; ++i) EXPECT_EQ(p[i], 0) << i;
+  EXPECT_EQ(test::le_u64(p, 16), 0x0A0B0C0D0E0F1011ull);
+  EXPECT_EQ(test::le_f64(p, 40), 1.5);
+  EXPECT_EQ(test::le_f64(p, 48), -2.25);
+  EXPECT_EQ(test::le_f64(p, 56), 3.0);
+  EXPECT_EQ(test::le_f64(p, 64), 0.125);
+  EXPECT_EQ(test::le_f64(p, 80), 0.5);
+  EXPECT_EQ(test::le_f64(p, 88), 0.01);
+  EXPECT_EQ(test::le_f64(p, 128), 0.06);
+  EXPECT_EQ(test::le_u64(p, 136), 0xAABBCCDDEEFF0011ull);
+  EXPECT_EQ(test::le_u64(p, 144), 41u);
+  EXPECT_EQ(test::le_u64(p, 152), 1'000'000u);
+  EXPECT_EQ(test::le_u64(p, 160), 2'000'000u);
+  EXPECT_EQ(p[168], 4);  // HOLD
+  for (std::size_t i = 169; i < 176; ++i) EXPECT_EQ(p[i], 0) << i;
   std::array<std::uint8_t, kTagBytes> tag{};
-  auth_.sign({p.data(), 168}, tag);
-  EXPECT_EQ(std::memcmp(p.data() + 168, tag.data(), kTagBytes), 0);
+  auth_.sign({p.data(), 176}, tag);
+  EXPECT_EQ(std::memcmp(p.data() + 176, tag.data(), kTagBytes), 0);
 
   const Packet without = encoded(feedback(false));
   EXPECT_EQ(test::le_u16(without, 6), 0);
-  for (std::size_t i = 56; i < 80; ++i) EXPECT_EQ(without[i], 0) << i;
+  for (std::size_t i = 64; i < 88; ++i) EXPECT_EQ(without[i], 0) << i;
 }
 
 TEST_F(Wire, AuthNoneWritesAZeroTagAndSkipsTheCheck) {
   Packet p(kMasterSampleBytes);
   ASSERT_EQ(encode(meta(), master_sample(), nullptr, p), kMasterSampleBytes);
-  for (std::size_t i = 88; i < 120; ++i) EXPECT_EQ(p[i], 0);
+  for (std::size_t i = 96; i < 128; ++i) EXPECT_EQ(p[i], 0);
   PacketMeta m;
   MasterSample s;
   EXPECT_EQ(decode(p, nullptr, m, s), RejectReason::kNone);
@@ -148,7 +155,10 @@ TEST_F(Wire, RoundTripsOfSeededRandomMessagesAreExact) {
   std::uniform_real_distribution<double> force(-kMaxForceAbsN, kMaxForceAbsN);
   std::uniform_real_distribution<double> torque(-kMaxMasterTorqueAbsNm, kMaxMasterTorqueAbsNm);
   for (int k = 0; k < 20'000; ++k) {
-    const PacketMeta pm{rng() | 1, (rng() >> 1) | 1, static_cast<std::int64_t>(rng() >> 1)};
+    const PacketMeta pm{.session_id = rng() | 1,
+                        .peer_session_id = (rng() & 1) != 0 ? rng() : 0,
+                        .seq = (rng() >> 1) | 1,
+                        .sent_ns = static_cast<std::int64_t>(rng() >> 1)};
     MasterSample m;
     for (double& a : m.joint_rad) a = angle(rng);
     m.buttons = static_cast<std::uint8_t>(rng());
@@ -157,6 +167,7 @@ TEST_F(Wire, RoundTripsOfSeededRandomMessagesAreExact) {
     MasterSample got;
     ASSERT_EQ(decode(encoded(m, pm), &auth_, got_meta, got), RejectReason::kNone);
     EXPECT_EQ(got_meta.session_id, pm.session_id);
+    EXPECT_EQ(got_meta.peer_session_id, pm.peer_session_id);
     EXPECT_EQ(got_meta.seq, pm.seq);
     EXPECT_EQ(got_meta.sent_ns, pm.sent_ns);
     EXPECT_EQ(got.joint_rad, m.joint_rad);
@@ -261,7 +272,7 @@ TEST_F(Wire, UnknownFlagsAndNonZeroReservedBytesAreRefused) {
   resign(p);
   EXPECT_EQ(decode_master(p), RejectReason::kFlags);
   p = encoded(master_sample());
-  p[85] = 1;
+  p[93] = 1;
   resign(p);
   EXPECT_EQ(decode_master(p), RejectReason::kFlags);
 
@@ -270,12 +281,12 @@ TEST_F(Wire, UnknownFlagsAndNonZeroReservedBytesAreRefused) {
   resign(p);
   EXPECT_EQ(decode_feedback(p), RejectReason::kFlags);
   p = encoded(feedback());
-  p[167] = 0x40;
+  p[175] = 0x40;
   resign(p);
   EXPECT_EQ(decode_feedback(p), RejectReason::kFlags);
   // τ_m bytes present while the flag says absent.
   p = encoded(feedback(false));
-  p[60] = 1;
+  p[70] = 1;
   resign(p);
   EXPECT_EQ(decode_feedback(p), RejectReason::kFlags);
 }
@@ -316,9 +327,12 @@ TEST_F(Wire, ValuesOutsideTheirPhysicalRangeAreRefused) {
   MasterSample m = master_sample();
   m.state = static_cast<PeerState>(kPeerStateMax + 1);
   EXPECT_EQ(decode_master(encoded(m)), RejectReason::kRange);
-  EXPECT_EQ(decode_master(encoded(master_sample(), {0, 1, 0})), RejectReason::kRange);  // session 0
-  EXPECT_EQ(decode_master(encoded(master_sample(), {5, 0, 0})), RejectReason::kRange);  // seq 0
-  EXPECT_EQ(decode_master(encoded(master_sample(), {5, 1, -1})), RejectReason::kRange);
+  EXPECT_EQ(decode_master(encoded(master_sample(), {.session_id = 0, .seq = 1})),
+            RejectReason::kRange);
+  EXPECT_EQ(decode_master(encoded(master_sample(), {.session_id = 5, .seq = 0})),
+            RejectReason::kRange);
+  EXPECT_EQ(decode_master(encoded(master_sample(), {.session_id = 5, .seq = 1, .sent_ns = -1})),
+            RejectReason::kRange);
 
   SlaveFeedback f = feedback();
   f.force_n[1] = kMaxForceAbsN + eps;

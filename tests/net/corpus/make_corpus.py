@@ -30,24 +30,29 @@ def tag(data, key):
     return hmac.new(key, data, hashlib.sha512).digest()[:32] if key else bytes(32)
 
 
-def header(msg_type, flags, session, seq, sent_ns):
-    return struct.pack("<4sBBHQQq", MAGIC, VERSION, msg_type, flags, session, seq, sent_ns)
+SLAVE_SESSION = 0x0A0B0C0D0E0F1011  # the peer session the master samples name
+
+
+def header(msg_type, flags, session, peer, seq, sent_ns):
+    return struct.pack("<4sBBHQQQq", MAGIC, VERSION, msg_type, flags, session, peer, seq, sent_ns)
 
 
 def master(session, seq, sent_ns=1000, joints=(0.1, -0.2, 0.3, -0.4, 0.5, -0.6), buttons=0,
-           state=RUNNING, key=KEY):
-    body = header(MASTER, 0, session, seq, sent_ns) + struct.pack("<6dBB6x", *joints, buttons, state)
-    assert len(body) == 88
+           state=RUNNING, key=KEY, peer=SLAVE_SESSION):
+    body = header(MASTER, 0, session, peer, seq, sent_ns) + struct.pack("<6dBB6x", *joints, buttons, state)
+    assert len(body) == 96
     return body + tag(body, key)
 
 
 def feedback(session, seq, sent_ns=2000, force=(0.5, -1.0, 1.5), torque=None,
-             joints=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5), echo=(0, 0, 0, 0), state=RUNNING, key=KEY):
+             joints=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5), echo=(0, 0, 0, 0), state=RUNNING, key=KEY,
+             peer=None):
     flags = FLAG_TORQUE if torque is not None else 0
-    body = (header(FEEDBACK, flags, session, seq, sent_ns) + struct.pack("<3d", *force) +
+    peer = echo[0] if peer is None else peer  # the master session it heard (0: none yet)
+    body = (header(FEEDBACK, flags, session, peer, seq, sent_ns) + struct.pack("<3d", *force) +
             struct.pack("<3d", *(torque if torque is not None else (0.0, 0.0, 0.0))) +
             struct.pack("<6d", *joints) + struct.pack("<QQqq", *echo) + struct.pack("<B7x", state))
-    assert len(body) == 168
+    assert len(body) == 176
     return body + tag(body, key)
 
 
@@ -64,6 +69,7 @@ def write(folder, name, data):
 def binary():
     s, t = 0x1122334455667788, 0x99AABBCCDDEEFF00
     write("binary", "valid_master_keyed.bin", record(master(s, 1)))
+    write("binary", "valid_master_handshake.bin", record(master(s, 1, peer=0)))
     write("binary", "valid_master_unkeyed.bin", record(master(s, 1, key=None), keyed=False))
     write("binary", "valid_master_limits.bin",
           record(master(s, 2, joints=(2 * math.pi, -2 * math.pi, 0.0, -0.0, 1e-300, 3.0),
@@ -99,7 +105,7 @@ def binary():
     write("binary", "bad_tag.bin", record(good[:-1] + bytes([good[-1] ^ 1])))
     write("binary", "bad_seq_zero.bin", record(master(s, 0)))
     write("binary", "bad_torque_absent_nonzero.bin",
-          record(feedback(t, 1, key=None)[:60] + b"\x01" + feedback(t, 1, key=None)[61:], keyed=False,
+          record(feedback(t, 1, key=None)[:70] + b"\x01" + feedback(t, 1, key=None)[71:], keyed=False,
                  is_feedback=True))
 
 

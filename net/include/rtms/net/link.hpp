@@ -21,6 +21,18 @@
 //   ... control step on in.message ...
 //   link.send(feedback);
 //
+// Session binding (the replay defence across restarts). Each side draws a random session
+// id when it starts and every datagram names both: its sender's session and the
+// receiver's session as the sender last heard it (0 before it has heard anything). A
+// side acts only on datagrams that name its own current session; a datagram naming 0 is a
+// handshake (counted, not acted on), one naming another session is refused (kSession: a
+// recording of an earlier run). A side learns the peer's session, and when replying to
+// the sender its address, from every valid datagram it accepts, and also from handshakes
+// and kSession refusals (so a restart on either side re-binds within a round trip) unless
+// that session is one it has retired. Both programs send every cycle, so binding takes
+// one round trip at start. Within a bound session, the sequence rule (sequence.hpp)
+// refuses duplicates and old datagrams.
+//
 // Time comes from the Clock given at construction: the link thread stamps each accepted
 // datagram with clock.now_ns() (rx_ns), and the rt side measures ages and stamps sends on
 // the same clock, so a VirtualClock makes the whole path deterministic in tests.
@@ -103,7 +115,8 @@ class BasicLink {
   /// sequence number is skipped, so the peer counts it as lost. rt-safe: noexcept, no
   /// allocation, no lock, no system call but the clock.
   bool send(const Tx& msg) noexcept {
-    TxItem item{msg, PacketMeta{session_id_, ++tx_seq_, clock_.now_ns()}};
+    // The peer session is the link thread's to fill in (it is the one that hears the peer).
+    TxItem item{msg, PacketMeta{session_id_, 0, ++tx_seq_, clock_.now_ns()}};
     if constexpr (!kIsMaster) item.message.echo = echo_;
     return tx_ring_->try_push(item);
   }
@@ -167,10 +180,13 @@ class BasicLink {
 
   void run() noexcept;
   void receive_ready() noexcept;
-  void handle_datagram(const std::uint8_t* data, std::size_t size, std::size_t wire_size,
-                       const Ipv4Endpoint& from, std::int64_t rx_ns) noexcept;
+  void handle_datagram(const std::uint8_t* data, std::size_t size, const Ipv4Endpoint& from,
+                       std::int64_t rx_ns) noexcept;
+  /// kNone with *handshake set: valid but names no session of this side yet.
   [[nodiscard]] RejectReason decode_datagram(const std::uint8_t* data, std::size_t size,
-                                             Received<Rx>& out) noexcept;
+                                             Received<Rx>& out, bool& handshake) noexcept;
+  /// Learns the peer's session and address from a valid datagram (link thread).
+  void learn_peer(std::uint64_t peer_session_id, const Ipv4Endpoint& from) noexcept;
   [[nodiscard]] bool peer_allowed(const Ipv4Endpoint& from) const noexcept;
   void flush_tx() noexcept;
 
@@ -187,6 +203,7 @@ class BasicLink {
 
   // Link thread only.
   SequenceTracker tracker_;
+  std::uint64_t peer_session_ = 0;  // the peer's session as last heard (sent as peer session)
   std::uint64_t text_seq_ = 0;
   bool have_reply_dest_ = false;
   Ipv4Endpoint reply_dest_{};
@@ -194,6 +211,7 @@ class BasicLink {
   struct alignas(rt::kCacheLineBytes) LinkCounters {
     Counter datagrams_received{0};
     Counter accepted{0};
+    Counter handshakes{0};
     std::array<Counter, kRejectReasonCount> rejected{};
     Counter lost{0};
     Counter reordered{0};

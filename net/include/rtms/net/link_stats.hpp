@@ -1,7 +1,7 @@
 #pragma once
 // The link's counters, as a snapshot any thread can take.
 //
-// Invariant: datagrams_received == accepted + rejected_total(). An accepted sample
+// Invariant: datagrams_received == accepted + handshakes + rejected_total(). An accepted sample
 // either reaches the rt thread (consumed) or is dropped by a full rx ring
 // (rx_ring_drops); of the consumed ones, only the newest of each cycle is used and the
 // others are counted as superseded.
@@ -20,6 +20,10 @@ struct LinkStats {
   /// Passed every check and went into the rx ring (or was a ring drop). A thread that
   /// reads a count here finds that many items pushed: poll_newest() sees them.
   std::uint64_t accepted = 0;
+  /// Valid datagrams from a peer that has not heard from this side yet (peer session
+  /// 0): a few at each peer start, not acted on, not errors; they teach this side the
+  /// peer's session and, when replying to the sender, its address.
+  std::uint64_t handshakes = 0;
   std::array<std::uint64_t, kRejectReasonCount> rejected{};  ///< by RejectReason
   std::uint64_t lost = 0;             ///< sequence numbers never received (gaps)
   std::uint64_t reordered = 0;        ///< arrived late (refused as old)

@@ -59,8 +59,12 @@ struct SlaveFeedback {
 /// The packet header's per-datagram fields.
 struct PacketMeta {
   std::uint64_t session_id = 0;  ///< random per sender start, never 0
-  std::uint64_t seq = 0;         ///< 1, 2, 3, … within a session
-  std::int64_t sent_ns = 0;      ///< sender's monotonic clock when it produced the message
+  /// The receiver's session as the sender last heard it (0: not yet). A receiver acts
+  /// only on datagrams that name its own current session, so nothing recorded before it
+  /// started can be replayed to it (the session id is its fresh random nonce).
+  std::uint64_t peer_session_id = 0;
+  std::uint64_t seq = 0;     ///< 1, 2, 3, … within a session
+  std::int64_t sent_ns = 0;  ///< sender's monotonic clock when it produced the message
 };
 
 /// Why a datagram was refused. Every refused datagram is counted under exactly one.
@@ -76,10 +80,11 @@ enum class RejectReason : std::uint8_t {
   kRange,      ///< a value outside its physical range (limits.hpp) or an invalid id
   kOld,        ///< sequence older than the newest accepted, or a retired session
   kDuplicate,  ///< sequence already accepted
+  kSession,    ///< names another session of this receiver (a replay of an earlier run)
   kPeer,       ///< source address or port not on the allow-list
   kSyntax,     ///< text codec: not a list of the expected count of decimal numbers
 };
-inline constexpr std::size_t kRejectReasonCount = 13;
+inline constexpr std::size_t kRejectReasonCount = 14;
 
 /// Short name for counters and logs, e.g. "non_finite".
 [[nodiscard]] const char* to_string(RejectReason reason) noexcept;

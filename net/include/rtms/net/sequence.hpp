@@ -42,6 +42,8 @@ class SequenceTracker {
   /// Applies the rule to a datagram that passed every other check. rt-safe.
   SequenceVerdict check(std::uint64_t session_id, std::uint64_t seq) noexcept;
 
+  /// Whether session_id is one of the last kRetiredSessions this tracker left.
+  [[nodiscard]] bool is_retired(std::uint64_t session_id) const noexcept;
   [[nodiscard]] bool has_session() const noexcept { return has_session_; }
   [[nodiscard]] std::uint64_t session_id() const noexcept { return session_; }
   [[nodiscard]] std::uint64_t newest_seq() const noexcept { return newest_; }

@@ -2,8 +2,8 @@
 // Binary wire protocol v1: fixed-size, little-endian datagrams (README "UDP link" has the
 // byte-by-byte table).
 //
-//   header (32 B)   magic "RTMS" | version 1 | type | flags u16 | session u64 | seq u64 |
-//                   sent_ns i64
+//   header (40 B)   magic "RTMS" | version 1 | type | flags u16 | session u64 |
+//                   peer session u64 | seq u64 | sent_ns i64
 //   payload         MasterSample (56 B) or SlaveFeedback (136 B)
 //   tag (32 B)      HMAC-SHA-512-256 over every byte before it; zero with auth none
 //
@@ -13,7 +13,8 @@
 // The clear-text framing is checked before the tag because it costs nothing to check
 // and gives an unauthenticated sender nothing; everything after the tag is content that
 // only a key holder can produce, so a non-finite or range reject names a faulty peer,
-// not a forger. Sequence and session (SequenceTracker) come last, in the link.
+// not a forger. The session binding and the sequence rule come last, in the link (they
+// need the receiver's state; see link.hpp and sequence.hpp).
 //
 // Both calls are pure functions of their arguments: rt-safe, noexcept, no allocation.
 
@@ -34,9 +35,9 @@ enum class MessageType : std::uint8_t { kMasterSample = 1, kSlaveFeedback = 2 };
 /// Flag bits (header offset 6, u16). Every other bit must be zero.
 inline constexpr std::uint16_t kFlagMasterTorque = 1u << 0;  ///< SlaveFeedback: τ_m present
 
-inline constexpr std::size_t kHeaderBytes = 32;
-inline constexpr std::size_t kMasterSampleBytes = 120;
-inline constexpr std::size_t kSlaveFeedbackBytes = 200;
+inline constexpr std::size_t kHeaderBytes = 40;
+inline constexpr std::size_t kMasterSampleBytes = 128;
+inline constexpr std::size_t kSlaveFeedbackBytes = 208;
 inline constexpr std::size_t kMaxPacketBytes = kSlaveFeedbackBytes;
 
 /// Bytes of the datagram that carries `T`.
