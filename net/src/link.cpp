@@ -237,7 +237,10 @@ void BasicLink<Tx, Rx>::learn_peer(std::uint64_t peer_session_id,
                                    const Ipv4Endpoint& from) noexcept {
   // A session this side has left (a recording of it, or its late datagrams) teaches
   // nothing: it must not pull the binding away from the live peer.
-  if (peer_session_id != 0 && tracker_.is_retired(peer_session_id)) return;
+  if (peer_session_id != 0 && peer_session_id != tracker_.session_id() &&
+      tracker_.is_retired(peer_session_id)) {
+    return;
+  }
   peer_session_ = peer_session_id;
   if (reply_to_sender_) {
     reply_dest_ = from;

@@ -16,6 +16,8 @@
 //     later datagram of a retired session (the last kRetiredSessions are remembered) is
 //     old, so an authenticated recording of an earlier session cannot be replayed to
 //     take the stream back.
+// The link applies it only to datagrams bound to the receiver's current session
+// (link.hpp), so a recording made before the receiver started never gets this far.
 //
 // Pure logic, single-threaded: the link thread owns one per link. noexcept and
 // allocation-free.
@@ -37,7 +39,10 @@ class SequenceTracker {
  public:
   /// Sequence numbers remembered behind the newest (duplicate vs late arrival).
   static constexpr std::uint64_t kWindow = 1024;
-  static constexpr std::size_t kRetiredSessions = 8;
+  /// Sessions remembered as retired: a sender would have to restart this many times
+  /// within one run of the receiver before a recording of its oldest session could be
+  /// taken for new.
+  static constexpr std::size_t kRetiredSessions = 64;
 
   /// Applies the rule to a datagram that passed every other check. rt-safe.
   SequenceVerdict check(std::uint64_t session_id, std::uint64_t seq) noexcept;
