@@ -2,8 +2,8 @@
 // The UDP link: one non-rt thread owns the socket; the rt thread only touches two SPSC
 // rings (DESIGN.md §3).
 //
-//   link thread:  poll(timeout) → recv → allow-list → decode → sequence → rx ring
-//                 tx ring → stamp session → encode (+ tag) → sendto
+//   link thread:  poll(timeout) → recv → allow-list → decode → session binding → sequence
+//                 → rx ring;  tx ring → stamp the peer's session → encode (+ tag) → sendto
 //   rt thread:    poll_newest(): drain the rx ring, keep the newest, record its age
 //                 send(): stamp sequence and time, push into the tx ring
 //
@@ -95,9 +95,11 @@ class BasicLink {
   BasicLink(const BasicLink&) = delete;
   BasicLink& operator=(const BasicLink&) = delete;
 
-  /// Starts the link thread (once). Throws std::system_error if it cannot.
+  /// Starts the link thread (again after stop(): the socket and counters stay). Throws
+  /// std::system_error if it cannot.
   void start();
-  /// Stops and joins the link thread (within one poll timeout). Idempotent.
+  /// Stops and joins the link thread (within one poll timeout); datagrams arriving
+  /// meanwhile wait in the socket. Idempotent.
   void stop() noexcept;
 
   /// The bound port (the kernel's pick when bind_port is 0).
