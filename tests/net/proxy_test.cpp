@@ -118,8 +118,8 @@ TEST(LinkThroughProxy, CountersMatchTheProxysSeededActionsExactly) {
       static_cast<unsigned long long>(p.duplicated), static_cast<unsigned long long>(p.reordered),
       static_cast<unsigned long long>(p.delayed), static_cast<unsigned long long>(p.forwarded),
       static_cast<unsigned long long>(p.returned));
-  std::printf("slave, the stream after the handshake:\n%sslave, in all:\n%s",
-              to_string(s).c_str(), slave.summary().c_str());
+  std::printf("slave, the stream after the handshake:\n%sslave, in all:\n%s", to_string(s).c_str(),
+              slave.summary().c_str());
   std::printf("master:\n%s", master.summary().c_str());
 
   // The schedule did something of every kind (else the test proves less than it says).
