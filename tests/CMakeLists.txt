@@ -20,6 +20,7 @@ rtms_add_test(kinematics_tests
   LIBS rtms::kinematics rtms_kdl_reference)
 
 add_subdirectory(tools)
+add_subdirectory(check)
 
 # Module suites register themselves here as their modules land.
 foreach(module control rt net drivers config fault)

@@ -21,3 +21,14 @@ foreach(program slave master replay)
   target_link_libraries(rtms-${program} PRIVATE rtms::executive CLI11::CLI11)
   rtms_set_warnings(rtms-${program})
 endforeach()
+
+# rtms-check: the real-time PC's readiness checklist; the library holds the checks so the
+# tests run them on fake /proc, /sys and /etc trees.
+add_library(rtms_check check/src/host.cpp check/src/checks.cpp)
+add_library(rtms::check ALIAS rtms_check)
+target_include_directories(rtms_check PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/check/include)
+target_link_libraries(rtms_check PUBLIC rtms::config rtms::rt)
+rtms_set_warnings(rtms_check)
+add_executable(rtms-check check/rtms_check.cpp)
+target_link_libraries(rtms-check PRIVATE rtms::check CLI11::CLI11)
+rtms_set_warnings(rtms-check)
