@@ -57,7 +57,7 @@ drivers:
       node_ids: [1, 2, 3, 4, 5, 6]                          # RIG-SPECIFIC
       counts_per_rev: [131072, 131072, 131072, 131072, 131072, 131072]  # RIG-SPECIFIC: motor encoder
       gear_ratio: [1, 1, 1, 1, 1, 1]                        # RIG-SPECIFIC: motor turns per joint turn
-      rated_torque_nm: [1.27, 1.27, 0.64, 0.16, 0.16, 0.16] # RIG-SPECIFIC: 0x6076 of each drive, at the joint
+      rated_torque_nm: [1.27, 1.27, 0.64, 0.16, 0.16, 0.16] # RIG-SPECIFIC: the motors' rated torque (0x6076); joint torque = this × gear_ratio
       direction: [1, 1, 1, 1, 1, 1]                         # RIG-SPECIFIC
       offset_counts: [0, 0, 0, 0, 0, 0]                     # RIG-SPECIFIC
       max_torque_permille: 1000

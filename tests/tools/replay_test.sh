@@ -33,6 +33,23 @@ run master-ramp.csv r
 /usr/bin/env python3 "$src/tests/tools/telemetry_properties.py" "$work/r/telemetry.csv" --lag-axis 1 --lag-from-s 3 --lag-s 2.0 --lag-tol-s 0.1 \
   && ok "ramp lag is 2T" || bad "ramp lag"
 
+# The drivers issue's candump log (a fake CANopen session: 6 CiA 402 drives, 6 CiA 406
+# encoders) through the same cycle on the virtual clock: the drives start up, the arm
+# runs on the logged encoders, and when the log ends the silent bus faults it.
+log="$src/tests/data/can_session.log"
+can=(--set loop.require_rt=false --set drivers.servo.params.transport=replay --set "drivers.servo.params.replay_log=$log"
+     --set drivers.encoder.params.transport=replay --set "drivers.encoder.params.replay_log=$log")
+"$bin/rtms-replay" --config "$src/config/hp3j-canopen.yaml" "${can[@]}" --master-csv "$src/tests/data/master-short.csv" \
+  --out "$work/can1" --duration-s 0.4 >"$work/can1.log" 2>&1 && rc=0 || rc=$?
+[ "$rc" = 4 ] && ok "candump session ends with exit 4 (a fault latched)" || bad "candump session exit $rc: $(tail -3 "$work/can1.log")"
+"$bin/rtms-replay" --config "$src/config/hp3j-canopen.yaml" "${can[@]}" --master-csv "$src/tests/data/master-short.csv" \
+  --out "$work/can2" --duration-s 0.4 >"$work/can2.log" 2>&1 || true
+states=$(awk -F, 'NR > 1 { print $2 }' "$work/can1/telemetry.csv" | uniq | tr '\n' ' ')
+[ "$states" = "BOOT RUNNING FAULT " ] && ok "candump session: BOOT → RUNNING → FAULT when the log ends ($states)" || bad "candump session states: $states"
+cmp -s "$work/can1/telemetry.csv" "$work/can2/telemetry.csv" && ok "candump session replays byte-identically" || bad "candump replays differ"
+awk -F, 'NR > 1 && $2 == "FAULT" { for (i = 27; i <= 32; ++i) if ($i != 0) bad = 1 } END { exit bad }' "$work/can1/telemetry.csv" \
+  && ok "torque 0 in every FAULT cycle" || bad "torque in FAULT"
+
 # Bad inputs: a malformed CSV is named with line and column; a bad config exits 2.
 printf 't_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n0,1,2,3,4,5,x\n' >"$work/bad.csv"
 set +e

@@ -107,6 +107,7 @@ MasterExecutive::MasterExecutive(const config::MasterConfig& config, rt::Clock& 
       overruns_(rt::kNsPerS) {
   context_.period_s = 1e-9 * static_cast<double>(config.loop.loop.period_ns);
   context_.config_dir = config.config_dir.empty() ? "." : config.config_dir;
+  context_.use_clock(clock);
   haptic_ = drivers::open_haptic(config.haptic.name, config.haptic.params, context_);
   if (const auto unused = config.haptic.params.unused(); !unused.empty()) {
     std::string m = "unknown driver parameter(s):";

@@ -62,7 +62,10 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       for (;;) ::pause();  // the injected hang: blocked, no heartbeat, no CPU burnt
 
     const drivers::IoStatus enc = e.encoder_->read(reading_);
-    if (enc == drivers::IoStatus::kFault || enc == drivers::IoStatus::kDown)
+    // In BOOT the drivers may still be starting (a CANopen encoder reads kDown until its
+    // start-up is done): not a fault yet, and BOOT → READY waits for a good reading.
+    const bool booting = sup.state() == rt::SupervisorState::kBoot;
+    if (!booting && (enc == drivers::IoStatus::kFault || enc == drivers::IoStatus::kDown))
       sup.fault(now, rt::Reason::kDriverFault, 1);
     const drivers::ServoStatus servo = e.servo_->status();
     if (servo.fault) sup.fault(now, rt::Reason::kDriverFault, 100 + lowest_bit(servo.fault_axes));
@@ -234,6 +237,7 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
       supervisor_(config.supervisor),
       loop_(clock, loop_config(config)),
       overruns_(rt::kNsPerS) {
+  context_.use_clock(clock);  // one time base for the loop and the drivers
   encoder_ = drivers::open_encoder(config.encoder.name, config.encoder.params, context_);
   reject_unused(config.encoder.params);
   servo_ = drivers::open_servo(config.servo.name, config.servo.params, context_);

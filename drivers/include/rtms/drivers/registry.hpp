@@ -14,6 +14,7 @@
 
 #include "rtms/drivers/interfaces.hpp"
 #include "rtms/drivers/params.hpp"
+#include "rtms/rt/clock.hpp"
 
 namespace rtms::drivers {
 
@@ -36,6 +37,15 @@ class DriverContext {
     if (it == shared_.end()) it = shared_.emplace(key, std::any(make())).first;
     return std::any_cast<std::shared_ptr<T>>(it->second);
   }
+  /// Drivers that need time (CANopen timeouts, replayed logs) take it from this clock,
+  /// the executive's own, so a virtual clock drives them too. Call before opening them;
+  /// without it they use the real monotonic clock. The clock must outlive the drivers.
+  void use_clock(rt::Clock& clock) {
+    shared_.insert_or_assign(std::string(kClockKey),
+                             std::any(std::shared_ptr<rt::Clock>(&clock, [](rt::Clock*) {})));
+  }
+  static constexpr const char* kClockKey = "clock";
+
   /// Resolves a path parameter against config_dir.
   [[nodiscard]] std::string resolve(const std::string& path) const;
 

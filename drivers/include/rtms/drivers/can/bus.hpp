@@ -18,6 +18,7 @@
 #include "rtms/drivers/can/canopen.hpp"
 #include "rtms/drivers/can/error_frame.hpp"
 #include "rtms/drivers/can/transport.hpp"
+#include "rtms/drivers/registry.hpp"
 #include "rtms/rt/clock.hpp"
 
 namespace rtms::drivers::canopen {
@@ -27,7 +28,7 @@ namespace rtms::drivers::canopen {
 inline std::string bus_context_key(std::string_view interface) {
   return "canopen-bus:" + std::string(interface);
 }
-inline constexpr const char* kClockContextKey = "clock";
+inline constexpr const char* kClockContextKey = DriverContext::kClockKey;
 
 /// What a driver implements to receive its nodes' frames (called inside poll()).
 class NodeSink {
