@@ -1,4 +1,5 @@
 include(GoogleTest)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
 
 # rtms_add_test(<name> SOURCES ... LIBS ... [LABELS ...]): one GoogleTest binary, its cases
 # in ctest (with LABELS as ctest labels, e.g. "threaded" for the TSan run).

@@ -1,4 +1,3 @@
-find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME rtms_kin_cli COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/rtms_kin_test.py $<TARGET_FILE:rtms-kin>)
 if(RTMS_BUILD_BENCH)
   add_test(NAME rtms_leak_goals COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/rtms_leak_test.py $<TARGET_FILE:rtms-leak>)
