@@ -323,8 +323,10 @@ def hold_and_back(name, action, resume):
         ok &= check(back is not None, "RUNNING again after the master came back")
         reaction = f"HOLD {age - TIMEOUT_MS:.1f} ms after the timeout; force {f0:.2f} N → 0 in {fade:.0f} ms"
         driven = [(a, b) for a, b in zip(rows, rows[1:]) if a["state"] in ("RUNNING", "HOLD") and b["state"] in ("RUNNING", "HOLD")]
-        jump = max(abs(f(b, f"thd{k}_deg") - f(a, f"thd{k}_deg")) for a, b in driven for k in range(1, 7))
-        ok &= check(jump < 0.05, f"no jump: largest θ_d step {jump:.4f}° per cycle")
+        # Per ms of elapsed time: a late cycle (a loaded machine) advances G_S by its real period.
+        jump = max(abs(f(b, f"thd{k}_deg") - f(a, f"thd{k}_deg")) / ((f(b, "t_s") - f(a, "t_s")) * 1e3)
+                   for a, b in driven for k in range(1, 7))
+        ok &= check(jump < 0.05, f"no jump: fastest θ_d {jump:.4f}° per ms")
     ok &= nothing_lost(slave)
     return slave, ok, reaction
 
