@@ -65,10 +65,11 @@ const std::vector<Row>& table() {
     r.push_back({{"cia406", DriverKind::kEncoder,
                   "CANopen CiA 406 absolute encoders on SYNC (SocketCAN or a candump replay)"},
                  detail::make_cia406_encoder});
-    r.push_back({{"cia402", DriverKind::kServo,
-                  "CANopen CiA 402 drives, cyclic synchronous torque (SocketCAN or a candump replay)"},
-                 nullptr,
-                 detail::make_cia402_servo});
+    r.push_back(
+        {{"cia402", DriverKind::kServo,
+          "CANopen CiA 402 drives, cyclic synchronous torque (SocketCAN or a candump replay)"},
+         nullptr,
+         detail::make_cia402_servo});
     r.push_back({{"scripted", DriverKind::kHaptic,
                   "Touch angles from sines, a pose, or a sweep into the axis-2 limit"},
                  nullptr,

@@ -37,20 +37,22 @@ TEST(Config, EmptyFileGivesTheDefaults) {
   const SlaveConfig c = load_slave_config(write("empty.yaml", "net: {auth: none}\n"));
   EXPECT_EQ(c.loop.loop.period_ns, 1'000'000);
   EXPECT_EQ(c.control.shaper.T_s, 1.0);
-  EXPECT_EQ(c.control.joint_map.upper_rad[1], 80.0 * control::kDegToRad);  // no round trip through degrees
+  EXPECT_EQ(c.control.joint_map.upper_rad[1],
+            80.0 * control::kDegToRad);  // no round trip through degrees
   EXPECT_EQ(c.encoder.name, "sim");
 }
 
 TEST(Config, ValuesAndUnitsAreMapped) {
-  const std::string path = write("ok.yaml",
-                                 "net: {auth: none}\nloop:\n  period_us: 500\n  priority: 70\n"
-                                 "shaping: {T_s: 0.5}\n"
-                                 "joint_map:\n  upper_deg: [170, 75, 65, 170, 90, 170]\n"
-                                 "reaction:\n  law: paper\n  axis2: {margin_deg: 5}\n"
-                                 "force: {saturation: per_axis}\n"
-                                 "supervisor: {input_timeout_ms: 50}\n"
-                                 "drivers:\n  encoder:\n    name: sim\n    params:\n      model: hp3j.xml\n"
-                                 "      initial_q_deg: [0, 10, 0, 0, 0, 0]\n      nested: {a: 1}\n");
+  const std::string path =
+      write("ok.yaml",
+            "net: {auth: none}\nloop:\n  period_us: 500\n  priority: 70\n"
+            "shaping: {T_s: 0.5}\n"
+            "joint_map:\n  upper_deg: [170, 75, 65, 170, 90, 170]\n"
+            "reaction:\n  law: paper\n  axis2: {margin_deg: 5}\n"
+            "force: {saturation: per_axis}\n"
+            "supervisor: {input_timeout_ms: 50}\n"
+            "drivers:\n  encoder:\n    name: sim\n    params:\n      model: hp3j.xml\n"
+            "      initial_q_deg: [0, 10, 0, 0, 0, 0]\n      nested: {a: 1}\n");
   const SlaveConfig c = load_slave_config(path);
   EXPECT_EQ(c.loop.loop.period_ns, 500'000);
   EXPECT_EQ(c.loop.rt.priority, 70);
@@ -63,49 +65,68 @@ TEST(Config, ValuesAndUnitsAreMapped) {
   EXPECT_EQ(c.encoder.params.text("model", ""), "hp3j.xml");
   EXPECT_EQ(c.encoder.params.numbers("initial_q_deg", 6, {}, -360, 360)[1], 10.0);
   EXPECT_EQ(c.encoder.params.number("nested.a", 0, 0, 10), 1.0);
-  EXPECT_NE(c.encoder.params.describe("model").find("ok.yaml:17:14: drivers.encoder.params.model"), std::string::npos);
+  EXPECT_NE(c.encoder.params.describe("model").find("ok.yaml:17:14: drivers.encoder.params.model"),
+            std::string::npos);
 }
 
 TEST(Config, EveryErrorIsReportedWithItsPosition) {
-  const std::string path = write("bad.yaml",
-                                 "loop:\n"
-                                 "  period_us: fast\n"            // 2: wrong type
-                                 "  priorty: 80\n"                // 3: unknown key
-                                 "shaping:\n"
-                                 "  T_s: 100\n"                   // 5: out of range
-                                 "pid:\n"
-                                 "  kp_nm_per_rad: [1, 2, 3]\n"  // 7: wrong length
-                                 "  ki_nm_per_rad_s: [1, 2, -3, 4, 5, 6]\n"  // 8: element out of range
-                                 "reaction: {law: magic}\n"                  // 9: bad choice
-                                 "force: 3\n"                                // 10: not a mapping
-                                 "net: {auth: none, allowed_peers: [\"10.0.0.300\"]}\n"  // 11: bad peer
-                                 "extra: 1\n");                              // 12: unknown section
+  const std::string path =
+      write("bad.yaml",
+            "loop:\n"
+            "  period_us: fast\n"  // 2: wrong type
+            "  priorty: 80\n"      // 3: unknown key
+            "shaping:\n"
+            "  T_s: 100\n"  // 5: out of range
+            "pid:\n"
+            "  kp_nm_per_rad: [1, 2, 3]\n"                          // 7: wrong length
+            "  ki_nm_per_rad_s: [1, 2, -3, 4, 5, 6]\n"              // 8: element out of range
+            "reaction: {law: magic}\n"                              // 9: bad choice
+            "force: 3\n"                                            // 10: not a mapping
+            "net: {auth: none, allowed_peers: [\"10.0.0.300\"]}\n"  // 11: bad peer
+            "extra: 1\n");                                          // 12: unknown section
   const auto e = errors_of(path);
-  EXPECT_TRUE(has(e, "bad.yaml:2:14: loop.period_us: value 'fast': expected an integer within 100 … 100000")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "bad.yaml:3:3: loop.priorty: unknown key; known keys here:")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "bad.yaml:5:8: shaping.T_s: value '100': expected a number within 0.001 … 60")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "bad.yaml:7:18: pid.kp_nm_per_rad: value a list of 3: expected a list of 6 numbers")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "bad.yaml:8:27: pid.ki_nm_per_rad_s[2]: value '-3'")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "bad.yaml:9:17: reaction.law: value 'magic': expected one of barrier paper")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "bad.yaml:10:8: force: expected a mapping of keys, got '3'")) << testing::PrintToString(e);
-  EXPECT_TRUE(has(e, "net.allowed_peers: '10.0.0.300': expected an IPv4 address")) << testing::PrintToString(e);
+  EXPECT_TRUE(has(
+      e, "bad.yaml:2:14: loop.period_us: value 'fast': expected an integer within 100 … 100000"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(has(e, "bad.yaml:3:3: loop.priorty: unknown key; known keys here:"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(has(e, "bad.yaml:5:8: shaping.T_s: value '100': expected a number within 0.001 … 60"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(
+      has(e, "bad.yaml:7:18: pid.kp_nm_per_rad: value a list of 3: expected a list of 6 numbers"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(has(e, "bad.yaml:8:27: pid.ki_nm_per_rad_s[2]: value '-3'"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(has(e, "bad.yaml:9:17: reaction.law: value 'magic': expected one of barrier paper"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(has(e, "bad.yaml:10:8: force: expected a mapping of keys, got '3'"))
+      << testing::PrintToString(e);
+  EXPECT_TRUE(has(e, "net.allowed_peers: '10.0.0.300': expected an IPv4 address"))
+      << testing::PrintToString(e);
   EXPECT_TRUE(has(e, "bad.yaml:12:1: extra: unknown key")) << testing::PrintToString(e);
   EXPECT_EQ(e.size(), 9u) << testing::PrintToString(e);
 }
 
 TEST(Config, CrossFieldChecksAndMissingFiles) {
-  EXPECT_TRUE(has(errors_of(write("rot.yaml", "kinematics: {master_from_slave: [1, 0, 0, 0, 1, 0, 0, 0, -1]}\n")),
-                  "master_from_slave: the rotation has det"));
+  EXPECT_TRUE(
+      has(errors_of(
+              write("rot.yaml", "kinematics: {master_from_slave: [1, 0, 0, 0, 1, 0, 0, 0, -1]}\n")),
+          "master_from_slave: the rotation has det"));
   EXPECT_TRUE(has(errors_of(write("lim.yaml", "joint_map: {lower_deg: [0, 90, 0, 0, 0, 0]}\n")),
                   "joint_map axis 2: need finite lower < upper"));
-  EXPECT_TRUE(has(errors_of(write("key.yaml", "net: {auth: key_file}\n")), "key.yaml:1:6: net: auth is key_file"));
-  EXPECT_TRUE(has(errors_of("/nonexistent/rtms.yaml"), "config file '/nonexistent/rtms.yaml' does not exist"));
-  EXPECT_TRUE(has(errors_of(write("syntax.yaml", "loop: [1, 2\n")), "syntax.yaml:2:1: YAML syntax error"));
+  EXPECT_TRUE(has(errors_of(write("key.yaml", "net: {auth: key_file}\n")),
+                  "key.yaml:1:6: net: auth is key_file"));
+  EXPECT_TRUE(has(errors_of("/nonexistent/rtms.yaml"),
+                  "config file '/nonexistent/rtms.yaml' does not exist"));
+  EXPECT_TRUE(
+      has(errors_of(write("syntax.yaml", "loop: [1, 2\n")), "syntax.yaml:2:1: YAML syntax error"));
 }
 
 TEST(Config, EffectiveConfigReadsBackToTheSameConfig) {
-  SlaveConfig c = load_slave_config(write("in.yaml", "net: {auth: none}\nshaping: {T_s: 0.75}\nreaction: {law: paper}\n"
-                                                     "drivers: {servo: {name: sim, params: {model: x.xml}}}\n"));
+  SlaveConfig c =
+      load_slave_config(write("in.yaml",
+                              "net: {auth: none}\nshaping: {T_s: 0.75}\nreaction: {law: paper}\n"
+                              "drivers: {servo: {name: sim, params: {model: x.xml}}}\n"));
   const std::string yaml = effective_yaml(c);
   EXPECT_NE(yaml.find("T_s: 0.75"), std::string::npos) << yaml;
   EXPECT_NE(yaml.find("period_us: 1000"), std::string::npos) << yaml;
@@ -117,8 +138,9 @@ TEST(Config, EffectiveConfigReadsBackToTheSameConfig) {
 
 TEST(Config, ReferenceListsEveryKey) {
   const std::string ref = reference_markdown();
-  for (const char* key : {"`loop.period_us`", "`shaping.T_s`", "`reaction.axis2.margin_deg`", "`net.key_file`",
-                          "`drivers.haptic.name`", "`feedback_timeout_s`", "`force.slew_n_per_ms`"})
+  for (const char* key :
+       {"`loop.period_us`", "`shaping.T_s`", "`reaction.axis2.margin_deg`", "`net.key_file`",
+        "`drivers.haptic.name`", "`feedback_timeout_s`", "`force.slew_n_per_ms`"})
     EXPECT_NE(ref.find(key), std::string::npos) << key;
 }
 

@@ -61,7 +61,8 @@ void hdEndFrame(HHD hHD);
 void hdGetDoublev(HDenum pname, HDdouble* params);
 void hdGetIntegerv(HDenum pname, HDint* params);
 void hdSetDoublev(HDenum pname, const HDdouble* params);
-HDSchedulerHandle hdScheduleAsynchronous(HDSchedulerCallback cb, void* pUserData, HDushort nPriority);
+HDSchedulerHandle hdScheduleAsynchronous(HDSchedulerCallback cb, void* pUserData,
+                                         HDushort nPriority);
 void hdUnschedule(HDSchedulerHandle handle);
 void hdStartScheduler(void);
 void hdStopScheduler(void);
