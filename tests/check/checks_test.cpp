@@ -404,6 +404,19 @@ TEST_F(CheckReadyRtPc, DeployedServiceIsReady) {
       << unreadable.detail;
 }
 
+TEST_F(CheckReadyRtPc, PackagedUnitWithAnAdminDropInIsFound) {
+  m.write("lib/systemd/system/rtms-slave.service",
+          "[Service]\nUser=" + other.name + "\nLimitRTPRIO=99\nLimitMEMLOCK=infinity\n");
+  m.write("etc/systemd/system/rtms-slave.service.d/override.conf",
+          "[Service]\nAmbientCapabilities=CAP_SYS_NICE CAP_IPC_LOCK CAP_NET_ADMIN\n");
+  const Result r = check("systemd-unit", [&](Options& o) { o.user = other.name; });
+  EXPECT_EQ(r.level, Level::kWarn) << format(r);
+  EXPECT_TRUE(contains(
+      r.detail, (m.root() / "lib/systemd/system/rtms-slave.service").string() + " (+1 drop-in)"))
+      << r.detail;
+  EXPECT_TRUE(contains(r.detail, "more than rtms needs: CAP_NET_ADMIN")) << r.detail;
+}
+
 TEST_F(CheckReadyRtPc, UnitNextToTheConfigIsFoundAndItsGapsReported) {
   m.write("systemd/rtms-slave.service",
           "[Service]\nUser=" + other.name + "\nAmbientCapabilities=CAP_SYS_ADMIN\n");

@@ -174,6 +174,17 @@ TEST(CheckUnit, ReadsServiceSettingsAndDropIns) {
   ASSERT_EQ(u->dropins.size(), 2U);
   EXPECT_TRUE(u->problems.empty());
   EXPECT_FALSE(read_unit(m.root() / "absent.service"));
+
+  // An /etc drop-in of the same name replaces the unit's own; the rest merge by name.
+  m.write("etc.d/20-caps.conf",
+          "[Service]\nAmbientCapabilities=\nAmbientCapabilities=CAP_SYS_NICE\n");
+  m.write("etc.d/30-user.conf", "[Service]\nUser=operator\n");
+  const auto e = read_unit(m.root() / "rtms-slave.service", {m.root() / "etc.d"});
+  ASSERT_TRUE(e);
+  EXPECT_EQ(e->ambient, CapSet{1} << kCapSysNice);
+  EXPECT_EQ(e->user, "operator");
+  ASSERT_EQ(e->dropins.size(), 3U);
+  EXPECT_EQ(e->dropins[1], m.root() / "etc.d/20-caps.conf");
 }
 
 TEST(CheckUnit, InvertedCapabilitiesAndBadValues) {

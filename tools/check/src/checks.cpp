@@ -180,14 +180,24 @@ Context make_context(const Options& o) {
   if (!o.unit_path.empty()) {
     candidates.emplace_back(o.unit_path);
   } else {
-    // The installed unit wins; then the one shipped next to the config (config/systemd/).
+    // As systemd looks: the admin's /etc/systemd/system, then the package's
+    // /lib/systemd/system (found next to --etc-root, so a fake tree has its own); then the
+    // one shipped next to the config (config/systemd/ in the repository).
     candidates.push_back(o.roots.etc / "systemd/system" / kUnitName);
+    candidates.push_back(o.roots.etc.parent_path() / "lib/systemd/system" / kUnitName);
     if (!o.config_path.empty())
       candidates.push_back(fs::absolute(o.config_path).parent_path() / "systemd" / kUnitName);
   }
+  // Drop-ins in /etc apply to a unit wherever it lives.
+  fs::path etc_dropins = o.roots.etc / "systemd/system" / kUnitName;
+  etc_dropins += ".d";
   for (const fs::path& p : candidates) {
     c.unit_candidates.push_back(shown(p));
-    if (!c.unit) c.unit = read_unit(p);
+    if (c.unit) continue;
+    fs::path own = p;
+    own += ".d";
+    c.unit = read_unit(
+        p, own == etc_dropins ? std::vector<fs::path>{} : std::vector<fs::path>{etc_dropins});
   }
   if (c.unit && c.user) {
     const std::string& u = c.unit->user;

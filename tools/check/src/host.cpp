@@ -491,18 +491,24 @@ std::optional<Limit> parse_unit_limit(std::string_view value, bool bytes) {
   return Limit{false, *n * scale};
 }
 
-std::optional<UnitSettings> read_unit(const fs::path& unit) {
+std::optional<UnitSettings> read_unit(const fs::path& unit,
+                                      const std::vector<fs::path>& dropin_dirs) {
   const auto main_text = read_file(unit);
   if (!main_text) return std::nullopt;
   UnitSettings u;
   u.path = unit;
   std::vector<std::pair<fs::path, std::string>> texts{{unit, *main_text}};
-  std::error_code ec;
-  fs::path dir = unit;
-  dir += ".d";
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.path().extension() == ".conf") u.dropins.push_back(e.path());
-  std::sort(u.dropins.begin(), u.dropins.end());
+  fs::path own = unit;
+  own += ".d";
+  std::vector<fs::path> dirs{own};
+  dirs.insert(dirs.end(), dropin_dirs.begin(), dropin_dirs.end());
+  std::map<std::string, fs::path> by_name;  // sorted by file name, the last folder wins
+  for (const fs::path& dir : dirs) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec))
+      if (e.path().extension() == ".conf") by_name[e.path().filename().string()] = e.path();
+  }
+  for (const auto& entry : by_name) u.dropins.push_back(entry.second);
   for (const fs::path& d : u.dropins)
     if (const auto t = read_file(d)) texts.emplace_back(d, *t);
 

@@ -132,9 +132,12 @@ struct UnitSettings {
   bool ambient_set = false;
   std::vector<std::string> problems;  ///< values that could not be read
 };
-/// Reads the unit and its drop-ins (<unit>.d/*.conf): later assignments override, an empty
-/// AmbientCapabilities= resets the list, "~" inverts it, as systemd does.
-[[nodiscard]] std::optional<UnitSettings> read_unit(const std::filesystem::path& unit);
+/// Reads the unit and its drop-ins: *.conf in <unit>.d and in `dropin_dirs`, in file-name
+/// order, a name in a later folder replacing the same name in an earlier one (so pass
+/// /etc/systemd/system/<unit>.d for a unit under /lib). Later assignments override, an
+/// empty AmbientCapabilities= resets the list, "~" inverts it, as systemd does.
+[[nodiscard]] std::optional<UnitSettings> read_unit(
+    const std::filesystem::path& unit, const std::vector<std::filesystem::path>& dropin_dirs = {});
 /// A systemd resource limit value: "infinity", a number (with K, M, G, T, P, E suffixes,
 /// powers of 1024, for byte limits) or "soft:hard"; the soft value is returned.
 [[nodiscard]] std::optional<Limit> parse_unit_limit(std::string_view value, bool bytes);
