@@ -251,7 +251,6 @@ void BasicLink<Tx, Rx>::learn_peer(std::uint64_t peer_session_id,
 template <typename Tx, typename Rx>
 void BasicLink<Tx, Rx>::handle_datagram(const std::uint8_t* data, std::size_t size,
                                         const Ipv4Endpoint& from, std::int64_t rx_ns) noexcept {
-  bump(link_counters_.datagrams_received);
   RejectReason r = RejectReason::kNone;
   bool handshake = false;
   Received<Rx> item;
@@ -264,23 +263,25 @@ void BasicLink<Tx, Rx>::handle_datagram(const std::uint8_t* data, std::size_t si
   if (handshake) {
     bump(link_counters_.handshakes);
     learn_peer(item.meta.session_id, from);
-    return;
-  }
-  if (r != RejectReason::kNone) {
+  } else if (r != RejectReason::kNone) {
     bump(link_counters_.rejected[static_cast<std::size_t>(r)]);
     // Valid and signed, but bound to another session of this side: the peer missed this
     // side's restart (it re-binds from the reply), or it is a recording (the reply names
     // a session the recording cannot answer).
     if (r == RejectReason::kSession) learn_peer(item.meta.session_id, from);
-    return;
+  } else {
+    learn_peer(item.meta.session_id, from);
+    // A full ring refuses the item and counts the drop itself (rx_ring_drops).
+    (void)rx_ring_->try_push(item);
+    // Release, too: a thread that waits for this count finds the item in the ring.
+    auto& accepted = link_counters_.accepted;
+    accepted.store(accepted.load(std::memory_order_relaxed) + 1, std::memory_order_release);
   }
-  learn_peer(item.meta.session_id, from);
-  // A full ring refuses the item and counts the drop itself (rx_ring_drops).
-  (void)rx_ring_->try_push(item);
-  // Counted after the push, with release: whoever sees the new count (stats() loads it
-  // with acquire) also sees the item in the ring.
-  auto& accepted = link_counters_.accepted;
-  accepted.store(accepted.load(std::memory_order_relaxed) + 1, std::memory_order_release);
+  // Counted last, with release: a thread that sees this count (stats() loads it first,
+  // with acquire) also sees the datagram's outcome counted and, if accepted, its item in
+  // the ring.
+  auto& received = link_counters_.datagrams_received;
+  received.store(received.load(std::memory_order_relaxed) + 1, std::memory_order_release);
 }
 
 template <typename Tx, typename Rx>
@@ -318,7 +319,8 @@ template <typename Tx, typename Rx>
 LinkStats BasicLink<Tx, Rx>::stats() const noexcept {
   const auto get = [](const Counter& c) { return c.load(std::memory_order_relaxed); };
   LinkStats s;
-  s.datagrams_received = get(link_counters_.datagrams_received);
+  // First, with acquire: every datagram counted here has its outcome counted below.
+  s.datagrams_received = link_counters_.datagrams_received.load(std::memory_order_acquire);
   s.accepted = link_counters_.accepted.load(std::memory_order_acquire);
   s.handshakes = get(link_counters_.handshakes);
   for (std::size_t i = 0; i < kRejectReasonCount; ++i)

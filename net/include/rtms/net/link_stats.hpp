@@ -16,7 +16,9 @@ namespace rtms::net {
 
 struct LinkStats {
   // Link thread, receive side.
-  std::uint64_t datagrams_received = 0;  ///< every datagram read from the socket
+  /// Every datagram read from the socket. A thread that reads a count here finds the
+  /// outcome of each of those datagrams counted in the fields below.
+  std::uint64_t datagrams_received = 0;
   /// Passed every check and went into the rx ring (or was a ring drop). A thread that
   /// reads a count here finds that many items pushed: poll_newest() sees them.
   std::uint64_t accepted = 0;
