@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <atomic>
 #include <cstdio>
+#include <optional>
 
 #include "rtms/config/programs.hpp"
 #include "rtms/drivers/registry.hpp"
@@ -50,43 +51,16 @@ int main(int argc, char** argv) {
     std::fputs(config::reference_markdown().c_str(), stdout);
     return 0;
   }
-  if (!check_path.empty() || config_path.empty()) {
-    if (check_path.empty()) {
-      std::fprintf(stderr, "rtms-slave: give --config FILE (or --check-config FILE); see --help\n");
-      return executive::kExitUsage;
-    }
-    try {
-      config::SlaveConfig c = config::load_slave_config(check_path, overrides);
-      std::fputs(config::effective_yaml(c).c_str(), stdout);
-      std::fprintf(stderr, "rtms-slave: %s is valid\n", check_path.c_str());
-      return 0;
-    } catch (const config::ConfigErrors& e) {
-      std::fprintf(stderr, "%s\nrtms-slave: %zu error(s) in %s\n", e.what(), e.errors().size(),
-                   check_path.c_str());
-      return executive::kExitUsage;
-    }
-  }
-
-  config::SlaveConfig cfg;
-  try {
-    cfg = config::load_slave_config(config_path, overrides);
-  } catch (const config::ConfigErrors& e) {
-    std::fprintf(stderr, "%s\nrtms-slave: %zu error(s) in %s; nothing started\n", e.what(),
-                 e.errors().size(), config_path.c_str());
-    return executive::kExitUsage;
-  }
+  int exit_code = 0;
+  std::optional<config::SlaveConfig> loaded = executive::load_or_check<config::SlaveConfig>(
+      "rtms-slave", config_path, check_path, overrides, config::load_slave_config, exit_code);
+  if (!loaded) return exit_code;
+  const config::SlaveConfig& cfg = *loaded;
 
   executive::install_signal_handlers();
-  std::unique_ptr<rt::RtProcess> rt_process;
-  try {
-    rt_process = std::make_unique<rt::RtProcess>(cfg.loop.rt);
-    for (const auto& s : rt_process->report().steps)
-      if (s.status == rt::RtStepStatus::kFailed)
-        std::printf("rtms-slave: warning: %s: %s\n", rt::to_string(s.step), s.message.c_str());
-  } catch (const rt::RtSetupError& e) {
-    std::fprintf(stderr, "rtms-slave: refusing to start (require_rt):\n%s\n", e.what());
-    return executive::kExitRtRefused;
-  }
+  const std::unique_ptr<rt::RtProcess> rt_process =
+      executive::rt_process_or_refuse("rtms-slave", cfg.loop.rt);
+  if (!rt_process) return executive::kExitRtRefused;
 
   rt::RealClock clock;
   std::unique_ptr<executive::SlaveExecutive> exec;
@@ -109,18 +83,11 @@ int main(int argc, char** argv) {
 
   std::atomic<bool> done{false};
   rt::RtThread thread;
-  try {
-    thread.start(cfg.loop.rt, [&] {
-      exec->run();
-      done.store(true, std::memory_order_release);
-    });
-  } catch (const rt::RtSetupError& e) {
-    std::fprintf(stderr, "rtms-slave: refusing to start (require_rt):\n%s\n", e.what());
+  if (!executive::start_rt_thread("rtms-slave", thread, cfg.loop.rt, [&] {
+        exec->run();
+        done.store(true, std::memory_order_release);
+      }))
     return executive::kExitRtRefused;
-  }
-  for (const auto& s : thread.report().steps)
-    if (s.status == rt::RtStepStatus::kFailed)
-      std::printf("rtms-slave: warning: %s: %s\n", rt::to_string(s.step), s.message.c_str());
 
   executive::main_thread_loop(*exec, done, cfg.status_interval_s, duration_s, quiet);
   thread.join();

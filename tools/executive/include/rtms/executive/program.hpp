@@ -9,7 +9,14 @@
 #include <string>
 #include <thread>
 
+#include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "rtms/config/programs.hpp"
 #include "rtms/rt/clock.hpp"
+#include "rtms/rt/rt_setup.hpp"
 
 namespace rtms::executive {
 
@@ -29,6 +36,42 @@ struct SignalFlags {
   std::atomic<int> last_signal{0};
 };
 SignalFlags& install_signal_handlers();
+
+/// The programs' config handling: with `check_path`, validate it, print the effective
+/// config and return with exit 0 or 2; otherwise load `config_path` (exit 2 and every
+/// error on stderr if it is invalid). An empty result means: exit now with `exit_code`.
+template <typename Config, typename Load>
+std::optional<Config> load_or_check(const char* prog, const std::string& config_path,
+                                    const std::string& check_path,
+                                    const std::vector<std::string>& overrides, Load load,
+                                    int& exit_code) {
+  const std::string& path = check_path.empty() ? config_path : check_path;
+  if (path.empty()) {
+    std::fprintf(stderr, "%s: give --config FILE (or --check-config FILE); see --help\n", prog);
+    exit_code = kExitUsage;
+    return std::nullopt;
+  }
+  try {
+    Config c = load(path, overrides);
+    if (check_path.empty()) return c;
+    std::fputs(config::effective_yaml(c).c_str(), stdout);
+    std::fprintf(stderr, "%s: %s is valid\n", prog, path.c_str());
+    exit_code = kExitOk;
+  } catch (const config::ConfigErrors& e) {
+    std::fprintf(stderr, "%s\n%s: %zu error(s) in %s%s\n", e.what(), prog, e.errors().size(),
+                 path.c_str(), check_path.empty() ? "; nothing started" : "");
+    exit_code = kExitUsage;
+  }
+  return std::nullopt;
+}
+
+/// The process-wide RT set-up, its failed steps printed as warnings; empty when
+/// require_rt refused (exit kExitRtRefused).
+std::unique_ptr<rt::RtProcess> rt_process_or_refuse(const char* prog, const rt::RtConfig& config);
+
+/// Starts the rt thread with the per-thread set-up; false when require_rt refused.
+bool start_rt_thread(const char* prog, rt::RtThread& thread, const rt::RtConfig& config,
+                     std::function<void()> body);
 
 /// Writes `json` as the final line `rtms-summary {json}` on stdout and flushes.
 void print_summary(const std::string& json);
