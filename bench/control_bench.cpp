@@ -4,6 +4,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "tail_timer.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -63,38 +65,19 @@ void BM_ControlStep(benchmark::State& state) {
 BENCHMARK(BM_ControlStep);
 
 void BM_ControlStepTail(benchmark::State& state) {
-  using clock = std::chrono::steady_clock;
+  using clock = rtms::bench::TailTimer::clock;
+  rtms::bench::TailTimer timer;
   ControlStep step(jacobian_config());
   const auto& in = inputs();
-  std::vector<double> ns;
-  ns.reserve(1u << 22);
-  // The cost of reading the clock twice, to subtract (its median over 10,000 pairs).
-  std::vector<double> overhead(10'000);
-  for (auto& o : overhead) {
-    const auto a = clock::now();
-    const auto b = clock::now();
-    o = std::chrono::duration<double, std::nano>(b - a).count();
-  }
-  std::nth_element(overhead.begin(), overhead.begin() + 5000, overhead.end());
-  const double clock_ns = overhead[5000];
   std::size_t i = 0;
   for (auto _ : state) {
     const auto a = clock::now();
     const auto& o = step.step(in[i++ & (kInputs - 1)]);
     benchmark::DoNotOptimize(o.Fd_n);
     const auto b = clock::now();
-    if (ns.size() < ns.capacity())
-      ns.push_back(std::chrono::duration<double, std::nano>(b - a).count() - clock_ns);
+    timer.record(a, b);
   }
-  std::sort(ns.begin(), ns.end());
-  auto pct = [&](double p) {
-    return ns[static_cast<std::size_t>(p * static_cast<double>(ns.size() - 1))];
-  };
-  state.counters["p50_ns"] = pct(0.50);
-  state.counters["p99_ns"] = pct(0.99);
-  state.counters["p999_ns"] = pct(0.999);
-  state.counters["max_ns"] = ns.back();
-  state.counters["clock_ns"] = clock_ns;
+  timer.report(state);
 }
 BENCHMARK(BM_ControlStepTail);
 

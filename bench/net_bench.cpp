@@ -4,7 +4,9 @@
 // plus the codec alone (no tag), the text codec, and the per-call tail.
 
 #include <benchmark/benchmark.h>
+
 #include <sodium.h>
+#include "tail_timer.hpp"
 
 #include <algorithm>
 #include <array>
@@ -125,21 +127,12 @@ BENCHMARK(BM_TextEncodeDecode);
 
 // Every call timed (the clock pair's own cost subtracted): p50, p99, p99.9, max.
 void BM_EncodeAuthDecodeTail(benchmark::State& state) {
-  using clock = std::chrono::steady_clock;
+  using clock = rtms::bench::TailTimer::clock;
+  rtms::bench::TailTimer timer;
   const Authenticator auth(bench_key());
   std::array<std::uint8_t, kMaxPacketBytes> buf{};
   PacketMeta meta;
   MasterSample out;
-  std::vector<double> ns;
-  ns.reserve(1u << 22);
-  std::vector<double> overhead(10'000);
-  for (auto& o : overhead) {
-    const auto a = clock::now();
-    const auto b = clock::now();
-    o = std::chrono::duration<double, std::nano>(b - a).count();
-  }
-  std::nth_element(overhead.begin(), overhead.begin() + 5000, overhead.end());
-  const double clock_ns = overhead[5000];
   std::uint64_t i = 0;
   for (auto _ : state) {
     ++i;
@@ -149,19 +142,9 @@ void BM_EncodeAuthDecodeTail(benchmark::State& state) {
     const RejectReason r = decode({buf.data(), n}, &auth, meta, out);
     benchmark::DoNotOptimize(r);
     const auto b = clock::now();
-    if (ns.size() < ns.capacity()) {
-      ns.push_back(std::chrono::duration<double, std::nano>(b - a).count() - clock_ns);
-    }
+    timer.record(a, b);
   }
-  std::sort(ns.begin(), ns.end());
-  auto pct = [&](double p) {
-    return ns[static_cast<std::size_t>(p * static_cast<double>(ns.size() - 1))];
-  };
-  state.counters["p50_ns"] = pct(0.50);
-  state.counters["p99_ns"] = pct(0.99);
-  state.counters["p999_ns"] = pct(0.999);
-  state.counters["max_ns"] = ns.back();
-  state.counters["clock_ns"] = clock_ns;
+  timer.report(state);
 }
 BENCHMARK(BM_EncodeAuthDecodeTail);
 
