@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "json.hpp"
 #include "rtms/control/limits.hpp"
@@ -158,7 +159,13 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   void after_cycle(const rt::CycleTiming& t) noexcept override {
     rec_.wake_us = 1e-3 * static_cast<double>(t.info.wake_latency_ns);
     rec_.compute_us = 1e-3 * static_cast<double>(t.compute_ns);
-    if (e_.telemetry_) (void)e_.telemetry_->offer(rec_);
+    if (!e_.telemetry_) return;
+    // Replay runs in virtual time, as fast as it can: there it waits for the writer
+    // rather than drop a row, so its output is complete and deterministic. (The rt loop
+    // never waits: a full ring drops and counts.)
+    if (e_.options_.track != nullptr)
+      while (e_.telemetry_->pending() + 1 >= e_.telemetry_->capacity()) std::this_thread::yield();
+    (void)e_.telemetry_->offer(rec_);
   }
 
  private:

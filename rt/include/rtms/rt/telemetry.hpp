@@ -86,6 +86,10 @@ class Telemetry {
     return ring_->try_push(record);
   }
 
+  /// Records in the ring, not yet written (a hint while the writer runs). Any thread.
+  [[nodiscard]] std::size_t pending() const noexcept { return ring_->size_approx(); }
+  [[nodiscard]] static constexpr std::size_t capacity() noexcept { return Capacity; }
+
   /// Opens `path` for writing (truncating), writes the header and starts the writer.
   /// Throws std::runtime_error naming the file when it cannot be opened.
   void start(const std::string& path) {
