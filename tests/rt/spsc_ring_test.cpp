@@ -70,19 +70,47 @@ TEST(SpscRing, WrapsAroundManyTimesInOrder) {
   EXPECT_GT(next_out, 1000u);
 }
 
-TEST(SpscRing, IndicesAndCachesSitOnTheirOwnCacheLines) {
+TEST(SpscRing, EachSideAndEachSlotOwnsItsCacheLines) {
   SpscRing<Item, 8> ring;
+  const auto at_line_start = [](const void* p) {
+    return reinterpret_cast<std::uintptr_t>(p) % kCacheLineBytes == 0;
+  };
   const auto line = [](const void* p) {
     return reinterpret_cast<std::uintptr_t>(p) / kCacheLineBytes;
   };
-  const std::uintptr_t lines[] = {line(ring.head_address()), line(ring.tail_address()),
-                                  line(ring.producer_cache_address()),
-                                  line(ring.consumer_cache_address()), line(ring.slots_address())};
-  for (std::size_t i = 0; i < 5; ++i) {
-    for (std::size_t j = i + 1; j < 5; ++j) EXPECT_NE(lines[i], lines[j]) << i << " vs " << j;
+  EXPECT_TRUE(at_line_start(ring.head_address()));
+  EXPECT_TRUE(at_line_start(ring.tail_address()));
+  EXPECT_NE(line(ring.head_address()), line(ring.tail_address()));
+  EXPECT_EQ((SpscRing<Item, 8>::kSlotBytes % kCacheLineBytes), 0u);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_TRUE(at_line_start(ring.slot_address(i))) << i;
+    EXPECT_NE(line(ring.slot_address(i)), line(ring.head_address())) << i;
+    EXPECT_NE(line(ring.slot_address(i)), line(ring.tail_address())) << i;
   }
-  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(ring.head_address()) % kCacheLineBytes, 0u);
-  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(ring.tail_address()) % kCacheLineBytes, 0u);
+  // An item bigger than a line takes whole lines.
+  struct Big {
+    double v[10];
+  };
+  EXPECT_EQ((SpscRing<Big, 4>::kSlotBytes), 2 * kCacheLineBytes);
+}
+
+TEST(SpscRing, AStaleStampFromAnEarlierLapIsNotAnItem) {
+  // Capacity 2: after each lap every slot still holds the previous lap's stamp. A pop
+  // on the empty ring must not take that for a new item.
+  SpscRing<Item, 2> ring;
+  Item out{};
+  for (std::uint64_t lap = 0; lap < 100; ++lap) {
+    ASSERT_TRUE(ring.try_push({2 * lap, 0.0}));
+    ASSERT_TRUE(ring.try_push({2 * lap + 1, 0.0}));
+    ASSERT_FALSE(ring.try_push({999, 0.0}));
+    ASSERT_TRUE(ring.try_pop(out));
+    EXPECT_EQ(out.seq, 2 * lap);
+    ASSERT_TRUE(ring.try_pop(out));
+    EXPECT_EQ(out.seq, 2 * lap + 1);
+    ASSERT_FALSE(ring.try_pop(out)) << "lap " << lap;
+    EXPECT_EQ(ring.size_approx(), 0u);
+  }
+  EXPECT_EQ(ring.drops(), 100u);
 }
 
 TEST(Mailbox, EmptyUntilPublished) {
