@@ -5,6 +5,8 @@
 #include <cstring>
 #include <system_error>
 
+#include "value_checks.hpp"
+
 namespace rtms::net {
 
 namespace {
@@ -47,21 +49,8 @@ RejectReason parse_numbers(const char* begin, const char* end, char sep,
   return p == end ? RejectReason::kNone : RejectReason::kSyntax;
 }
 
-template <std::size_t N>
-bool all_finite(const std::array<double, N>& v) noexcept {
-  for (double x : v) {
-    if (!std::isfinite(x)) return false;
-  }
-  return true;
-}
-
-template <std::size_t N>
-bool all_within(const std::array<double, N>& v, double max_abs) noexcept {
-  for (double x : v) {
-    if (!(std::fabs(x) <= max_abs)) return false;
-  }
-  return true;
-}
+using checks::all_finite;
+using checks::all_within;
 
 template <std::size_t N>
 std::size_t write_numbers(const std::array<double, N>& v, double scale, char sep,

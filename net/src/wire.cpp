@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "little_endian.hpp"
+#include "value_checks.hpp"
 
 namespace rtms::net {
 
@@ -80,21 +81,8 @@ bool all_zero(const std::uint8_t* p, std::size_t n) noexcept {
   return acc == 0;
 }
 
-template <std::size_t N>
-bool all_finite(const std::array<double, N>& v) noexcept {
-  for (double x : v) {
-    if (!std::isfinite(x)) return false;
-  }
-  return true;
-}
-
-template <std::size_t N>
-bool all_within(const std::array<double, N>& v, double max_abs) noexcept {
-  for (double x : v) {
-    if (!(std::fabs(x) <= max_abs)) return false;
-  }
-  return true;
-}
+using checks::all_finite;
+using checks::all_within;
 
 /// The checks shared by both message types, up to and including the tag. On kNone,
 /// meta is filled and *flags holds the header's flags.
