@@ -30,6 +30,9 @@ class DriverContext {
  public:
   double period_s = 0.001;
   std::string config_dir = ".";  ///< relative file parameters resolve against this
+  /// The CAN drivers record every frame of their interfaces for the executive to write
+  /// as a candump log (`--record-can`; can/monitor.hpp). Set before opening them.
+  bool record_can = false;
 
   /// The shared resource `key`, made by `make` on first use.
   template <typename T>
@@ -37,6 +40,13 @@ class DriverContext {
                             const std::function<std::shared_ptr<T>()>& make) {
     auto it = shared_.find(key);
     if (it == shared_.end()) it = shared_.emplace(key, std::any(make())).first;
+    return std::any_cast<std::shared_ptr<T>>(it->second);
+  }
+  /// The shared resource `key` if some driver made it, else null.
+  template <typename T>
+  std::shared_ptr<T> find(const std::string& key) const {
+    const auto it = shared_.find(key);
+    if (it == shared_.end()) return nullptr;
     return std::any_cast<std::shared_ptr<T>>(it->second);
   }
   /// Drivers that need time (CANopen timeouts, replayed logs) take it from this clock,
