@@ -549,6 +549,7 @@ DriversCheck check(const LoopSettings& loop, const std::string& file, const std:
                     std::to_string(std::lround(l.bus.max_bus_load * 100)) + " %; what would fit:";
     for (const auto& a : drivers::can::advice(l)) m += "\n  - " + a;
     out.errors.push_back(m);
+    out.budget_errors.push_back(m);
   }
   return out;
 }

@@ -99,6 +99,9 @@ struct DriversCheck {
   std::vector<drivers::can::BusLoad> can;
   /// Bad driver parameters, and each bus over its max_bus_load with what would fit.
   std::vector<std::string> errors;
+  /// The budget's share of `errors` (each bus over its max_bus_load): what an explicit
+  /// override (rtms-slave --ignore-bus-budget) lets through as warnings.
+  std::vector<std::string> budget_errors;
   /// drivers::can::load_line() of every interface.
   [[nodiscard]] std::vector<std::string> load_lines() const;
 };
