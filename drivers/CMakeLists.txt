@@ -28,8 +28,8 @@ else()
   message(STATUS "OpenHaptics not found: the openhaptics driver is built for its tests only")
 endif()
 
-# CAN transports (SocketCAN, in-process bus, candump logs) and the CANopen master with
-# the CiA 402 servo and CiA 406 encoder drivers.
+# CAN transports (SocketCAN, in-process bus, candump logs), the CANopen master with the
+# CiA 402 servo and CiA 406 encoder drivers, and the virtual rig's simulated devices.
 target_sources(rtms_drivers PRIVATE
   src/can/frame.cpp
   src/can/bit_timing.cpp
@@ -46,4 +46,7 @@ target_sources(rtms_drivers PRIVATE
   src/can/cia402.cpp
   src/can/cia406.cpp
   src/can/bus_budget.cpp
+  src/can/sim_node.cpp
+  src/can/sim_cia402.cpp
+  src/can/sim_cia406.cpp
   src/can/factories.cpp)

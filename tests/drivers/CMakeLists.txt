@@ -8,9 +8,6 @@ rtms_add_test(drivers_tests
     socketcan_test.cpp
     canopen_test.cpp
     can_replay_test.cpp
-    fake_canopen_node.cpp
-    fake_cia402_drive.cpp
-    fake_cia406_encoder.cpp
     cia402_servo_test.cpp
     cia406_encoder_test.cpp
     can_registry_test.cpp

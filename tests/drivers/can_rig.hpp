@@ -1,6 +1,6 @@
 #pragma once
-// A whole CAN rig in one process, on a virtual clock: six fake CiA 402 drives, six fake
-// CiA 406 encoders (reading their drive's motor angle through the gear), the in-process
+// A whole CAN rig in one process, on a virtual clock: six simulated CiA 402 drives, six
+// simulated CiA 406 encoders (reading their drive's motor angle through the gear), the in-process
 // bus, and the two real drivers on one shared CANopen bus — cycled the way the rt
 // thread cycles them:
 //
@@ -18,14 +18,14 @@
 #include <ostream>
 #include <string>
 
-#include "fake_cia402_drive.hpp"
-#include "fake_cia406_encoder.hpp"
 #include "rtms/drivers/can/bus.hpp"
 #include "rtms/drivers/can/candump.hpp"
 #include "rtms/drivers/can/cia402.hpp"
 #include "rtms/drivers/can/cia406.hpp"
 #include "rtms/drivers/can/inproc_bus.hpp"
 #include "rtms/drivers/can/replay.hpp"
+#include "rtms/drivers/can/sim_cia402.hpp"
+#include "rtms/drivers/can/sim_cia406.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 #include "rtms/rt/clock.hpp"
 
@@ -35,6 +35,25 @@ namespace rtms::drivers::testing {
 /// candump log at 6 decimals holds every stamp exactly.
 inline constexpr std::int64_t kRigStartNs = 1'436'509'052'249'713'000;
 inline constexpr std::int64_t kRigPeriodNs = rt::kNsPerMs;
+
+using canopen::SimCia402Drive;
+using canopen::SimCia406Encoder;
+
+/// Forwards to a transport owned elsewhere (a CanopenBus owns its transport; the tests
+/// keep the endpoint).
+class BorrowedTransport final : public can::Transport {
+ public:
+  explicit BorrowedTransport(can::Transport& t) : t_(t) {}
+  can::SendResult send(const can::CanFrame& f) noexcept override { return t_.send(f); }
+  bool receive(can::TimedFrame& out) noexcept override { return t_.receive(out); }
+  void set_filters(std::span<const can::CanFilter> f) override { t_.set_filters(f); }
+  [[nodiscard]] can::TransportCounters counters() const noexcept override { return t_.counters(); }
+  [[nodiscard]] bool fd_capable() const noexcept override { return t_.fd_capable(); }
+  [[nodiscard]] std::string_view name() const noexcept override { return t_.name(); }
+
+ private:
+  can::Transport& t_;
+};
 
 inline canopen::Cia402Config rig_servo_config() {
   canopen::Cia402Config c;
@@ -75,18 +94,18 @@ class CanRig {
         master_ep_(bus_.add_endpoint("can0")),
         recorder_(master_ep_, clock_) {
     for (std::size_t i = 0; i < canopen::kAxes; ++i) {
-      FakeCia402Drive::Plant plant;
+      SimCia402Drive::Plant plant;
       plant.rated_torque_nm = o.servo_config.scale[i].rated_torque_nm;
       plant.counts_per_rev = o.servo_config.scale[i].counts_per_rev;
       auto& ep = bus_.add_endpoint("drive" + std::to_string(i + 1));
-      drives_[i] = std::make_unique<FakeCia402Drive>(ep, clock_, o.servo_config.node_ids[i], plant);
+      drives_[i] = std::make_unique<SimCia402Drive>(ep, clock_, o.servo_config.node_ids[i], plant);
       auto& eep = bus_.add_endpoint("encoder" + std::to_string(i + 1));
       const canopen::EncoderScale es = o.encoder_config.scale[i];
       const double gear = o.servo_config.scale[i].gear_ratio;
       const double dir = o.servo_config.scale[i].direction;
-      FakeCia402Drive* d = drives_[i].get();
+      SimCia402Drive* d = drives_[i].get();
       // The encoder sits on the joint: joint angle = direction · motor angle / gear.
-      encoders_[i] = std::make_unique<FakeCia406Encoder>(
+      encoders_[i] = std::make_unique<SimCia406Encoder>(
           eep, clock_, o.encoder_config.node_ids[i],
           [d, es, gear, dir] { return es.raw(dir * d->motor_angle_rad() / gear); });
     }
@@ -169,8 +188,8 @@ class CanRig {
   std::shared_ptr<canopen::CanopenBus> canopen_ptr() { return canopen_; }
   canopen::Cia402Servo& servo() { return *servo_; }
   canopen::Cia406Encoder& encoder() { return *encoder_; }
-  FakeCia402Drive& drive(std::size_t i) { return *drives_[i]; }
-  FakeCia406Encoder& encoder_device(std::size_t i) { return *encoders_[i]; }
+  SimCia402Drive& drive(std::size_t i) { return *drives_[i]; }
+  SimCia406Encoder& encoder_device(std::size_t i) { return *encoders_[i]; }
   [[nodiscard]] IoStatus command_status() const { return command_status_; }
   [[nodiscard]] IoStatus read_status() const { return read_status_; }
   [[nodiscard]] const JointReading& reading() const { return reading_; }
@@ -189,8 +208,8 @@ class CanRig {
   can::InProcessBus bus_;
   can::InProcessEndpoint& master_ep_;
   can::RecordingTransport recorder_;
-  std::array<std::unique_ptr<FakeCia402Drive>, canopen::kAxes> drives_;
-  std::array<std::unique_ptr<FakeCia406Encoder>, canopen::kEncoders> encoders_;
+  std::array<std::unique_ptr<SimCia402Drive>, canopen::kAxes> drives_;
+  std::array<std::unique_ptr<SimCia406Encoder>, canopen::kEncoders> encoders_;
   std::shared_ptr<canopen::CanopenBus> canopen_;
   std::unique_ptr<canopen::Cia406Encoder> encoder_;
   std::unique_ptr<canopen::Cia402Servo> servo_;

@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "fake_canopen_node.hpp"
+#include "can_rig.hpp"
 #include "rtms/drivers/can/bus.hpp"
 #include "rtms/drivers/can/inproc_bus.hpp"
 #include "rtms/drivers/can/pdo.hpp"
@@ -288,10 +288,10 @@ TEST_F(CanopenBusTest, OnePollTakesAtMostItsBudget) {
 }
 
 // A bare node with one application object to check.
-class TestNode final : public testing::FakeCanopenNode {
+class TestNode final : public SimCanopenNode {
  public:
   TestNode(can::Transport& ep, const rt::Clock& clock, std::uint8_t node)
-      : FakeCanopenNode(ep, clock, node) {
+      : SimCanopenNode(ep, clock, node) {
     define(0x6001, 0, 262144, 4);
   }
 

@@ -43,7 +43,7 @@ TEST(Cia402Startup, ConfiguresPdoMappingModeHeartbeatsAndDeadlines) {
   CanRig rig;
   ASSERT_TRUE(rig.start_up());
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
-    const FakeCia402Drive& d = rig.drive(i);
+    const canopen::SimCia402Drive& d = rig.drive(i);
     const std::uint32_t n = d.node();
     SCOPED_TRACE("axis " + std::to_string(i + 1));
     EXPECT_EQ(d.resets_received(), 1) << "reset communication first";

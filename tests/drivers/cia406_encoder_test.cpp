@@ -41,7 +41,7 @@ TEST(Cia406Encoder, StartupMapsPositionAlarmsAndWarningsOnEverySync) {
   CanRig rig(encoders_only());
   ASSERT_TRUE(rig.start_up());
   for (std::size_t i = 0; i < canopen::kEncoders; ++i) {
-    const FakeCia406Encoder& e = rig.encoder_device(i);
+    const canopen::SimCia406Encoder& e = rig.encoder_device(i);
     EXPECT_EQ(e.nmt_state(), canopen::NmtState::kOperational);
     EXPECT_EQ(e.get(0x1A00, 0), 3U);
     EXPECT_EQ(e.get(0x1A00, 1), 0x60040020U);

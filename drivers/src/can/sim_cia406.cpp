@@ -1,12 +1,12 @@
-#include "fake_cia406_encoder.hpp"
+#include "rtms/drivers/can/sim_cia406.hpp"
 
-namespace rtms::drivers::testing {
+namespace rtms::drivers::canopen {
 
 using namespace canopen;
 
-FakeCia406Encoder::FakeCia406Encoder(can::Transport& endpoint, const rt::Clock& clock,
-                                     std::uint8_t node, std::function<std::uint32_t()> source)
-    : FakeCanopenNode(endpoint, clock, node), source_(std::move(source)) {
+SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& clock,
+                                   std::uint8_t node, std::function<std::uint32_t()> source)
+    : SimCanopenNode(endpoint, clock, node), source_(std::move(source)) {
   define(0x1000, 0, 0x0002'0196, 4, false);  // CiA 406 encoder
   define(od406::kMeasuringUnitsPerRevolution, 0, 262144, 4);
   define(od406::kPositionValue, 0, 0, 4, false);
@@ -16,13 +16,13 @@ FakeCia406Encoder::FakeCia406Encoder(can::Transport& endpoint, const rt::Clock& 
   define(0x1A00, 1, 0x6004'0020, 4);
 }
 
-void FakeCia406Encoder::set_alarms(std::uint16_t bits, bool emcy) {
+void SimCia406Encoder::set_alarms(std::uint16_t bits, bool emcy) {
   set(od406::kAlarms, 0, bits);
   if (emcy) send_emcy(bits != 0 ? 0x5000 : emcy::kNoError, bits != 0 ? 0x01 : 0x00);
 }
 
-void FakeCia406Encoder::on_sync(std::int64_t) {
+void SimCia406Encoder::on_sync(std::int64_t) {
   if (source_) set(od406::kPositionValue, 0, source_());
 }
 
-}  // namespace rtms::drivers::testing
+}  // namespace rtms::drivers::canopen

@@ -1,18 +1,38 @@
 #pragma once
-// Test-only CiA 402 drive on the in-process bus: the drive state machine on the
-// controlwords CiA 402 Table 28 defines, cyclic synchronous torque (mode 10) into a
-// one-mass plant, and fault injection (faults with and without EMCY, a drive that stays
-// in fault or clears itself, a refused mode, an ignored controlword).
+// A simulated CiA 402 drive (sim_node.hpp): the drive state machine on the controlwords
+// CiA 402 Table 28 defines, cyclic synchronous torque (mode 10) into a load — a one-mass
+// plant of its own (the tests), or a DriveLoad (the virtual rig: one joint of the MuJoCo
+// arm) — and fault injection (faults with and without EMCY, a drive that stays in fault
+// or clears itself, a refused mode, an ignored controlword).
+//
+// What a real drive does that this one does not: the current loop and its bandwidth
+// (the torque it is told is the torque it makes, up to 0x6072), the quick-stop and
+// fault-reaction ramps (both are immediate), following-error and motor-temperature
+// monitoring, STO wiring, the other modes of operation, and the position it reports is
+// the load's exact angle quantised to counts (no encoder noise, no interpolation delay).
 
 #include <vector>
 
-#include "fake_canopen_node.hpp"
 #include "rtms/drivers/can/cia402.hpp"
+#include "rtms/drivers/can/sim_node.hpp"
 
-namespace rtms::drivers::testing {
+namespace rtms::drivers::canopen {
 
-/// A CiA 402 drive in cyclic synchronous torque mode with a one-mass plant behind it.
-class FakeCia402Drive final : public FakeCanopenNode {
+/// What a drive's power stage moves when it is not the drive's own one-mass plant.
+class DriveLoad {
+ public:
+  /// At each SYNC: the motor torque (N·m) from now until the next SYNC, and whether the
+  /// power stage is on (operation enabled; off: the holding brake holds). rt-safe.
+  virtual void command(double motor_torque_nm, bool powered) noexcept = 0;
+  /// The motor angle now (rad, motor side). rt-safe.
+  [[nodiscard]] virtual double motor_angle_rad() const noexcept = 0;
+
+ protected:
+  ~DriveLoad() = default;
+};
+
+/// A CiA 402 drive in cyclic synchronous torque mode.
+class SimCia402Drive final : public SimCanopenNode {
  public:
   struct Plant {
     double inertia_kgm2 = 2e-4;  ///< motor side
@@ -20,11 +40,16 @@ class FakeCia402Drive final : public FakeCanopenNode {
     double rated_torque_nm = 0.64;
     double counts_per_rev = 131072.0;
   };
-  FakeCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
+  SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
 
   [[nodiscard]] canopen::DriveState drive_state() const noexcept { return state_; }
   [[nodiscard]] std::int16_t applied_permille() const noexcept { return applied_permille_; }
-  [[nodiscard]] double motor_angle_rad() const noexcept { return theta_rad_; }
+  /// Drives `load` instead of the one-mass plant (set-up; the load outlives the drive).
+  void attach_load(DriveLoad* load) noexcept { load_ = load; }
+  [[nodiscard]] double motor_angle_rad() const noexcept {
+    return load_ != nullptr ? load_->motor_angle_rad() : theta_rad_;
+  }
+  /// Puts the one-mass plant at `theta` (no effect on an attached load).
   void set_motor_angle_rad(double theta) noexcept { theta_rad_ = theta; }
   [[nodiscard]] std::uint16_t controlword() const;
   /// Every controlword the drive acted on, in order, without repeats.
@@ -54,12 +79,14 @@ class FakeCia402Drive final : public FakeCanopenNode {
   void on_master_lost() override;
   void on_rpdo_deadline() override;
   void on_step(std::int64_t now_ns) override;
+  [[nodiscard]] std::int64_t wake_hint_ns() const noexcept override;
 
  private:
   void run_state_machine(std::uint16_t cw);
   void publish();
 
   Plant plant_;
+  DriveLoad* load_ = nullptr;
   canopen::DriveState state_ = canopen::DriveState::kSwitchOnDisabled;
   std::uint16_t prev_cw_ = 0;
   std::vector<std::uint16_t> cw_history_;
@@ -76,4 +103,4 @@ class FakeCia402Drive final : public FakeCanopenNode {
   std::int64_t last_sync_ns_ = -1;
 };
 
-}  // namespace rtms::drivers::testing
+}  // namespace rtms::drivers::canopen

@@ -1,12 +1,24 @@
 #pragma once
-// Test-only CANopen device on the in-process bus: NMT, an expedited SDO server, the
-// heartbeat producer and consumer, RPDO deadline monitoring, and PDOs laid out from its
-// own object dictionary. The CiA 402 drive and CiA 406 encoder fakes build on it; they
-// play the rig's side of the bus, the way libfranka's mock server plays the robot's.
+// A simulated CANopen device (CiA 301) on a Transport, usually an endpoint of the
+// in-process bus: NMT, an expedited SDO server, the heartbeat producer and consumer,
+// RPDO deadline monitoring, and PDOs laid out from its own object dictionary. The CiA 402
+// drive and the CiA 406 encoder (sim_cia402.hpp, sim_cia406.hpp) build on it; they play
+// the rig's side of the bus in the tests (as libfranka's mock server plays the robot's)
+// and in the virtual rig (virtual_rig.hpp), where the executive runs against them.
 //
 // It is strict where the standard is: mapping changes only while a PDO is invalid and
 // its count is 0, COB-IDs change only while invalid, PDOs only in operational. A driver
 // that takes a shortcut fails against it.
+//
+// What a real device does that this one does not, so a run against it proves nothing
+// about these: segmented and block SDO (expedited only: 4 bytes at most), more than one
+// RPDO and one TPDO, event-driven and RTR-triggered TPDOs, the inhibit and event timers,
+// the SYNC window (0x1007), LSS, node guarding, the error history (0x1003), boot times
+// and boot-up retries (it answers a reset at once), and storing parameters (0x1010).
+//
+// Threading and memory: one thread steps the node (the bus's). The dictionary is built
+// at construction (define); after that step() and the injections allocate nothing: the
+// records of what the master did are bounded (kMaxRecords) and stop when full.
 
 #include <cstdint>
 #include <map>
@@ -18,19 +30,24 @@
 #include "rtms/drivers/can/transport.hpp"
 #include "rtms/rt/clock.hpp"
 
-namespace rtms::drivers::testing {
+namespace rtms::drivers::canopen {
 
 using can::CanFrame;
-using canopen::NmtState;
 
-class FakeCanopenNode {
+class SimCanopenNode {
  public:
-  FakeCanopenNode(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node);
-  virtual ~FakeCanopenNode() = default;
+  /// Most SDO writes (and, in the drive, controlwords) a node records for inspection.
+  static constexpr std::size_t kMaxRecords = 512;
+  SimCanopenNode(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node);
+  virtual ~SimCanopenNode() = default;
 
-  /// Takes everything the bus delivered and reacts; produces heartbeats. Call once per
-  /// cycle (or more often), after the master's cycle call.
+  /// Takes everything the bus delivered and reacts; produces heartbeats and runs the
+  /// monitors. Call once per cycle (or more often), after the master's cycle call; the
+  /// virtual rig calls it after every frame. Allocation-free.
   void step();
+  /// When the node next needs a step() even if no frame comes (its heartbeat, or the
+  /// monitors' next check); INT64_MAX if never.
+  [[nodiscard]] std::int64_t next_wake_ns() const noexcept;
 
   // The object dictionary: (index, sub) → value of `size` bytes.
   void define(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
@@ -57,8 +74,9 @@ class FakeCanopenNode {
   void drop_tpdos(int count) noexcept { drop_tpdos_ = count; }
 
   // What the master did, for the tests to check.
+  /// The first kMaxRecords SDO writes: (index << 8 | sub, value).
   [[nodiscard]] const std::vector<std::pair<std::uint32_t, std::uint32_t>>& sdo_writes() const {
-    return sdo_writes_;  // (index << 8 | sub, value)
+    return sdo_writes_;
   }
   [[nodiscard]] int resets_received() const noexcept { return resets_; }
   [[nodiscard]] std::uint64_t syncs_seen() const noexcept { return syncs_; }
@@ -79,6 +97,9 @@ class FakeCanopenNode {
   virtual void on_master_lost();
   /// No RPDO within the deadline of 0x1400:05.
   virtual void on_rpdo_deadline();
+  /// When the device itself next needs a step (e.g. a fault reaction that ends on its
+  /// own time); INT64_MAX if never.
+  [[nodiscard]] virtual std::int64_t wake_hint_ns() const noexcept;
 
   void send(const CanFrame& f);
   void send_emcy(std::uint16_t code, std::uint8_t error_register);
@@ -125,20 +146,4 @@ class FakeCanopenNode {
   std::vector<std::pair<std::uint32_t, std::uint32_t>> sdo_writes_;
 };
 
-/// Forwards to a transport owned elsewhere (a CanopenBus owns its transport; the tests
-/// keep the endpoint).
-class BorrowedTransport final : public can::Transport {
- public:
-  explicit BorrowedTransport(can::Transport& t) : t_(t) {}
-  can::SendResult send(const can::CanFrame& f) noexcept override { return t_.send(f); }
-  bool receive(can::TimedFrame& out) noexcept override { return t_.receive(out); }
-  void set_filters(std::span<const can::CanFilter> f) override { t_.set_filters(f); }
-  [[nodiscard]] can::TransportCounters counters() const noexcept override { return t_.counters(); }
-  [[nodiscard]] bool fd_capable() const noexcept override { return t_.fd_capable(); }
-  [[nodiscard]] std::string_view name() const noexcept override { return t_.name(); }
-
- private:
-  can::Transport& t_;
-};
-
-}  // namespace rtms::drivers::testing
+}  // namespace rtms::drivers::canopen

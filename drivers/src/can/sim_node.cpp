@@ -1,18 +1,19 @@
-#include "fake_canopen_node.hpp"
+#include "rtms/drivers/can/sim_node.hpp"
 
 #include <algorithm>
+#include <limits>
 
 #include "rtms/drivers/can/pdo.hpp"
 #include "rtms/drivers/can/sdo.hpp"
 
-namespace rtms::drivers::testing {
+namespace rtms::drivers::canopen {
 
 using namespace canopen;
 namespace sdo = canopen::sdo;
 
-FakeCanopenNode::FakeCanopenNode(can::Transport& endpoint, const rt::Clock& clock,
-                                 std::uint8_t node)
+SimCanopenNode::SimCanopenNode(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node)
     : ep_(endpoint), clock_(clock), node_(node) {
+  sdo_writes_.reserve(kMaxRecords);
   define(0x1001, 0, 0, 1, false);
   define(0x1006, 0, 0, 4);
   define(0x1016, 0, 1, 1, false);
@@ -29,27 +30,30 @@ FakeCanopenNode::FakeCanopenNode(can::Transport& endpoint, const rt::Clock& cloc
   }
 }
 
-void FakeCanopenNode::define(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
-                             std::uint8_t size, bool writable) {
+void SimCanopenNode::define(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                            std::uint8_t size, bool writable) {
   od_[{index, sub}] = Entry{value, size, writable, value};
 }
 
-std::uint32_t FakeCanopenNode::get(std::uint16_t index, std::uint8_t sub) const {
+std::uint32_t SimCanopenNode::get(std::uint16_t index, std::uint8_t sub) const {
   const auto it = od_.find({index, sub});
   return it == od_.end() ? 0 : it->second.value;
 }
 
-void FakeCanopenNode::set(std::uint16_t index, std::uint8_t sub, std::uint32_t value) {
-  auto& e = od_[{index, sub}];
+void SimCanopenNode::set(std::uint16_t index, std::uint8_t sub, std::uint32_t value) {
+  // Only defined entries (define() is set-up; a lookup never inserts, so never allocates).
+  const auto it = od_.find({index, sub});
+  if (it == od_.end()) return;
+  Entry& e = it->second;
   const std::uint32_t mask = e.size >= 4 ? 0xFFFF'FFFFU : ((1U << (8U * e.size)) - 1U);
   e.value = value & mask;
 }
 
-void FakeCanopenNode::send(const CanFrame& f) {
+void SimCanopenNode::send(const CanFrame& f) {
   if (!silent_) ep_.send(f);
 }
 
-void FakeCanopenNode::send_emcy(std::uint16_t code, std::uint8_t error_register) {
+void SimCanopenNode::send_emcy(std::uint16_t code, std::uint8_t error_register) {
   set(0x1001, 0, error_register);
   Emcy e;
   e.error_code = code;
@@ -58,7 +62,7 @@ void FakeCanopenNode::send_emcy(std::uint16_t code, std::uint8_t error_register)
   send(emcy_frame(node_, e));
 }
 
-void FakeCanopenNode::enter(NmtState s) {
+void SimCanopenNode::enter(NmtState s) {
   state_ = s;
   // Heartbeat at once on a state change (as CANopenNode does), then periodically.
   const std::uint32_t hb_ms = get(0x1017, 0);
@@ -68,7 +72,7 @@ void FakeCanopenNode::enter(NmtState s) {
   }
 }
 
-void FakeCanopenNode::reset_communication() {
+void SimCanopenNode::reset_communication() {
   for (auto& [key, e] : od_)
     if (key.first >= 0x1000 && key.first < 0x2000) e.value = e.initial;
   pending_rpdo_.reset();
@@ -82,20 +86,20 @@ void FakeCanopenNode::reset_communication() {
   next_heartbeat_ns_ = clock_.now_ns();
 }
 
-void FakeCanopenNode::reboot() {
+void SimCanopenNode::reboot() {
   for (auto& [key, e] : od_) e.value = e.initial;
   reset_communication();
 }
 
-void FakeCanopenNode::force_nmt_state(NmtState state) { enter(state); }
+void SimCanopenNode::force_nmt_state(NmtState state) { enter(state); }
 
-void FakeCanopenNode::on_written(std::uint16_t, std::uint8_t, std::uint32_t) {}
-void FakeCanopenNode::on_read(std::uint16_t, std::uint8_t) {}
-void FakeCanopenNode::on_step(std::int64_t) {}
-void FakeCanopenNode::on_master_lost() { send_emcy(emcy::kHeartbeat, 0x11); }
-void FakeCanopenNode::on_rpdo_deadline() { send_emcy(emcy::kRpdoTimeout, 0x11); }
+void SimCanopenNode::on_written(std::uint16_t, std::uint8_t, std::uint32_t) {}
+void SimCanopenNode::on_read(std::uint16_t, std::uint8_t) {}
+void SimCanopenNode::on_step(std::int64_t) {}
+void SimCanopenNode::on_master_lost() { send_emcy(emcy::kHeartbeat, 0x11); }
+void SimCanopenNode::on_rpdo_deadline() { send_emcy(emcy::kRpdoTimeout, 0x11); }
 
-void FakeCanopenNode::step() {
+void SimCanopenNode::step() {
   can::TimedFrame f;
   while (ep_.receive(f))
     if (!silent_) handle(f);
@@ -122,7 +126,27 @@ void FakeCanopenNode::step() {
   on_step(now);
 }
 
-void FakeCanopenNode::handle(const can::TimedFrame& tf) {
+std::int64_t SimCanopenNode::next_wake_ns() const noexcept {
+  std::int64_t wake = wake_hint_ns();
+  if (silent_) return wake;
+  const std::uint32_t hb_ms = get(0x1017, 0);
+  if (hb_ms > 0 && !heartbeat_muted_) wake = std::min(wake, next_heartbeat_ns_);
+  const std::uint32_t consumer = get(0x1016, 1);
+  const std::int64_t consumer_ns = static_cast<std::int64_t>(consumer & 0xFFFF) * rt::kNsPerMs;
+  if (consumer_ns > 0 && last_master_hb_ns_ >= 0 && !master_lost_)
+    wake = std::min(wake, last_master_hb_ns_ + consumer_ns + 1);
+  const std::int64_t deadline_ns = static_cast<std::int64_t>(get(0x1400, 5)) * rt::kNsPerMs;
+  if (state_ == NmtState::kOperational && deadline_ns > 0 && last_rpdo_ns_ >= 0 &&
+      !rpdo_deadline_hit_)
+    wake = std::min(wake, last_rpdo_ns_ + deadline_ns + 1);
+  return wake;
+}
+
+std::int64_t SimCanopenNode::wake_hint_ns() const noexcept {
+  return std::numeric_limits<std::int64_t>::max();
+}
+
+void SimCanopenNode::handle(const can::TimedFrame& tf) {
   const CanFrame& f = tf.frame;
   if (f.error() || f.extended() || f.rtr()) return;
   if (f.id == cob::kNmt) {
@@ -170,7 +194,7 @@ void FakeCanopenNode::handle(const can::TimedFrame& tf) {
   }
 }
 
-void FakeCanopenNode::handle_nmt(const CanFrame& f) {
+void SimCanopenNode::handle_nmt(const CanFrame& f) {
   if (f.len != 2 || (f.data[1] != 0 && f.data[1] != node_)) return;
   switch (static_cast<NmtCommand>(f.data[0])) {
     case NmtCommand::kStart:
@@ -193,9 +217,9 @@ void FakeCanopenNode::handle_nmt(const CanFrame& f) {
   }
 }
 
-std::optional<std::uint32_t> FakeCanopenNode::check_write(std::uint16_t index, std::uint8_t sub,
-                                                          std::uint32_t value,
-                                                          std::uint8_t size) const {
+std::optional<std::uint32_t> SimCanopenNode::check_write(std::uint16_t index, std::uint8_t sub,
+                                                         std::uint32_t value,
+                                                         std::uint8_t size) const {
   const auto it = od_.find({index, sub});
   if (it == od_.end()) {
     const bool index_exists = std::any_of(
@@ -231,7 +255,7 @@ std::optional<std::uint32_t> FakeCanopenNode::check_write(std::uint16_t index, s
   return std::nullopt;
 }
 
-void FakeCanopenNode::handle_sdo(const CanFrame& f) {
+void SimCanopenNode::handle_sdo(const CanFrame& f) {
   if (f.len != 8) return;
   const std::uint8_t cs = f.data[0];
   const auto index = static_cast<std::uint16_t>(get_le(f, 1, 2));
@@ -255,7 +279,8 @@ void FakeCanopenNode::handle_sdo(const CanFrame& f) {
       return;
     }
     set(index, sub, value);
-    sdo_writes_.emplace_back((static_cast<std::uint32_t>(index) << 8) | sub, value);
+    if (sdo_writes_.size() < kMaxRecords)
+      sdo_writes_.emplace_back((static_cast<std::uint32_t>(index) << 8) | sub, value);
     on_written(index, sub, value);
     CanFrame r = can::standard_frame(reply_cob, {sdo::kDownloadResponse, 0, 0, sub, 0, 0, 0, 0});
     put_le(r, 1, index, 2);
@@ -282,7 +307,7 @@ void FakeCanopenNode::handle_sdo(const CanFrame& f) {
   send(sdo_abort(reply_cob, index, sub, sdo::kAbortCommandSpecifier));
 }
 
-void FakeCanopenNode::apply_rpdo1(const CanFrame& f) {
+void SimCanopenNode::apply_rpdo1(const CanFrame& f) {
   const std::uint32_t n = get(0x1600, 0);
   std::size_t offset = 0;
   for (std::uint8_t k = 1; k <= n; ++k) offset += (get(0x1600, k) & 0xFF) / 8;
@@ -298,7 +323,7 @@ void FakeCanopenNode::apply_rpdo1(const CanFrame& f) {
   }
 }
 
-CanFrame FakeCanopenNode::build_tpdo1() const {
+CanFrame SimCanopenNode::build_tpdo1() const {
   CanFrame f;
   f.id = get(0x1800, 1) & 0x7FF;
   const std::uint32_t n = get(0x1A00, 0);
@@ -312,6 +337,6 @@ CanFrame FakeCanopenNode::build_tpdo1() const {
   return f;
 }
 
-bool FakeCanopenNode::tpdo1_valid() const { return (get(0x1800, 1) & cob::kPdoInvalid) == 0; }
+bool SimCanopenNode::tpdo1_valid() const { return (get(0x1800, 1) & cob::kPdoInvalid) == 0; }
 
-}  // namespace rtms::drivers::testing
+}  // namespace rtms::drivers::canopen

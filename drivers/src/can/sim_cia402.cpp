@@ -1,17 +1,20 @@
-#include "fake_cia402_drive.hpp"
-#include "rtms/rt/clock.hpp"
+#include "rtms/drivers/can/sim_cia402.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
-namespace rtms::drivers::testing {
+#include "rtms/rt/clock.hpp"
+
+namespace rtms::drivers::canopen {
 
 using namespace canopen;
 
-FakeCia402Drive::FakeCia402Drive(can::Transport& endpoint, const rt::Clock& clock,
-                                 std::uint8_t node, Plant plant)
-    : FakeCanopenNode(endpoint, clock, node), plant_(plant) {
+SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node,
+                               Plant plant)
+    : SimCanopenNode(endpoint, clock, node), plant_(plant) {
+  cw_history_.reserve(kMaxRecords);
   define(0x1000, 0, 0x0002'0192, 4, false);  // CiA 402 drive
   define(0x603F, 0, 0, 2, false);
   define(od402::kControlword, 0, 0, 2);
@@ -30,11 +33,11 @@ FakeCia402Drive::FakeCia402Drive(can::Transport& endpoint, const rt::Clock& cloc
   define(0x1A00, 1, 0x6041'0010, 4);
 }
 
-std::uint16_t FakeCia402Drive::controlword() const {
+std::uint16_t SimCia402Drive::controlword() const {
   return static_cast<std::uint16_t>(get(od402::kControlword, 0));
 }
 
-void FakeCia402Drive::inject_fault(std::uint16_t code, bool emcy) {
+void SimCia402Drive::inject_fault(std::uint16_t code, bool emcy) {
   if (state_ == DriveState::kFault || state_ == DriveState::kFaultReactionActive) return;
   set(0x603F, 0, code);
   if (emcy)
@@ -47,10 +50,10 @@ void FakeCia402Drive::inject_fault(std::uint16_t code, bool emcy) {
   publish();
 }
 
-void FakeCia402Drive::on_master_lost() { inject_fault(emcy::kHeartbeat); }
-void FakeCia402Drive::on_rpdo_deadline() { inject_fault(emcy::kRpdoTimeout); }
+void SimCia402Drive::on_master_lost() { inject_fault(emcy::kHeartbeat); }
+void SimCia402Drive::on_rpdo_deadline() { inject_fault(emcy::kRpdoTimeout); }
 
-void FakeCia402Drive::on_step(std::int64_t) {
+void SimCia402Drive::on_step(std::int64_t) {
   // The fault reaction ends on the drive's own time, SYNC or not (a drive cut off from
   // the bus still stops).
   if (state_ == DriveState::kFaultReactionActive) {
@@ -59,11 +62,16 @@ void FakeCia402Drive::on_step(std::int64_t) {
   }
 }
 
-void FakeCia402Drive::on_written(std::uint16_t index, std::uint8_t, std::uint32_t) {
+std::int64_t SimCia402Drive::wake_hint_ns() const noexcept {
+  // The fault reaction ends at the next step, whenever that is.
+  return state_ == DriveState::kFaultReactionActive ? 0 : std::numeric_limits<std::int64_t>::max();
+}
+
+void SimCia402Drive::on_written(std::uint16_t index, std::uint8_t, std::uint32_t) {
   if (index == od402::kModesOfOperation) mode_reads_ = 0;
 }
 
-void FakeCia402Drive::on_read(std::uint16_t index, std::uint8_t) {
+void SimCia402Drive::on_read(std::uint16_t index, std::uint8_t) {
   if (index != od402::kModesOfOperationDisplay) return;
   if (refuse_mode_) return;
   if (mode_reads_ < mode_delay_reads_) {
@@ -73,8 +81,9 @@ void FakeCia402Drive::on_read(std::uint16_t index, std::uint8_t) {
   set(od402::kModesOfOperationDisplay, 0, get(od402::kModesOfOperation, 0));
 }
 
-void FakeCia402Drive::run_state_machine(std::uint16_t c) {
-  if (cw_history_.empty() || cw_history_.back() != c) cw_history_.push_back(c);
+void SimCia402Drive::run_state_machine(std::uint16_t c) {
+  if ((cw_history_.empty() || cw_history_.back() != c) && cw_history_.size() < kMaxRecords)
+    cw_history_.push_back(c);
   const bool reset_edge = (c & 0x80) != 0 && (prev_cw_ & 0x80) == 0;
   prev_cw_ = c;
   if (ignore_cw_) return;
@@ -134,7 +143,7 @@ void FakeCia402Drive::run_state_machine(std::uint16_t c) {
   }
 }
 
-void FakeCia402Drive::publish() {
+void SimCia402Drive::publish() {
   std::uint16_t s = 0;
   switch (state_) {
     case DriveState::kNotReadyToSwitchOn:
@@ -166,13 +175,13 @@ void FakeCia402Drive::publish() {
   }
   if (nmt_state() == NmtState::kOperational) s |= sw::kRemote;
   set(od402::kStatusword, 0, s);
-  const double counts = theta_rad_ * plant_.counts_per_rev / (2.0 * std::numbers::pi);
+  const double counts = motor_angle_rad() * plant_.counts_per_rev / (2.0 * std::numbers::pi);
   set(od402::kPositionActual, 0,
       static_cast<std::uint32_t>(static_cast<std::int32_t>(std::llround(counts))));
   set(od402::kTorqueActual, 0, static_cast<std::uint16_t>(applied_permille_));
 }
 
-void FakeCia402Drive::on_sync(std::int64_t now_ns) {
+void SimCia402Drive::on_sync(std::int64_t now_ns) {
   double dt = last_sync_ns_ < 0 ? 0.001 : rt::ns_to_s(now_ns - last_sync_ns_);
   last_sync_ns_ = now_ns;
   dt = std::clamp(dt, 0.0, 0.1);
@@ -192,9 +201,14 @@ void FakeCia402Drive::on_sync(std::int64_t now_ns) {
   }
   applied_permille_ = pm;
   const double tau = pm / 1000.0 * plant_.rated_torque_nm;
+  if (load_ != nullptr) {
+    load_->command(tau, state_ == DriveState::kOperationEnabled);
+    publish();
+    return;
+  }
   omega_rad_s_ += (tau - plant_.damping_nms * omega_rad_s_) / plant_.inertia_kgm2 * dt;
   theta_rad_ += omega_rad_s_ * dt;
   publish();
 }
 
-}  // namespace rtms::drivers::testing
+}  // namespace rtms::drivers::canopen
