@@ -49,4 +49,6 @@ target_sources(rtms_drivers PRIVATE
   src/can/sim_node.cpp
   src/can/sim_cia402.cpp
   src/can/sim_cia406.cpp
+  src/can/virtual_bus.cpp
+  src/can/virtual_rig.cpp
   src/can/factories.cpp)

@@ -12,6 +12,10 @@
 
 namespace rtms::drivers {
 
+namespace {
+constexpr std::uint32_t kAllJoints = 0x3F;
+}  // namespace
+
 SimArm::SimArm(const SimArmConfig& config) : config_(config) {
   if (!std::filesystem::exists(config.model_path))
     throw std::runtime_error("sim: MJCF model '" + config.model_path + "' does not exist");
@@ -39,27 +43,28 @@ SimArm::~SimArm() {
   if (model_ != nullptr) mj_deleteModel(model_);
 }
 
-void SimArm::step(const JointVec& torque_nm) noexcept {
-  braked_ = false;
-  for (int i = 0; i < 6; ++i) data_->ctrl[i] = std::isfinite(torque_nm[i]) ? torque_nm[i] : 0.0;
-  mj_step(model_, data_);
-}
+void SimArm::step(const JointVec& torque_nm) noexcept { step(torque_nm, 0); }
 
-void SimArm::step_braked() noexcept {
-  if (!braked_) {
-    for (int i = 0; i < 6; ++i) brake_q_rad_[i] = data_->qpos[i];
-    braked_ = true;
-  }
+void SimArm::step_braked() noexcept { step(JointVec::Zero(), kAllJoints); }
+
+void SimArm::step(const JointVec& torque_nm, std::uint32_t braked) noexcept {
   for (int i = 0; i < 6; ++i) {
-    data_->ctrl[i] = 0.0;
-    data_->qpos[i] = brake_q_rad_[i];
-    data_->qvel[i] = 0.0;
+    const std::uint32_t bit = 1U << i;
+    if ((braked & bit) != 0 && (braked_ & bit) == 0) brake_q_rad_[i] = data_->qpos[i];
+    const bool held = (braked & bit) != 0;
+    data_->ctrl[i] = held || !std::isfinite(torque_nm[i]) ? 0.0 : torque_nm[i];
+    if (held) {
+      data_->qpos[i] = brake_q_rad_[i];
+      data_->qvel[i] = 0.0;
+    }
   }
+  braked_ = braked;
   mj_step(model_, data_);
-  for (int i = 0; i < 6; ++i) {
-    data_->qpos[i] = brake_q_rad_[i];
-    data_->qvel[i] = 0.0;
-  }
+  for (int i = 0; i < 6; ++i)
+    if ((braked & (1U << i)) != 0) {
+      data_->qpos[i] = brake_q_rad_[i];
+      data_->qvel[i] = 0.0;
+    }
 }
 
 JointVec SimArm::q_rad() const noexcept {
@@ -98,22 +103,22 @@ void SimArm::tool_pose(kinematics::Vec3& p_m, kinematics::Mat3& R) const noexcep
     for (int c = 0; c < 3; ++c) R(r, c) = xm[3 * r + c];
 }
 
-namespace {
-
-SimArmConfig sim_config(const Params& p, DriverContext& ctx) {
+SimArmConfig detail::sim_arm_config(const Params& p, DriverContext& ctx,
+                                    const std::string& prefix) {
   SimArmConfig c;
-  c.model_path = ctx.resolve(p.text("model", "hp3j.xml"));
+  c.model_path = ctx.resolve(p.text(prefix + "model", "hp3j.xml"));
   c.timestep_s = ctx.period_s;
-  c.encoder_counts_per_rev = p.number("encoder_counts_per_rev", 0.0, 0.0, 1e9);
-  const auto q0 = p.numbers("initial_q_deg", 6, {0, 0, 0, 0, 0, 0}, -360.0, 360.0);
+  c.encoder_counts_per_rev = p.number(prefix + "encoder_counts_per_rev", 0.0, 0.0, 1e9);
+  const auto q0 = p.numbers(prefix + "initial_q_deg", 6, {0, 0, 0, 0, 0, 0}, -360.0, 360.0);
   for (int i = 0; i < 6; ++i)
     c.initial_q_rad[i] = q0[static_cast<std::size_t>(i)] * std::numbers::pi / 180.0;
   return c;
 }
 
+namespace {
+
 std::shared_ptr<SimArm> shared_arm(const Params& p, DriverContext& ctx) {
-  const SimArmConfig c = sim_config(p, ctx);
-  return ctx.shared<SimArm>("sim-arm", [&c] { return std::make_shared<SimArm>(c); });
+  return detail::shared_sim_arm(p, ctx, "");
 }
 
 class SimEncoder final : public Encoder {
@@ -191,6 +196,23 @@ class SimServo final : public Servo {
 }  // namespace
 
 namespace detail {
+
+std::shared_ptr<SimArm> shared_sim_arm(const Params& p, DriverContext& ctx,
+                                       const std::string& prefix) {
+  const SimArmConfig c = sim_arm_config(p, ctx, prefix);
+  auto arm = ctx.shared<SimArm>("sim-arm", [&c] { return std::make_shared<SimArm>(c); });
+  // The first driver to open makes the arm; a later one that states other values would
+  // silently not get them.
+  const SimArmConfig& have = arm->config();
+  for (const char* key : {"model", "initial_q_deg", "encoder_counts_per_rev"})
+    if (p.has(prefix + key) &&
+        (have.model_path != c.model_path || have.initial_q_rad != c.initial_q_rad ||
+         have.encoder_counts_per_rev != c.encoder_counts_per_rev))
+      throw ParamError(p.describe(prefix + key) +
+                       ": the simulated arm is already open with other values (the driver "
+                       "that opens first, the encoder, makes it; state them there only)");
+  return arm;
+}
 
 std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx) {
   const bool rates = p.flag("measure_rates", false);

@@ -12,6 +12,7 @@ rtms_add_test(drivers_tests
     cia406_encoder_test.cpp
     can_registry_test.cpp
     can_golden_test.cpp
+    virtual_rig_test.cpp
   LIBS rtms::drivers rtms::rt rtms_kdl_reference)
 target_compile_definitions(drivers_tests PRIVATE RTMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

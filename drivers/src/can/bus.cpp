@@ -104,6 +104,13 @@ void CanopenBus::poll() noexcept {
       ++health_.unhandled_frames;
       continue;
     }
+    const std::uint32_t fn = function_of(f.frame.id);
+    if (fn == cob::kTpdo1 && sync_cycles_ > 0) {
+      tpdo_after_sync_.record_ns(f.t_ns - last_sync_ns_);
+    } else if (fn == cob::kEmcy) {
+      const auto e = decode_emcy(f.frame);
+      if (e && e->error_code == emcy::kRpdoTimeout) ++health_.rpdo_timeout_emcys;
+    }
     sink->on_frame(f);
   }
   if (n == config_.max_frames_per_poll) ++health_.truncated_polls;

@@ -368,6 +368,7 @@ void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool r
   if (sync_was_due) {
     s.fresh = a.tpdo_new;
     s.missed_cycles = a.tpdo_new ? 0 : s.missed_cycles + 1;
+    if (!a.tpdo_new) bus_->note_tpdo_missing();
     if (s.missed_cycles >= config_.tpdo_fault_cycles)
       latch(a, AxisFault::kTpdoMissing, emcy::kRpdoTimeout, false);
   }

@@ -191,6 +191,7 @@ IoStatus Cia406Encoder::read(JointReading& out) noexcept {
       if (sync_due) {
         s.fresh = u.tpdo_new;
         s.missed_cycles = u.tpdo_new ? 0 : s.missed_cycles + 1;
+        if (!u.tpdo_new) bus_->note_tpdo_missing();
       }
       u.tpdo_new = false;
       if (u.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired) u.lost = true;

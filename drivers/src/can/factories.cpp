@@ -14,9 +14,12 @@
 #include "rtms/drivers/can/bus_budget.hpp"
 #include "rtms/drivers/can/cia402.hpp"
 #include "rtms/drivers/can/cia406.hpp"
+#include "rtms/drivers/can/monitor.hpp"
 #include "rtms/drivers/can/replay.hpp"
 #include "rtms/drivers/can/socketcan.hpp"
+#include "rtms/drivers/can/virtual_bus.hpp"
 #include "rtms/rt/clock.hpp"
+#include "virtual_rig.hpp"
 
 namespace rtms::drivers::detail {
 
@@ -58,12 +61,17 @@ struct BusParams {
   std::uint8_t master = 127;
   std::uint8_t sync_counter = 0;
   bool fd = false;
+  // transport: sim (the virtual rig) only.
+  std::int64_t sim_response_ns = 50 * rt::kNsPerUs;
+  std::size_t sim_tx_queue_frames = can::InProcessBusConfig::kDefaultTxQueueFrames;
+  std::int64_t sim_bus_off_after_ns = 0;
+  std::int64_t sim_bus_restart_ns = 100 * rt::kNsPerMs;
 };
 
 BusParams bus_params(const Params& p, const DriverContext& ctx) {
   BusParams b;
   b.settings.interface = p.text("interface", "can0");
-  b.transport = p.choice("transport", "socketcan", {"socketcan", "replay"});
+  b.transport = p.choice("transport", "socketcan", {"socketcan", "replay", "sim"});
   b.master = static_cast<std::uint8_t>(p.integer("master_node_id", 127, 1, 127));
   b.settings.master_heartbeat_ms = p.number("master_heartbeat_ms", 100, 0, 65535);
   const long sync_counter = p.integer("sync_counter_overflow", 0, 0, 240);
@@ -74,6 +82,16 @@ BusParams bus_params(const Params& p, const DriverContext& ctx) {
       p.integer("bitrate", can::kDefaultBitrateBps, 10'000, can::kDefaultBitrateBps));
   b.settings.max_bus_load = p.number("max_bus_load", can::kDefaultMaxBusLoad, 0.01, 1.0);
   b.replay_log = b.transport == "replay" ? ctx.resolve(p.required_text("replay_log")) : "";
+  if (b.transport == "sim") {
+    b.sim_response_ns = rt::s_to_ns(p.number("sim_response_us", 50, 1, 10000) * 1e-6);
+    b.sim_tx_queue_frames = static_cast<std::size_t>(
+        p.integer("sim_tx_queue_frames", can::InProcessBusConfig::kDefaultTxQueueFrames, 1,
+                  can::InProcessEndpoint::kMaxTxQueueFrames));
+    // Fault injection: bus-off this long after the first SYNC (≈ the arm's time, as the
+    // sim servo's fault_at_s), restarted after sim_bus_restart_ms (0: stays off).
+    b.sim_bus_off_after_ns = rt::s_to_ns(p.number("sim_bus_off_at_s", 0, 0, 1e6));
+    b.sim_bus_restart_ns = rt::ms_to_ns(p.number("sim_bus_restart_ms", 100, 0, 60000));
+  }
   if (sync_counter == 1)
     throw ParamError(p.describe("sync_counter_overflow") + ": expected 0 (no counter) or 2…240");
   b.sync_counter = static_cast<std::uint8_t>(sync_counter);
@@ -81,14 +99,112 @@ BusParams bus_params(const Params& p, const DriverContext& ctx) {
   return b;
 }
 
-// The first driver to open makes the bus, the second must agree with it.
+// What the executive learns about one interface (can/monitor.hpp): the master's counts
+// from the CanopenBus, the load from the virtual rig's wire, and the recording.
+class Monitor final : public can::BusMonitor {
+ public:
+  Monitor(std::shared_ptr<CanopenBus> bus, std::shared_ptr<can::VirtualBus> rig,
+          can::RecordingTransport* recorder, std::string interface, std::uint32_t bitrate)
+      : bus_(std::move(bus)),
+        rig_(std::move(rig)),
+        recorder_(recorder),
+        interface_(std::move(interface)),
+        bitrate_(bitrate) {}
+  [[nodiscard]] can::BusReport report() const override {
+    can::BusReport r;
+    r.interface = interface_;
+    r.bitrate_bps = bitrate_;
+    const canopen::BusHealth& h = bus_->health();
+    r.tpdo_missing = h.tpdo_missing;
+    r.rpdo_deadline_faults = h.rpdo_timeout_emcys;
+    const rt::TimingHistogram& lat = bus_->tpdo_after_sync();
+    r.tpdo_after_sync_count = lat.count();
+    r.tpdo_after_sync_p50_us = rt::ns_to_us(lat.percentile_ns(0.5));
+    r.tpdo_after_sync_p99_us = rt::ns_to_us(lat.percentile_ns(0.99));
+    r.tpdo_after_sync_max_us = rt::ns_to_us(lat.max_ns());
+    if (rig_) {
+      const can::VirtualLoad l = rig_->load();
+      r.timed = true;
+      r.load_mean = l.mean;
+      r.load_max = l.max;
+      r.cycles = l.cycles;
+      r.frames = l.frames;
+      r.tx_queue_full = l.tx_queue_full;
+      r.recording_dropped = l.recording_dropped;
+    } else {
+      const can::TransportCounters c = bus_->transport().counters();
+      r.cycles = bus_->sync_cycles();
+      r.frames = c.tx_frames + c.rx_frames;
+      r.tx_queue_full = c.tx_no_buffers + c.tx_would_block;
+      r.recording_dropped = recorder_ != nullptr ? recorder_->dropped() : 0;
+    }
+    return r;
+  }
+  [[nodiscard]] bool recording() const noexcept override {
+    return recorder_ != nullptr || (rig_ && rig_->config().record);
+  }
+  bool pop_recorded(can::RecordedFrame& out) noexcept override {
+    if (rig_) return rig_->pop_recorded(out);
+    return recorder_ != nullptr && recorder_->pop(out);
+  }
+  [[nodiscard]] const std::string& interface() const noexcept override { return interface_; }
+
+ private:
+  std::shared_ptr<CanopenBus> bus_;
+  std::shared_ptr<can::VirtualBus> rig_;
+  can::RecordingTransport* recorder_;
+  std::string interface_;
+  std::uint32_t bitrate_;
+};
+
+// A transport and the recorder that copies its traffic (--record-can on a real bus or
+// a replay): the recorder borrows the transport, this keeps both.
+class RecordedTransport final : public can::Transport {
+ public:
+  RecordedTransport(std::unique_ptr<can::Transport> inner, const rt::Clock& clock)
+      : inner_(std::move(inner)), rec_(*inner_, clock) {}
+  can::SendResult send(const can::CanFrame& f) noexcept override { return rec_.send(f); }
+  bool receive(can::TimedFrame& out) noexcept override { return rec_.receive(out); }
+  void set_filters(std::span<const can::CanFilter> f) override { rec_.set_filters(f); }
+  [[nodiscard]] can::TransportCounters counters() const noexcept override {
+    return rec_.counters();
+  }
+  [[nodiscard]] bool fd_capable() const noexcept override { return rec_.fd_capable(); }
+  [[nodiscard]] std::string_view name() const noexcept override { return rec_.name(); }
+  can::RecordingTransport& recorder() noexcept { return rec_; }
+
+ private:
+  std::unique_ptr<can::Transport> inner_;
+  can::RecordingTransport rec_;
+};
+
+std::string virtual_bus_key(const std::string& interface) { return "virtual-bus:" + interface; }
+
+// The first driver to open makes the bus (and registers its monitor), the second must
+// agree with it.
 std::shared_ptr<CanopenBus> shared_bus(const BusParams& b, const Params& p, DriverContext& ctx) {
   const std::string& interface = b.settings.interface;
   const std::uint8_t master = b.master;
   std::shared_ptr<rt::Clock> clock = shared_clock(ctx);
   auto bus = ctx.shared<CanopenBus>(canopen::bus_context_key(interface), [&] {
     std::unique_ptr<can::Transport> t;
-    if (b.transport == "replay") {
+    std::shared_ptr<can::VirtualBus> rig;
+    can::RecordingTransport* recorder = nullptr;
+    if (b.transport == "sim") {
+      can::VirtualBusConfig vc;
+      vc.interface = interface;
+      vc.bitrate_bps = b.settings.bitrate_bps;
+      vc.tx_queue_frames = b.sim_tx_queue_frames;
+      vc.cycle_ns = rt::s_to_ns(ctx.period_s);
+      vc.response_ns = b.sim_response_ns;
+      vc.record = ctx.record_can;
+      vc.bus_off_after_ns = b.sim_bus_off_after_ns;
+      vc.bus_restart_ns = b.sim_bus_restart_ns;
+      rig = ctx.shared<can::VirtualBus>(virtual_bus_key(interface), [&] {
+        return std::make_shared<can::VirtualBus>(*clock, vc);
+      });
+      t = can::VirtualBus::master_transport(rig);
+    } else if (b.transport == "replay") {
       auto records = can::read_candump_file(b.replay_log);
       // The log's first frame plays at open; the rest keep their spacing.
       const std::int64_t offset = records.empty() ? 0 : clock->now_ns() - records.front().t_ns;
@@ -102,16 +218,30 @@ std::shared_ptr<CanopenBus> shared_bus(const BusParams& b, const Params& p, Driv
       sc.fd = b.fd;
       t = std::make_unique<can::SocketCanTransport>(sc);
     }
+    if (ctx.record_can && !rig) {
+      auto rt = std::make_unique<RecordedTransport>(std::move(t), *clock);
+      recorder = &rt->recorder();
+      t = std::move(rt);
+    }
     canopen::BusConfig bc;
     bc.master_node_id = master;
     bc.master_heartbeat_ns = rt::ms_to_ns(b.settings.master_heartbeat_ms);
     bc.sync_counter_overflow = b.sync_counter;
-    return std::make_shared<CanopenBus>(std::move(t), *clock, bc, clock);
+    auto made = std::make_shared<CanopenBus>(std::move(t), *clock, bc, clock);
+    auto monitors = ctx.shared<can::BusMonitors>(
+        can::kBusMonitorsKey, [] { return std::make_shared<can::BusMonitors>(); });
+    monitors->list.push_back(
+        std::make_shared<Monitor>(made, rig, recorder, interface, b.settings.bitrate_bps));
+    return made;
   });
   if (bus->config().master_node_id != master)
     throw ParamError(p.describe("master_node_id") + ": " + std::to_string(master) + ", but " +
                      interface + " is already open with master node id " +
                      std::to_string(bus->config().master_node_id));
+  const bool rig_open = ctx.find<can::VirtualBus>(virtual_bus_key(interface)) != nullptr;
+  if (rig_open != (b.transport == "sim"))
+    throw ParamError(p.describe("transport") + ": " + b.transport + ", but " + interface +
+                     " is already open with another transport");
   return bus;
 }
 
@@ -207,9 +337,24 @@ can::BusUse bus_use(const BusParams& b, const Params& p, can::NodeGroup nodes) {
 
 }  // namespace
 
+// The virtual rig's own parameters (transport: sim): the arm (on the driver that opens
+// first, the encoder; sim_arm.cpp) and the drive fault to inject (the servo).
+VirtualRigFaults drive_faults(const Params& p) {
+  VirtualRigFaults f;
+  f.drive_fault_at_s = p.number("sim_fault_at_s", 0.0, 0.0, 1e6);
+  f.drive_fault_axis = static_cast<int>(p.integer("sim_fault_axis", 2, 1, 6));
+  f.drive_fault_code = static_cast<std::uint16_t>(p.integer("sim_fault_code", 0x2310, 1, 0xffff));
+  f.drive_fault_persists = p.flag("sim_fault_persists", false);
+  return f;
+}
+
 DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
   const canopen::Cia402Config c = cia402_config(p, ctx);
   const BusParams b = bus_params(p, ctx);
+  if (b.transport == "sim") {
+    (void)sim_arm_config(p, ctx, "sim_");
+    (void)drive_faults(p);
+  }
   can::NodeGroup g;
   g.kind = "drive";
   g.node_ids = node_list(c.node_ids);
@@ -222,6 +367,7 @@ DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
 DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
   const canopen::Cia406Config c = cia406_config(p);
   const BusParams b = bus_params(p, ctx);
+  if (b.transport == "sim") (void)sim_arm_config(p, ctx, "sim_");
   can::NodeGroup g;
   g.kind = "encoder";
   g.node_ids = node_list(c.node_ids);
@@ -234,7 +380,13 @@ DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
 
 std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
   const canopen::Cia402Config c = cia402_config(p, ctx);
-  auto bus = shared_bus(bus_params(p, ctx), p, ctx);
+  const BusParams b = bus_params(p, ctx);
+  auto bus = shared_bus(b, p, ctx);
+  if (b.transport == "sim") {
+    auto rig = ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface));
+    const VirtualRigFaults faults = drive_faults(p);
+    rig->keep_alive(add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), c, faults));
+  }
   return rethrow_as_param_error(p, [&]() -> std::unique_ptr<Servo> {
     return std::make_unique<canopen::Cia402Servo>(bus, c);
   });
@@ -242,7 +394,11 @@ std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
 
 std::unique_ptr<Encoder> make_cia406_encoder(const Params& p, DriverContext& ctx) {
   const canopen::Cia406Config c = cia406_config(p);
-  auto bus = shared_bus(bus_params(p, ctx), p, ctx);
+  const BusParams b = bus_params(p, ctx);
+  auto bus = shared_bus(b, p, ctx);
+  if (b.transport == "sim")
+    add_virtual_encoders(*ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface)),
+                         shared_sim_arm(p, ctx, "sim_"), c);
   return rethrow_as_param_error(p, [&]() -> std::unique_ptr<Encoder> {
     return std::make_unique<canopen::Cia406Encoder>(bus, c);
   });

@@ -1,6 +1,7 @@
 #include "rtms/drivers/can/inproc_bus.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <stdexcept>
 
 #include "rtms/drivers/can/bit_timing.hpp"
@@ -145,6 +146,19 @@ void InProcessBus::pump() noexcept {
   const std::int64_t now = clock_.now_ns();
   if (timed()) run_until(now);
   deliver_delayed_until(now);
+}
+
+std::int64_t InProcessBus::next_event_ns() const noexcept {
+  std::int64_t next = std::numeric_limits<std::int64_t>::max();
+  for (std::size_t i = 0; i < delayed_count_; ++i)
+    next = std::min(next, delayed_frames_[i].frame.t_ns);
+  if (!timed() || state_ == BusState::kBusOff) return next;
+  if (on_wire_) return std::min(next, wire_.end_ns);
+  for (const auto& e : endpoints_)
+    if (e->tx_size_ > 0)
+      // start_next_frame() starts a frame at `start` once the clock is past it.
+      next = std::min(next, std::max(bus_free_ns_, e->tx_head().enqueued_ns) + 1);
+  return next;
 }
 
 SendResult InProcessBus::enqueue(InProcessEndpoint& e, const CanFrame& f) noexcept {

@@ -81,6 +81,17 @@ void SimCanopenNode::reset_communication() {
   last_rpdo_ns_ = -1;
   rpdo_deadline_hit_ = false;
   drop_tpdos_ = 0;
+  if (boot_delay_ns_ > 0) {
+    // Booting: deaf and mute until boot_at_ns_, then the boot-up message.
+    booting_ = true;
+    boot_at_ns_ = clock_.now_ns() + boot_delay_ns_;
+    return;
+  }
+  finish_boot();
+}
+
+void SimCanopenNode::finish_boot() {
+  booting_ = false;
   send(heartbeat_frame(node_, NmtState::kBootUp));
   state_ = NmtState::kPreOperational;
   next_heartbeat_ns_ = clock_.now_ns();
@@ -102,9 +113,13 @@ void SimCanopenNode::on_rpdo_deadline() { send_emcy(emcy::kRpdoTimeout, 0x11); }
 void SimCanopenNode::step() {
   can::TimedFrame f;
   while (ep_.receive(f))
-    if (!silent_) handle(f);
+    if (!silent_ && !booting_) handle(f);
   if (silent_) return;
   const std::int64_t now = clock_.now_ns();
+  if (booting_) {
+    if (now < boot_at_ns_) return;
+    finish_boot();
+  }
   const std::uint32_t hb_ms = get(0x1017, 0);
   if (hb_ms > 0 && now >= next_heartbeat_ns_ && !heartbeat_muted_) {
     send(heartbeat_frame(node_, state_));
@@ -129,6 +144,7 @@ void SimCanopenNode::step() {
 std::int64_t SimCanopenNode::next_wake_ns() const noexcept {
   std::int64_t wake = wake_hint_ns();
   if (silent_) return wake;
+  if (booting_) return std::min(wake, boot_at_ns_);
   const std::uint32_t hb_ms = get(0x1017, 0);
   if (hb_ms > 0 && !heartbeat_muted_) wake = std::min(wake, next_heartbeat_ns_);
   const std::uint32_t consumer = get(0x1016, 1);

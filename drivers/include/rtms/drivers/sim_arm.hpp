@@ -4,6 +4,7 @@
 // it, step() and the readers make no heap call (MuJoCo 2.2's mj_step allocates nothing
 // after mj_makeData, which tests/drivers checks with the allocation guard).
 
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -36,6 +37,9 @@ class SimArm {
   /// One timestep with the holding brakes on: every joint stays where it was when the
   /// brakes closed, as the HP3J's do when its servos are off (an ideal brake: no slip).
   void step_braked() noexcept;
+  /// One timestep with the brakes of the joints in `braked` (bit i: joint i+1) closed
+  /// and `torque_nm` on the others (the virtual rig: one drive per joint). rt-safe.
+  void step(const JointVec& torque_nm, std::uint32_t braked) noexcept;
   /// Joint positions as the encoders report them (quantised if configured). rt-safe.
   [[nodiscard]] JointVec q_rad() const noexcept;
   [[nodiscard]] JointVec qdot_rad_s() const noexcept;
@@ -52,7 +56,7 @@ class SimArm {
   mjModel_* model_ = nullptr;
   mjData_* data_ = nullptr;
   int tool_site_ = -1;
-  bool braked_ = false;
+  std::uint32_t braked_ = 0;  ///< bit i: joint i+1 held since brake_q_rad_[i]
   JointVec brake_q_rad_ = JointVec::Zero();
 };
 

@@ -20,6 +20,7 @@
 #include "rtms/drivers/can/transport.hpp"
 #include "rtms/drivers/registry.hpp"
 #include "rtms/rt/clock.hpp"
+#include "rtms/rt/timing_histogram.hpp"
 
 namespace rtms::drivers::canopen {
 
@@ -62,6 +63,10 @@ struct BusHealth {
   std::uint64_t tx_down = 0;           ///< sends refused because the bus was down
   std::uint64_t unhandled_frames = 0;  ///< frames for no attached node
   std::uint64_t truncated_polls = 0;   ///< polls that stopped at max_frames_per_poll
+  /// SYNCs after which a started node's TPDO did not come (the drivers count them).
+  std::uint64_t tpdo_missing = 0;
+  /// EMCYs with code 0x8250 (RPDO timeout): a drive's RPDO deadline ran out.
+  std::uint64_t rpdo_timeout_emcys = 0;
   /// No frame can go out: bus-off or interface down.
   [[nodiscard]] bool off() const noexcept {
     return state == can::BusState::kBusOff || transport_down;
@@ -101,6 +106,13 @@ class CanopenBus {
   [[nodiscard]] std::int64_t last_sync_ns() const noexcept { return last_sync_ns_; }
 
   [[nodiscard]] const BusHealth& health() const noexcept { return health_; }
+  /// A driver found a started node's TPDO missing after a SYNC. rt-safe.
+  void note_tpdo_missing() noexcept { ++health_.tpdo_missing; }
+  /// When each TPDO1 arrived after the last SYNC sent (its receive stamp − the SYNC's
+  /// send time), 1 µs bins up to 20 ms.
+  [[nodiscard]] const rt::TimingHistogram& tpdo_after_sync() const noexcept {
+    return tpdo_after_sync_;
+  }
   [[nodiscard]] const rt::Clock& clock() const noexcept { return clock_; }
   [[nodiscard]] const BusConfig& config() const noexcept { return config_; }
   [[nodiscard]] can::Transport& transport() noexcept { return *transport_; }
@@ -122,6 +134,7 @@ class CanopenBus {
   std::uint64_t sync_cycles_ = 0;
   std::int64_t last_sync_ns_ = 0;
   BusHealth health_{};
+  rt::TimingHistogram tpdo_after_sync_{20 * rt::kNsPerMs, rt::kNsPerUs};
 };
 
 }  // namespace rtms::drivers::canopen

@@ -180,6 +180,12 @@ class InProcessBus {
   /// receive calls it; a test may call it to move frames at a time of its choosing.
   /// rt-safe.
   void pump() noexcept;
+  /// The earliest time at which pump() would change something (timed bus): a frame on
+  /// the wire ends, a queued frame starts (once the clock has passed the instant it
+  /// arbitrates at), or a delayed frame falls due; INT64_MAX if nothing is pending (and
+  /// always on the untimed bus, whose sends deliver at once, delayed frames aside).
+  /// A co-simulation steps its clock from one such event to the next. rt-safe.
+  [[nodiscard]] std::int64_t next_event_ns() const noexcept;
 
   [[nodiscard]] const rt::Clock& clock() const noexcept { return clock_; }
   [[nodiscard]] std::uint32_t bitrate_bps() const noexcept { return config_.bitrate_bps; }

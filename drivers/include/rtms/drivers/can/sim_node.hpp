@@ -14,7 +14,7 @@
 // about these: segmented and block SDO (expedited only: 4 bytes at most), more than one
 // RPDO and one TPDO, event-driven and RTR-triggered TPDOs, the inhibit and event timers,
 // the SYNC window (0x1007), LSS, node guarding, the error history (0x1003), boot times
-// and boot-up retries (it answers a reset at once), and storing parameters (0x1010).
+// varying from one boot to the next, and storing parameters (0x1010).
 //
 // Threading and memory: one thread steps the node (the bus's). The dictionary is built
 // at construction (define); after that step() and the injections allocate nothing: the
@@ -62,6 +62,9 @@ class SimCanopenNode {
   void set_silent(bool silent) noexcept { silent_ = silent; }
   /// Power cycle: the dictionary goes back to its defaults; the boot-up message goes out.
   void reboot();
+  /// How long a reset (NMT reset node / communication, reboot) takes before the boot-up
+  /// message; the node hears nothing meanwhile. 0 (the default): at once.
+  void set_boot_delay_ns(std::int64_t d) noexcept { boot_delay_ns_ = d; }
   /// The node answers an SDO to (index, sub) with this abort code.
   void abort_sdo_on(std::uint16_t index, std::uint8_t sub, std::uint32_t code) {
     sdo_aborts_[{index, sub}] = code;
@@ -119,6 +122,7 @@ class SimCanopenNode {
   void handle_sdo(const CanFrame& f);
   void handle_nmt(const CanFrame& f);
   void reset_communication();
+  void finish_boot();
   void enter(NmtState s);
   std::optional<std::uint32_t> check_write(std::uint16_t index, std::uint8_t sub,
                                            std::uint32_t value, std::uint8_t size) const;
@@ -131,6 +135,9 @@ class SimCanopenNode {
   std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> sdo_aborts_;
   NmtState state_ = NmtState::kPreOperational;
   bool silent_ = false;
+  bool booting_ = false;
+  std::int64_t boot_delay_ns_ = 0;
+  std::int64_t boot_at_ns_ = 0;
   bool heartbeat_muted_ = false;
   int drop_tpdos_ = 0;
   std::optional<CanFrame> pending_rpdo_;
