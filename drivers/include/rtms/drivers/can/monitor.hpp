@@ -6,10 +6,9 @@
 //
 // The CANopen factories register one BusMonitor per interface in the DriverContext
 // (key kBusMonitorsKey) as they open the bus; the executive finds the list there after
-// opening its drivers. report() and the recording's pop() run on non-rt threads while
-// the rt thread runs the bus: every figure they read is a relaxed atomic or comes from
-// the rt thread's own single-writer counters, so a report taken mid-session may be off
-// by the cycle in flight, never torn.
+// opening its drivers. The recording's pop() runs on one non-rt thread while the rt thread
+// runs the bus (an SPSC ring); report() reads the rt thread's own counters and is taken
+// once the rt thread has stopped (the session summary).
 //
 // Where the frames come from depends on the transport:
 // - the virtual rig's timed bus: every frame on the wire, stamped with its end of
