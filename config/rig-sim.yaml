@@ -1,0 +1,42 @@
+# rtms-slave on the virtual rig: the real rig's template, config/hp3j-canopen.yaml, run
+# end to end — CANopen start-up, SYNC, PDOs, heartbeats — over simulated, bit-timed CAN
+# buses (can0 for the drives, can1 for the encoders, as the template lays them out)
+# against simulated CiA 402 drives and CiA 406 encoders on the MuJoCo arm, with the
+# master link on loopback. Everything below differs from the template; every other
+# value is the template's (extends:, docs/deployment.md "Extending another config file").
+# Run:
+#   build/bin/rtms-slave  --config config/rig-sim.yaml
+#   build/bin/rtms-master --config config/sim-master.yaml
+# The bus budget of this layout: build/bin/rtms-slave --check-config config/rig-sim.yaml
+# What the virtual rig models and leaves out: drivers/include/rtms/drivers/can/virtual_bus.hpp.
+
+extends: hp3j-canopen.yaml
+
+loop:
+  cpu: -1                       # a development machine: no isolated core
+  hold_dma_latency: false
+  require_rt: false             # warn, do not refuse, without SCHED_FIFO
+
+net:                            # the link on loopback, as config/sim.yaml
+  bind_address: 127.0.0.1
+  peer_address: 127.0.0.1
+  allowed_peers: ["127.0.0.1"]
+  key_file: out/rtms-sim.key    # 32 random bytes, mode 600 (tools/demo makes one; or
+                                # head -c 32 /dev/urandom > out/rtms-sim.key)
+
+drivers:
+  servo:
+    params:
+      transport: sim            # the virtual rig instead of SocketCAN
+      # The template's gear ratios are placeholders (1); the simulated arm has the motor
+      # torques of config/hp3j.xml behind reducers, so rated torque × gear ratio covers
+      # the PID's u_max_nm: 127, 127, 51, 9.6, 9.6, 4.8 N·m at 1000 ‰.
+      gear_ratio: [100, 100, 80, 60, 60, 30]
+  encoder:
+    params:
+      transport: sim
+      sim_model: hp3j.xml       # the simulated arm (made by the encoder, which opens first)
+      sim_initial_q_deg: [0, 30, 20, 0, -50, 0]
+
+telemetry:
+  path: out/rig-sim-telemetry.csv
