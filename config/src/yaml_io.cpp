@@ -1,4 +1,30 @@
 // Reading YAML through the schema, printing the effective config, writing the reference.
+//
+// `extends: PATH`, a top-level key of either program's config, names a base config; the
+// file then holds only what differs from it:
+//
+//   # config/sim-fast.yaml
+//   extends: sim.yaml        # relative to the folder of the file that says it
+//   loop: {period_us: 500}   # every other key of sim.yaml stays as it is there
+//
+// - The effective document is the base's, deep-merged with this file's: mappings merge key
+//   by key, recursively; a scalar or a list in this file replaces the base's value whole
+//   (a list is never appended to; `key: ~` drops the base's mapping, the defaults come
+//   back). `extends` itself is no config key: it is taken out before the schema reads.
+// - A base may extend another, up to kMaxExtendsDepth (8) bases deep; a file extending
+//   itself, directly or through others, is an error naming the chain. A missing base, an
+//   `extends` that is not a path, or a base that is not YAML is an error naming the file.
+// - `--set` overrides apply after the merge: they win over every file.
+// - A driver's relative file parameters (the sim's model: hp3j.xml) resolve against the
+//   folder of the file named on the command line, whichever file wrote them, not the
+//   base's: config_dir is that folder. Keep a base and the files that extend it in one
+//   folder (config/). net.key_file and telemetry.path stay relative to the working
+//   directory, as without extends.
+// - Every base is a complete config and is checked on its own first, as if it were the
+//   file given; then the merged document is checked. Each error names the file, line and
+//   column its value was written at: the base's for a value that came from the base, the
+//   extending file's for one it wrote. A check across the keys of a section whose keys
+//   came from several files names them all.
 
 #include <yaml-cpp/yaml.h>
 
@@ -7,6 +33,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -34,9 +61,92 @@ std::string shortest(double v) {
 
 std::string range_text(double lo, double hi) { return shortest(lo) + " … " + shortest(hi); }
 
+std::string describe(const YAML::Node& n) {
+  if (n.IsScalar()) return "'" + n.Scalar() + "'";
+  if (n.IsSequence()) return "a list of " + std::to_string(n.size());
+  if (n.IsMap()) return "a mapping";
+  return "nothing";
+}
+
+std::string position(const std::string& file, const YAML::Node& n) {
+  const YAML::Mark mark = n.Mark();
+  if (mark.line < 0) return file;
+  return file + ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
+}
+
+/// The value under a scalar `key` of a mapping; an undefined node when there is none.
+YAML::Node value_of(const YAML::Node& map, const std::string& key) {
+  if (map.IsMap())
+    for (auto it = map.begin(); it != map.end(); ++it)
+      if (it->first.IsScalar() && it->first.Scalar() == key) return it->second;
+  return YAML::Node(YAML::NodeType::Undefined);
+}
+
+/// Which file each node of a merged document was written in. yaml-cpp keeps a node's line
+/// and column but not its file, and after `extends` one document holds the nodes of
+/// several files. Node::is() is the only identity yaml-cpp offers, so lookups are linear:
+/// they run on an error and once per driver parameter, over a few hundred nodes.
+class Origins {
+ public:
+  /// What files_under() calls a node no file wrote (a --set value, a mapping --set made).
+  inline static const std::string kSet = "--set";
+
+  void add(const YAML::Node& root, const std::string& file) {
+    files_.push_back(file);
+    record(root, files_.size() - 1);
+  }
+
+  /// The file `n` was written in; `fallback` for a node no file wrote.
+  const std::string& file_of(const YAML::Node& n, const std::string& fallback) const {
+    for (const auto& [node, file] : nodes_)
+      if (node.is(n)) return files_[file];
+    return fallback;
+  }
+
+  /// Every file that wrote a node of n's subtree, in the order add() was given them.
+  std::vector<std::string> files_under(const YAML::Node& n) const {
+    std::set<std::string> found;
+    collect(n, found);
+    std::vector<std::string> out;
+    for (const auto& f : files_)
+      if (found.erase(f)) out.push_back(f);
+    if (found.count(kSet)) out.emplace_back(kSet);
+    return out;
+  }
+
+ private:
+  void record(const YAML::Node& n, std::size_t file) {
+    nodes_.emplace_back(n, file);
+    if (n.IsMap()) {
+      for (auto it = n.begin(); it != n.end(); ++it) {
+        record(it->first, file);
+        record(it->second, file);
+      }
+    } else if (n.IsSequence()) {
+      for (const auto& item : n) record(item, file);
+    }
+  }
+
+  void collect(const YAML::Node& n, std::set<std::string>& found) const {
+    found.insert(file_of(n, kSet));
+    if (n.IsMap()) {
+      for (auto it = n.begin(); it != n.end(); ++it) {
+        found.insert(file_of(it->first, kSet));
+        collect(it->second, found);
+      }
+    } else if (n.IsSequence()) {
+      for (const auto& item : n) collect(item, found);
+    }
+  }
+
+  std::vector<std::string> files_;
+  std::vector<std::pair<YAML::Node, std::size_t>> nodes_;
+};
+
 class YamlReader final : public Visitor {
  public:
-  YamlReader(const YAML::Node& root, std::string file) : file_(std::move(file)) {
+  YamlReader(const YAML::Node& root, std::string file, const Origins& origins)
+      : file_(std::move(file)), origins_(origins) {
     stack_.push_back({root, "", {}, root.IsMap()});
     if (!root.IsMap() && !root.IsNull())
       error(root, "", "the file must be a YAML mapping of sections");
@@ -178,7 +288,7 @@ class YamlReader final : public Visitor {
     const bool named = section.empty() || message.rfind(section, 0) == 0;
     const std::string text = named ? message : top.path + ": " + message;
     if (top.present)
-      error(top.node, "", text);
+      error(top.node, "", text + mixed_note(top.node));
     else
       errors_.push_back(file_ + ": " + text);
   }
@@ -193,13 +303,6 @@ class YamlReader final : public Visitor {
 
   static std::string join(const std::string& a, const std::string& b) {
     return a.empty() ? b : a + "." + b;
-  }
-
-  static std::string describe(const YAML::Node& n) {
-    if (n.IsScalar()) return "'" + n.Scalar() + "'";
-    if (n.IsSequence()) return "a list of " + std::to_string(n.size());
-    if (n.IsMap()) return "a mapping";
-    return "nothing";
   }
 
   static bool scalar_number(const YAML::Node& n, double& x) {
@@ -232,12 +335,19 @@ class YamlReader final : public Visitor {
   }
 
   void error(const YAML::Node& n, const std::string& path, const std::string& message) {
-    std::ostringstream m;
-    m << file_;
-    const YAML::Mark mark = n.Mark();
-    if (mark.line >= 0) m << ":" << mark.line + 1 << ":" << mark.column + 1;
-    m << ": " << (path.empty() ? "" : path + ": ") << message;
-    errors_.push_back(m.str());
+    errors_.push_back(position(origins_.file_of(n, file_), n) + ": " +
+                      (path.empty() ? "" : path + ": ") + message);
+  }
+
+  /// A check across a section's keys is reported at the section, whose position is in one
+  /// file; when its keys came from several (`extends`, --set), the message names them all.
+  std::string mixed_note(const YAML::Node& section) const {
+    const std::vector<std::string> files = origins_.files_under(section);
+    if (files.size() < 2) return "";
+    std::string note = " (the section's keys come from ";
+    for (std::size_t i = 0; i < files.size(); ++i)
+      note += (i == 0 ? "" : i + 1 == files.size() ? " and " : ", ") + files[i];
+    return note + ")";
   }
 
   void check_unknown(const Frame& f) {
@@ -256,9 +366,7 @@ class YamlReader final : public Visitor {
     for (auto it = n.begin(); it != n.end(); ++it) {
       const std::string k = prefix + it->first.Scalar();
       const YAML::Node val = it->second;
-      const YAML::Mark mark = val.Mark();
-      const std::string where =
-          file_ + ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
+      const std::string where = position(origins_.file_of(val, file_), val);
       if (val.IsMap()) {
         flatten(val, k + ".", p, path);
       } else if (val.IsSequence()) {
@@ -278,6 +386,7 @@ class YamlReader final : public Visitor {
   }
 
   std::string file_;
+  const Origins& origins_;
   std::vector<Frame> stack_;
   std::vector<std::string> errors_;
 };
@@ -450,19 +559,113 @@ void apply_override(YAML::Node& root, const std::string& item, std::vector<std::
       errors.push_back("--set '" + item + "': empty key component");
       return;
     }
+    // The file's node is removed, not assigned to: yaml-cpp's assignment rewrites the node
+    // in place, and Origins would then name the file for the --set value.
     YAML::Node parent = chain.back();
     if (dot == std::string::npos) {
+      parent.remove(part);
       parent[part] = value;
       return;
     }
-    YAML::Node child = parent[part];
-    if (!child.IsMap()) {
+    if (!parent[part].IsMap()) {
+      parent.remove(part);
       parent[part] = YAML::Node(YAML::NodeType::Map);
-      child = parent[part];
     }
-    chain.push_back(child);
+    chain.push_back(parent[part]);
     start = dot + 1;
   }
+}
+
+/// How many bases one config may stack (`extends` followed 8 times): more than any real
+/// layering (sim, a site, a bench) needs, few enough that a longer chain reads as a mistake.
+constexpr std::size_t kMaxExtendsDepth = 8;
+
+/// One file of an `extends` chain.
+struct Layer {
+  std::string file;  ///< as messages name it: the path given, or the base's resolved path
+  YAML::Node root;   ///< its document without `extends`; merge_under() fills in its bases
+};
+
+/// `extended_by` is the file whose `extends` named this one ("" for the file given).
+YAML::Node read_document(const std::string& path, const std::string& extended_by) {
+  const std::string note = extended_by.empty() ? "" : " (extended by " + extended_by + ")";
+  try {
+    return YAML::LoadFile(path);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigErrors({path + ":" + std::to_string(e.mark.line + 1) + ":" +
+                        std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg +
+                        note});
+  } catch (const YAML::Exception& e) {
+    throw ConfigErrors({path + ": cannot read: " + e.what() + note});
+  }
+}
+
+/// The file given, then each base its `extends` names, then the base's base, ….
+std::vector<Layer> read_chain(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::vector<Layer> chain;
+  std::vector<fs::path> canonical;  // of chain's files, to catch a cycle however it is spelt
+  std::string file = path;
+  std::string extended_by;
+  for (;;) {
+    YAML::Node root = read_document(file, extended_by);
+    chain.push_back({file, root});
+    canonical.push_back(fs::weakly_canonical(fs::absolute(file)));
+    std::optional<std::pair<YAML::Node, YAML::Node>> entry;  // the `extends` key and value
+    if (root.IsMap())
+      for (auto it = root.begin(); it != root.end() && !entry; ++it)
+        if (it->first.IsScalar() && it->first.Scalar() == "extends")
+          entry.emplace(it->first, it->second);
+    if (!entry) return chain;
+    const YAML::Node& extends = entry->second;
+    // An empty value's mark is where the next token starts (the line below): use the key's.
+    const std::string at =
+        position(file, extends.IsNull() ? entry->first : extends) + ": extends: ";
+    if (!extends.IsScalar() || extends.Scalar().empty())
+      throw ConfigErrors(
+          {at + "value " + describe(extends) + ": expected the path of a base config file"});
+    root.remove("extends");
+    fs::path base = extends.Scalar();
+    if (base.is_relative()) base = fs::path(file).parent_path() / base;
+    const std::string base_file = base.lexically_normal().string();
+    std::string names;
+    for (const auto& l : chain) names += l.file + " → ";
+    names += base_file;
+    if (!fs::exists(base))
+      throw ConfigErrors({at + "the base config '" + base_file + "' does not exist"});
+    if (std::find(canonical.begin(), canonical.end(), fs::weakly_canonical(fs::absolute(base))) !=
+        canonical.end())
+      throw ConfigErrors({at + "a cycle: " + names});
+    if (chain.size() > kMaxExtendsDepth)
+      throw ConfigErrors(
+          {at + "more than " + std::to_string(kMaxExtendsDepth) + " bases deep: " + names});
+    extended_by = file;
+    file = base_file;
+  }
+}
+
+/// Deep-merges `base` under `over`, in `over`: a key only the base has is added (the base's
+/// own key and value nodes, so Origins still finds their file), a mapping in both merges
+/// key by key, and any other value of `over` (a scalar, a list, nothing) replaces the base's.
+void merge_under(YAML::Node over, const YAML::Node& base) {
+  if (!over.IsMap() || !base.IsMap()) return;
+  for (auto it = base.begin(); it != base.end(); ++it) {
+    const YAML::Node mine = it->first.IsScalar() ? value_of(over, it->first.Scalar())
+                                                 : YAML::Node(YAML::NodeType::Undefined);
+    if (!mine.IsDefined())
+      over.force_insert(it->first, it->second);
+    else if (mine.IsMap() && it->second.IsMap())
+      merge_under(mine, it->second);
+  }
+}
+
+template <typename C>
+std::vector<std::string> read_into(C& c, const YAML::Node& root, const std::string& file,
+                                   const Origins& origins) {
+  YamlReader reader(root, file, origins);
+  visit(reader, c);
+  reader.finish();
+  return std::move(reader.errors());
 }
 
 template <typename C>
@@ -471,23 +674,28 @@ C load(const std::string& path, const std::vector<std::string>& overrides) {
   c.file = path;
   if (!std::filesystem::exists(path))
     throw ConfigErrors({"config file '" + path + "' does not exist"});
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::ParserException& e) {
-    throw ConfigErrors({path + ":" + std::to_string(e.mark.line + 1) + ":" +
-                        std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg});
-  } catch (const YAML::Exception& e) {
-    throw ConfigErrors({path + ": cannot read: " + e.what()});
-  }
+  std::vector<Layer> chain = read_chain(path);
   c.config_dir = std::filesystem::absolute(path).parent_path().string();
-  std::vector<std::string> override_errors;
-  for (const auto& o : overrides) apply_override(root, o, override_errors);
-  if (!override_errors.empty()) throw ConfigErrors(std::move(override_errors));
-  YamlReader reader(root, path);
-  visit(reader, c);
-  reader.finish();
-  if (!reader.errors().empty()) throw ConfigErrors(std::move(reader.errors()));
+  Origins origins;
+  for (const auto& l : chain) origins.add(l.root, l.file);
+  // Each base is a complete config: checked on its own (with its own bases), deepest
+  // first, before it is merged under the file that extends it. An error a base and the
+  // files above it share is reported once, by the deepest.
+  std::vector<std::string> errors;
+  std::set<std::string> reported;
+  for (std::size_t i = chain.size() - 1; i > 0; --i) {
+    C scratch;
+    for (auto& e : read_into(scratch, chain[i].root, chain[i].file, origins))
+      if (reported.insert(e).second) errors.push_back(std::move(e));
+    merge_under(chain[i - 1].root, chain[i].root);
+  }
+  YAML::Node& root = chain.front().root;
+  const std::size_t before_overrides = errors.size();
+  for (const auto& o : overrides) apply_override(root, o, errors);
+  if (errors.size() > before_overrides) throw ConfigErrors(std::move(errors));
+  for (auto& e : read_into(c, root, path, origins))
+    if (!reported.count(e)) errors.push_back(std::move(e));
+  if (!errors.empty()) throw ConfigErrors(std::move(errors));
   return c;
 }
 
@@ -580,7 +788,14 @@ std::string reference_markdown() {
   MasterConfig m;
   ReferenceWriter wm;
   visit(wm, m);
-  return "#### rtms-slave\n\n" + head + ws.str() + "\n#### rtms-master\n\n" + head + wm.str();
+  // `extends` is taken out before the schema reads a file, so no table can list it.
+  const std::string extends =
+      "Either program's file may start with `extends: PATH`, a base config (relative to the "
+      "file's folder) that the file's own keys are deep-merged over; `--set` applies after "
+      "the merge: [Extending another config file](deployment.md#extending-another-config-file)."
+      "\n\n";
+  return extends + "#### rtms-slave\n\n" + head + ws.str() + "\n#### rtms-master\n\n" + head +
+         wm.str();
 }
 
 }  // namespace rtms::config
