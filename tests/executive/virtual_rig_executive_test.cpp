@@ -1,0 +1,145 @@
+// The slave executive on the virtual rig (config/rig-sim.yaml: the rig template's
+// CANopen drivers over the co-simulated bit-timed buses against simulated drives and
+// encoders on the MuJoCo arm), on the virtual clock: the CANopen start-up, RUNNING, and
+// ten seconds of virtual time following a still master, judged from the session summary
+// an operator reads.
+
+#include <gtest/gtest.h>
+
+#include <regex>
+#include <string>
+#include <vector>
+
+#include "rtms/config/programs.hpp"
+#include "rtms/control/limits.hpp"
+#include "rtms/drivers/master_csv.hpp"
+#include "rtms/executive/slave_executive.hpp"
+
+namespace rtms::executive {
+namespace {
+
+using kinematics::JointVec;
+using rt::SupervisorState;
+
+config::SlaveConfig rig_config(std::vector<std::string> overrides = {}) {
+  overrides.emplace_back("telemetry.enabled=false");
+  return config::load_slave_config(RTMS_SOURCE_DIR "/config/rig-sim.yaml", overrides);
+}
+
+double number(const std::string& json, const std::string& key, std::size_t from = 0) {
+  const std::string k = "\"" + key + "\":";
+  const std::size_t at = json.find(k, from);
+  if (at == std::string::npos) return -1;
+  const std::string rest = json.substr(at + k.size(), 32);
+  return rest.rfind("null", 0) == 0 ? -2 : std::stod(rest);
+}
+
+/// The object of the summary's "can" array for `interface`.
+std::string can_entry(const std::string& json, const std::string& interface) {
+  const std::size_t at = json.find("\"interface\":\"" + interface + "\"");
+  if (at == std::string::npos) return {};
+  const std::size_t begin = json.rfind('{', at);
+  return json.substr(begin, json.find('}', at) - begin + 1);
+}
+
+/// Passes the encoder through and keeps its last reading and the servo's last status.
+struct Observer {
+  drivers::JointReading last{};
+  drivers::ServoStatus servo{};
+};
+class ObservedEncoder final : public drivers::Encoder {
+ public:
+  ObservedEncoder(std::unique_ptr<drivers::Encoder> inner, Observer& o)
+      : inner_(std::move(inner)), o_(o) {}
+  drivers::IoStatus read(drivers::JointReading& out) noexcept override {
+    const drivers::IoStatus s = inner_->read(out);
+    o_.last = out;
+    return s;
+  }
+  [[nodiscard]] std::string_view name() const noexcept override { return inner_->name(); }
+
+ private:
+  std::unique_ptr<drivers::Encoder> inner_;
+  Observer& o_;
+};
+
+TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSecondsWithoutAFault) {
+  const config::SlaveConfig cfg = rig_config();
+  ASSERT_EQ(cfg.loop.loop.period_ns, 2'500'000);
+  JointVec pose;
+  pose << 0, 30, 20, 0, -50, 0;
+  pose *= control::kDegToRad;
+  const drivers::MasterTrack track(std::vector<double>{0.0, 100.0},
+                                   std::vector<JointVec>{pose, pose});
+  rt::VirtualClock clock;
+  SlaveOptions opt;
+  opt.track = &track;
+  Observer seen;
+  opt.wrap_encoder = [&seen](std::unique_ptr<drivers::Encoder> inner) {
+    return std::unique_ptr<drivers::Encoder>(
+        std::make_unique<ObservedEncoder>(std::move(inner), seen));
+  };
+  drivers::Servo* servo = nullptr;
+  opt.wrap_servo = [&servo](std::unique_ptr<drivers::Servo> inner) {
+    servo = inner.get();
+    return inner;
+  };
+  SlaveExecutive exec(cfg, clock, std::move(opt));
+  exec.start_io();
+  // The CANopen start-up of twelve nodes (boot-ups, SDO configuration, NMT start) and
+  // the enable run in the cycle; RUNNING within 4 s of virtual time.
+  std::uint64_t k = 0;
+  for (; k < 1600 && exec.supervisor().state() != SupervisorState::kRunning; ++k) exec.run(1);
+  ASSERT_EQ(exec.supervisor().state(), SupervisorState::kRunning) << exec.summary_json();
+  exec.run(4000);  // 10 s at 2.5 ms
+  EXPECT_EQ(exec.supervisor().state(), SupervisorState::kRunning);
+  // The drives took torque and the arm held the master's pose through CAN.
+  ASSERT_NE(servo, nullptr);
+  EXPECT_TRUE(servo->status().enabled);
+  for (int i = 0; i < 6; ++i)
+    EXPECT_NEAR(seen.last.q_rad[i], pose[i], 1.0 * control::kDegToRad) << "axis " << i + 1;
+  const std::string json = exec.summary_json();
+  EXPECT_EQ(json.find("\"to\":\"FAULT\""), std::string::npos) << json;
+  EXPECT_EQ(number(json, "allocations"), 0) << "heap calls on the rt thread";
+  // Reported (on the virtual clock a cycle takes no time: the real figure is rtms-slave's).
+  EXPECT_GE(number(json, "compute_p99_us"), 0);
+  for (const char* interface : {"can0", "can1"}) {
+    const std::string e = can_entry(json, interface);
+    ASSERT_FALSE(e.empty()) << interface << " missing from " << json;
+    EXPECT_EQ(number(e, "tpdo_missing"), 0) << e;
+    EXPECT_EQ(number(e, "rpdo_deadline_faults"), 0) << e;
+    EXPECT_EQ(number(e, "tx_queue_full"), 0) << e;
+    EXPECT_GT(number(e, "load_max"), 0.2) << e;
+    EXPECT_LT(number(e, "load_max"), 0.7) << e << ": over the template's max_bus_load";
+    EXPECT_GT(number(e, "cycles"), 3900) << e;
+  }
+}
+
+TEST(VirtualRigExecutive, TheSingleBusLayoutIsRefusedWithoutTheOverrideAndFaultsWithIt) {
+  // Everything on can0 at 1 ms: the budget refuses it before anything opens …
+  const config::SlaveConfig bad =
+      rig_config({"drivers.encoder.params.interface=can0", "loop.period_us=1000"});
+  const config::DriversCheck check = config::check_drivers(bad);
+  ASSERT_EQ(check.budget_errors.size(), 1u);
+  EXPECT_NE(check.budget_errors[0].find("can0"), std::string::npos);
+  // … and run anyway (what --ignore-bus-budget allows), the drives miss their TPDOs.
+  JointVec pose;
+  pose << 0, 30, 20, 0, -50, 0;
+  pose *= control::kDegToRad;
+  const drivers::MasterTrack track(std::vector<double>{0.0, 100.0},
+                                   std::vector<JointVec>{pose, pose});
+  rt::VirtualClock clock;
+  SlaveOptions opt;
+  opt.track = &track;
+  SlaveExecutive exec(bad, clock, std::move(opt));
+  exec.start_io();
+  exec.run(6000);
+  const std::string json = exec.summary_json();
+  const std::string e = can_entry(json, "can0");
+  ASSERT_FALSE(e.empty()) << json;
+  EXPECT_GT(number(e, "tpdo_missing"), 100) << e;
+  EXPECT_NE(exec.supervisor().state(), SupervisorState::kRunning) << json;
+}
+
+}  // namespace
+}  // namespace rtms::executive
