@@ -50,6 +50,10 @@ SCENARIO_ROWS = {
     "master-paused": ("master paused (SIGSTOP) and resumed", "HOLD within the input timeout, force fades; follows again, no jump"),
     "sigterm": ("SIGTERM during motion", "controlled stop: torque 0, drives off, force faded, telemetry flushed, summary"),
     "drive-fault": ("drive fault (sim drive, EMCY code 0x2310) and its reset", "FAULT, torque 0, latched; SIGUSR1 reset → follows again"),
+    "drive-fault-rig": ("drive fault on the virtual rig (CiA 402 drive 2: EMCY 0x2310, fault statusword) and its reset",
+                        "FAULT (detail 102), torque 0, latched; reset (2 SIGUSR1: see the note) → follows again"),
+    "bus-off-rig": ("bus-off of the drives' CAN bus on the virtual rig (restarted after 100 ms)",
+                    "FAULT within two cycles, torque 0, latched; reset (2 SIGUSR1) → start-up re-run, follows again"),
     "cpu-hog": ("CPU hog (SCHED_FIFO 90) on the rt core", "overruns counted; storm → FAULT, servos off, latched"),
     "bad-config": ("config file with every class of error", "exit 2, every error with file:line:col, nothing starts"),
     "key-file": ("missing or world-readable key file", "refuses to start (exit 1), names the file and the fix"),
@@ -79,8 +83,12 @@ STORM_RULE_OFF = ["--set", "supervisor.overrun_fault_per_s=1000",
                   "--set", "supervisor.overrun_fault_consecutive=1000"]
 
 
+SIM = "config/sim.yaml"  # the simulated arm behind the `sim` drivers
+RIG_SIM = "config/rig-sim.yaml"  # the virtual rig: the CANopen drivers on simulated buses
+
+
 class Slave:
-    def __init__(self, name, key, port, peer_port, extra=(), storm_rule=False):
+    def __init__(self, name, key, port, peer_port, extra=(), storm_rule=False, config=SIM):
         why = h.not_root_reason(h.RT_LOOP_NEEDS_ROOT)
         if why:
             h.skip_scenario(why)
@@ -90,7 +98,7 @@ class Slave:
         self.csv = os.path.join(self.dir, "slave.csv")
         if os.path.exists(self.csv):
             os.unlink(self.csv)
-        cmd = [f"{BIN}/rtms-slave", "--config", f"{SRC}/config/sim.yaml", "-q", "--set", f"net.key_file={key}",
+        cmd = [f"{BIN}/rtms-slave", "--config", f"{SRC}/{config}", "-q", "--set", f"net.key_file={key}",
                "--set", f"net.bind_port={port}", "--set", f"net.peer_port={peer_port}",
                "--set", f"supervisor.input_timeout_ms={TIMEOUT_MS}", "--telemetry", self.csv,
                *([] if storm_rule else STORM_RULE_OFF), *extra]
@@ -470,21 +478,49 @@ def scenario_sigterm_in_motion():
     row("sigterm", reaction, slave, ok)
 
 
-def scenario_drive_fault():
-    key = new_key("fault.key")
+# The operator's reset, as often as the driver needs it. The sim drive clears at once. The
+# cia402 driver's reset takes cycles (the bit-7 edge and a fault-free statusword; after a
+# bus-off the whole CANopen start-up), and the executive forwards the reset to it only once
+# the supervisor has left FAULT, so the supervisor latches FAULT again in the next cycle on
+# the fault the driver is still clearing: the first SIGUSR1 resets the drives, a second one
+# the supervisor. Safe (torque stays 0, nothing moves until then); reported as an issue of
+# tools/executive/src/slave_executive.cpp (supervise()).
+DRIVER_RESET_S = 1.0  # slave time for the driver's reset (the CANopen start-up takes ~0.12 s here)
+
+
+def reset_until_running(slave, fault, resets):
+    """Sends SIGUSR1 until the slave leaves FAULT for good (at most `resets` + 1 times);
+    returns (the READY → RUNNING transition, the re-latches seen: READY → FAULT)."""
+    start, relatched = fault["index"], []
+    for n in range(resets + 1):
+        slave.p.send_signal(signal.SIGUSR1)
+        ready = h.gate(f"operator reset {n + 1} (SIGUSR1): FAULT → READY",
+                       lambda: slave.transition("READY", 5, start=start, from_="FAULT"))
+        nxt = h.gate("what follows READY", lambda: slave.transition("(?:RUNNING|FAULT)", 5, start=ready["index"], from_="READY"))
+        if nxt["to"] == "RUNNING":
+            return nxt, relatched
+        relatched.append((ready, nxt))
+        start = nxt["index"]
+        slave.tel.time_after(nxt["t_s"] + DRIVER_RESET_S, 10)
+    raise h.HarnessError(f"still FAULT after {resets + 1} resets: {[r[1] for r in relatched]}")
+
+
+def fault_and_reset(name, config, inject, resets=1, detail=None, extra=()):
+    """One body for the drive-fault scenarios: the arm in the barrier, `inject` (--set
+    arguments) faults it, FAULT latches for 2 s (slave time), the operator resets (SIGUSR1,
+    `resets` times as the driver needs), the slave follows again. Judges: FAULT with
+    reason driver fault (and `detail`), torque 0 in every FAULT cycle, force faded, latched
+    until the reset, READY → RUNNING again, nothing lost. Returns (slave, ok, reaction
+    words, the FAULT transition)."""
+    key = new_key(f"{name}.key")
     sp, mp, _ = ports()
-    fault_at = 4.0
     latch_s = 2.0
-    slave = Slave("drive-fault", key, sp, mp, extra=["--set", f"drivers.servo.params.fault_at_s={fault_at}",
-                                                     "--set", "drivers.servo.params.fault_axis=2"])
-    m = master("fault-master", key, mp, sp, POSE)
+    slave = Slave(name, key, sp, mp, extra=[*inject, *extra], config=config)
+    m = master(f"{name}-master", key, mp, sp, POSE)
     run = slave.transition("RUNNING")
     fault = h.gate("FAULT reached", lambda: slave.transition("FAULT", 15, start=run["index"]))
     slave.tel.time_after(fault["t_s"] + latch_s, 10)  # latched: no automatic reset for 2 s (slave time)
-    slave.p.send_signal(signal.SIGUSR1)  # the operator's reset
-    reset = h.gate("operator reset (SIGUSR1): FAULT → READY",
-                   lambda: slave.transition("READY", 5, start=fault["index"], from_="FAULT"))
-    run2 = h.gate("follows the master again after the reset", lambda: slave.transition("RUNNING", 5, start=reset["index"]))
+    run2, relatched = reset_until_running(slave, fault, resets)
     slave.tel.time_after(run2["t_s"] + 1.0, 10)
     s = slave.stop()
     m.stop()
@@ -500,17 +536,141 @@ def scenario_drive_fault():
                 and nxt["t_s"] - tr[k]["t_s"] >= latch_s and held and all(r["state"] == "FAULT" for r in held),
                 f"the fault latched until the operator's reset: FAULT at {tr[k]['t_s']:.3f} s, "
                 f"{nxt['from']} → {nxt['to']} ({nxt['reason']}) at {nxt['t_s']:.3f} s, {len(held)} rows between all FAULT")
+    ok &= check(len(relatched) == resets - 1 and all(b["reason"] == "driver fault" and b["detail"] == fault["detail"]
+                                                      and b["t_s"] - a["t_s"] <= 0.0026 * 2 for a, b in relatched),
+                f"{resets} reset(s) needed, {len(relatched)} re-latch(es) READY → FAULT on the same driver fault within "
+                f"two cycles: {[(round(b['t_s'] - a['t_s'], 4), b['detail']) for a, b in relatched]}")
     fault_row_t = f(rows[i], "t_s")
-    j = first_index(rows, lambda r: r["state"] != "FAULT", start=i)
-    in_fault = rows[i:j]
-    torque = max(abs(f(r, f"u{n}")) for r in in_fault for n in range(1, 7))
-    ok &= check(torque == 0.0, f"torque 0 in every FAULT cycle ({len(in_fault)} of them)")
+    faulted = [r for r in rows if r["state"] == "FAULT"]
+    torque = max(abs(f(r, f"u{n}")) for r in faulted for n in range(1, 7))
+    ok &= check(torque == 0.0, f"torque 0 in every FAULT cycle ({len(faulted)} of them)")
     fade, f0 = fade_ms(rows, i)
     ok &= check(fade is not None, f"force {f0:.2f} N faded in {fade} ms")
-    ok &= check(tr[k]["reason"] == "driver fault" or "driver" in tr[k]["reason"], f"reason: {tr[k]['reason']} (detail {tr[k]['detail']})")
-    reaction = f"FAULT in the same cycle (t = {fault_row_t:.3f} s), torque 0, force {f0:.2f} N → 0 in {fade if fade is not None else float('nan'):.0f} ms; latched until reset"
+    ok &= check(tr[k]["reason"] == "driver fault" and (detail is None or tr[k]["detail"] == detail),
+                f"reason: {tr[k]['reason']} (detail {tr[k]['detail']}{'' if detail is None else f', expected {detail}'})")
+    ok &= check(any(t["from"] == "READY" and t["to"] == "RUNNING" and t["t_s"] > nxt["t_s"] for t in tr),
+                f"READY → RUNNING after the reset ({transitions(s)})")
     ok &= nothing_lost(slave)
-    row("drive-fault", reaction, slave, ok)
+    words = (f"torque 0, force {f0:.2f} N → 0 in {fade if fade is not None else float('nan'):.0f} ms; latched until reset"
+             + (f"; {resets} SIGUSR1 needed (READY → FAULT {1e3 * (relatched[0][1]['t_s'] - relatched[0][0]['t_s']):.1f} ms after the first)"
+                if relatched else ""))
+    return slave, ok, words, tr[k], fault_row_t
+
+
+def scenario_drive_fault():
+    slave, ok, words, _, t = fault_and_reset("drive-fault", SIM, ["--set", "drivers.servo.params.fault_at_s=4.0",
+                                                                  "--set", "drivers.servo.params.fault_axis=2"])
+    row("drive-fault", f"FAULT in the same cycle (t = {t:.3f} s), {words}", slave, ok)
+
+
+# ---------------------------------------------------------------------------------
+# The virtual rig (config/rig-sim.yaml): the cia402 and cia406 drivers over simulated CAN
+# buses. Its record (--record-can, candump format on the bus clock) shows the faults went
+# through CANopen frames; its first SYNC on can0 is sent in the slave's first cycle (t_s 0).
+RIG_PERIOD_S = 0.0025  # loop.period_us of config/hp3j-canopen.yaml
+RIG_SERVO_NODES = [1, 2, 3, 4, 5, 6]  # drivers.servo.params.node_ids of hp3j-canopen.yaml
+# The drives' RPDO deadline (10 ms in the template) faults them on a stall of this host's
+# (100 ms seen here), as the storm rule would: moved out of the way for the same reason.
+# The injections come once the arm is in axis 2's barrier (a force rendered): the rig's arm
+# gets there ~7.5 s after start.
+RIG_STALL_RULE_OFF = ["--set", "drivers.servo.params.rpdo_deadline_ms=1000"]
+RIG_FAULT_AT_S = 9.0
+CAN_ERR_BUSOFF, CAN_ERR_RESTARTED = 0x20000040, 0x20000100  # linux/can/error.h, as candump writes them
+
+
+def servo_fault_detail(axis):
+    """The transition's detail for a servo fault on `axis` (1…6): kFaultDetailServoAxisBase
+    + axis (tools/executive/include/rtms/executive/fault_codes.hpp)."""
+    return 100 + axis
+
+
+def read_candump(path):
+    """[(t_s on the bus clock, interface, id, data bytes)] of a candump log."""
+    out = []
+    with open(path) as fh:
+        for line in fh:
+            t, iface, frame = line.split()
+            ident, _, data = frame.partition("#")
+            out.append((float(t.strip("()")), iface, int(ident, 16), bytes.fromhex(data)))
+    return out
+
+
+def rig_bus_checks(slave):
+    """The summary's can array: the drives' can0 and the encoders' can1, both carrying frames."""
+    can = {c["interface"]: c for c in slave.summary.get("can", [])}
+    return check(set(can) == {"can0", "can1"} and all(c["frames"] > 0 for c in can.values()),
+                 "summary's can array: " + ", ".join(f"{n} {c['frames']} frames, load max {c['load_max']}"
+                                                     for n, c in sorted(can.items())))
+
+
+def since_first_sync(frames, iface="can0"):
+    t0 = next(t for t, i, ident, _ in frames if i == iface and ident == 0x080)
+    return lambda t: t - t0
+
+
+def scenario_drive_fault_virtual_rig():
+    name = "drive-fault-rig"
+    rec = os.path.join(WORK, name, "can.log")
+    axis, code = 2, 0x2310
+    slave, ok, words, tr, t = fault_and_reset(
+        name, RIG_SIM, ["--set", f"drivers.servo.params.sim_fault_at_s={RIG_FAULT_AT_S}", "--set", f"drivers.servo.params.sim_fault_axis={axis}",
+                        "--set", f"drivers.servo.params.sim_fault_code={code}"],
+        resets=2, detail=servo_fault_detail(axis), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
+    ok &= rig_bus_checks(slave)
+    frames = read_candump(rec)
+    rel = since_first_sync(frames)
+    node = RIG_SERVO_NODES[axis - 1]
+    emcy = [(t_, d) for t_, i, ident, d in frames if i == "can0" and ident == 0x80 + node]
+    hit = next(((t_, d) for t_, d in emcy if d[:2] == struct.pack("<H", code)), None)
+    reaction = "—"
+    if check(hit is not None, f"EMCY {code:#06x} from node {node} on can0 in the CAN record ({len(emcy)} EMCYs from it)"):
+        t_emcy = hit[0]
+        fault_sw = next((t_ for t_, i, ident, d in frames if i == "can0" and ident == 0x180 + node and t_ > t_emcy
+                         and struct.unpack_from("<H", d)[0] & 0x08), None)
+        ok &= check(fault_sw is not None, f"then its TPDO's statusword with the fault bit (bit 3) set, "
+                                          f"{(fault_sw - t_emcy) * 1e3 if fault_sw else float('nan'):.1f} ms later")
+        rpdos = [(ident, d) for t_, i, ident, d in frames if i == "can0" and 0x201 <= ident <= 0x206 and t_ > t_emcy][:6]
+        ok &= check(len(rpdos) == 6 and all(struct.unpack_from("<h", d, 2)[0] == 0 for _, d in rpdos),
+                    f"the driver's next RPDOs carry torque 0 on every axis: {[d.hex() for _, d in rpdos]}")
+        cleared = any(i == "can0" and ident == 0x80 + node and d[:2] == b"\0\0" and t_ > t_emcy for t_, i, ident, d in frames)
+        ok &= check(cleared, f"the reset reached the drive: its EMCY 0x0000 (error reset) on can0")
+        cycles = (tr["t_s"] - rel(t_emcy)) / RIG_PERIOD_S
+        ok &= check(0 < cycles <= 2.5, f"FAULT {cycles:.1f} cycles of {RIG_PERIOD_S * 1e3:g} ms after the EMCY "
+                                       f"(EMCY at {rel(t_emcy):.4f} s, FAULT at {tr['t_s']:.4f} s)")
+        reaction = (f"EMCY {code:#06x} (node {node}) at {rel(t_emcy):.3f} s → FAULT (detail {tr['detail']}) "
+                    f"{cycles:.1f} cycles later, {words}")
+    else:
+        ok = False
+    row("drive-fault-rig", reaction, slave, ok)
+
+
+def scenario_bus_off_virtual_rig():
+    name = "bus-off-rig"
+    rec = os.path.join(WORK, name, "can.log")
+    off_at = RIG_FAULT_AT_S
+    slave, ok, words, tr, t = fault_and_reset(
+        name, RIG_SIM, ["--set", f"drivers.servo.params.sim_bus_off_at_s={off_at}"],
+        resets=2, detail=servo_fault_detail(1), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
+    ok &= rig_bus_checks(slave)
+    frames = read_candump(rec)
+    rel = since_first_sync(frames)
+    off = next((t_ for t_, i, ident, _ in frames if i == "can0" and ident == CAN_ERR_BUSOFF), None)
+    on = next((t_ for t_, i, ident, _ in frames if i == "can0" and ident == CAN_ERR_RESTARTED), None)
+    reaction = "—"
+    if check(off is not None and on is not None and on > off,
+             f"bus-off error frame on can0 at {rel(off) if off else float('nan'):.4f} s, restarted "
+             f"{(on - off) * 1e3 if off and on else float('nan'):.0f} ms later"):
+        cycles = (tr["t_s"] - rel(off)) / RIG_PERIOD_S
+        ok &= check(0 < cycles <= 2.5, f"FAULT {cycles:.1f} cycles of {RIG_PERIOD_S * 1e3:g} ms after the bus-off "
+                                       f"(FAULT at {tr['t_s']:.4f} s)")
+        # The reset re-runs the CANopen start-up: SDO requests to every drive after the restart.
+        sdo = {ident - 0x600 for t_, i, ident, _ in frames if i == "can0" and 0x601 <= ident <= 0x67F and t_ > on}
+        ok &= check(sdo == set(RIG_SERVO_NODES), f"the reset re-ran the start-up: SDO requests to nodes {sorted(sdo)} after the restart")
+        reaction = (f"bus-off at {rel(off):.3f} s → FAULT (detail {tr['detail']}) {cycles:.1f} cycles later; "
+                    f"bus back after {(on - off) * 1e3:.0f} ms; {words}; start-up re-run")
+    else:
+        ok = False
+    row("bus-off-rig", reaction, slave, ok)
 
 
 def scenario_cpu_hog():
@@ -594,6 +754,7 @@ def scenario_key_file():
 SCENARIOS = {
     "flood": scenario_flood, "wrong-key-replay": scenario_wrong_key_and_replay, "master-killed": scenario_master_killed,
     "master-paused": scenario_master_paused, "sigterm": scenario_sigterm_in_motion, "drive-fault": scenario_drive_fault,
+    "drive-fault-rig": scenario_drive_fault_virtual_rig, "bus-off-rig": scenario_bus_off_virtual_rig,
     "cpu-hog": scenario_cpu_hog, "bad-config": scenario_bad_config, "key-file": scenario_key_file,
 }
 unknown = [n for n in args.only or [] if n not in SCENARIOS]
