@@ -19,6 +19,7 @@
 #include "rtms/config/programs.hpp"
 #include "rtms/control/limits.hpp"
 #include "rtms/executive/fault_codes.hpp"
+#include "rtms/executive/program.hpp"
 #include "rtms/net/link.hpp"
 
 namespace rtms::executive {
@@ -285,6 +286,63 @@ TEST(SlaveExecutive, AStopZeroesTheTorqueAtOnceAndEndsOnceTheForceHasFaded) {
   const double cycles_needed = f0 / (std::sqrt(3.0) * slew);
   EXPECT_GE(static_cast<double>(fx.size() - stop_at), cycles_needed);
   std::filesystem::remove(path);
+}
+
+// ---- --ignore-bus-budget: the CAN budget as a warning ----------------------------------
+
+/// load_or_check on the CANopen template with every device on can0: six drives and six
+/// encoders on one bus at 2.5 ms, 91 % worst case, over max_bus_load 70 %.
+struct BudgetRun {
+  std::optional<config::SlaveConfig> config;
+  int exit_code = -1;
+  std::string err;
+};
+BudgetRun load_overloaded(bool ignore_bus_budget, bool check, std::vector<std::string> extra = {}) {
+  std::vector<std::string> overrides = {"drivers.encoder.params.interface=can0"};
+  overrides.insert(overrides.end(), extra.begin(), extra.end());
+  const std::string path = RTMS_SOURCE_DIR "/config/hp3j-canopen.yaml";
+  BudgetRun r;
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  r.config = load_or_check<config::SlaveConfig>("rtms-slave", check ? "" : path, check ? path : "",
+                                                overrides, config::load_slave_config, r.exit_code,
+                                                ignore_bus_budget);
+  r.err = ::testing::internal::GetCapturedStderr();
+  (void)::testing::internal::GetCapturedStdout();
+  return r;
+}
+
+TEST(LoadOrCheck, ABusOverItsBudgetIsAnErrorWithoutIgnoreBusBudget) {
+  for (const bool check : {false, true}) {
+    const BudgetRun r = load_overloaded(false, check);
+    EXPECT_FALSE(r.config.has_value());
+    EXPECT_EQ(r.exit_code, kExitUsage) << "check " << check;
+    EXPECT_NE(r.err.find("is over max_bus_load"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  }
+}
+
+TEST(LoadOrCheck, IgnoreBusBudgetTurnsTheBudgetIntoAWarningForTheStartAndForCheckConfig) {
+  const BudgetRun start = load_overloaded(true, false);
+  ASSERT_TRUE(start.config.has_value()) << start.err;
+  EXPECT_EQ(start.config->servo.name, "cia402");
+  EXPECT_NE(start.err.find("rtms-slave: warning (--ignore-bus-budget): "), std::string::npos)
+      << start.err;
+  EXPECT_NE(start.err.find("can0: the worst case"), std::string::npos) << start.err;
+
+  const BudgetRun check = load_overloaded(true, true);
+  EXPECT_FALSE(check.config.has_value());
+  EXPECT_EQ(check.exit_code, kExitOk) << check.err;
+  EXPECT_NE(check.err.find("rtms-slave: warning (--ignore-bus-budget): "), std::string::npos)
+      << check.err;
+  EXPECT_NE(check.err.find("is valid"), std::string::npos) << check.err;
+}
+
+TEST(LoadOrCheck, IgnoreBusBudgetLetsNoOtherErrorThrough) {
+  const BudgetRun r = load_overloaded(true, false, {"drivers.servo.params.no_such_param=1"});
+  EXPECT_FALSE(r.config.has_value());
+  EXPECT_EQ(r.exit_code, kExitUsage);
+  EXPECT_NE(r.err.find("no_such_param"), std::string::npos) << r.err;
 }
 
 // ---- latency: a master sample reaches the servo command in the cycle it is consumed ---

@@ -33,6 +33,11 @@ int main(int argc, char** argv) {
                "abort on the rt thread's first heap allocation after warm-up");
   app.add_flag("--config-reference", reference, "print every config key as Markdown and exit");
   app.add_flag("-q,--quiet", quiet, "no status lines (logs and the summary only)");
+  bool ignore_bus_budget = false;
+  app.add_flag("--ignore-bus-budget", ignore_bus_budget,
+               "test and demonstration: a CAN bus over its max_bus_load is a warning, not an "
+               "error (shows on the virtual rig what an overloaded bus does; never on a real "
+               "rig)");
   double hang_after_s = 0.0;
   app.add_option("--inject-rt-hang-after-s", hang_after_s,
                  "fault injection (tests): the rt thread blocks for good after S seconds")
@@ -52,7 +57,8 @@ int main(int argc, char** argv) {
   }
   int exit_code = 0;
   std::optional<config::SlaveConfig> loaded = executive::load_or_check<config::SlaveConfig>(
-      "rtms-slave", config_path, check_path, overrides, config::load_slave_config, exit_code);
+      "rtms-slave", config_path, check_path, overrides, config::load_slave_config, exit_code,
+      ignore_bus_budget);
   if (!loaded) return exit_code;
   const config::SlaveConfig& cfg = *loaded;
 

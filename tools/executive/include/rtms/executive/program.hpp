@@ -2,6 +2,7 @@
 // What rtms-slave and rtms-master share around their executive: exit codes, signals,
 // and the main thread's loop that prints logs and status lines while the rt thread runs.
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -42,11 +43,15 @@ SignalFlags& install_signal_handlers();
 /// interface's load line on stderr, and return with exit 0 or 2; otherwise load
 /// `config_path` and check its drivers the same way (exit 2 and every error on stderr if
 /// either is invalid). An empty result means: exit now with `exit_code`.
+///
+/// `ignore_bus_budget` (rtms-slave --ignore-bus-budget, a test-and-demonstration tool for
+/// the virtual rig): a CAN bus over its max_bus_load (DriversCheck::budget_errors) is
+/// printed as a warning on stderr and is no error; every other error still is.
 template <typename Config, typename Load>
 std::optional<Config> load_or_check(const char* prog, const std::string& config_path,
                                     const std::string& check_path,
                                     const std::vector<std::string>& overrides, Load load,
-                                    int& exit_code) {
+                                    int& exit_code, bool ignore_bus_budget = false) {
   const std::string& path = check_path.empty() ? config_path : check_path;
   if (path.empty()) {
     std::fprintf(stderr, "%s: give --config FILE (or --check-config FILE); see --help\n", prog);
@@ -61,7 +66,14 @@ std::optional<Config> load_or_check(const char* prog, const std::string& config_
     if (!check_path.empty() || !drivers.errors.empty())
       for (const auto& line : drivers.load_lines())
         std::fprintf(stderr, "%s: %s\n", prog, line.c_str());
-    if (!drivers.errors.empty()) throw config::ConfigErrors(drivers.errors);
+    std::vector<std::string> errors = drivers.errors;
+    if (ignore_bus_budget)
+      for (const auto& b : drivers.budget_errors) {
+        std::fprintf(stderr, "%s: warning (--ignore-bus-budget): %s\n", prog, b.c_str());
+        if (const auto it = std::find(errors.begin(), errors.end(), b); it != errors.end())
+          errors.erase(it);
+      }
+    if (!errors.empty()) throw config::ConfigErrors(errors);
     if (check_path.empty()) return c;
     std::fputs(config::effective_yaml(c).c_str(), stdout);
     std::fprintf(stderr, "%s: %s is valid\n", prog, path.c_str());
