@@ -12,16 +12,20 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
 #include <utility>
 #include <vector>
 
+#include "rtms/drivers/can/monitor.hpp"
 #include "rtms/drivers/interfaces.hpp"
+#include "rtms/drivers/registry.hpp"
 
 namespace rtms::executive::testing {
 
@@ -118,6 +122,53 @@ class RecordingHaptic final : public drivers::HapticDevice {
  private:
   std::unique_ptr<drivers::HapticDevice> inner_;
 };
+
+/// A CAN interface's monitor as the CANopen factories register one: a fixed report, and
+/// the frames the test hands it as its recording. It records only when the context asked
+/// for it at registration (DriverContext::record_can), as the factories' monitors do.
+/// push() runs on the test's thread, pop_recorded() on the executive's writer thread.
+class FakeBusMonitor final : public drivers::can::BusMonitor {
+ public:
+  FakeBusMonitor(drivers::can::BusReport report, bool recording)
+      : report_(std::move(report)), recording_(recording) {}
+
+  [[nodiscard]] drivers::can::BusReport report() const override { return report_; }
+  [[nodiscard]] bool recording() const noexcept override { return recording_; }
+  bool pop_recorded(drivers::can::RecordedFrame& out) noexcept override {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (frames_.empty()) return false;
+    out = frames_.front();
+    frames_.pop_front();
+    ++popped_;
+    return true;
+  }
+  [[nodiscard]] const std::string& interface() const noexcept override { return report_.interface; }
+
+  /// A frame on the wire at t_ns, for the recording.
+  void push(std::int64_t t_ns, const drivers::can::CanFrame& f) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    frames_.push_back({t_ns, f, drivers::can::Direction::kUnknown});
+  }
+  [[nodiscard]] std::size_t popped() const {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return popped_;
+  }
+
+ private:
+  drivers::can::BusReport report_;
+  bool recording_;
+  mutable std::mutex mutex_;
+  std::deque<drivers::can::RecordedFrame> frames_;
+  std::size_t popped_ = 0;
+};
+
+/// Registers `monitors` in the context under kBusMonitorsKey, as the CAN factories do.
+inline void register_monitors(drivers::DriverContext& ctx,
+                              const std::vector<std::shared_ptr<FakeBusMonitor>>& monitors) {
+  auto list = ctx.shared<drivers::can::BusMonitors>(
+      drivers::can::kBusMonitorsKey, [] { return std::make_shared<drivers::can::BusMonitors>(); });
+  for (const auto& m : monitors) list->list.push_back(m);
+}
 
 /// Waits for another thread's progress (a link thread's counter), not for a time: true
 /// once `done` holds, false after 10 s without it.

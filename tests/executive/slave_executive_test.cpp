@@ -18,6 +18,7 @@
 #include "executive_fakes.hpp"
 #include "rtms/config/programs.hpp"
 #include "rtms/control/limits.hpp"
+#include "rtms/drivers/can/candump.hpp"
 #include "rtms/executive/fault_codes.hpp"
 #include "rtms/executive/program.hpp"
 #include "rtms/net/link.hpp"
@@ -28,6 +29,7 @@ namespace {
 using kinematics::JointVec;
 using rt::Reason;
 using rt::SupervisorState;
+using testing::FakeBusMonitor;
 using testing::FaultyEncoder;
 using testing::RecordingServo;
 using testing::wait_for;
@@ -54,7 +56,8 @@ drivers::MasterTrack still_track(const JointVec& pose, double length_s = 100.0) 
 /// A slave on the virtual clock, driven by a track, its encoder and servo decorated.
 struct Slave {
   explicit Slave(const config::SlaveConfig& cfg, const drivers::MasterTrack* track,
-                 std::string telemetry_path = {}) {
+                 std::string telemetry_path = {},
+                 const std::function<void(SlaveOptions&)>& more = {}) {
     SlaveOptions opt;
     opt.track = track;
     opt.telemetry_path = std::move(telemetry_path);
@@ -68,6 +71,7 @@ struct Slave {
       servo = f.get();
       return std::unique_ptr<drivers::Servo>(std::move(f));
     };
+    if (more) more(opt);
     exec = std::make_unique<SlaveExecutive>(cfg, clock, std::move(opt));
     exec->start_io();
   }
@@ -286,6 +290,207 @@ TEST(SlaveExecutive, AStopZeroesTheTorqueAtOnceAndEndsOnceTheForceHasFaded) {
   const double cycles_needed = f0 / (std::sqrt(3.0) * slew);
   EXPECT_GE(static_cast<double>(fx.size() - stop_at), cycles_needed);
   std::filesystem::remove(path);
+}
+
+// ---- CAN: the monitors' reports in the summary, the recording -------------------------
+
+/// The `"can":[…]` array of a summary line.
+std::string can_array(const std::string& json) {
+  const std::size_t at = json.find("\"can\":[");
+  if (at == std::string::npos) return "(no can key)";
+  const std::size_t from = at + 6;
+  std::size_t depth = 0, end = from;
+  for (; end < json.size(); ++end) {
+    if (json[end] == '[') ++depth;
+    if (json[end] == ']' && --depth == 0) break;
+  }
+  return json.substr(from, end + 1 - from);
+}
+
+drivers::can::BusReport timed_report() {
+  drivers::can::BusReport r;
+  r.interface = "can0";
+  r.bitrate_bps = 1'000'000;
+  r.timed = true;
+  r.load_mean = 0.472;
+  r.load_max = 0.49;
+  r.cycles = 4000;
+  r.frames = 1234;
+  r.tpdo_missing = 3;
+  r.rpdo_deadline_faults = 1;
+  r.tx_queue_full = 2;
+  r.tpdo_after_sync_count = 3900;
+  r.tpdo_after_sync_p50_us = 612;
+  r.tpdo_after_sync_p99_us = 640;
+  r.tpdo_after_sync_max_us = 701.5;
+  r.recording_dropped = 4;
+  return r;
+}
+
+/// A real bus's report: no load figure, no TPDO timing yet.
+drivers::can::BusReport real_bus_report() {
+  drivers::can::BusReport r;
+  r.interface = "can1";
+  r.bitrate_bps = 500'000;
+  r.timed = false;
+  r.load_mean = 0.3;  // not measured: must not be shown
+  r.cycles = 4000;
+  r.frames = 52'000;
+  r.tpdo_after_sync_count = 0;
+  r.tpdo_after_sync_p50_us = 5;  // no count: must not be shown
+  return r;
+}
+
+TEST(SlaveExecutive, TheSummaryHasOneCanEntryPerMonitorInOrderWithNullsForWhatWasNotMeasured) {
+  const auto track = still_track(start_pose());
+  Slave s(sim_config(), &track, {}, [](SlaveOptions& o) {
+    o.on_drivers_opened = [](drivers::DriverContext& ctx) {
+      testing::register_monitors(
+          ctx, {std::make_shared<FakeBusMonitor>(timed_report(), ctx.record_can),
+                std::make_shared<FakeBusMonitor>(real_bus_report(), ctx.record_can)});
+    };
+  });
+  s.exec->run(50);
+  s.exec->finish();
+  EXPECT_EQ(can_array(s.exec->summary_json()),
+            "[{\"interface\":\"can0\",\"bitrate\":1000000,\"load_mean\":0.472,\"load_max\":0.49,"
+            "\"cycles\":4000,\"frames\":1234,\"tpdo_missing\":3,\"rpdo_deadline_faults\":1,"
+            "\"tx_queue_full\":2,\"tpdo_after_sync_p50_us\":612,\"tpdo_after_sync_p99_us\":640,"
+            "\"tpdo_after_sync_max_us\":701.5,\"recording_dropped\":4},"
+            "{\"interface\":\"can1\",\"bitrate\":500000,\"load_mean\":null,\"load_max\":null,"
+            "\"cycles\":4000,\"frames\":52000,\"tpdo_missing\":0,\"rpdo_deadline_faults\":0,"
+            "\"tx_queue_full\":0,\"tpdo_after_sync_p50_us\":null,\"tpdo_after_sync_p99_us\":null,"
+            "\"tpdo_after_sync_max_us\":null,\"recording_dropped\":0}]");
+  const std::vector<std::string> lines = s.exec->final_lines();
+  ASSERT_EQ(lines.size(), 2u) << "one line per interface, no recording line";
+  EXPECT_EQ(lines[0],
+            "rtms-slave: can0: 1000 kbit/s, load mean 47.2 % max 49.0 %, 1,234 frames, 3 TPDOs "
+            "missing, 1 RPDO deadline faults, 2 tx queue full, TPDO after SYNC p50 612 us p99 "
+            "640 us");
+  EXPECT_EQ(lines[1],
+            "rtms-slave: can1: 500 kbit/s, load not measured (real bus), 52,000 frames, 0 TPDOs "
+            "missing, 0 RPDO deadline faults, 0 tx queue full, no TPDO after SYNC measured");
+}
+
+TEST(SlaveExecutive, WithoutACanDriverTheSummarysCanArrayIsEmpty) {
+  const auto track = still_track(start_pose());
+  Slave s(sim_config(), &track);
+  s.exec->run(10);
+  s.exec->finish();
+  EXPECT_EQ(can_array(s.exec->summary_json()), "[]");
+  EXPECT_TRUE(s.exec->final_lines().empty());
+}
+
+drivers::can::CanFrame frame(std::uint32_t id, std::uint8_t byte) {
+  drivers::can::CanFrame f;
+  f.id = id;
+  f.len = 1;
+  f.data[0] = byte;
+  return f;
+}
+
+std::string temp_path(const char* name) {
+  return (std::filesystem::temp_directory_path() / name).string();
+}
+
+TEST(SlaveExecutive, RecordCanWritesEveryInterfacesFramesAsCandumpLinesInTimeOrder) {
+  const std::string path = temp_path("rtms_exec_record_can.log");
+  {
+    std::ofstream stale(path);
+    stale << "(0.000001) can9 7FF#00\n";  // truncated, not appended to
+  }
+  std::shared_ptr<FakeBusMonitor> can0, can1;
+  auto report1 = real_bus_report();
+  report1.recording_dropped = 3;
+  bool record_can_seen = false;
+  const auto track = still_track(start_pose());
+  Slave s(sim_config(), &track, {}, [&](SlaveOptions& o) {
+    o.record_can_path = path;
+    o.on_drivers_opened = [&](drivers::DriverContext& ctx) {
+      record_can_seen = ctx.record_can;
+      can0 = std::make_shared<FakeBusMonitor>(timed_report(), ctx.record_can);
+      can1 = std::make_shared<FakeBusMonitor>(report1, ctx.record_can);
+      // Interleaved in time, each interface in its own order: the writer's first batch
+      // pops all of can0, then all of can1, and must sort them.
+      for (int k = 0; k < 3; ++k) {
+        can0->push(rt::ms_to_ns(1 + 2 * k), frame(0x181, static_cast<std::uint8_t>(k)));
+        can1->push(rt::ms_to_ns(2 + 2 * k), frame(0x281, static_cast<std::uint8_t>(k)));
+      }
+      testing::register_monitors(ctx, {can0, can1});
+    };
+  });
+  ASSERT_TRUE(record_can_seen) << "DriverContext::record_can set before the drivers open";
+  ASSERT_TRUE(wait_for([&] { return s.exec->can_frames_recorded() == 6; }))
+      << "the writer thread never drained the monitors";
+  s.exec->run(20);
+  // Left in the monitors when the rt thread ends: the final drain writes them.
+  can1->push(rt::ms_to_ns(20), frame(0x701, 5));
+  can0->push(rt::ms_to_ns(21), frame(0x080, 0));
+  s.exec->finish();
+  EXPECT_EQ(s.exec->can_frames_recorded(), 8u);
+
+  const std::vector<drivers::can::LogRecord> log = drivers::can::read_candump_file(path);
+  ASSERT_EQ(log.size(), 8u);
+  const std::vector<std::pair<std::string, std::uint32_t>> want = {
+      {"can0", 0x181}, {"can1", 0x281}, {"can0", 0x181}, {"can1", 0x281},
+      {"can0", 0x181}, {"can1", 0x281}, {"can1", 0x701}, {"can0", 0x080}};
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    EXPECT_EQ(log[i].interface, want[i].first) << "line " << i + 1;
+    EXPECT_EQ(log[i].frame.id, want[i].second) << "line " << i + 1;
+    if (i > 0) {
+      EXPECT_GE(log[i].t_ns, log[i - 1].t_ns) << "line " << i + 1 << " out of order";
+    }
+  }
+  EXPECT_EQ(log[0].t_ns, rt::ms_to_ns(1));
+  EXPECT_EQ(log[5].t_ns, rt::ms_to_ns(6));
+  EXPECT_EQ(log[4].frame.len, 1);
+  EXPECT_EQ(log[4].frame.data[0], 2);
+
+  const std::vector<std::string> lines = s.exec->final_lines();
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[2], "rtms-slave: recorded 8 CAN frames to " + path + " (7 dropped)");
+  std::filesystem::remove(path);
+}
+
+TEST(SlaveExecutive, RecordCanWithoutARecordingMonitorRefusesTheStartNamingTheDrivers) {
+  const std::string path = temp_path("rtms_exec_record_can_none.log");
+  const auto track = still_track(start_pose());
+  for (const bool with_monitor : {false, true}) {
+    try {
+      Slave s(sim_config(), &track, {}, [&](SlaveOptions& o) {
+        o.record_can_path = path;
+        // A monitor that does not record (a driver that ignores record_can) is not enough.
+        if (with_monitor)
+          o.on_drivers_opened = [](drivers::DriverContext& ctx) {
+            testing::register_monitors(ctx,
+                                       {std::make_shared<FakeBusMonitor>(timed_report(), false)});
+          };
+      });
+      ADD_FAILURE() << "started without a recording CAN monitor (monitor " << with_monitor << ")";
+    } catch (const std::runtime_error& e) {
+      EXPECT_STREQ(e.what(),
+                   "--record-can: no CAN driver in this config (drivers.servo/encoder are sim "
+                   "and sim)");
+    }
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(SlaveExecutive, RecordCanToAPathThatCannotBeOpenedRefusesTheStartWithTheReason) {
+  const auto track = still_track(start_pose());
+  bool opened = false;
+  try {
+    Slave s(sim_config(), &track, {}, [&](SlaveOptions& o) {
+      o.record_can_path = "/nonexistent-rtms-dir/can.log";
+      o.on_drivers_opened = [&](drivers::DriverContext&) { opened = true; };
+    });
+    ADD_FAILURE() << "started with an unwritable --record-can path";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(),
+                 "--record-can: cannot open '/nonexistent-rtms-dir/can.log' for writing: No such "
+                 "file or directory");
+  }
+  EXPECT_FALSE(opened) << "the file is opened before the drivers";
 }
 
 // ---- --ignore-bus-budget: the CAN budget as a warning ----------------------------------

@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
                "abort on the rt thread's first heap allocation after warm-up");
   app.add_flag("--config-reference", reference, "print every config key as Markdown and exit");
   app.add_flag("-q,--quiet", quiet, "no status lines (logs and the summary only)");
+  std::string record_can;
+  app.add_option("--record-can", record_can,
+                 "write every frame of the CAN drivers' interfaces to PATH as a candump log")
+      ->type_name("PATH");
   bool ignore_bus_budget = false;
   app.add_flag("--ignore-bus-budget", ignore_bus_budget,
                "test and demonstration: a CAN bus over its max_bus_load is a warning, not an "
@@ -74,6 +78,7 @@ int main(int argc, char** argv) {
     opt.abort_on_alloc = abort_on_alloc;
     opt.telemetry_path = telemetry;
     opt.inject_rt_hang_after_s = hang_after_s;
+    opt.record_can_path = record_can;
     exec = std::make_unique<executive::SlaveExecutive>(cfg, clock, opt);
     exec->start_io();
   } catch (const std::exception& e) {
@@ -84,6 +89,7 @@ int main(int argc, char** argv) {
               cfg.encoder.name.c_str(), cfg.servo.name.c_str(),
               cfg.telemetry.enabled ? exec->telemetry_path().c_str() : "off");
   if (exec->link()) std::printf("rtms-slave: link on UDP port %u\n", exec->link()->local_port());
+  if (!record_can.empty()) std::printf("rtms-slave: recording CAN to %s\n", record_can.c_str());
   std::fflush(stdout);
 
   return executive::serve("rtms-slave", *exec, cfg.loop.rt, cfg.status_interval_s, duration_s,

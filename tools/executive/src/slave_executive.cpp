@@ -2,11 +2,22 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
 #include <cinttypes>
+#include <condition_variable>
+#include <cstring>
+#include <fstream>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
 
 #include "json.hpp"
 #include "rtms/control/hard_stop.hpp"
 #include "rtms/control/limits.hpp"
+#include "rtms/drivers/can/candump.hpp"
+#include "rtms/drivers/can/replay.hpp"
 #include "rtms/executive/fault_codes.hpp"
 
 namespace rtms::executive {
@@ -34,6 +45,119 @@ void SlaveRecord::csv_row(std::FILE* f) const {
     for (double v : *a) std::fprintf(f, ",%.6f", v);
   std::fprintf(f, ",%.3f,%.3f,%.3f,%" PRIu32 "\n", wake_us, compute_us, rx_age_ms, flags);
 }
+
+// `--record-can`: a non-rt thread drains every recording monitor every 10 ms into one
+// candump file. A batch from all interfaces is sorted by time before it is written, so
+// the file is in time order across interfaces (each monitor's own frames already are).
+// The rt thread never touches the file: it only fills the monitors' rings.
+class SlaveExecutive::CanRecorder {
+ public:
+  static constexpr auto kDrainInterval = std::chrono::milliseconds(10);
+
+  /// Opens (truncates) `path`. Set-up: throws naming the file and the system's reason.
+  explicit CanRecorder(std::string path) : path_(std::move(path)) {
+    out_.open(path_, std::ios::out | std::ios::trunc);
+    if (!out_)
+      throw std::runtime_error("--record-can: cannot open '" + path_ +
+                               "' for writing: " + std::strerror(errno));
+  }
+  CanRecorder(const CanRecorder&) = delete;
+  CanRecorder& operator=(const CanRecorder&) = delete;
+  ~CanRecorder() { stop(); }
+
+  /// The monitors that record, one candump writer each. Set-up, before start().
+  void attach(const std::vector<std::shared_ptr<drivers::can::BusMonitor>>& monitors) {
+    for (const auto& m : monitors)
+      if (m->recording())
+        sources_.push_back({m, drivers::can::CandumpWriter(out_, m->interface())});
+    // A batch holds at most one full ring per interface.
+    batch_.reserve(sources_.size() * drivers::can::RecordingTransport::kRingCapacity);
+  }
+  [[nodiscard]] bool empty() const noexcept { return sources_.empty(); }
+
+  /// Starts the writer thread from the main thread, so it keeps its normal scheduler
+  /// (the rt thread alone is SCHED_FIFO), as the telemetry writer does.
+  void start() {
+    if (thread_.joinable()) return;
+    stopping_ = false;
+    thread_ = std::thread([this] { write_loop(); });
+  }
+  /// Stops the writer, then writes what the rt thread left (call it after the rt thread
+  /// stopped). Idempotent.
+  void stop() {
+    if (thread_.joinable()) {
+      {
+        const std::lock_guard<std::mutex> lock(mutex_);
+        stopping_ = true;
+      }
+      wake_.notify_one();
+      thread_.join();
+    }
+    drain();
+    out_.flush();
+  }
+
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+  /// Lines written so far. Any thread.
+  [[nodiscard]] std::uint64_t frames() const noexcept {
+    return frames_.load(std::memory_order_relaxed);
+  }
+  /// Frames the monitors' rings lost (their reports' recording_dropped, summed).
+  [[nodiscard]] std::uint64_t dropped() const {
+    std::uint64_t d = 0;
+    for (const auto& s : sources_) d += s.monitor->report().recording_dropped;
+    return d;
+  }
+
+ private:
+  struct Source {
+    std::shared_ptr<drivers::can::BusMonitor> monitor;
+    drivers::can::CandumpWriter writer;
+  };
+  struct Entry {
+    std::int64_t t_ns;
+    std::size_t source;
+    drivers::can::CanFrame frame;
+  };
+
+  /// A batch every kDrainInterval until stop(), which writes the last one itself.
+  void write_loop() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!wake_.wait_for(lock, kDrainInterval, [this] { return stopping_; })) {
+      lock.unlock();
+      drain();
+      lock.lock();
+    }
+  }
+
+  /// One batch: everything each monitor holds now (at most a ring's worth each, so a
+  /// busy bus cannot keep the batch open), sorted by time, written, flushed.
+  void drain() {
+    batch_.clear();
+    drivers::can::RecordedFrame r;
+    for (std::size_t i = 0; i < sources_.size(); ++i)
+      for (std::size_t n = 0; n < drivers::can::RecordingTransport::kRingCapacity &&
+                              sources_[i].monitor->pop_recorded(r);
+           ++n)
+        batch_.push_back({r.t_ns, i, r.frame});
+    if (batch_.empty()) return;
+    std::stable_sort(batch_.begin(), batch_.end(),
+                     [](const Entry& a, const Entry& b) { return a.t_ns < b.t_ns; });
+    for (const Entry& e : batch_) sources_[e.source].writer.write(e.t_ns, e.frame);
+    out_.flush();
+    frames_.fetch_add(batch_.size(), std::memory_order_relaxed);
+  }
+
+  std::string path_;
+  std::ofstream out_;
+  std::vector<Source> sources_;
+  std::vector<Entry> batch_;  ///< the writer thread's, reused
+  std::thread thread_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool stopping_ = false;  ///< under mutex_
+  std::atomic<std::uint64_t> frames_{0};
+};
 
 // The cycle. Everything it touches was allocated before the first cycle; each step is
 // rt-safe (noexcept, no allocation, bounded).
@@ -238,10 +362,24 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
       control_(config.control),
       supervisor_(config.supervisor),
       telemetry_(config.telemetry, options_.telemetry_path) {
+  // The log file first: a path that cannot be written fails before any bus opens.
+  if (!options_.record_can_path.empty()) {
+    can_recorder_ = std::make_unique<CanRecorder>(options_.record_can_path);
+    core_.drivers().record_can = true;
+  }
   encoder_ = drivers::open_encoder(config.encoder.name, config.encoder.params, core_.drivers());
   ExecutiveCore::reject_unused(config.encoder.params);
   servo_ = drivers::open_servo(config.servo.name, config.servo.params, core_.drivers());
   ExecutiveCore::reject_unused(config.servo.params);
+  if (options_.on_drivers_opened) options_.on_drivers_opened(core_.drivers());
+  can_monitors_ = core_.drivers().find<drivers::can::BusMonitors>(drivers::can::kBusMonitorsKey);
+  if (can_recorder_) {
+    can_recorder_->attach(can_monitors());
+    if (can_recorder_->empty())
+      throw std::runtime_error(
+          "--record-can: no CAN driver in this config (drivers.servo/encoder are " +
+          config.servo.name + " and " + config.encoder.name + ")");
+  }
   if (options_.wrap_encoder) encoder_ = options_.wrap_encoder(std::move(encoder_));
   if (options_.wrap_servo) servo_ = options_.wrap_servo(std::move(servo_));
   if (options_.track == nullptr) link_ = std::make_unique<net::SlaveLink>(config.net, clock);
@@ -258,6 +396,7 @@ SlaveExecutive::~SlaveExecutive() { finish(); }
 void SlaveExecutive::start_io() {
   telemetry_.start();
   if (link_) link_->start();
+  if (can_recorder_) can_recorder_->start();
 }
 
 std::uint64_t SlaveExecutive::run(std::uint64_t max_cycles) noexcept {
@@ -267,6 +406,102 @@ std::uint64_t SlaveExecutive::run(std::uint64_t max_cycles) noexcept {
 void SlaveExecutive::finish() {
   if (link_) link_->stop();
   telemetry_.stop();
+  if (can_recorder_) can_recorder_->stop();
+}
+
+const std::vector<std::shared_ptr<drivers::can::BusMonitor>>& SlaveExecutive::can_monitors()
+    const noexcept {
+  static const std::vector<std::shared_ptr<drivers::can::BusMonitor>> kNone;
+  return can_monitors_ ? can_monitors_->list : kNone;
+}
+
+std::uint64_t SlaveExecutive::can_frames_recorded() const noexcept {
+  return can_recorder_ ? can_recorder_->frames() : 0;
+}
+
+namespace {
+
+/// 1234567 → "1,234,567".
+std::string with_thousands(std::uint64_t v) {
+  std::string digits = std::to_string(v);
+  std::string out;
+  for (std::size_t i = 0; i < digits.size(); ++i) {
+    if (i > 0 && (digits.size() - i) % 3 == 0) out += ',';
+    out += digits[i];
+  }
+  return out;
+}
+
+/// "can0: 1000 kbit/s, load mean 47.2 % max 49.0 %, 1,234 frames, …".
+std::string can_line(const drivers::can::BusReport& r) {
+  char buf[160];
+  std::string line = r.interface;
+  std::snprintf(buf, sizeof buf, ": %g kbit/s, ", r.bitrate_bps / 1000.0);
+  line += buf;
+  if (r.timed) {
+    std::snprintf(buf, sizeof buf, "load mean %.1f %% max %.1f %%", r.load_mean * 100.0,
+                  r.load_max * 100.0);
+    line += buf;
+  } else {
+    line += "load not measured (real bus)";
+  }
+  line += ", " + with_thousands(r.frames) + " frames, ";
+  std::snprintf(buf, sizeof buf,
+                "%" PRIu64 " TPDOs missing, %" PRIu64 " RPDO deadline faults, %" PRIu64
+                " tx queue full, ",
+                r.tpdo_missing, r.rpdo_deadline_faults, r.tx_queue_full);
+  line += buf;
+  if (r.tpdo_after_sync_count > 0) {
+    std::snprintf(buf, sizeof buf, "TPDO after SYNC p50 %.0f us p99 %.0f us",
+                  r.tpdo_after_sync_p50_us, r.tpdo_after_sync_p99_us);
+    line += buf;
+  } else {
+    line += "no TPDO after SYNC measured";
+  }
+  return line;
+}
+
+/// One element of the summary's `can` array (docs/programs.md).
+std::string can_json(const drivers::can::BusReport& r) {
+  Json o;
+  o.str("interface", r.interface);
+  o.num("bitrate", std::uint64_t{r.bitrate_bps});
+  const bool timed = r.timed;
+  if (timed) {
+    o.num("load_mean", r.load_mean);
+    o.num("load_max", r.load_max);
+  } else {
+    o.raw("load_mean", "null");
+    o.raw("load_max", "null");
+  }
+  o.num("cycles", r.cycles);
+  o.num("frames", r.frames);
+  o.num("tpdo_missing", r.tpdo_missing);
+  o.num("rpdo_deadline_faults", r.rpdo_deadline_faults);
+  o.num("tx_queue_full", r.tx_queue_full);
+  const bool measured = r.tpdo_after_sync_count > 0;
+  for (const auto& [key, v] : {std::pair{"tpdo_after_sync_p50_us", r.tpdo_after_sync_p50_us},
+                               std::pair{"tpdo_after_sync_p99_us", r.tpdo_after_sync_p99_us},
+                               std::pair{"tpdo_after_sync_max_us", r.tpdo_after_sync_max_us}}) {
+    if (measured)
+      o.num(key, v);
+    else
+      o.raw(key, "null");
+  }
+  o.num("recording_dropped", r.recording_dropped);
+  return o.str();
+}
+
+}  // namespace
+
+std::vector<std::string> SlaveExecutive::final_lines() const {
+  std::vector<std::string> lines;
+  for (const auto& m : can_monitors()) lines.push_back(core_.line(can_line(m->report())));
+  if (can_recorder_)
+    lines.push_back(core_.line("recorded " + std::to_string(can_recorder_->frames()) +
+                               " CAN frames to " + can_recorder_->path() + " (" +
+                               std::to_string(can_recorder_->dropped()) + " dropped)"));
+  return lines;
 }
 
 std::vector<std::string> SlaveExecutive::drain_log(std::int64_t now_ns) {
@@ -350,6 +585,13 @@ std::string SlaveExecutive::summary_json() const {
   }
   list += ']';
   j.raw("transitions", list);
+  std::string can = "[";
+  for (const auto& m : can_monitors()) {
+    if (can.size() > 1) can += ',';
+    can += can_json(m->report());
+  }
+  can += ']';
+  j.raw("can", can);
   return j.str();
 }
 

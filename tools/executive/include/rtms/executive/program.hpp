@@ -161,7 +161,8 @@ void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_i
 
 /// The programs' run once the executive is built and its I/O started: the rt thread runs
 /// the cycles while this thread serves main_thread_loop; then the I/O is finished, the
-/// last log lines printed and the summary line written. Returns the exit code.
+/// last log lines and the executive's final lines (if it has any) printed and the
+/// summary line written. Returns the exit code.
 template <typename Exec>
 int serve(const char* prog, Exec& exec, const rt::RtConfig& rt_config, double status_interval_s,
           double duration_s, bool quiet) {
@@ -177,6 +178,9 @@ int serve(const char* prog, Exec& exec, const rt::RtConfig& rt_config, double st
   exec.finish();
   rt::RealClock clock;
   for (const auto& line : exec.drain_log(clock.now_ns())) std::printf("%s\n", line.c_str());
+  if constexpr (requires { exec.final_lines(); }) {
+    for (const auto& line : exec.final_lines()) std::printf("%s\n", line.c_str());
+  }
   print_summary(exec.summary_json());
   if constexpr (requires { exec.ended_in_fault(); }) {
     if (exec.ended_in_fault()) return kExitEndedFault;

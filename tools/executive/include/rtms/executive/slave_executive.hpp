@@ -26,6 +26,7 @@
 
 #include "rtms/config/programs.hpp"
 #include "rtms/control/control_step.hpp"
+#include "rtms/drivers/can/monitor.hpp"
 #include "rtms/drivers/master_csv.hpp"
 #include "rtms/drivers/registry.hpp"
 #include "rtms/executive/executive_core.hpp"
@@ -62,6 +63,12 @@ struct SlaveOptions : CommonOptions {
   /// injector, a recorder) before the cycle sees it. Empty: used as opened.
   std::function<std::unique_ptr<drivers::Encoder>(std::unique_ptr<drivers::Encoder>)> wrap_encoder;
   std::function<std::unique_ptr<drivers::Servo>(std::unique_ptr<drivers::Servo>)> wrap_servo;
+  /// `--record-can`: every frame of the CAN drivers' interfaces, as a candump log at this
+  /// path (truncated before the drivers open; written by a non-rt thread). Empty: none.
+  std::string record_can_path;
+  /// Tests: called with the drivers' context once they opened, before the executive
+  /// looks for their bus monitors there (a test registers its own).
+  std::function<void(drivers::DriverContext&)> on_drivers_opened;
 };
 
 /// Once a stop is requested the torque is zero and the drives disable; the loop ends
@@ -79,7 +86,8 @@ class SlaveExecutive {
   SlaveExecutive(const SlaveExecutive&) = delete;
   SlaveExecutive& operator=(const SlaveExecutive&) = delete;
 
-  /// Starts the link thread and the telemetry writer (main thread).
+  /// Starts the link thread, the telemetry writer and the CAN recording's writer (main
+  /// thread).
   void start_io();
   /// Runs cycles on the calling thread (the rt thread) until stopped or max_cycles; a
   /// later call continues the session.
@@ -89,7 +97,8 @@ class SlaveExecutive {
   void request_stop() noexcept { core_.request_stop(); }
   /// The operator's fault reset (any thread).
   void request_reset() noexcept { supervisor_.request_reset(); }
-  /// Stops the link and flushes telemetry (main thread, after run() returned).
+  /// Stops the link, flushes telemetry and writes the rest of the CAN recording (main
+  /// thread, after run() returned).
   void finish();
 
   /// Main thread: the transitions and overrun warnings since the last call, as lines.
@@ -100,6 +109,11 @@ class SlaveExecutive {
   [[nodiscard]] std::string status_line() const;
   /// The `rtms-summary {json}` line's JSON.
   [[nodiscard]] std::string summary_json() const;
+  /// Main thread, after finish(): the lines printed before the summary, one per CAN
+  /// interface ("rtms-slave: can0: 1000 kbit/s, load mean …") and the recording's count.
+  [[nodiscard]] std::vector<std::string> final_lines() const;
+  /// The CAN recording: candump lines written so far (0 without --record-can).
+  [[nodiscard]] std::uint64_t can_frames_recorded() const noexcept;
 
   [[nodiscard]] const rt::CyclicLoop& loop() const noexcept { return core_.loop(); }
   [[nodiscard]] const rt::Supervisor& supervisor() const noexcept { return supervisor_; }
@@ -122,12 +136,20 @@ class SlaveExecutive {
  private:
   class Task;
   friend class Task;
+  class CanRecorder;
+
+  /// The bus monitors the CAN drivers registered; empty without a CAN driver.
+  [[nodiscard]] const std::vector<std::shared_ptr<drivers::can::BusMonitor>>& can_monitors()
+      const noexcept;
 
   config::SlaveConfig config_;
   SlaveOptions options_;
   ExecutiveCore core_;
   std::unique_ptr<drivers::Encoder> encoder_;
   std::unique_ptr<drivers::Servo> servo_;
+  // After the drivers: the recorder and the monitors go before the buses they watch.
+  std::shared_ptr<drivers::can::BusMonitors> can_monitors_;
+  std::unique_ptr<CanRecorder> can_recorder_;
   std::unique_ptr<net::SlaveLink> link_;
   control::ControlStep control_;
   rt::Supervisor supervisor_;
