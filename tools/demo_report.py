@@ -11,13 +11,10 @@ import math
 import os
 import sys
 
-import matplotlib
+# numpy and matplotlib are imported by main(), so the report's text sections can be imported
+# and tested on a python3 that has neither (ctest's may not be Debian's).
+np = None
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-out = sys.argv[1] if len(sys.argv) > 1 else "out/demo"
 L1 = L2 = 0.13335  # the Touch's links (kinematics/touch.hpp)
 # Limits whose margins decide "active" in the leak ratio (control/reaction_law.cpp defaults).
 LIMITS = [(-170.0, 170.0), (-80.0, 80.0), (-85.0, 65.0)]
@@ -88,146 +85,158 @@ def sweep_start(d):
     return d["t_s"][idx[-1] + 1] if len(idx) else d["t_s"][0]
 
 
-rt = load(os.path.join(out, "slave-rtms.csv"))
-seed = load(os.path.join(out, "slave-seed.csv"))
-s_rt, s_seed = summary(os.path.join(out, "slave-rtms.log")), summary(os.path.join(out, "slave-seed.log"))
-m_rt, m_seed = summary(os.path.join(out, "master-rtms.log")), summary(os.path.join(out, "master-seed.log"))
-run_rt = rt["state"] == "RUNNING"
-t0_rt, t0_seed = sweep_start(rt), sweep_start(seed)
+def main(out):
+    global np
+    import matplotlib
 
-# Tracking lag per axis over the part where all six axes move (before the sweep).
-moving = run_rt & (rt["t_s"] < t0_rt - 4.0) & (rt["t_s"] > 3.0)
-lags = []
-dt = float(np.median(np.diff(rt["t_s"])))
-for i in range(1, 7):
-    th, q = rt[f"th{i}_deg"][moving], rt[f"q{i}_deg"][moving]
-    best = (None, 0)
-    for lag in range(0, int(3.0 / dt), max(1, int(0.01 / dt))):
-        e = np.mean((th[: len(th) - lag] - q[lag:]) ** 2) if lag < len(th) else np.inf
-        if best[0] is None or e < best[0]:
-            best = (e, lag)
-    rms = math.sqrt(best[0]) if best[0] is not None else float("nan")
-    lags.append((best[1] * dt, rms))
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
 
-# --- tracking.png
-fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
-for i, ax in enumerate(axes.flat, start=1):
-    ax.plot(rt["t_s"], rt[f"th{i}_deg"], "-", lw=1.2, label="master θ (after map and limit)")
-    ax.plot(rt["t_s"], rt[f"q{i}_deg"], "--", lw=1.2, label="slave q")
-    ax.set_title(f"axis {i}  (lag {lags[i - 1][0]:.2f} s)")
-    ax.set_ylabel("deg")
-    ax.grid(alpha=0.3)
-    ax.axvline(t0_rt, color="grey", lw=0.8, ls=":")
-for ax in axes[-1]:
-    ax.set_xlabel("t (s)")
-axes[0][0].legend(loc="upper right", fontsize=8)
-fig.suptitle("Tracking: master (solid) and slave (dashed); dotted line: the drive into the axis-2 limit begins")
-fig.tight_layout()
-fig.savefig(os.path.join(out, "tracking.png"), dpi=110)
-plt.close(fig)
+    rt = load(os.path.join(out, "slave-rtms.csv"))
+    seed = load(os.path.join(out, "slave-seed.csv"))
+    s_rt, s_seed = summary(os.path.join(out, "slave-rtms.log")), summary(os.path.join(out, "slave-seed.log"))
+    m_rt, m_seed = summary(os.path.join(out, "master-rtms.log")), summary(os.path.join(out, "master-seed.log"))
+    run_rt = rt["state"] == "RUNNING"
+    t0_rt, t0_seed = sweep_start(rt), sweep_start(seed)
 
-# --- reaction.png
-fig, axes = plt.subplots(2, 2, figsize=(12, 8), sharex=True)
-for col, (d, t0, title) in enumerate([(rt, t0_rt, "rtms: barrier × master_joint × norm"),
-                                      (seed, t0_seed, "seed: paper × jacobian × per-axis")]):
-    t = d["t_s"] - t0
-    sel = (t > -2) & (t < 14)
-    ax = axes[0][col]
-    for i in (1, 2, 3):
-        ax.plot(t[sel], d[f"q{i}_deg"][sel], label=f"slave q{i}")
-    ax.plot(t[sel], d["m2_deg"][sel], ":", color="C1", label="master m2")
-    ax.axhline(80, color="k", lw=0.8, ls="--", label="axis-2 target limit 80°")
-    ax.set_title(title)
-    ax.set_ylabel("deg")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax = axes[1][col]
-    for a in ("x", "y", "z"):
-        ax.plot(t[sel], d[f"Fd_{a}"][sel], label=f"F{a} (master frame)")
-    ax.set_ylabel("N")
-    ax.set_xlabel("t since the sweep began (s)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-fig.suptitle("Reaction force while axis 2 is driven into its limit")
-fig.tight_layout()
-fig.savefig(os.path.join(out, "reaction.png"), dpi=110)
-plt.close(fig)
+    # Tracking lag per axis over the part where all six axes move (before the sweep).
+    moving = run_rt & (rt["t_s"] < t0_rt - 4.0) & (rt["t_s"] > 3.0)
+    lags = []
+    dt = float(np.median(np.diff(rt["t_s"])))
+    for i in range(1, 7):
+        th, q = rt[f"th{i}_deg"][moving], rt[f"q{i}_deg"][moving]
+        best = (None, 0)
+        for lag in range(0, int(3.0 / dt), max(1, int(0.01 / dt))):
+            e = np.mean((th[: len(th) - lag] - q[lag:]) ** 2) if lag < len(th) else np.inf
+            if best[0] is None or e < best[0]:
+                best = (e, lag)
+        rms = math.sqrt(best[0]) if best[0] is not None else float("nan")
+        lags.append((best[1] * dt, rms))
 
-# --- timing.png
-fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-for d, name in [(rt, "session 1 (rtms)"), (seed, "session 2 (seed)")]:
-    w = d["wake_us"]
-    axes[0].hist(w, bins=np.arange(0, max(200, np.percentile(w, 99.99)) + 5, 5), histtype="step", log=True, label=name)
-    axes[1].hist(d["compute_us"], bins=100, histtype="step", log=True, label=name)
-axes[0].set_xlabel("wake latency (µs)")
-axes[0].set_ylabel("cycles")
-axes[0].set_title("rt loop wake latency (not PREEMPT_RT; shared VM)")
-axes[1].set_xlabel("compute time per cycle (µs): drivers + MuJoCo step + control + link + telemetry")
-axes[1].set_title("compute time")
-for ax in axes:
-    ax.legend()
-    ax.grid(alpha=0.3)
-fig.tight_layout()
-fig.savefig(os.path.join(out, "timing.png"), dpi=110)
-plt.close(fig)
+    # --- tracking.png
+    fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
+    for i, ax in enumerate(axes.flat, start=1):
+        ax.plot(rt["t_s"], rt[f"th{i}_deg"], "-", lw=1.2, label="master θ (after map and limit)")
+        ax.plot(rt["t_s"], rt[f"q{i}_deg"], "--", lw=1.2, label="slave q")
+        ax.set_title(f"axis {i}  (lag {lags[i - 1][0]:.2f} s)")
+        ax.set_ylabel("deg")
+        ax.grid(alpha=0.3)
+        ax.axvline(t0_rt, color="grey", lw=0.8, ls=":")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    axes[0][0].legend(loc="upper right", fontsize=8)
+    fig.suptitle("Tracking: master (solid) and slave (dashed); dotted line: the drive into the axis-2 limit begins")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "tracking.png"), dpi=110)
+    plt.close(fig)
 
-# --- report.md
-def fnum(v, f="%.3f"):
-    return f % v if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)) else str(v)
+    # --- reaction.png
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), sharex=True)
+    for col, (d, t0, title) in enumerate([(rt, t0_rt, "rtms: barrier × master_joint × norm"),
+                                          (seed, t0_seed, "seed: paper × jacobian × per-axis")]):
+        t = d["t_s"] - t0
+        sel = (t > -2) & (t < 14)
+        ax = axes[0][col]
+        for i in (1, 2, 3):
+            ax.plot(t[sel], d[f"q{i}_deg"][sel], label=f"slave q{i}")
+        ax.plot(t[sel], d["m2_deg"][sel], ":", color="C1", label="master m2")
+        ax.axhline(80, color="k", lw=0.8, ls="--", label="axis-2 target limit 80°")
+        ax.set_title(title)
+        ax.set_ylabel("deg")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax = axes[1][col]
+        for a in ("x", "y", "z"):
+            ax.plot(t[sel], d[f"Fd_{a}"][sel], label=f"F{a} (master frame)")
+        ax.set_ylabel("N")
+        ax.set_xlabel("t since the sweep began (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Reaction force while axis 2 is driven into its limit")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "reaction.png"), dpi=110)
+    plt.close(fig)
+
+    # --- timing.png
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for d, name in [(rt, "session 1 (rtms)"), (seed, "session 2 (seed)")]:
+        w = d["wake_us"]
+        axes[0].hist(w, bins=np.arange(0, max(200, np.percentile(w, 99.99)) + 5, 5), histtype="step", log=True, label=name)
+        axes[1].hist(d["compute_us"], bins=100, histtype="step", log=True, label=name)
+    axes[0].set_xlabel("wake latency (µs)")
+    axes[0].set_ylabel("cycles")
+    axes[0].set_title("rt loop wake latency (not PREEMPT_RT; shared VM)")
+    axes[1].set_xlabel("compute time per cycle (µs): drivers + MuJoCo step + control + link + telemetry")
+    axes[1].set_title("compute time")
+    for ax in axes:
+        ax.legend()
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "timing.png"), dpi=110)
+    plt.close(fig)
+
+    # --- report.md
+    def fnum(v, f="%.3f"):
+        return f % v if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)) else str(v)
 
 
-sweep_rt = (rt["t_s"] >= t0_rt) & (rt["state"] == "RUNNING")
-sweep_seed = (seed["t_s"] >= t0_seed) & (seed["state"] == "RUNNING")
-leak_rt, n_rt = leak(rt, sweep_rt)
-leak_seed, n_seed = leak(seed, sweep_seed)
-fmax = lambda d, sel: float(np.max(np.sqrt(d["Fd_x"][sel] ** 2 + d["Fd_y"][sel] ** 2 + d["Fd_z"][sel] ** 2)))
-lines = [
-    "# rtms demo report",
-    "",
-    "Two sessions of `rtms-slave` (config/sim.yaml: the simulated HP3J on MuJoCo) and `rtms-master`",
-    "(config/sim-master.yaml: the scripted Touch), two processes on authenticated UDP over loopback.",
-    "",
-    f"1. **rtms** (barrier × master_joint × norm): {rt['t_s'][-1]:.0f} s; all six axes move, then axis 2 is driven into its limit (sweep from t = {t0_rt:.1f} s).",
-    "2. **seed** (paper × jacobian × per-axis): the same drive into the axis-2 limit.",
-    "",
-    "## Tracking (session 1, while all six axes move)",
-    "",
-    "The slave follows the shaped target θ_d = G_S θ with G_S = 1/(Ts+1)², T = 1 s; the seed reports about 2 s (= 2T).",
-    "Lag = the shift that best aligns q with θ. The residual is mostly G_S's attenuation of the faster sines",
-    "(|G_S(jω)| = 1/(1 + (ωT)²): 0.72 at axis 6's 0.1 Hz), not tracking error of the PID.",
-    "",
-    "| axis | lag (s) | rms residual after the shift (°) |",
-    "|---|---|---|",
-]
-for i, (lag, rms) in enumerate(lags, start=1):
-    lines.append(f"| {i} | {lag:.2f} | {rms:.3f} |")
-lines += [
-    "",
-    "## Reaction force (drive into the axis-2 limit)",
-    "",
-    "| | rtms | seed |",
-    "|---|---|---|",
-    f"| max ‖F_d‖ sent (N) | {fmax(rt, sweep_rt):.2f} | {fmax(seed, sweep_seed):.2f} |",
-    f"| max q2 (°) | {float(np.max(rt['q2_deg'][sweep_rt])):.2f} | {float(np.max(seed['q2_deg'][sweep_seed])):.2f} |",
-    f"| leak ratio (mean over {n_rt} / {n_seed} cycles with ‖F_d‖ > 0.05 N) | {leak_rt:.4f} | {leak_seed:.4f} |",
-    "",
-    "Leak = ‖τ_m on master joints whose slave joint is not near a limit‖ / ‖τ_m‖, τ_m = J_mᵀ F_d (docs/control-chain.md, \"leak ratio\").",
-    "",
-    "The scripted leak benchmark over the full pose grid (`build/bin/rtms-leak`):",
-    "",
-]
-with open(os.path.join(out, "leak.md")) as f:
-    table = [l.rstrip("\n") for l in f.readlines()[2:12]]
-lines += table
-lines += ["", "## Real-time loop and link", "", "| | slave 1 | slave 2 | master 1 | master 2 |", "|---|---|---|---|---|"]
-for key in ["cycles", "overruns", "wake_p99_us", "wake_max_us", "compute_p50_us", "compute_max_us", "allocations",
-            "minor_faults", "rx_accepted", "rx_rejected", "rx_lost", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms",
-            "telemetry_rows", "telemetry_dropped"]:
-    lines.append(f"| {key} | " + " | ".join(fnum(s.get(key, "—"), "%g") for s in (s_rt, s_seed, m_rt, m_seed)) + " |")
-lines += ["", "Transitions of session 1:", ""]
-for t in s_rt.get("transitions", []):
-    lines.append(f"- t = {t['t_s']:.3f} s: {t['from']} → {t['to']} ({t['reason']})")
-lines += ["", "Plots: tracking.png, reaction.png, timing.png. Telemetry: slave-*.csv, master-*.csv. Logs: *.log.", ""]
-with open(os.path.join(out, "report.md"), "w") as f:
-    f.write("\n".join(lines))
-print("\n".join(lines[:40]))
+    sweep_rt = (rt["t_s"] >= t0_rt) & (rt["state"] == "RUNNING")
+    sweep_seed = (seed["t_s"] >= t0_seed) & (seed["state"] == "RUNNING")
+    leak_rt, n_rt = leak(rt, sweep_rt)
+    leak_seed, n_seed = leak(seed, sweep_seed)
+    fmax = lambda d, sel: float(np.max(np.sqrt(d["Fd_x"][sel] ** 2 + d["Fd_y"][sel] ** 2 + d["Fd_z"][sel] ** 2)))
+    lines = [
+        "# rtms demo report",
+        "",
+        "Two sessions of `rtms-slave` (config/sim.yaml: the simulated HP3J on MuJoCo) and `rtms-master`",
+        "(config/sim-master.yaml: the scripted Touch), two processes on authenticated UDP over loopback.",
+        "",
+        f"1. **rtms** (barrier × master_joint × norm): {rt['t_s'][-1]:.0f} s; all six axes move, then axis 2 is driven into its limit (sweep from t = {t0_rt:.1f} s).",
+        "2. **seed** (paper × jacobian × per-axis): the same drive into the axis-2 limit.",
+        "",
+        "## Tracking (session 1, while all six axes move)",
+        "",
+        "The slave follows the shaped target θ_d = G_S θ with G_S = 1/(Ts+1)², T = 1 s; the seed reports about 2 s (= 2T).",
+        "Lag = the shift that best aligns q with θ. The residual is mostly G_S's attenuation of the faster sines",
+        "(|G_S(jω)| = 1/(1 + (ωT)²): 0.72 at axis 6's 0.1 Hz), not tracking error of the PID.",
+        "",
+        "| axis | lag (s) | rms residual after the shift (°) |",
+        "|---|---|---|",
+    ]
+    for i, (lag, rms) in enumerate(lags, start=1):
+        lines.append(f"| {i} | {lag:.2f} | {rms:.3f} |")
+    lines += [
+        "",
+        "## Reaction force (drive into the axis-2 limit)",
+        "",
+        "| | rtms | seed |",
+        "|---|---|---|",
+        f"| max ‖F_d‖ sent (N) | {fmax(rt, sweep_rt):.2f} | {fmax(seed, sweep_seed):.2f} |",
+        f"| max q2 (°) | {float(np.max(rt['q2_deg'][sweep_rt])):.2f} | {float(np.max(seed['q2_deg'][sweep_seed])):.2f} |",
+        f"| leak ratio (mean over {n_rt} / {n_seed} cycles with ‖F_d‖ > 0.05 N) | {leak_rt:.4f} | {leak_seed:.4f} |",
+        "",
+        "Leak = ‖τ_m on master joints whose slave joint is not near a limit‖ / ‖τ_m‖, τ_m = J_mᵀ F_d (docs/control-chain.md, \"leak ratio\").",
+        "",
+        "The scripted leak benchmark over the full pose grid (`build/bin/rtms-leak`):",
+        "",
+    ]
+    with open(os.path.join(out, "leak.md")) as f:
+        table = [l.rstrip("\n") for l in f.readlines()[2:12]]
+    lines += table
+    lines += ["", "## Real-time loop and link", "", "| | slave 1 | slave 2 | master 1 | master 2 |", "|---|---|---|---|---|"]
+    for key in ["cycles", "overruns", "wake_p99_us", "wake_max_us", "compute_p50_us", "compute_max_us", "allocations",
+                "minor_faults", "rx_accepted", "rx_rejected", "rx_lost", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms",
+                "telemetry_rows", "telemetry_dropped"]:
+        lines.append(f"| {key} | " + " | ".join(fnum(s.get(key, "—"), "%g") for s in (s_rt, s_seed, m_rt, m_seed)) + " |")
+    lines += ["", "Transitions of session 1:", ""]
+    for t in s_rt.get("transitions", []):
+        lines.append(f"- t = {t['t_s']:.3f} s: {t['from']} → {t['to']} ({t['reason']})")
+    lines += ["", "Plots: tracking.png, reaction.png, timing.png. Telemetry: slave-*.csv, master-*.csv. Logs: *.log.", ""]
+    with open(os.path.join(out, "report.md"), "w") as f:
+        f.write("\n".join(lines))
+    print("\n".join(lines[:40]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "out/demo")
