@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
-"""Plots and report of tools/demo's two sessions (out/demo by default).
+"""Plots and report of tools/demo's sessions (out/demo by default).
 
 tracking.png  six panels: master θ (after map and limit, solid) and slave q (dashed), like the seed's Fig. 6
 reaction.png  slave q1–q3 and the force sent to the master (Fx, Fy, Fz) for both laws, like Fig. 7
 timing.png    wake-latency histogram and compute time of the slave's rt loop
-report.md     what ran and what was measured
+report.md     what ran and what was measured; the virtual rig's CAN buses (bus_section)
 """
 import json
 import math
 import os
+import re
 import sys
 
 # numpy and matplotlib are imported by main(), so the report's text sections can be imported
@@ -83,6 +84,137 @@ def sweep_start(d):
     m2 = d["m2_deg"]
     idx = np.nonzero((m2[1:] > 50.5) & (m2[:-1] <= 50.5))[0]
     return d["t_s"][idx[-1] + 1] if len(idx) else d["t_s"][0]
+
+
+# The budget line `rtms-slave --check-config` prints on stderr per CAN interface.
+BUDGET_LINE = re.compile(r"^rtms-slave: (?P<interface>\S+): (?P<bits>\d+) bits per (?P<period_us>\d+) us cycle "
+                         r"\((?P<worst_bits>\d+) worst case\), (?P<percent>\d+) % of (?P<kbit_s>\d+) kbit/s "
+                         r"\(limit (?P<limit_percent>\d+) %\)$")
+
+
+def budget(text):
+    """The CAN budget of one `rtms-slave --check-config` run from its stderr, to which tools/demo
+    appends `exit N`: {"exit": N or None, "buses": [{interface, bits, worst_bits, period_us, kbit_s,
+    limit_percent, nominal_pct, worst_pct}]}; the percentages are computed from the bits, so they
+    carry the decimal the printed line rounds away."""
+    out = {"exit": None, "buses": []}
+    for line in text.splitlines():
+        m = BUDGET_LINE.match(line.strip())
+        if m:
+            b = {k: (v if k == "interface" else int(v)) for k, v in m.groupdict().items()}
+            bits_per_cycle = b["period_us"] * b["kbit_s"] / 1000.0
+            b["nominal_pct"] = 100.0 * b["bits"] / bits_per_cycle
+            b["worst_pct"] = 100.0 * b["worst_bits"] / bits_per_cycle
+            out["buses"].append(b)
+        elif re.match(r"^exit \d+$", line.strip()):
+            out["exit"] = int(line.split()[1])
+    return out
+
+
+def _pct(v):
+    return f"{100.0 * v:.1f} %" if isinstance(v, (int, float)) else "not measured"
+
+
+def _num(v, f="%g"):
+    return f % v if isinstance(v, (int, float)) else "—"
+
+
+def rig_state(s):
+    """(reached RUNNING, the transitions into FAULT) of a slave's summary."""
+    tr = s.get("transitions", [])
+    return any(t["to"] == "RUNNING" for t in tr), [t for t in tr if t["to"] == "FAULT"]
+
+
+def bus_section(rig, budgets, recorded=None):
+    """Markdown lines of the report's "Virtual rig: the CAN buses" section.
+
+    rig      the rig session's rtms-summary (its "can" array, one entry per interface)
+    budgets  budget() of three --check-config runs: "rig" (config/rig-sim.yaml as it is),
+             "onebus_1000us" and "onebus_2500us" (the encoders on can0 too, at 1 ms and 2.5 ms)
+    recorded the slave's `recorded N CAN frames to PATH (D dropped)` line, if it recorded
+    """
+    can = sorted(rig.get("can", []), key=lambda e: e["interface"])
+    planned = {b["interface"]: b for b in budgets.get("rig", {}).get("buses", [])}
+    running, faults = rig_state(rig)
+    lines = ["", "## Virtual rig: the CAN buses", "",
+             "Session 3: `rtms-slave --config config/rig-sim.yaml` — the real rig's template (config/hp3j-canopen.yaml:",
+             "CiA 402 drives on can0, CiA 406 encoders on can1, a 2500 µs = 400 Hz loop) with rtms-slave's real CANopen",
+             "drivers, over a co-simulated bit-timed CAN bus against simulated drives and encoders on the MuJoCo arm —",
+             "and session 1's scripted master (config/sim-master.yaml, its sines).", ""]
+    state = "reached RUNNING" if running else "**never reached RUNNING**"
+    state += ", no FAULT" if not faults else ", **FAULT**: " + "; ".join(
+        f"t = {t['t_s']:.3f} s {t['from']} → FAULT ({t['reason']}, detail {t.get('detail', '—')})" for t in faults)
+    lines += [f"- state: {state}; "
+              + ", ".join(f"{t['from']} → {t['to']} at {t['t_s']:.2f} s" for t in rig.get("transitions", [])),
+              f"- {_num(rig.get('cycles'))} cycles, {_num(rig.get('overruns'))} overruns; allocations on the rt thread: "
+              f"{_num(rig.get('allocations'))}; compute p99 {_num(rig.get('compute_p99_us'))} µs "
+              f"(drivers and both buses' simulated nodes + MuJoCo + control + link); wake p99 {_num(rig.get('wake_p99_us'))} µs",
+              ""]
+    head = "| | " + " | ".join(e["interface"] for e in can) + " |"
+    lines += [head, "|---" * (len(can) + 1) + "|"]
+
+    def row(name, cell):
+        lines.append(f"| {name} | " + " | ".join(cell(e) for e in can) + " |")
+
+    def plan(e, f):
+        b = planned.get(e["interface"])
+        return f(b) if b else "—"
+
+    row("bitrate (kbit/s)", lambda e: _num(e.get("bitrate") / 1000.0 if e.get("bitrate") else None))
+    row("load measured: mean / max", lambda e: f"{_pct(e.get('load_mean'))} / {_pct(e.get('load_max'))}")
+    row("load computed (budget): nominal / worst case",
+        lambda e: plan(e, lambda b: f"{b['nominal_pct']:.1f} % / {b['worst_pct']:.1f} % (limit {b['limit_percent']} %)"))
+    row("bits per cycle computed: nominal / worst case", lambda e: plan(e, lambda b: f"{b['bits']} / {b['worst_bits']}"))
+    row("cycles measured", lambda e: _num(e.get("cycles")))
+    row("frames", lambda e: _num(e.get("frames")))
+    row("TPDO after SYNC p50 / p99 / max (µs)",
+        lambda e: " / ".join(_num(e.get(k), "%.0f") for k in
+                             ("tpdo_after_sync_p50_us", "tpdo_after_sync_p99_us", "tpdo_after_sync_max_us")))
+    row("missing TPDOs", lambda e: _num(e.get("tpdo_missing")))
+    row("RPDO deadline faults (EMCY 0x8250)", lambda e: _num(e.get("rpdo_deadline_faults")))
+    row("tx queue full", lambda e: _num(e.get("tx_queue_full")))
+    row("frames the recording dropped", lambda e: _num(e.get("recording_dropped")))
+    lines += ["",
+              "Measured load: the busy time of the frames between one SYNC and the next over the loop period. The",
+              "budget's nominal count leaves out stuff bits and spreads the heartbeats over the cycles; its worst case",
+              "stuffs every frame fully, so the measured load should lie between the two.",
+              "",
+              "A missing TPDO is a cycle in which an axis read no new TPDO from its node. On this host (shared, not",
+              "PREEMPT_RT) a late wake of the loop makes some; they are reported here and do not fail the demo: one or",
+              "two in a row hold the last value, three in a row on one axis latch a FAULT — and a FAULT fails the demo.",
+              ""]
+    if recorded:
+        lines += [f"Every frame of both buses, from the start-up on, as a candump log: rig-can.log ({recorded}).", ""]
+
+    lines += ["The same twelve nodes on one bus (`--check-config config/rig-sim.yaml --set "
+              "drivers.encoder.params.interface=can0 --set loop.period_us=…`):", "",
+              "| layout | loop period | bits per cycle: nominal (worst case) | load computed: worst case | max_bus_load | `--check-config` |",
+              "|---|---|---|---|---|---|"]
+    layouts = [("rig", "two buses (the template)"), ("onebus_1000us", "one bus (encoders on can0 too)"),
+               ("onebus_2500us", "one bus (encoders on can0 too)")]
+    for key, name in layouts:
+        bud = budgets.get(key, {"exit": None, "buses": []})
+        for b in bud["buses"]:
+            lines.append(f"| {name}: {b['interface']} | {b['period_us']} µs | {b['bits']} ({b['worst_bits']}) | "
+                         f"{b['worst_pct']:.1f} % | {b['limit_percent']} % | exit {_num(bud['exit'])} |")
+        if not bud["buses"]:
+            lines.append(f"| {name} | — | — | — | — | not run |")
+    one = [budgets.get(k, {"exit": None, "buses": []}) for k in ("onebus_1000us", "onebus_2500us")]
+    drives = planned.get("can0")
+    drives_max = next((e.get("load_max") for e in can if e["interface"] == "can0"), None)
+    lines.append("")
+    if all(o["buses"] and o["exit"] == 2 for o in one) and drives and budgets["rig"].get("exit") == 0:
+        lines += [f"On one {one[0]['buses'][0]['kbit_s']} kbit/s bus the twelve nodes need "
+                  f"{one[0]['buses'][0]['worst_pct']:.0f} % of it in a 1 ms cycle and still "
+                  f"{one[1]['buses'][0]['worst_pct']:.0f} % in a 2.5 ms cycle, over max_bus_load both times: the single "
+                  "bus cannot carry the cycle, and rtms-slave refuses that layout (exit 2). The drives on a bus of their",
+                  f"own, with their own SYNC, need {drives['worst_pct']:.0f} % in the worst case at 2.5 ms "
+                  f"(measured at most {_pct(drives_max)}): that bus can."]
+    else:
+        lines.append("**The budget did not come out as the template expects** (the single-bus layout refused, the "
+                     "template accepted): see budget-*.txt.")
+    lines.append("")
+    return lines
 
 
 def main(out):
@@ -233,9 +365,31 @@ def main(out):
     for t in s_rt.get("transitions", []):
         lines.append(f"- t = {t['t_s']:.3f} s: {t['from']} → {t['to']} ({t['reason']})")
     lines += ["", "Plots: tracking.png, reaction.png, timing.png. Telemetry: slave-*.csv, master-*.csv. Logs: *.log.", ""]
+    bus = rig_lines(out)
     with open(os.path.join(out, "report.md"), "w") as f:
-        f.write("\n".join(lines))
+        f.write("\n".join(lines + bus))
     print("\n".join(lines[:40]))
+    print("\n".join(bus))
+
+
+def rig_lines(out):
+    """The bus section from tools/demo's files: slave-rig.log and budget-*.txt."""
+    log = os.path.join(out, "slave-rig.log")
+    if not os.path.exists(log):
+        return ["", "## Virtual rig: the CAN buses", "", "Not run (no slave-rig.log).", ""]
+    budgets = {}
+    for key in ("rig", "onebus_1000us", "onebus_2500us"):
+        path = os.path.join(out, f"budget-{key}.txt")
+        if os.path.exists(path):
+            with open(path) as f:
+                budgets[key] = budget(f.read())
+    recorded = None
+    with open(log) as f:
+        for line in f:
+            m = re.match(r"^rtms-slave: recorded (\d+) CAN frames to \S+ \((\d+) dropped\)", line)
+            if m:
+                recorded = f"{int(m.group(1)):,} frames, {m.group(2)} dropped"
+    return bus_section(summary(log), budgets, recorded)
 
 
 if __name__ == "__main__":

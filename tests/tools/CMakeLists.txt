@@ -20,6 +20,10 @@ endif()
 add_test(NAME rtms_check_config
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_test.sh $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/check_config_work)
+# tools/demo's report: the virtual rig's bus section from a made-up summary, and its parser
+# of the budget lines rtms-slave --check-config prints.
+add_test(NAME rtms_demo_report_bus_section
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/demo_report_test.py $<TARGET_FILE:rtms-slave> ${PROJECT_SOURCE_DIR})
 
 # Deployment: systemd's notify protocol and watchdog, and the shipped units.
 add_test(NAME rtms_sd_notify_watchdog

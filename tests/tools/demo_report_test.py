@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""tools/demo_report.py's "Virtual rig: the CAN buses" section, fed a made-up rig summary and
+budget lines: the table carries every figure of the summary's "can" array and of the budget,
+the state line says RUNNING and FAULT, and the budget parser reads what rtms-slave
+--check-config prints today (the real program, on config/rig-sim.yaml).
+
+    demo_report_test.py RTMS_SLAVE SOURCE_DIR
+"""
+import os
+import subprocess
+import sys
+import unittest
+
+SLAVE, SOURCE = sys.argv[1], sys.argv[2]
+sys.path.insert(0, os.path.join(SOURCE, "tools"))
+import demo_report as report  # noqa: E402
+
+RIG = {
+    "cycles": 6799, "overruns": 7, "allocations": 0, "compute_p99_us": 188.7, "wake_p99_us": 530,
+    "transitions": [
+        {"t_s": 0.12, "from": "BOOT", "to": "READY", "reason": "set-up complete", "detail": 0},
+        {"t_s": 0.12, "from": "READY", "to": "HOLD", "reason": "started without fresh master input", "detail": 0},
+        {"t_s": 0.36, "from": "HOLD", "to": "RUNNING", "reason": "master input fresh", "detail": 0},
+        {"t_s": 17.0, "from": "RUNNING", "to": "STOPPING", "reason": "stop requested", "detail": 0},
+    ],
+    # can1 first, as the slave lists them: the table orders the interfaces by name.
+    "can": [
+        {"interface": "can1", "bitrate": 1000000, "load_mean": 0.314613, "load_max": 0.3584, "cycles": 6751,
+         "frames": 48673, "tpdo_missing": 3, "rpdo_deadline_faults": 0, "tx_queue_full": 0,
+         "tpdo_after_sync_p50_us": 546, "tpdo_after_sync_p99_us": 832, "tpdo_after_sync_max_us": 1027.43,
+         "recording_dropped": 0},
+        {"interface": "can0", "bitrate": 1000000, "load_mean": 0.51721, "load_max": 0.5604, "cycles": 6727,
+         "frames": 89098, "tpdo_missing": 37, "rpdo_deadline_faults": 4, "tx_queue_full": 5,
+         "tpdo_after_sync_p50_us": 1036, "tpdo_after_sync_p99_us": 1339, "tpdo_after_sync_max_us": 2001.75,
+         "recording_dropped": 6},
+    ],
+}
+BUDGETS = {
+    "rig": "rtms-slave: can0: 1197 bits per 2500 us cycle (1446 worst case), 58 % of 1000 kbit/s (limit 70 %)\n"
+           "rtms-slave: can1: 723 bits per 2500 us cycle (876 worst case), 35 % of 1000 kbit/s (limit 70 %)\n"
+           "rtms-slave: config/rig-sim.yaml is valid\nexit 0\n",
+    "onebus_1000us": "rtms-slave: can0: 1860 bits per 1000 us cycle (2253 worst case), 225 % of 1000 kbit/s (limit 70 %)\n"
+                     "config/rig-sim.yaml: can0: the worst case, 225 % of the bitrate, is over max_bus_load 70 %\n"
+                     "rtms-slave: 1 error(s) in config/rig-sim.yaml\nexit 2\n",
+    "onebus_2500us": "rtms-slave: can0: 1871 bits per 2500 us cycle (2266 worst case), 91 % of 1000 kbit/s (limit 70 %)\n"
+                     "exit 2\n",
+}
+
+
+def section(rig=RIG, budgets=BUDGETS, recorded="137,771 frames, 0 dropped"):
+    return report.bus_section(rig, {k: report.budget(v) for k, v in budgets.items()}, recorded)
+
+
+def row(lines, name):
+    """The cells after the name of the table row NAME."""
+    hits = [l for l in lines if l.startswith(f"| {name} |")]
+    if len(hits) != 1:
+        raise AssertionError(f"{len(hits)} rows named {name!r} in:\n" + "\n".join(lines))
+    return [c.strip() for c in hits[0].strip("|").split("|")][1:]
+
+
+class BusSection(unittest.TestCase):
+    def test_has_its_heading(self):
+        self.assertIn("## Virtual rig: the CAN buses", section())
+
+    def test_one_column_per_interface_in_name_order(self):
+        self.assertIn("| | can0 | can1 |", section())
+
+    def test_every_figure_of_the_can_array(self):
+        s = section()
+        self.assertEqual(row(s, "bitrate (kbit/s)"), ["1000", "1000"])
+        self.assertEqual(row(s, "load measured: mean / max"), ["51.7 % / 56.0 %", "31.5 % / 35.8 %"])
+        self.assertEqual(row(s, "cycles measured"), ["6727", "6751"])
+        self.assertEqual(row(s, "frames"), ["89098", "48673"])
+        self.assertEqual(row(s, "TPDO after SYNC p50 / p99 / max (µs)"), ["1036 / 1339 / 2002", "546 / 832 / 1027"])
+        self.assertEqual(row(s, "missing TPDOs"), ["37", "3"])
+        self.assertEqual(row(s, "RPDO deadline faults (EMCY 0x8250)"), ["4", "0"])
+        self.assertEqual(row(s, "tx queue full"), ["5", "0"])
+        self.assertEqual(row(s, "frames the recording dropped"), ["6", "0"])
+
+    def test_an_unmeasured_load_says_so(self):
+        rig = dict(RIG, can=[dict(RIG["can"][1], load_mean=None, load_max=None)])
+        self.assertEqual(row(section(rig), "load measured: mean / max"), ["not measured / not measured"])
+
+    def test_the_budget_beside_the_measurement(self):
+        s = section()
+        self.assertEqual(row(s, "load computed (budget): nominal / worst case"),
+                         ["47.9 % / 57.8 % (limit 70 %)", "28.9 % / 35.0 % (limit 70 %)"])
+        self.assertEqual(row(s, "bits per cycle computed: nominal / worst case"), ["1197 / 1446", "723 / 876"])
+
+    def test_the_single_bus_layouts_and_their_exit_codes(self):
+        s = section()
+        ones = [l for l in s if l.startswith("| one bus (encoders on can0 too): can0 |")]
+        self.assertEqual(ones, ["| one bus (encoders on can0 too): can0 | 1000 µs | 1860 (2253) | 225.3 % | 70 % | exit 2 |",
+                                "| one bus (encoders on can0 too): can0 | 2500 µs | 1871 (2266) | 90.6 % | 70 % | exit 2 |"])
+        text = "\n".join(s)
+        self.assertIn("the single bus cannot carry the cycle", text)
+        self.assertIn("need 58 % in the worst case at 2.5 ms (measured at most 56.0 %): that bus can", text)
+
+    def test_a_budget_that_did_not_refuse_the_single_bus_is_flagged(self):
+        budgets = dict(BUDGETS, onebus_2500us=BUDGETS["onebus_2500us"].replace("exit 2", "exit 0"))
+        text = "\n".join(section(budgets=budgets))
+        self.assertNotIn("the single bus cannot carry the cycle", text)
+        self.assertIn("did not come out as the template expects", text)
+
+    def test_state_allocations_and_compute(self):
+        text = "\n".join(section())
+        self.assertIn("state: reached RUNNING, no FAULT", text)
+        self.assertIn("allocations on the rt thread: 0", text)
+        self.assertIn("compute p99 188.7 µs", text)
+
+    def test_a_fault_and_a_session_that_never_ran_are_shown(self):
+        tr = RIG["transitions"][:3] + [{"t_s": 0.98, "from": "RUNNING", "to": "FAULT", "reason": "limit violation",
+                                        "detail": 6}]
+        self.assertIn("**FAULT**: t = 0.980 s RUNNING → FAULT (limit violation, detail 6)",
+                      "\n".join(section(dict(RIG, transitions=tr))))
+        self.assertIn("**never reached RUNNING**", "\n".join(section(dict(RIG, transitions=tr[:2]))))
+        self.assertEqual(report.rig_state(dict(RIG, transitions=tr)), (True, [tr[3]]))
+
+    def test_the_missing_tpdo_note_and_the_recording(self):
+        text = "\n".join(section())
+        self.assertIn("do not fail the demo", text)
+        self.assertIn("rig-can.log (137,771 frames, 0 dropped)", text)
+        self.assertNotIn("rig-can.log", "\n".join(section(recorded=None)))
+
+
+class BudgetParser(unittest.TestCase):
+    def test_reads_what_rtms_slave_prints(self):
+        """The parser against the real --check-config, so a change of its line shows here."""
+        r = subprocess.run([SLAVE, "--check-config", os.path.join(SOURCE, "config", "rig-sim.yaml")],
+                           capture_output=True, text=True, timeout=60)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        b = report.budget(r.stderr + f"exit {r.returncode}\n")
+        self.assertEqual(b["exit"], 0)
+        self.assertEqual([x["interface"] for x in b["buses"]], ["can0", "can1"], r.stderr)
+        for x in b["buses"]:
+            self.assertEqual((x["period_us"], x["kbit_s"], x["limit_percent"]), (2500, 1000, 70))
+            self.assertLess(x["bits"], x["worst_bits"])
+            self.assertEqual(round(x["worst_pct"]), x["percent"], "the computed share rounds to the printed one")
+
+    def test_an_over_budget_layout(self):
+        r = subprocess.run([SLAVE, "--check-config", os.path.join(SOURCE, "config", "rig-sim.yaml"),
+                            "--set", "drivers.encoder.params.interface=can0", "--set", "loop.period_us=1000"],
+                           capture_output=True, text=True, timeout=60)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        b = report.budget(r.stderr + f"exit {r.returncode}\n")
+        self.assertEqual([x["interface"] for x in b["buses"]], ["can0"], r.stderr)
+        self.assertGreater(b["buses"][0]["worst_pct"], 100.0)
+
+
+if __name__ == "__main__":
+    unittest.main(argv=sys.argv[:1])
