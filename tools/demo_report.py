@@ -178,7 +178,15 @@ def bus_section(rig, budgets, recorded=None):
               "Measured load: the busy time of the frames between one SYNC and the next over the loop period. The",
               "budget's nominal count leaves out stuff bits and spreads the heartbeats over the cycles; its worst case",
               "stuffs every frame fully, so the measured load should lie between the two.",
-              "",
+              ""]
+    over = [e["interface"] for e in can if isinstance(e.get("load_max"), (int, float))
+            and e["interface"] in planned and 100.0 * e["load_max"] > planned[e["interface"]]["worst_pct"]]
+    if over:
+        lines += [f"Here the max of {', '.join(over)} is above the worst case: a cycle that held more than one cycle's",
+                  "frames — the loop, and the SYNC with it, woke late (this run: "
+                  f"{_num(rig.get('overruns'))} overruns, wake max {_num(rig.get('wake_max_us'), '%.0f')} µs) — "
+                  "and load_max divides the busiest cycle's busy time by the nominal period.", ""]
+    lines += [
               "A missing TPDO is a cycle in which an axis read no new TPDO from its node. On this host (shared, not",
               "PREEMPT_RT) a late wake of the loop makes some; they are reported here and do not fail the demo: one or",
               "two in a row hold the last value, three in a row on one axis latch a FAULT — and a FAULT fails the demo.",

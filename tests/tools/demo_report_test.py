@@ -16,7 +16,7 @@ sys.path.insert(0, os.path.join(SOURCE, "tools"))
 import demo_report as report  # noqa: E402
 
 RIG = {
-    "cycles": 6799, "overruns": 7, "allocations": 0, "compute_p99_us": 188.7, "wake_p99_us": 530,
+    "cycles": 6799, "overruns": 7, "allocations": 0, "compute_p99_us": 188.7, "wake_p99_us": 530, "wake_max_us": 812.4,
     "transitions": [
         {"t_s": 0.12, "from": "BOOT", "to": "READY", "reason": "set-up complete", "detail": 0},
         {"t_s": 0.12, "from": "READY", "to": "HOLD", "reason": "started without fresh master input", "detail": 0},
@@ -25,7 +25,7 @@ RIG = {
     ],
     # can1 first, as the slave lists them: the table orders the interfaces by name.
     "can": [
-        {"interface": "can1", "bitrate": 1000000, "load_mean": 0.314613, "load_max": 0.3584, "cycles": 6751,
+        {"interface": "can1", "bitrate": 1000000, "load_mean": 0.314613, "load_max": 0.342, "cycles": 6751,
          "frames": 48673, "tpdo_missing": 3, "rpdo_deadline_faults": 0, "tx_queue_full": 0,
          "tpdo_after_sync_p50_us": 546, "tpdo_after_sync_p99_us": 832, "tpdo_after_sync_max_us": 1027.43,
          "recording_dropped": 0},
@@ -69,7 +69,7 @@ class BusSection(unittest.TestCase):
     def test_every_figure_of_the_can_array(self):
         s = section()
         self.assertEqual(row(s, "bitrate (kbit/s)"), ["1000", "1000"])
-        self.assertEqual(row(s, "load measured: mean / max"), ["51.7 % / 56.0 %", "31.5 % / 35.8 %"])
+        self.assertEqual(row(s, "load measured: mean / max"), ["51.7 % / 56.0 %", "31.5 % / 34.2 %"])
         self.assertEqual(row(s, "cycles measured"), ["6727", "6751"])
         self.assertEqual(row(s, "frames"), ["89098", "48673"])
         self.assertEqual(row(s, "TPDO after SYNC p50 / p99 / max (µs)"), ["1036 / 1339 / 2002", "546 / 832 / 1027"])
@@ -87,6 +87,12 @@ class BusSection(unittest.TestCase):
         self.assertEqual(row(s, "load computed (budget): nominal / worst case"),
                          ["47.9 % / 57.8 % (limit 70 %)", "28.9 % / 35.0 % (limit 70 %)"])
         self.assertEqual(row(s, "bits per cycle computed: nominal / worst case"), ["1197 / 1446", "723 / 876"])
+
+    def test_a_max_above_the_worst_case_is_explained(self):
+        self.assertNotIn("is above the worst case", "\n".join(section()))
+        rig = dict(RIG, wake_max_us=7066.6, can=[RIG["can"][0] | {"load_max": 0.46}, RIG["can"][1]])
+        self.assertIn("Here the max of can1 is above the worst case", "\n".join(section(rig)))
+        self.assertIn("7 overruns, wake max 7067 µs", "\n".join(section(rig)))
 
     def test_the_single_bus_layouts_and_their_exit_codes(self):
         s = section()
