@@ -92,6 +92,7 @@ TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSeconds
   for (; k < 1600 && exec.supervisor().state() != SupervisorState::kRunning; ++k) exec.run(1);
   ASSERT_EQ(exec.supervisor().state(), SupervisorState::kRunning) << exec.summary_json();
   exec.run(4000);  // 10 s at 2.5 ms
+  (void)exec.drain_log(clock.now_ns());
   EXPECT_EQ(exec.supervisor().state(), SupervisorState::kRunning);
   // The drives took torque and the arm held the master's pose through CAN.
   ASSERT_NE(servo, nullptr);
@@ -113,6 +114,53 @@ TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSeconds
     EXPECT_LT(number(e, "load_max"), 0.7) << e << ": over the template's max_bus_load";
     EXPECT_GT(number(e, "cycles"), 3900) << e;
   }
+}
+
+/// Cycles until the supervisor is in `state`; false after max_cycles.
+bool run_until(SlaveExecutive& exec, SupervisorState state, int max_cycles) {
+  for (int k = 0; k < max_cycles && exec.supervisor().state() != state; ++k) exec.run(1);
+  return exec.supervisor().state() == state;
+}
+
+std::size_t count(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+// A CANopen drive takes cycles to leave fault after the reset edge (and a lost bus the
+// whole start-up): one operator reset must still bring the slave back, without FAULT
+// latching again while the drives recover.
+void one_reset_brings_it_back(const std::vector<std::string>& injection) {
+  const config::SlaveConfig cfg = rig_config(injection);
+  JointVec pose;
+  pose << 0, 30, 20, 0, -50, 0;
+  pose *= control::kDegToRad;
+  const drivers::MasterTrack track(std::vector<double>{0.0, 100.0},
+                                   std::vector<JointVec>{pose, pose});
+  rt::VirtualClock clock;
+  SlaveOptions opt;
+  opt.track = &track;
+  SlaveExecutive exec(cfg, clock, std::move(opt));
+  exec.start_io();
+  ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 2000));
+  ASSERT_TRUE(run_until(exec, SupervisorState::kFault, 2000)) << exec.summary_json();
+  exec.run(100);
+  exec.request_reset();
+  ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 4000)) << exec.summary_json();
+  (void)exec.drain_log(clock.now_ns());  // the transitions reach the summary through the log
+  const std::string json = exec.summary_json();
+  EXPECT_EQ(count(json, "\"to\":\"FAULT\""), 1u) << "FAULT latched again: " << json;
+  exec.run(400);
+  EXPECT_EQ(exec.supervisor().state(), SupervisorState::kRunning);
+}
+
+TEST(VirtualRigExecutive, OneResetClearsADriveFaultThroughTheCanopenResetEdge) {
+  one_reset_brings_it_back({"drivers.servo.params.sim_fault_at_s=2"});
+}
+
+TEST(VirtualRigExecutive, OneResetBringsTheDrivesBackAfterABusOffAndTheStartUpAgain) {
+  one_reset_brings_it_back({"drivers.servo.params.sim_bus_off_at_s=2"});
 }
 
 TEST(VirtualRigExecutive, TheSingleBusLayoutIsRefusedWithoutTheOverrideAndFaultsWithIt) {

@@ -233,17 +233,41 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       sup.stop(now_ns_);
       stopping_ = true;
     }
+    operator_reset(sup);
     sup.update(now_ns_);
-    const rt::SupervisorState state = sup.state();
-    if (was_fault_ && state != rt::SupervisorState::kFault)
-      e_.servo_->reset_fault();  // the operator's reset
-    was_fault_ = state == rt::SupervisorState::kFault;
 
     act_ = sup.actions();
     if (act_.servos_enabled) {
       if (!servo_.enabled && !servo_.enabling && !servo_.fault) e_.servo_->enable();
     } else if (servo_.enabled || servo_.enabling) {
       e_.servo_->disable();
+    }
+  }
+
+  /// The operator's reset (SIGUSR1): the drives first, then the supervisor. A CANopen
+  /// drive takes cycles to leave fault (the reset edge, or the whole start-up after a lost
+  /// bus), so the supervisor leaves FAULT only once the servo reports no fault — else it
+  /// would latch the same fault again the next cycle. A request while one runs is
+  /// ignored (a second reset edge would restart the drives' start-up); one that has not
+  /// cleared the servo after kResetTimeout_s ends, FAULT stays, and a new request retries.
+  void operator_reset(rt::Supervisor& sup) noexcept {
+    const bool requested = e_.reset_requested_.exchange(false, std::memory_order_acq_rel);
+    if (sup.state() != rt::SupervisorState::kFault) {
+      resetting_ = false;
+      return;
+    }
+    if (requested && !resetting_) {
+      e_.servo_->reset_fault();
+      resetting_ = true;
+      reset_started_ns_ = now_ns_;
+      return;  // this cycle's status was read before the reset began
+    }
+    if (!resetting_) return;
+    if (!servo_.fault) {
+      sup.reset(now_ns_);
+      resetting_ = false;
+    } else if (now_ns_ - reset_started_ns_ > rt::s_to_ns(kResetTimeout_s)) {
+      resetting_ = false;
     }
   }
 
@@ -350,7 +374,8 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   control::ControlInput in_ctl_{};
   SlaveRecord rec_{};
   bool stopping_ = false;
-  bool was_fault_ = false;
+  bool resetting_ = false;  ///< the operator's reset waits for the servo
+  std::int64_t reset_started_ns_ = 0;
   std::int64_t stop_started_ns_ = -1;
 };
 

@@ -76,6 +76,9 @@ struct SlaveOptions : CommonOptions {
 /// slew_n_per_ms ms: 1.65 s at the seed's 3.3 N and 0.002 N/ms) and the drives report
 /// disabled — or after this long, if a drive never reports disabled.
 inline constexpr double kStopTimeout_s = 5.0;
+/// How long the operator's reset waits for the servo to clear its fault (a CANopen
+/// servo re-runs its start-up after a lost bus: boot-ups and the SDO configuration).
+inline constexpr double kResetTimeout_s = 10.0;
 
 class SlaveExecutive {
  public:
@@ -96,7 +99,9 @@ class SlaveExecutive {
   /// Any thread; async-signal-safe (one atomic store).
   void request_stop() noexcept { core_.request_stop(); }
   /// The operator's fault reset (any thread).
-  void request_reset() noexcept { supervisor_.request_reset(); }
+  /// The operator's reset: the servo's fault first, then FAULT → READY once the servo
+  /// reports none (within kResetTimeout_s). Any thread.
+  void request_reset() noexcept { reset_requested_.store(true, std::memory_order_release); }
   /// Stops the link, flushes telemetry and writes the rest of the CAN recording (main
   /// thread, after run() returned).
   void finish();
@@ -153,6 +158,7 @@ class SlaveExecutive {
   std::unique_ptr<net::SlaveLink> link_;
   control::ControlStep control_;
   rt::Supervisor supervisor_;
+  std::atomic<bool> reset_requested_{false};  ///< the operator's, until the rt thread takes it
   TelemetryChannel<SlaveRecord> telemetry_;
   std::unique_ptr<Task> task_;
   std::vector<rt::Transition> transitions_;  ///< main thread's copy, for the summary
