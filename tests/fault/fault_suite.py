@@ -478,13 +478,11 @@ def scenario_sigterm_in_motion():
     row("sigterm", reaction, slave, ok)
 
 
-# The operator's reset, as often as the driver needs it. The sim drive clears at once. The
-# cia402 driver's reset takes cycles (the bit-7 edge and a fault-free statusword; after a
-# bus-off the whole CANopen start-up), and the executive forwards the reset to it only once
-# the supervisor has left FAULT, so the supervisor latches FAULT again in the next cycle on
-# the fault the driver is still clearing: the first SIGUSR1 resets the drives, a second one
-# the supervisor. Safe (torque stays 0, nothing moves until then); reported as an issue of
-# tools/executive/src/slave_executive.cpp (supervise()).
+# The operator's reset, as often as the driver needs it: once. The sim drive clears at
+# once; the cia402 driver's reset takes cycles (the bit-7 edge and a fault-free statusword;
+# after a bus-off the whole CANopen start-up), and the slave leaves FAULT only once the
+# servo reports no fault (SlaveExecutive's operator_reset), so it must not latch FAULT
+# again on the fault being cleared. A re-latch READY → FAULT fails the scenario.
 DRIVER_RESET_S = 1.0  # slave time for the driver's reset (the CANopen start-up takes ~0.12 s here)
 
 
@@ -615,7 +613,7 @@ def scenario_drive_fault_virtual_rig():
     slave, ok, words, tr, t = fault_and_reset(
         name, RIG_SIM, ["--set", f"drivers.servo.params.sim_fault_at_s={RIG_FAULT_AT_S}", "--set", f"drivers.servo.params.sim_fault_axis={axis}",
                         "--set", f"drivers.servo.params.sim_fault_code={code}"],
-        resets=2, detail=servo_fault_detail(axis), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
+        resets=1, detail=servo_fault_detail(axis), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
     ok &= rig_bus_checks(slave)
     frames = read_candump(rec)
     rel = since_first_sync(frames)
@@ -650,7 +648,7 @@ def scenario_bus_off_virtual_rig():
     off_at = RIG_FAULT_AT_S
     slave, ok, words, tr, t = fault_and_reset(
         name, RIG_SIM, ["--set", f"drivers.servo.params.sim_bus_off_at_s={off_at}"],
-        resets=2, detail=servo_fault_detail(1), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
+        resets=1, detail=servo_fault_detail(1), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
     ok &= rig_bus_checks(slave)
     frames = read_candump(rec)
     rel = since_first_sync(frames)
