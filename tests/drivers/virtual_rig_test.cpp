@@ -176,10 +176,11 @@ TEST(VirtualRig, TheTemplateLayoutStartsEnablesAndHoldsTheArmForTenSeconds) {
     EXPECT_EQ(r->rpdo_deadline_faults, 0u) << interface;
     EXPECT_EQ(r->tx_queue_full, 0u) << interface;
     const auto [nominal, worst] = rig.budget(interface);
-    std::printf("%s: budget nominal %.4f worst %.4f, measured mean %.4f max %.4f, TPDO after "
-                "SYNC p50 %.0f p99 %.0f us\n",
-                interface, nominal, worst, r->load_mean, r->load_max, r->tpdo_after_sync_p50_us,
-                r->tpdo_after_sync_p99_us);
+    std::printf(
+        "%s: budget nominal %.4f worst %.4f, measured mean %.4f max %.4f, TPDO after "
+        "SYNC p50 %.0f p99 %.0f us\n",
+        interface, nominal, worst, r->load_mean, r->load_max, r->tpdo_after_sync_p50_us,
+        r->tpdo_after_sync_p99_us);
     // Measured on the wire, the real frames carry stuff bits the nominal count leaves
     // out (CANopen's data is zero-heavy: ≈ 9 %), and a cycle with heartbeats in it is
     // busier than the average the budget spreads them over; no cycle can exceed the
