@@ -32,6 +32,10 @@ drivers:
       # torques of config/hp3j.xml behind reducers, so rated torque × gear ratio covers
       # the PID's u_max_nm: 127, 127, 51, 9.6, 9.6, 4.8 N·m at 1000 ‰.
       gear_ratio: [100, 100, 80, 60, 60, 30]
+      # A development machine's kernel (not PREEMPT_RT) stalls the loop for 10 ms and more
+      # now and then; the drives would fault on their RPDO deadline, as real ones do when
+      # the master stalls. On the rig keep the template's 10 ms.
+      rpdo_deadline_ms: 100
   encoder:
     params:
       transport: sim
