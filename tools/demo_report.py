@@ -170,7 +170,8 @@ def bus_section(rig, budgets, recorded=None):
     row("TPDO after SYNC p50 / p99 / max (µs)",
         lambda e: " / ".join(_num(e.get(k), "%.0f") for k in
                              ("tpdo_after_sync_p50_us", "tpdo_after_sync_p99_us", "tpdo_after_sync_max_us")))
-    row("missing TPDOs", lambda e: _num(e.get("tpdo_missing")))
+    row("missing TPDOs (never came)", lambda e: _num(e.get("tpdo_missing")))
+    row("late TPDOs (value held a cycle)", lambda e: _num(e.get("tpdo_late")))
     row("RPDO deadline faults (EMCY 0x8250)", lambda e: _num(e.get("rpdo_deadline_faults")))
     row("tx queue full", lambda e: _num(e.get("tx_queue_full")))
     row("frames the recording dropped", lambda e: _num(e.get("recording_dropped")))
@@ -187,9 +188,10 @@ def bus_section(rig, budgets, recorded=None):
                   f"{_num(rig.get('overruns'))} overruns, wake max {_num(rig.get('wake_max_us'), '%.0f')} µs) — "
                   "and load_max divides the busiest cycle's busy time by the nominal period.", ""]
     lines += [
-              "A missing TPDO is a cycle in which an axis read no new TPDO from its node. On this host (shared, not",
-              "PREEMPT_RT) a late wake of the loop makes some; they are reported here and do not fail the demo: one or",
-              "two in a row hold the last value, three in a row on one axis latch a FAULT — and a FAULT fails the demo.",
+              "A late TPDO is a cycle in which an axis read no new TPDO from its node and held the last value; a",
+              "missing one never came (not within two SYNCs). On this host (shared, not PREEMPT_RT) a late wake of the",
+              "loop shortens the next cycle and makes some late; they are reported here and do not fail the demo: one",
+              "or two in a row hold the last value, three in a row on one axis latch a FAULT — and a FAULT fails it.",
               ""]
     if recorded:
         lines += [f"Every frame of both buses, from the start-up on, as a candump log: rig-can.log ({recorded}).", ""]

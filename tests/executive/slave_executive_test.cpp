@@ -317,6 +317,7 @@ drivers::can::BusReport timed_report() {
   r.cycles = 4000;
   r.frames = 1234;
   r.tpdo_missing = 3;
+  r.tpdo_late = 9;
   r.rpdo_deadline_faults = 1;
   r.tx_queue_full = 2;
   r.tpdo_after_sync_count = 3900;
@@ -354,22 +355,26 @@ TEST(SlaveExecutive, TheSummaryHasOneCanEntryPerMonitorInOrderWithNullsForWhatWa
   s.exec->finish();
   EXPECT_EQ(can_array(s.exec->summary_json()),
             "[{\"interface\":\"can0\",\"bitrate\":1000000,\"load_mean\":0.472,\"load_max\":0.49,"
-            "\"cycles\":4000,\"frames\":1234,\"tpdo_missing\":3,\"rpdo_deadline_faults\":1,"
+            "\"cycles\":4000,\"frames\":1234,\"tpdo_missing\":3,\"tpdo_late\":9,"
+            "\"rpdo_deadline_faults\":1,"
             "\"tx_queue_full\":2,\"tpdo_after_sync_p50_us\":612,\"tpdo_after_sync_p99_us\":640,"
             "\"tpdo_after_sync_max_us\":701.5,\"recording_dropped\":4},"
             "{\"interface\":\"can1\",\"bitrate\":500000,\"load_mean\":null,\"load_max\":null,"
-            "\"cycles\":4000,\"frames\":52000,\"tpdo_missing\":0,\"rpdo_deadline_faults\":0,"
+            "\"cycles\":4000,\"frames\":52000,\"tpdo_missing\":0,\"tpdo_late\":0,"
+            "\"rpdo_deadline_faults\":0,"
             "\"tx_queue_full\":0,\"tpdo_after_sync_p50_us\":null,\"tpdo_after_sync_p99_us\":null,"
             "\"tpdo_after_sync_max_us\":null,\"recording_dropped\":0}]");
   const std::vector<std::string> lines = s.exec->final_lines();
   ASSERT_EQ(lines.size(), 2u) << "one line per interface, no recording line";
-  EXPECT_EQ(lines[0],
-            "rtms-slave: can0: 1000 kbit/s, load mean 47.2 % max 49.0 %, 1,234 frames, 3 TPDOs "
-            "missing, 1 RPDO deadline faults, 2 tx queue full, TPDO after SYNC p50 612 us p99 "
-            "640 us");
-  EXPECT_EQ(lines[1],
-            "rtms-slave: can1: 500 kbit/s, load not measured (real bus), 52,000 frames, 0 TPDOs "
-            "missing, 0 RPDO deadline faults, 0 tx queue full, no TPDO after SYNC measured");
+  EXPECT_EQ(
+      lines[0],
+      "rtms-slave: can0: 1000 kbit/s, load mean 47.2 % max 49.0 %, 1,234 frames, 3 TPDOs "
+      "missing (9 late), 1 RPDO deadline faults, 2 tx queue full, TPDO after SYNC p50 612 us p99 "
+      "640 us");
+  EXPECT_EQ(
+      lines[1],
+      "rtms-slave: can1: 500 kbit/s, load not measured (real bus), 52,000 frames, 0 TPDOs "
+      "missing (0 late), 0 RPDO deadline faults, 0 tx queue full, no TPDO after SYNC measured");
 }
 
 TEST(SlaveExecutive, WithoutACanDriverTheSummarysCanArrayIsEmpty) {

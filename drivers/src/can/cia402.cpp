@@ -260,6 +260,7 @@ void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
       }
       if (a.tpdo_new) ++s.late_tpdos;
       a.tpdo_new = true;
+      a.tpdo_account.on_tpdo();
       ++s.tpdos;
       s.statusword = static_cast<std::uint16_t>(layout.get(f, 0));
       s.position_counts = layout.get_signed(f, 1);
@@ -342,6 +343,7 @@ void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool r
       s.missed_cycles = 0;
       s.fresh = false;
       a.tpdo_new = false;
+      a.tpdo_account.restart();
       a.heartbeat.start(now, config_.heartbeat_timeout_ns);
       // latch() aborts a start-up, so a faulted axis that gets here was restarted by
       // its reset. Communication is back; the reset goes on with the bit-7 edge, since
@@ -368,7 +370,8 @@ void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool r
   if (sync_was_due) {
     s.fresh = a.tpdo_new;
     s.missed_cycles = a.tpdo_new ? 0 : s.missed_cycles + 1;
-    if (!a.tpdo_new) bus_->note_tpdo_missing();
+    if (!a.tpdo_new) bus_->note_tpdo_late();
+    if (a.tpdo_account.on_sync_due()) bus_->note_tpdo_missing();
     if (s.missed_cycles >= config_.tpdo_fault_cycles)
       latch(a, AxisFault::kTpdoMissing, emcy::kRpdoTimeout, false);
   }

@@ -147,6 +147,7 @@ void Cia406Encoder::on_unit_frame(Unit& u, const can::TimedFrame& tf) noexcept {
         return;
       }
       u.tpdo_new = true;
+      u.tpdo_account.on_tpdo();
       ++s.tpdos;
       s.raw = layout_.get(f, 0);
       if (config_.map_alarms) {
@@ -179,6 +180,7 @@ IoStatus Cia406Encoder::read(JointReading& out) noexcept {
       if (u.startup.done()) {
         s.running = true;
         s.missed_cycles = 0;
+        u.tpdo_account.restart();
         s.startup_error = StartupError::kNone;
         u.heartbeat.start(now, config_.heartbeat_timeout_ns);
       } else if (u.startup.failed()) {
@@ -191,7 +193,8 @@ IoStatus Cia406Encoder::read(JointReading& out) noexcept {
       if (sync_due) {
         s.fresh = u.tpdo_new;
         s.missed_cycles = u.tpdo_new ? 0 : s.missed_cycles + 1;
-        if (!u.tpdo_new) bus_->note_tpdo_missing();
+        if (!u.tpdo_new) bus_->note_tpdo_late();
+        if (u.tpdo_account.on_sync_due()) bus_->note_tpdo_missing();
       }
       u.tpdo_new = false;
       if (u.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired) u.lost = true;

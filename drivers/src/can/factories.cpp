@@ -116,6 +116,7 @@ class Monitor final : public can::BusMonitor {
     r.bitrate_bps = bitrate_;
     const canopen::BusHealth& h = bus_->health();
     r.tpdo_missing = h.tpdo_missing;
+    r.tpdo_late = h.tpdo_late;
     r.rpdo_deadline_faults = h.rpdo_timeout_emcys;
     const rt::TimingHistogram& lat = bus_->tpdo_after_sync();
     r.tpdo_after_sync_count = lat.count();

@@ -472,9 +472,9 @@ std::string can_line(const drivers::can::BusReport& r) {
   }
   line += ", " + with_thousands(r.frames) + " frames, ";
   std::snprintf(buf, sizeof buf,
-                "%" PRIu64 " TPDOs missing, %" PRIu64 " RPDO deadline faults, %" PRIu64
-                " tx queue full, ",
-                r.tpdo_missing, r.rpdo_deadline_faults, r.tx_queue_full);
+                "%" PRIu64 " TPDOs missing (%" PRIu64 " late), %" PRIu64
+                " RPDO deadline faults, %" PRIu64 " tx queue full, ",
+                r.tpdo_missing, r.tpdo_late, r.rpdo_deadline_faults, r.tx_queue_full);
   line += buf;
   if (r.tpdo_after_sync_count > 0) {
     std::snprintf(buf, sizeof buf, "TPDO after SYNC p50 %.0f us p99 %.0f us",
@@ -502,6 +502,7 @@ std::string can_json(const drivers::can::BusReport& r) {
   o.num("cycles", r.cycles);
   o.num("frames", r.frames);
   o.num("tpdo_missing", r.tpdo_missing);
+  o.num("tpdo_late", r.tpdo_late);
   o.num("rpdo_deadline_faults", r.rpdo_deadline_faults);
   o.num("tx_queue_full", r.tx_queue_full);
   const bool measured = r.tpdo_after_sync_count > 0;

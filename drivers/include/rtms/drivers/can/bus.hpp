@@ -63,14 +63,43 @@ struct BusHealth {
   std::uint64_t tx_down = 0;           ///< sends refused because the bus was down
   std::uint64_t unhandled_frames = 0;  ///< frames for no attached node
   std::uint64_t truncated_polls = 0;   ///< polls that stopped at max_frames_per_poll
-  /// SYNCs after which a started node's TPDO did not come (the drivers count them).
+  /// TPDOs that never came: not within TpdoAccount::kLateSyncs SYNCs of the one they
+  /// answer (the drivers count them, summed over their started nodes).
   std::uint64_t tpdo_missing = 0;
+  /// Cycles in which a started node's TPDO for the last SYNC had not come yet, so its
+  /// last value was held: a TPDO missing or late (e.g. behind the master's own late
+  /// cycle, which shortens the next).
+  std::uint64_t tpdo_late = 0;
   /// EMCYs with code 0x8250 (RPDO timeout): a drive's RPDO deadline ran out.
   std::uint64_t rpdo_timeout_emcys = 0;
   /// No frame can go out: bus-off or interface down.
   [[nodiscard]] bool off() const noexcept {
     return state == can::BusState::kBusOff || transport_down;
   }
+};
+
+/// One node's TPDOs against the SYNCs that asked for them. A TPDO may come up to
+/// kLateSyncs SYNCs after the one it answers — when the master's cycle was late, the next
+/// one is short and the answer lands a cycle later — and is missing when it has not come
+/// by then. The driver calls on_tpdo() for every TPDO it takes (in poll(), before the
+/// cycle's accounting) and on_sync_due() once per SYNC that was due.
+class TpdoAccount {
+ public:
+  static constexpr int kLateSyncs = 2;
+  /// After the node's start-up: nothing owed.
+  void restart() noexcept { owed_ = 0; }
+  void on_tpdo() noexcept { owed_ = owed_ > -1 ? owed_ - 1 : -1; }
+  /// True when this SYNC made the oldest unanswered one missing.
+  [[nodiscard]] bool on_sync_due() noexcept {
+    if (++owed_ <= kLateSyncs) return false;
+    owed_ = kLateSyncs;
+    return true;
+  }
+  [[nodiscard]] int owed() const noexcept { return owed_; }
+
+ private:
+  int owed_ =
+      0;  ///< SYNCs due − TPDOs taken (−1: this cycle's TPDO came before its SYNC was counted)
 };
 
 class CanopenBus {
@@ -106,8 +135,10 @@ class CanopenBus {
   [[nodiscard]] std::int64_t last_sync_ns() const noexcept { return last_sync_ns_; }
 
   [[nodiscard]] const BusHealth& health() const noexcept { return health_; }
-  /// A driver found a started node's TPDO missing after a SYNC. rt-safe.
+  /// A driver gave a started node's TPDO up (TpdoAccount). rt-safe.
   void note_tpdo_missing() noexcept { ++health_.tpdo_missing; }
+  /// A driver held a started node's last TPDO for a cycle. rt-safe.
+  void note_tpdo_late() noexcept { ++health_.tpdo_late; }
   /// When each TPDO1 arrived after the last SYNC sent (its receive stamp − the SYNC's
   /// send time), 1 µs bins up to 20 ms.
   [[nodiscard]] const rt::TimingHistogram& tpdo_after_sync() const noexcept {

@@ -238,6 +238,7 @@ class Cia402Servo final : public Servo {
     HeartbeatConsumer heartbeat;
     AxisStatus s;
     bool tpdo_new = false;
+    TpdoAccount tpdo_account;
     ResetStep reset_step = ResetStep::kLow;
     DriveState enable_seen = DriveState::kUnknown;
     std::int64_t step_start_ns = 0;

@@ -116,6 +116,7 @@ class Cia406Encoder final : public Encoder {
     HeartbeatConsumer heartbeat;
     EncoderStatus s;
     bool tpdo_new = false;
+    TpdoAccount tpdo_account;
     bool lost = false;
     void on_frame(const can::TimedFrame& f) noexcept override;
   };

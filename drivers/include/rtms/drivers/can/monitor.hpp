@@ -36,8 +36,12 @@ struct BusReport {
   double load_max = 0.0;   ///< the busiest cycle's busy time / the cycle period
   std::uint64_t cycles = 0;
   std::uint64_t frames = 0;  ///< frames on the wire (timed) or sent + received (real bus)
-  /// SYNCs after which a mapped TPDO of a started node did not arrive (summed over nodes).
+  /// TPDOs of started nodes that never came (not within two SYNCs of the one they
+  /// answer; canopen::TpdoAccount), summed over the nodes.
   std::uint64_t tpdo_missing = 0;
+  /// Cycles × nodes in which the last SYNC's TPDO had not come yet (its value held):
+  /// missing ones and late ones, e.g. behind the master's own late cycle.
+  std::uint64_t tpdo_late = 0;
   /// EMCYs with code 0x8250 (RPDO timeout): a drive's RPDO deadline ran out.
   std::uint64_t rpdo_deadline_faults = 0;
   /// Sends refused because the transmit queue was full.
