@@ -22,6 +22,9 @@ std::shared_ptr<SimArm> shared_sim_arm(const Params& p, DriverContext& ctx,
                                        const std::string& prefix);
 
 std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx);
+/// The sim drivers' parameters read as opening reads them, the model file named (not loaded).
+DriverCheck check_sim_encoder(const Params& p, DriverContext& ctx);
+DriverCheck check_sim_servo(const Params& p, DriverContext& ctx);
 std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx);
 std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx);
 std::unique_ptr<Encoder> make_cia406_encoder(const Params& p, DriverContext& ctx);

@@ -84,23 +84,29 @@ const std::vector<Row>& table() {
   static const std::vector<Row> rows = [] {
     std::vector<Row> r;
     r.push_back({{"sim", DriverKind::kEncoder, "joint positions of the simulated HP3J (MuJoCo)"},
-                 detail::make_sim_encoder});
+                 detail::make_sim_encoder,
+                 nullptr,
+                 nullptr,
+                 detail::check_sim_encoder});
     r.push_back({{"sim", DriverKind::kServo, "joint torques into the simulated HP3J (MuJoCo)"},
                  nullptr,
-                 detail::make_sim_servo});
+                 detail::make_sim_servo,
+                 nullptr,
+                 detail::check_sim_servo});
     r.push_back({{"cia406", DriverKind::kEncoder,
-                  "CANopen CiA 406 absolute encoders on SYNC (SocketCAN or a candump replay)"},
+                  "CANopen CiA 406 absolute encoders on SYNC (SocketCAN, a candump replay, or the "
+                  "virtual rig)"},
                  detail::make_cia406_encoder,
                  nullptr,
                  nullptr,
                  detail::check_cia406_encoder});
-    r.push_back(
-        {{"cia402", DriverKind::kServo,
-          "CANopen CiA 402 drives, cyclic synchronous torque (SocketCAN or a candump replay)"},
-         nullptr,
-         detail::make_cia402_servo,
-         nullptr,
-         detail::check_cia402_servo});
+    r.push_back({{"cia402", DriverKind::kServo,
+                  "CANopen CiA 402 drives, cyclic synchronous torque (SocketCAN, a candump replay, "
+                  "or the virtual rig)"},
+                 nullptr,
+                 detail::make_cia402_servo,
+                 nullptr,
+                 detail::check_cia402_servo});
     r.push_back({{"scripted", DriverKind::kHaptic,
                   "Touch angles from sines, a pose, or a sweep into the axis-2 limit"},
                  nullptr,

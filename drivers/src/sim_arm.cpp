@@ -214,17 +214,40 @@ std::shared_ptr<SimArm> shared_sim_arm(const Params& p, DriverContext& ctx,
   return arm;
 }
 
+// The sim drivers' checks: every parameter read as the open reads it. The model file is
+// not looked for here (like a replay's log, it is named when the driver opens): a config's
+// relative paths hold in its own folder, and --check-config may read a copy elsewhere.
+namespace {
+void check_model(const Params& p, DriverContext& ctx) { (void)sim_arm_config(p, ctx, ""); }
+SimFaultInjection fault_injection(const Params& p) {
+  SimFaultInjection f;
+  f.at_s = p.number("fault_at_s", 0.0, 0.0, 1e6);
+  f.axis = static_cast<int>(p.integer("fault_axis", 2, 1, 6));
+  f.code = static_cast<std::uint32_t>(p.integer("fault_code", 0x2310, 0, 0xffff));
+  f.persists = p.flag("fault_persists", false);
+  return f;
+}
+}  // namespace
+
+DriverCheck check_sim_encoder(const Params& p, DriverContext& ctx) {
+  check_model(p, ctx);
+  (void)p.flag("measure_rates", false);
+  return {};
+}
+
+DriverCheck check_sim_servo(const Params& p, DriverContext& ctx) {
+  check_model(p, ctx);
+  (void)fault_injection(p);
+  return {};
+}
+
 std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx) {
   const bool rates = p.flag("measure_rates", false);
   return std::make_unique<SimEncoder>(shared_arm(p, ctx), rates);
 }
 
 std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx) {
-  SimFaultInjection f;
-  f.at_s = p.number("fault_at_s", 0.0, 0.0, 1e6);
-  f.axis = static_cast<int>(p.integer("fault_axis", 2, 1, 6));
-  f.code = static_cast<std::uint32_t>(p.integer("fault_code", 0x2310, 0, 0xffff));
-  f.persists = p.flag("fault_persists", false);
+  const SimFaultInjection f = fault_injection(p);
   return std::make_unique<SimServo>(shared_arm(p, ctx), f);
 }
 

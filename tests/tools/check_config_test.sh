@@ -73,6 +73,19 @@ budget --set drivers.servo.params.bitrate=250000 && rc=0 || rc=$?
 budget --set drivers.servo.params.bitrat=250000 && rc=0 || rc=$?
 [ $rc -eq 2 ] && grep -q 'unknown driver parameter' "$work/budget.err" && grep -q 'drivers.servo.params.bitrat' "$work/budget.err" \
   && ok "an unknown driver parameter: exit 2, named" || bad "unknown driver parameter: rc=$rc $(cat "$work/budget.err")"
+# The same for the simulated arm's drivers (config/sim.yaml), and the virtual rig's.
+"$bin/rtms-slave" --check-config "$src/config/sim.yaml" --set drivers.servo.params.fualt_at_s=3 >/dev/null 2>"$work/sim.err" && rc=0 || rc=$?
+[ $rc -eq 2 ] && grep -q 'drivers.servo.params.fualt_at_s' "$work/sim.err" \
+  && ok "an unknown sim driver parameter: exit 2, named" || bad "unknown sim parameter: rc=$rc $(cat "$work/sim.err")"
+"$bin/rtms-slave" --check-config "$src/config/rig-sim.yaml" >/dev/null 2>"$work/rigsim.err" && rc=0 || rc=$?
+[ $rc -eq 0 ] && [ "$(grep -c '^rtms-slave: can[01]: .* of 1000 kbit/s (limit 70 %)' "$work/rigsim.err")" -eq 2 ] \
+  && ok "the virtual rig (config/rig-sim.yaml): exit 0, the template's two load lines" || bad "rig-sim: rc=$rc $(cat "$work/rigsim.err")"
+"$bin/rtms-slave" --check-config "$src/config/rig-sim.yaml" --set drivers.servo.params.sim_fault_axs=2 >/dev/null 2>"$work/rigsim.err" && rc=0 || rc=$?
+[ $rc -eq 2 ] && grep -q 'sim_fault_axs' "$work/rigsim.err" \
+  && ok "an unknown virtual-rig parameter: exit 2, named" || bad "rig-sim unknown parameter: rc=$rc $(cat "$work/rigsim.err")"
+"$bin/rtms-slave" --check-config "$rig" --set drivers.servo.params.sim_fault_at_s=2 >/dev/null 2>"$work/rigsim.err" && rc=0 || rc=$?
+[ $rc -eq 2 ] && grep -q 'sim_fault_at_s' "$work/rigsim.err" \
+  && ok "a virtual-rig parameter on SocketCAN: exit 2, named" || bad "sim_ param with socketcan: rc=$rc $(cat "$work/rigsim.err")"
 budget --set drivers.encoder.params.bitrate=2000000 && rc=0 || rc=$?
 [ $rc -eq 2 ] && grep -q 'drivers.encoder.params.bitrate' "$work/budget.err" \
   && ok "a bitrate above classic CAN's 1 Mbit/s: exit 2" || bad "bitrate 2000000: rc=$rc $(cat "$work/budget.err")"

@@ -94,8 +94,9 @@ struct DriverCheck {
 /// (std::invalid_argument for an unknown name, ParamError for a bad parameter and for
 /// one the driver does not know), but opens no device, socket or bus: what
 /// `--check-config` runs before anything starts. `params` itself is left as it was.
-/// The drivers whose parameters are read as they load a file (`sim`: the MJCF model,
-/// the `replay` Touch: its CSV) are not checked here: they say so when they open.
+/// Files a driver reads (the `sim` drivers' MJCF model, a replayed candump log) are not
+/// looked for here: they are named when the driver opens. The `replay` Touch, whose
+/// parameters are read as it loads its CSV, is not checked here at all.
 DriverCheck check_driver(DriverKind kind, const std::string& name, const Params& params,
                          DriverContext& ctx);
 
