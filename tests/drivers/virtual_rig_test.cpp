@@ -80,8 +80,9 @@ class VirtualRig {
     servo_ = open_servo("cia402", servo_params(l), ctx_);
     period_ns_ = std::llround(l.period_s * 1e9);
   }
-  void cycle(rt::AllocGuard* guard = nullptr) {
-    clock_.advance_to_ns(kStartNs + cycles_ * period_ns_);
+  /// One cycle; `late_ns` wakes it that late (the next one is on time again).
+  void cycle(rt::AllocGuard* guard = nullptr, std::int64_t late_ns = 0) {
+    clock_.advance_to_ns(kStartNs + cycles_ * period_ns_ + late_ns);
     if (guard) guard->arm();
     const IoStatus s = encoder_->read(reading_);
     const JointVec u = have_target_ ? hold(reading_, target_) : JointVec::Zero();
@@ -190,6 +191,30 @@ TEST(VirtualRig, TheTemplateLayoutStartsEnablesAndHoldsTheArmForTenSeconds) {
     EXPECT_LE(r->load_max, worst) << interface;
     EXPECT_GT(r->tpdo_after_sync_count, 0u);
     EXPECT_LT(r->tpdo_after_sync_p99_us, 2500.0);
+  }
+}
+
+TEST(VirtualRig, ALateCycleMakesTpdosLateNotMissingAndNoCycleLooksBusier) {
+  VirtualRig rig(Layout{});
+  ASSERT_TRUE(rig.enable());
+  // Every 40th cycle wakes 2 ms late (of 2.5): its SYNC goes out late, the next cycle
+  // is on time and reads, and sends its own SYNC, before that SYNC's TPDOs have come.
+  for (int k = 0; k < 2000; ++k) rig.cycle(nullptr, k % 40 == 20 ? 2'000'000 : 0);
+  EXPECT_TRUE(rig.servo().status().enabled);
+  // The drives' TPDOs come ≈ 0.6-1.35 ms after their SYNC, which goes out at the end of a
+  // cycle: some of them miss the next read. The encoders' SYNC goes out at its start.
+  const auto reports = rig.reports();
+  const can::BusReport* drives = find(reports, "can0");
+  ASSERT_NE(drives, nullptr);
+  EXPECT_GE(drives->tpdo_late, 50u) << "one per late cycle and drive, at least";
+  for (const can::BusReport& r : reports) {
+    const auto [nominal, worst] = rig.budget(r.interface);
+    EXPECT_EQ(r.tpdo_missing, 0u) << r.interface << ": late TPDOs came, a cycle later";
+    EXPECT_GE(r.load_mean, nominal) << r.interface;
+    EXPECT_LE(r.load_max, worst) << r.interface;
+    // A heartbeat cycle is ≈ 2.5 points busier than the mean; one that also counted
+    // another cycle's TPDOs would be 25 points busier.
+    EXPECT_LE(r.load_max, r.load_mean + 0.04) << r.interface << ": a cycle counted another's TPDOs";
   }
 }
 

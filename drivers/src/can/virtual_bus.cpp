@@ -98,17 +98,50 @@ void VirtualBus::pump_and_listen() noexcept {
       if (!seen_sync_ && config_.bus_off_after_ns > 0)
         schedule_bus_off(f.t_ns + config_.bus_off_after_ns, config_.bus_restart_ns);
       seen_sync_ = true;
-      if (measuring_) {
-        ++cycles_;
-        busy_sum_ns_ += cycle_busy_ns_;
-        busy_max_ns_ = std::max(busy_max_ns_, cycle_busy_ns_);
-      } else {
-        measuring_ = all_operational();
-      }
-      cycle_busy_ns_ = 0;
+      on_sync_seen();
     }
-    cycle_busy_ns_ += bits_ns;
+    account(f.frame, bits_ns);
   }
+}
+
+// Each frame counts towards the cycle it belongs to, not to the interval it happened to
+// end in: a TPDO to the SYNC it answers (a node's TPDOs answer its SYNCs in order, up to
+// kLateSyncs late), an RPDO to the SYNC that follows it, anything else (heartbeats, EMCY,
+// SDO, NMT) to the current cycle. So a late loop cycle, which shortens the next interval
+// and pushes one cycle's TPDOs past the next SYNC, does not make either cycle look busier.
+void VirtualBus::account(const CanFrame& f, std::int64_t bits_ns) noexcept {
+  std::uint64_t cycle = syncs_seen_;
+  const std::uint32_t fn = f.id & 0x780;
+  const std::uint32_t node = f.id & 0x7F;
+  if (!f.extended() && fn == canopen::cob::kTpdo1 && node != 0) {
+    const std::uint64_t oldest = syncs_seen_ > kLateSyncs ? syncs_seen_ - kLateSyncs : 0;
+    cycle = std::min(syncs_seen_, std::max(answered_[node] + 1, oldest));
+    answered_[node] = cycle;
+  } else if (!f.extended() && fn == canopen::cob::kRpdo1 && node != 0) {
+    cycle = syncs_seen_ + 1;
+  }
+  cycle_busy_ns_[cycle % kCycleSlots] += bits_ns;
+}
+
+void VirtualBus::on_sync_seen() noexcept {
+  ++syncs_seen_;
+  // The cycle no late TPDO can join any more is final.
+  if (syncs_seen_ > kLateSyncs + 1) {
+    const std::uint64_t done = syncs_seen_ - kLateSyncs - 1;
+    std::int64_t& busy = cycle_busy_ns_[done % kCycleSlots];
+    if (measuring_ && done >= first_measured_) {
+      ++cycles_;
+      busy_sum_ns_ += busy;
+      busy_max_ns_ = std::max(busy_max_ns_, busy);
+    }
+    busy = 0;
+  }
+  if (!measuring_ && all_operational()) {
+    measuring_ = true;
+    first_measured_ = syncs_seen_;
+  }
+  // The slot the next cycle's RPDOs go to starts empty.
+  cycle_busy_ns_[(syncs_seen_ + 1) % kCycleSlots] = 0;
 }
 
 void VirtualBus::step_devices() noexcept {

@@ -18,9 +18,10 @@
 // the SyncListener (the virtual rig's arm) runs: the drives' torques act for one period.
 //
 // The rig keeps a listening endpoint (a candump on the wire): it sees every frame at its
-// end of frame, from which it measures the load per cycle (the busy time of the frames
-// that ended between one SYNC and the next, over the nominal cycle period — the budget's
-// figure, bus_budget.hpp) and, when asked, records every frame for --record-can.
+// end of frame, from which it measures the load per cycle — the busy time of one cycle's
+// frames (its RPDOs and SYNC, the TPDOs answering that SYNC, and what else ended in the
+// interval) over the nominal cycle period: the budget's figure, bus_budget.hpp — and,
+// when asked, records every frame for --record-can.
 //
 // What it does not model beyond the bus's own limits (inproc_bus.hpp): a device's
 // reaction time varying (it is one constant), several controllers' clocks drifting,
@@ -31,6 +32,7 @@
 // recording ring is popped by one other thread; report() is read once the rt thread has
 // stopped. All storage is made at set-up.
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -127,6 +129,8 @@ class VirtualBus {
 
  private:
   void pump_and_listen() noexcept;
+  void account(const CanFrame& f, std::int64_t bits_ns) noexcept;
+  void on_sync_seen() noexcept;
   void run_bus_events() noexcept;
   void step_devices() noexcept;
   [[nodiscard]] bool all_operational() const noexcept;
@@ -147,9 +151,15 @@ class VirtualBus {
   std::int64_t off_for_ns_ = 0;
   bool sync_pending_ = false;
   bool seen_sync_ = false;
-  // The load per cycle.
+  // The load per cycle: the busy time of the frames of the last few cycles, each in its
+  // own slot (account()), a cycle final kLateSyncs SYNCs after its own.
+  static constexpr std::uint64_t kLateSyncs = 2;
+  static constexpr std::size_t kCycleSlots = 8;
   bool measuring_ = false;
-  std::int64_t cycle_busy_ns_ = 0;
+  std::uint64_t syncs_seen_ = 0;
+  std::uint64_t first_measured_ = 0;
+  std::array<std::int64_t, kCycleSlots> cycle_busy_ns_{};
+  std::array<std::uint64_t, canopen::kMaxNodeId + 1> answered_{};
   std::int64_t busy_sum_ns_ = 0;
   std::int64_t busy_max_ns_ = 0;
   std::uint64_t cycles_ = 0;
