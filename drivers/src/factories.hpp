@@ -1,6 +1,7 @@
 #pragma once
 // Factories of the compiled-in drivers (internal to rtms_drivers; registry.cpp lists them).
 
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -11,6 +12,19 @@
 #include "rtms/drivers/sim_arm.hpp"
 
 namespace rtms::drivers::detail {
+
+/// A drive fault the simulation injects: at `at_s` of the arm's simulated time (0: never)
+/// the drive of `axis` (1-based) latches a fault with the CiA 301 EMCY `code`, as an
+/// amplifier does on overcurrent; with `persists` a reset does not clear it. Read from
+/// `prefix`fault_at_s, fault_axis, fault_code, fault_persists (the sim servo: no prefix;
+/// the virtual rig's cia402: "sim_").
+struct DriveFaultInjection {
+  double at_s = 0.0;
+  int axis = 2;
+  std::uint16_t code = 0x2310;  ///< continuous overcurrent
+  bool persists = false;
+};
+DriveFaultInjection drive_fault_params(const Params& p, const std::string& prefix);
 
 /// The simulated arm's settings from `prefix`model, initial_q_deg, encoder_counts_per_rev
 /// (reads them; loads nothing).

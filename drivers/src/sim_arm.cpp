@@ -138,20 +138,9 @@ class SimEncoder final : public Encoder {
   bool rates_;
 };
 
-// Fault injection, for the fault suite: at `fault_at_s` of simulated time the drive of
-// `fault_axis` latches a fault with a CiA 402 EMCY-style code, as a real amplifier does
-// on overcurrent: power stage off (torque 0, brake closed) until reset_fault(); with
-// `fault_persists` a reset does not clear it (a drive that stays in fault).
-struct SimFaultInjection {
-  double at_s = 0.0;            ///< 0: never
-  int axis = 2;                 ///< 1-based
-  std::uint32_t code = 0x2310;  ///< CiA 301 EMCY: continuous overcurrent
-  bool persists = false;
-};
-
 class SimServo final : public Servo {
  public:
-  SimServo(std::shared_ptr<SimArm> arm, SimFaultInjection fault)
+  SimServo(std::shared_ptr<SimArm> arm, detail::DriveFaultInjection fault)
       : arm_(std::move(arm)), inject_(fault) {}
   void enable() noexcept override {
     if (!fault_) enabled_ = true;
@@ -187,7 +176,7 @@ class SimServo final : public Servo {
 
  private:
   std::shared_ptr<SimArm> arm_;
-  SimFaultInjection inject_;
+  detail::DriveFaultInjection inject_;
   bool enabled_ = false;
   bool fault_ = false;
   bool injected_ = false;
@@ -219,15 +208,16 @@ std::shared_ptr<SimArm> shared_sim_arm(const Params& p, DriverContext& ctx,
 // relative paths hold in its own folder, and --check-config may read a copy elsewhere.
 namespace {
 void check_model(const Params& p, DriverContext& ctx) { (void)sim_arm_config(p, ctx, ""); }
-SimFaultInjection fault_injection(const Params& p) {
-  SimFaultInjection f;
-  f.at_s = p.number("fault_at_s", 0.0, 0.0, 1e6);
-  f.axis = static_cast<int>(p.integer("fault_axis", 2, 1, 6));
-  f.code = static_cast<std::uint32_t>(p.integer("fault_code", 0x2310, 0, 0xffff));
-  f.persists = p.flag("fault_persists", false);
+}  // namespace
+
+DriveFaultInjection drive_fault_params(const Params& p, const std::string& prefix) {
+  DriveFaultInjection f;
+  f.at_s = p.number(prefix + "fault_at_s", 0.0, 0.0, 1e6);
+  f.axis = static_cast<int>(p.integer(prefix + "fault_axis", 2, 1, 6));
+  f.code = static_cast<std::uint16_t>(p.integer(prefix + "fault_code", 0x2310, 1, 0xffff));
+  f.persists = p.flag(prefix + "fault_persists", false);
   return f;
 }
-}  // namespace
 
 DriverCheck check_sim_encoder(const Params& p, DriverContext& ctx) {
   check_model(p, ctx);
@@ -237,7 +227,7 @@ DriverCheck check_sim_encoder(const Params& p, DriverContext& ctx) {
 
 DriverCheck check_sim_servo(const Params& p, DriverContext& ctx) {
   check_model(p, ctx);
-  (void)fault_injection(p);
+  (void)drive_fault_params(p, "");
   return {};
 }
 
@@ -247,7 +237,7 @@ std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx) {
 }
 
 std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx) {
-  const SimFaultInjection f = fault_injection(p);
+  const DriveFaultInjection f = drive_fault_params(p, "");
   return std::make_unique<SimServo>(shared_arm(p, ctx), f);
 }
 

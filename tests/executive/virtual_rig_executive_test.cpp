@@ -42,6 +42,32 @@ std::string can_entry(const std::string& json, const std::string& interface) {
   return json.substr(begin, json.find('}', at) - begin + 1);
 }
 
+/// The sim config's start pose (config/rig-sim.yaml: sim_initial_q_deg).
+JointVec start_pose() {
+  JointVec pose;
+  pose << 0, 30, 20, 0, -50, 0;
+  return pose * control::kDegToRad;
+}
+
+/// A slave on the virtual rig and the virtual clock, following a master that stays at
+/// the start pose.
+struct RigSlave {
+  explicit RigSlave(const config::SlaveConfig& cfg, SlaveOptions opt = {})
+      : track(std::vector<double>{0.0, 100.0}, std::vector<JointVec>{start_pose(), start_pose()}) {
+    opt.track = &track;
+    exec = std::make_unique<SlaveExecutive>(cfg, clock, std::move(opt));
+    exec->start_io();
+  }
+  /// The summary, with the transitions the log has carried so far.
+  std::string summary() {
+    (void)exec->drain_log(clock.now_ns());
+    return exec->summary_json();
+  }
+  drivers::MasterTrack track;
+  rt::VirtualClock clock;
+  std::unique_ptr<SlaveExecutive> exec;
+};
+
 /// Passes the encoder through and keeps its last reading and the servo's last status.
 struct Observer {
   drivers::JointReading last{};
@@ -66,14 +92,8 @@ class ObservedEncoder final : public drivers::Encoder {
 TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSecondsWithoutAFault) {
   const config::SlaveConfig cfg = rig_config();
   ASSERT_EQ(cfg.loop.loop.period_ns, 2'500'000);
-  JointVec pose;
-  pose << 0, 30, 20, 0, -50, 0;
-  pose *= control::kDegToRad;
-  const drivers::MasterTrack track(std::vector<double>{0.0, 100.0},
-                                   std::vector<JointVec>{pose, pose});
-  rt::VirtualClock clock;
+  const JointVec pose = start_pose();
   SlaveOptions opt;
-  opt.track = &track;
   Observer seen;
   opt.wrap_encoder = [&seen](std::unique_ptr<drivers::Encoder> inner) {
     return std::unique_ptr<drivers::Encoder>(
@@ -84,22 +104,21 @@ TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSeconds
     servo = inner.get();
     return inner;
   };
-  SlaveExecutive exec(cfg, clock, std::move(opt));
-  exec.start_io();
+  RigSlave rig(cfg, std::move(opt));
+  SlaveExecutive& exec = *rig.exec;
   // The CANopen start-up of twelve nodes (boot-ups, SDO configuration, NMT start) and
   // the enable run in the cycle; RUNNING within 4 s of virtual time.
   std::uint64_t k = 0;
   for (; k < 1600 && exec.supervisor().state() != SupervisorState::kRunning; ++k) exec.run(1);
   ASSERT_EQ(exec.supervisor().state(), SupervisorState::kRunning) << exec.summary_json();
   exec.run(4000);  // 10 s at 2.5 ms
-  (void)exec.drain_log(clock.now_ns());
   EXPECT_EQ(exec.supervisor().state(), SupervisorState::kRunning);
   // The drives took torque and the arm held the master's pose through CAN.
   ASSERT_NE(servo, nullptr);
   EXPECT_TRUE(servo->status().enabled);
   for (int i = 0; i < 6; ++i)
     EXPECT_NEAR(seen.last.q_rad[i], pose[i], 1.0 * control::kDegToRad) << "axis " << i + 1;
-  const std::string json = exec.summary_json();
+  const std::string json = rig.summary();
   EXPECT_EQ(json.find("\"to\":\"FAULT\""), std::string::npos) << json;
   EXPECT_EQ(number(json, "allocations"), 0) << "heap calls on the rt thread";
   // Reported (on the virtual clock a cycle takes no time: the real figure is rtms-slave's).
@@ -132,24 +151,14 @@ std::size_t count(const std::string& text, const std::string& what) {
 // whole start-up): one operator reset must still bring the slave back, without FAULT
 // latching again while the drives recover.
 void one_reset_brings_it_back(const std::vector<std::string>& injection) {
-  const config::SlaveConfig cfg = rig_config(injection);
-  JointVec pose;
-  pose << 0, 30, 20, 0, -50, 0;
-  pose *= control::kDegToRad;
-  const drivers::MasterTrack track(std::vector<double>{0.0, 100.0},
-                                   std::vector<JointVec>{pose, pose});
-  rt::VirtualClock clock;
-  SlaveOptions opt;
-  opt.track = &track;
-  SlaveExecutive exec(cfg, clock, std::move(opt));
-  exec.start_io();
+  RigSlave rig(rig_config(injection));
+  SlaveExecutive& exec = *rig.exec;
   ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 2000));
-  ASSERT_TRUE(run_until(exec, SupervisorState::kFault, 2000)) << exec.summary_json();
+  ASSERT_TRUE(run_until(exec, SupervisorState::kFault, 2000)) << rig.summary();
   exec.run(100);
   exec.request_reset();
-  ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 4000)) << exec.summary_json();
-  (void)exec.drain_log(clock.now_ns());  // the transitions reach the summary through the log
-  const std::string json = exec.summary_json();
+  ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 4000)) << rig.summary();
+  const std::string json = rig.summary();
   EXPECT_EQ(count(json, "\"to\":\"FAULT\""), 1u) << "FAULT latched again: " << json;
   exec.run(400);
   EXPECT_EQ(exec.supervisor().state(), SupervisorState::kRunning);
@@ -171,22 +180,13 @@ TEST(VirtualRigExecutive, TheSingleBusLayoutIsRefusedWithoutTheOverrideAndFaults
   ASSERT_EQ(check.budget_errors.size(), 1u);
   EXPECT_NE(check.budget_errors[0].find("can0"), std::string::npos);
   // … and run anyway (what --ignore-bus-budget allows), the drives miss their TPDOs.
-  JointVec pose;
-  pose << 0, 30, 20, 0, -50, 0;
-  pose *= control::kDegToRad;
-  const drivers::MasterTrack track(std::vector<double>{0.0, 100.0},
-                                   std::vector<JointVec>{pose, pose});
-  rt::VirtualClock clock;
-  SlaveOptions opt;
-  opt.track = &track;
-  SlaveExecutive exec(bad, clock, std::move(opt));
-  exec.start_io();
-  exec.run(6000);
-  const std::string json = exec.summary_json();
+  RigSlave rig(bad);
+  rig.exec->run(6000);
+  const std::string json = rig.summary();
   const std::string e = can_entry(json, "can0");
   ASSERT_FALSE(e.empty()) << json;
   EXPECT_GT(number(e, "tpdo_missing"), 100) << e;
-  EXPECT_NE(exec.supervisor().state(), SupervisorState::kRunning) << json;
+  EXPECT_NE(rig.exec->supervisor().state(), SupervisorState::kRunning) << json;
 }
 
 }  // namespace

@@ -338,23 +338,12 @@ can::BusUse bus_use(const BusParams& b, const Params& p, can::NodeGroup nodes) {
 
 }  // namespace
 
-// The virtual rig's own parameters (transport: sim): the arm (on the driver that opens
-// first, the encoder; sim_arm.cpp) and the drive fault to inject (the servo).
-VirtualRigFaults drive_faults(const Params& p) {
-  VirtualRigFaults f;
-  f.drive_fault_at_s = p.number("sim_fault_at_s", 0.0, 0.0, 1e6);
-  f.drive_fault_axis = static_cast<int>(p.integer("sim_fault_axis", 2, 1, 6));
-  f.drive_fault_code = static_cast<std::uint16_t>(p.integer("sim_fault_code", 0x2310, 1, 0xffff));
-  f.drive_fault_persists = p.flag("sim_fault_persists", false);
-  return f;
-}
-
 DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
   const canopen::Cia402Config c = cia402_config(p, ctx);
   const BusParams b = bus_params(p, ctx);
   if (b.transport == "sim") {
     (void)sim_arm_config(p, ctx, "sim_");
-    (void)drive_faults(p);
+    (void)drive_fault_params(p, "sim_");
   }
   can::NodeGroup g;
   g.kind = "drive";
@@ -385,7 +374,7 @@ std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
   auto bus = shared_bus(b, p, ctx);
   if (b.transport == "sim") {
     auto rig = ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface));
-    const VirtualRigFaults faults = drive_faults(p);
+    const DriveFaultInjection faults = drive_fault_params(p, "sim_");
     rig->keep_alive(add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), c, faults));
   }
   return rethrow_as_param_error(p, [&]() -> std::unique_ptr<Servo> {

@@ -29,7 +29,7 @@ double JointLoad::motor_angle_rad() const noexcept {
 }
 
 ArmStepper::ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c,
-                       VirtualRigFaults faults)
+                       DriveFaultInjection faults)
     : arm_(std::move(arm)), faults_(faults) {
   for (std::size_t i = 0; i < canopen::kAxes; ++i) loads_[i] = JointLoad(this, i, c.scale[i]);
 }
@@ -44,19 +44,19 @@ void ArmStepper::set_torque(std::size_t joint, double nm, bool powered) noexcept
 void ArmStepper::after_sync() noexcept {
   arm_->step(torque_nm_, braked_);
   const double t = arm_->time_s();
-  if (faults_.drive_fault_at_s > 0.0 && !fault_injected_ && t >= faults_.drive_fault_at_s) {
+  if (faults_.at_s > 0.0 && !fault_injected_ && t >= faults_.at_s) {
     fault_injected_ = true;
-    canopen::SimCia402Drive* d = drives_[static_cast<std::size_t>(faults_.drive_fault_axis - 1)];
+    canopen::SimCia402Drive* d = drives_[static_cast<std::size_t>(faults_.axis - 1)];
     if (d != nullptr) {
-      d->set_stay_in_fault(faults_.drive_fault_persists);
-      d->inject_fault(faults_.drive_fault_code, true);
+      d->set_stay_in_fault(faults_.persists);
+      d->inject_fault(faults_.code, true);
     }
   }
 }
 
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
-                                               const VirtualRigFaults& faults) {
+                                               const DriveFaultInjection& faults) {
   auto stepper = std::make_shared<ArmStepper>(std::move(arm), c, faults);
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
     canopen::SimCia402Drive::Plant plant;

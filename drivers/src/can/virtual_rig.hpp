@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "factories.hpp"
 #include "rtms/drivers/can/cia402.hpp"
 #include "rtms/drivers/can/cia406.hpp"
 #include "rtms/drivers/can/sim_cia402.hpp"
@@ -26,14 +27,6 @@
 #include "rtms/drivers/sim_arm.hpp"
 
 namespace rtms::drivers::detail {
-
-/// Faults the virtual rig injects, on the arm's simulated time (as the sim servo's).
-struct VirtualRigFaults {
-  double drive_fault_at_s = 0.0;  ///< 0: never
-  int drive_fault_axis = 2;       ///< 1-based
-  std::uint16_t drive_fault_code = 0x2310;
-  bool drive_fault_persists = false;
-};
 
 class ArmStepper;
 
@@ -56,7 +49,8 @@ class JointLoad final : public canopen::DriveLoad {
 /// fault (the bus-off is the bus's own: VirtualBusConfig).
 class ArmStepper final : public can::SyncListener {
  public:
-  ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c, VirtualRigFaults faults);
+  ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c,
+             DriveFaultInjection faults);
   void after_sync() noexcept override;
   void set_torque(std::size_t joint, double nm, bool powered) noexcept;
   [[nodiscard]] const SimArm& arm() const noexcept { return *arm_; }
@@ -65,7 +59,7 @@ class ArmStepper final : public can::SyncListener {
 
  private:
   std::shared_ptr<SimArm> arm_;
-  VirtualRigFaults faults_;
+  DriveFaultInjection faults_;
   std::array<JointLoad, canopen::kAxes> loads_{};
   std::array<canopen::SimCia402Drive*, canopen::kAxes> drives_{};
   JointVec torque_nm_ = JointVec::Zero();
@@ -77,7 +71,7 @@ class ArmStepper final : public can::SyncListener {
 /// owner (returned). Set-up.
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
-                                               const VirtualRigFaults& faults);
+                                               const DriveFaultInjection& faults);
 /// Puts six encoders on `bus` reading `arm`. Set-up.
 void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                           const canopen::Cia406Config& c);
