@@ -176,17 +176,18 @@ def bus_section(rig, budgets, recorded=None):
     row("tx queue full", lambda e: _num(e.get("tx_queue_full")))
     row("frames the recording dropped", lambda e: _num(e.get("recording_dropped")))
     lines += ["",
-              "Measured load: the busy time of the frames between one SYNC and the next over the loop period. The",
-              "budget's nominal count leaves out stuff bits and spreads the heartbeats over the cycles; its worst case",
-              "stuffs every frame fully, so the measured load should lie between the two.",
+              "Measured load: the busy time of one cycle's frames (its RPDOs and SYNC, the TPDOs answering that SYNC,",
+              "what else came in the interval) over the loop period. The budget's nominal count leaves out stuff bits",
+              "and spreads the heartbeats over the cycles; its worst case stuffs every frame fully, so the measured",
+              "load lies between the two — but for a cycle with heartbeats in it, busier than the spread-out average.",
               ""]
     over = [e["interface"] for e in can if isinstance(e.get("load_max"), (int, float))
             and e["interface"] in planned and 100.0 * e["load_max"] > planned[e["interface"]]["worst_pct"]]
     if over:
-        lines += [f"Here the max of {', '.join(over)} is above the worst case: a cycle that held more than one cycle's",
-                  "frames — the loop, and the SYNC with it, woke late (this run: "
-                  f"{_num(rig.get('overruns'))} overruns, wake max {_num(rig.get('wake_max_us'), '%.0f')} µs) — "
-                  "and load_max divides the busiest cycle's busy time by the nominal period.", ""]
+        lines += [f"Here the max of {', '.join(over)} is above the worst case: a cycle with heartbeats in it (the",
+                  "budget spreads them over every cycle; on a bus with little cyclic traffic two of them weigh), or the",
+                  f"host's stalls (this run: {_num(rig.get('overruns'))} overruns, wake max "
+                  f"{_num(rig.get('wake_max_us'), '%.0f')} µs).", ""]
     lines += [
               "A late TPDO is a cycle in which an axis read no new TPDO from its node and held the last value; a",
               "missing one never came (not within two SYNCs). On this host (shared, not PREEMPT_RT) a late wake of the",
