@@ -140,7 +140,9 @@ def bus_section(rig, budgets, recorded=None):
              "Session 3: `rtms-slave --config config/rig-sim.yaml` — the real rig's template (config/hp3j-canopen.yaml:",
              "CiA 402 drives on can0, CiA 406 encoders on can1, a 2500 µs = 400 Hz loop) with rtms-slave's real CANopen",
              "drivers, over a co-simulated bit-timed CAN bus against simulated drives and encoders on the MuJoCo arm —",
-             "and session 1's scripted master (config/sim-master.yaml, its sines).", ""]
+             "and session 1's scripted master (config/sim-master.yaml, its sines). The demo relaxes the template's",
+             "overrun-storm rule and the drives' RPDO deadline for it, as the fault suite does: this session shows the",
+             "buses, and a shared host's stalls are not the rig's.", ""]
     state = "reached RUNNING" if running else "**never reached RUNNING**"
     state += ", no FAULT" if not faults else ", **FAULT**: " + "; ".join(
         f"t = {t['t_s']:.3f} s {t['from']} → FAULT ({t['reason']}, detail {t.get('detail', '—')})" for t in faults)
