@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <cstdio>
 #include <random>
 #include <string>
@@ -385,6 +387,37 @@ TEST(TimedBus, ReceiveStampsAreSpacedByTheFrameTime) {
   t.clock.advance_ns(rt::kNsPerMs);
   ASSERT_TRUE(t.b.receive(f));
   EXPECT_EQ(f.t_ns, sent + 53'000);
+}
+
+TEST(TimedBus, NextEventIsTheNextStartOrEndOfAFrame) {
+  TimedBus t;
+  constexpr std::int64_t kNever = std::numeric_limits<std::int64_t>::max();
+  EXPECT_EQ(t.bus.next_event_ns(), kNever) << "an idle bus has nothing to do";
+  const CanFrame tpdo = standard_frame(0x181, {0x37, 0x02, 0, 0, 0, 0, 0, 0});  // 123 bits
+  ASSERT_EQ(t.a.send(tpdo), SendResult::kOk);
+  ASSERT_EQ(t.b.send(tpdo), SendResult::kOk);
+  // Queued at 1 ms: arbitration is decided once the clock has passed that instant.
+  EXPECT_EQ(t.bus.next_event_ns(), 1'000'001);
+  t.clock.advance_to_ns(t.bus.next_event_ns());
+  t.bus.pump();
+  EXPECT_EQ(t.bus.next_event_ns(), 1'123'000) << "the winner's end of frame";
+  t.clock.advance_to_ns(t.bus.next_event_ns());
+  t.bus.pump();
+  EXPECT_EQ(t.bus.next_event_ns(), 1'123'001) << "the loser starts once the bus is free";
+  t.clock.advance_to_ns(t.bus.next_event_ns());
+  t.bus.pump();
+  EXPECT_EQ(t.bus.next_event_ns(), 1'246'000);
+  t.clock.advance_to_ns(t.bus.next_event_ns());
+  t.bus.pump();
+  EXPECT_EQ(t.bus.next_event_ns(), kNever);
+  TimedFrame f;
+  int received = 0;
+  while (t.listener.receive(f)) ++received;
+  EXPECT_EQ(received, 2);
+  // Off, the bus has no events: its queues are gone and nothing starts.
+  ASSERT_EQ(t.a.send(tpdo), SendResult::kOk);
+  t.bus.set_bus_off();
+  EXPECT_EQ(t.bus.next_event_ns(), kNever);
 }
 
 TEST(TimedBus, ASaturatedBusCarriesNoMoreThanBitrateOverFrameBits) {
