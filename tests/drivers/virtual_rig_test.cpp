@@ -218,7 +218,7 @@ TEST(VirtualRig, ALateCycleMakesTpdosLateNotMissingAndNoCycleLooksBusier) {
   }
 }
 
-TEST(VirtualRig, OneBusAtOneMillisecondMissesTpdosAndTripsTheDrivesDeadline) {
+TEST(VirtualRig, OneBusAtOneMillisecondMissesTpdosOverflowsTheQueueAndFaults) {
   Layout l;
   l.encoder_if = "can0";
   l.period_s = 0.001;
@@ -232,7 +232,7 @@ TEST(VirtualRig, OneBusAtOneMillisecondMissesTpdosAndTripsTheDrivesDeadline) {
   const can::BusReport& r = reports[0];
   EXPECT_GT(r.tpdo_missing, 100u);
   EXPECT_GT(r.load_max, 0.95) << "the bus is saturated";
-  EXPECT_GT(r.rpdo_deadline_faults + r.tx_queue_full, 0u);
+  EXPECT_GT(r.tx_queue_full, 0u) << "the master's transmit queue overflows";
   EXPECT_TRUE(rig.servo().status().fault || !rig.servo().status().enabled);
 }
 
