@@ -141,8 +141,8 @@ def bus_section(rig, budgets, recorded=None):
              "CiA 402 drives on can0, CiA 406 encoders on can1, a 2500 µs = 400 Hz loop) with rtms-slave's real CANopen",
              "drivers, over a co-simulated bit-timed CAN bus against simulated drives and encoders on the MuJoCo arm —",
              "and session 1's scripted master (config/sim-master.yaml, its sines). The demo relaxes the template's",
-             "overrun-storm rule and the drives' RPDO deadline for it, as the fault suite does: this session shows the",
-             "buses, and a shared host's stalls are not the rig's.", ""]
+             "overrun-storm rule and the drives' RPDO deadline (1 s) for it, as the fault suite does: this session shows",
+             "the buses, and a shared host's stalls are not the rig's.", ""]
     state = "reached RUNNING" if running else "**never reached RUNNING**"
     state += ", no FAULT" if not faults else ", **FAULT**: " + "; ".join(
         f"t = {t['t_s']:.3f} s {t['from']} → FAULT ({t['reason']}, detail {t.get('detail', '—')})" for t in faults)
@@ -335,7 +335,9 @@ def main(out):
         "# rtms demo report",
         "",
         "Two sessions of `rtms-slave` (config/sim.yaml: the simulated HP3J on MuJoCo) and `rtms-master`",
-        "(config/sim-master.yaml: the scripted Touch), two processes on authenticated UDP over loopback.",
+        "(config/sim-master.yaml: the scripted Touch), two processes on authenticated UDP over loopback, and a",
+        "third on the virtual rig (its section at the end). The demo runs every slave with the overrun-storm rule",
+        "relaxed: overruns are counted and reported, not faulted — a shared host's stalls are not what it shows.",
         "",
         f"1. **rtms** (barrier × master_joint × norm): {rt['t_s'][-1]:.0f} s; all six axes move, then axis 2 is driven into its limit (sweep from t = {t0_rt:.1f} s).",
         "2. **seed** (paper × jacobian × per-axis): the same drive into the axis-2 limit.",
