@@ -12,10 +12,11 @@ endif()
 # The rig's configs, to be edited by the admin (conffiles in the package).
 install(FILES config/hp3j-canopen.yaml DESTINATION /etc/rtms RENAME slave.yaml OPTIONAL)
 install(FILES config/master-openhaptics.yaml DESTINATION /etc/rtms RENAME master.yaml)
-# The simulation and the examples, with the MJCF model beside them.
+# The simulation and the examples, with the MJCF model beside them (rig-sim.yaml extends
+# hp3j-canopen.yaml beside it: the virtual rig).
 install(FILES config/sim.yaml config/sim-master.yaml config/hp3j.xml config/master-openhaptics.yaml
         DESTINATION ${CMAKE_INSTALL_DATADIR}/rtms/config)
-install(FILES config/hp3j-canopen.yaml DESTINATION ${CMAKE_INSTALL_DATADIR}/rtms/config OPTIONAL)
+install(FILES config/hp3j-canopen.yaml config/rig-sim.yaml DESTINATION ${CMAKE_INSTALL_DATADIR}/rtms/config OPTIONAL)
 install(FILES config/systemd/rtms-slave.service config/systemd/rtms-master.service
         DESTINATION lib/systemd/system)
 # The README and the manual beside it, so the README's relative links work installed too.
