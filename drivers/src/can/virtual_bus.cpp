@@ -86,18 +86,14 @@ void VirtualBus::pump_and_listen() noexcept {
     device_wake_ns_ = std::min(device_wake_ns_, clock_.now_ns() + config_.response_ns);
   TimedFrame f;
   while (listener_ep_.receive(f)) {
-    if (f.frame.error()) {
-      if (config_.record) (void)record_->try_push({f.t_ns, f.frame, Direction::kUnknown});
-      continue;
-    }
-    ++frames_;
     if (config_.record) (void)record_->try_push({f.t_ns, f.frame, Direction::kUnknown});
+    if (f.frame.error()) continue;
+    ++frames_;
     const std::int64_t bits_ns = frame_time_ns(f.frame, config_.bitrate_bps);
     if (is_sync(f.frame)) {
       sync_pending_ = true;
-      if (!seen_sync_ && config_.bus_off_after_ns > 0)
+      if (syncs_seen_ == 0 && config_.bus_off_after_ns > 0)
         schedule_bus_off(f.t_ns + config_.bus_off_after_ns, config_.bus_restart_ns);
-      seen_sync_ = true;
       on_sync_seen();
     }
     account(f.frame, bits_ns);

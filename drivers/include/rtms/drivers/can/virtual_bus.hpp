@@ -150,7 +150,6 @@ class VirtualBus {
   std::int64_t restart_at_ns_;
   std::int64_t off_for_ns_ = 0;
   bool sync_pending_ = false;
-  bool seen_sync_ = false;
   // The load per cycle: the busy time of the frames of the last few cycles, each in its
   // own slot (account()), a cycle final kLateSyncs SYNCs after its own.
   static constexpr std::uint64_t kLateSyncs = 2;
