@@ -1,5 +1,6 @@
 add_library(rtms_control
   src/joint_map.cpp
+  src/operator.cpp
   src/target_shaper.cpp
   src/pid.cpp
   src/reaction_law.cpp

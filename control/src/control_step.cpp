@@ -36,6 +36,7 @@ std::vector<std::string> validate(const ControlConfig& c) {
     for (auto& m : more) all.push_back(std::move(m));
   };
   add(validate(c.joint_map));
+  add(validate(c.op));
   add(validate(c.shaper));
   add(validate(c.pid));
   add(validate(c.reaction));
@@ -77,13 +78,16 @@ ControlStep::ControlStep(const ControlConfig& config)
 
 void ControlStep::reset(const JointVec& q_rad) noexcept {
   const JointVec q = plausible(q_rad, kMaxPlausibleAngleRad) ? q_rad : JointVec::Zero();
+  const OperatorState op = state_.op;
   state_ = ControlState{};
-  state_.map.last_good_rad = q;
+  state_.op = op;  // a pending scale request survives
+  control::reset(state_.op, limit(config_.joint_map, q));
+  state_.map = initial_state(config_.joint_map, q);
   state_.last_good_q_rad = q;
   control::reset(state_.shaper, q);
   control::reset(config_.pid, state_.pid, q, JointVec::Zero());
   out_ = ControlOutput{};
-  out_.theta_rad = q;
+  out_.theta_rad = state_.op.theta_rad;
   out_.theta_d_rad = q;
 }
 
@@ -110,11 +114,20 @@ const ControlOutput& ControlStep::step(const ControlInput& in) noexcept {
   }
   const JointVec& q = s.last_good_q_rad;
 
-  // Map and limit.
-  const JointMapResult mapped =
-      map_and_limit(config_.joint_map, s.map, in.theta_m_rad, o.theta_rad);
+  // The operator's buttons and the engagement, then map and limit: θ.
+  JointMapResult mapped;
+  const OperatorResult op = operator_step(config_.op, config_.joint_map, s.op, s.map,
+                                          mode == ControlMode::kRun    ? OperatorMode::kRun
+                                          : mode == ControlMode::kHold ? OperatorMode::kHold
+                                                                       : OperatorMode::kOff,
+                                          in.buttons, in.theta_m_rad, q, dt, o.theta_rad, mapped);
   if (mapped.held) flags |= kFlagMasterNonFinite;
   if (mapped.clamped) flags |= kFlagTargetClamped;
+  if (op.disengaged) flags |= kFlagDisengaged;
+  if (op.approaching) flags |= kFlagApproaching;
+  o.engage = s.op.phase;
+  // Disengaged while RUNNING is a hold: θ_d frozen, the arm held, the force fading.
+  if (mode == ControlMode::kRun && !op.follow) mode = ControlMode::kHold;
 
   // Shaping and PID.
   switch (mode) {

@@ -18,6 +18,41 @@ JointMapConfig::JointMapConfig() {
   lower_rad[4] = kSeedAxis5LowerDeg * kDegToRad;
 }
 
+JointMapState initial_state(const JointMapConfig& c, const JointVec& last_good_rad) noexcept {
+  JointMapState s;
+  s.last_good_rad = last_good_rad;
+  s.scale = c.scale;
+  s.offset_rad = c.offset_rad;
+  return s;
+}
+
+void recapture_offsets(const JointMapConfig& c, JointMapState& s, const JointVec& theta_m_rad,
+                       const JointVec& theta_rad) noexcept {
+  for (std::size_t k = 0; k < 6; ++k) {
+    const int i = static_cast<int>(k);
+    s.offset_rad[k] = theta_rad[i] - c.sign[k] * s.scale[k] * theta_m_rad[i];
+  }
+}
+
+JointVec limit(const JointMapConfig& c, const JointVec& theta_rad) noexcept {
+  JointVec out;
+  for (std::size_t k = 0; k < 6; ++k) {
+    const int i = static_cast<int>(k);
+    out[i] = std::clamp(theta_rad[i], c.lower_rad[k], c.upper_rad[k]);
+  }
+  return out;
+}
+
+JointVec master_angles_for(const JointMapConfig& c, const JointMapState& s,
+                           const JointVec& theta_rad) noexcept {
+  JointVec m;
+  for (std::size_t k = 0; k < 6; ++k) {
+    const int i = static_cast<int>(k);
+    m[i] = (theta_rad[i] - s.offset_rad[k]) / (c.sign[k] * s.scale[k]);
+  }
+  return m;
+}
+
 JointMapResult map_and_limit(const JointMapConfig& c, JointMapState& s, const JointVec& theta_m_rad,
                              JointVec& theta_rad) noexcept {
   JointMapResult r;
@@ -28,7 +63,7 @@ JointMapResult map_and_limit(const JointMapConfig& c, JointMapState& s, const Jo
   }
   for (int i = 0; i < 6; ++i) {
     const auto k = static_cast<std::size_t>(i);
-    const double raw = c.sign[k] * theta_m_rad[i] + c.offset_rad[k];
+    const double raw = c.sign[k] * s.scale[k] * theta_m_rad[i] + s.offset_rad[k];
     const double lim = std::clamp(raw, c.lower_rad[k], c.upper_rad[k]);
     r.clamped = r.clamped || lim != raw;
     theta_rad[i] = lim;
@@ -44,6 +79,10 @@ std::vector<std::string> validate(const JointMapConfig& c) {
     const auto axis = i + 1;
     if (c.sign[i] != 1.0 && c.sign[i] != -1.0)
       m << "joint_map axis " << axis << ": sign must be +1 or -1, not " << c.sign[i];
+    else if (!std::isfinite(c.scale[i]) || c.scale[i] < kJointMapScaleMin ||
+             c.scale[i] > kJointMapScaleMax)
+      m << "joint_map axis " << axis << ": scale must be within " << kJointMapScaleMin << " … "
+        << kJointMapScaleMax << ", not " << c.scale[i];
     else if (!within_deg_bounds(c.offset_rad[i], -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg))
       m << "joint_map axis " << axis << ": offset must be finite and within ±" << kJointMapMaxAbsDeg
         << "°";

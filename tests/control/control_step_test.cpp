@@ -54,6 +54,9 @@ ControlInput random_input(std::mt19937_64& rng) {
                            : std::uniform_real_distribution<double>(0.0002, 0.003)(rng);
   const int mode = std::uniform_int_distribution<int>(0, 19)(rng);
   in.mode = mode == 0 ? ControlMode::kOff : mode == 1 ? ControlMode::kHold : ControlMode::kRun;
+  // Mostly the deadman alone (button 1), sometimes the clutch (2) or nothing.
+  const int b = std::uniform_int_distribution<int>(0, 19)(rng);
+  in.buttons = b == 0 ? 0u : b == 1 ? 3u : b == 2 ? 0xffu : 1u;
   return in;
 }
 
@@ -71,6 +74,11 @@ TEST_P(ControlStepProperty, OutputsStayFiniteBoundedAndSlewLimited) {
   cfg.mapping.mapping = GetParam().mapping;
   cfg.limiter.mode = GetParam().saturation;
   cfg.mapping.box.enabled = true;
+  // The operator's controls on, each engagement mode in half of the combinations.
+  cfg.op.deadman_button = OperatorButton::k1;
+  cfg.op.clutch_button = OperatorButton::k2;
+  cfg.op.engage =
+      GetParam().mapping == ForceMapping::kJacobian ? EngageMode::kIndex : EngageMode::kApproach;
   ControlStep step(cfg);
   std::mt19937_64 rng(2026u + static_cast<unsigned>(GetParam().law) * 4u +
                       static_cast<unsigned>(GetParam().mapping) * 2u +
@@ -100,7 +108,9 @@ TEST_P(ControlStepProperty, OutputsStayFiniteBoundedAndSlewLimited) {
     ASSERT_EQ(o.flags & ~kControlFlagMask, 0u) << "a flag kControlFlags does not name";
     // force_saturated says exactly "the F_t this step tried to send was over the limit";
     // in HOLD and OFF (or with q invalid, which forces OFF) it tries to send zero.
-    const bool sending = in.mode == ControlMode::kRun && !(o.flags & kFlagMeasurementInvalid);
+    // Disengaged by the operator, it holds: zero too.
+    const bool sending = in.mode == ControlMode::kRun && !(o.flags & kFlagMeasurementInvalid) &&
+                         !(o.flags & kFlagDisengaged);
     const double ft_n =
         cfg.limiter.mode == Saturation::kNorm ? o.Ft_n.norm() : o.Ft_n.cwiseAbs().maxCoeff();
     const bool over = sending && ft_n > cfg.limiter.limit_n;
@@ -137,7 +147,7 @@ TEST(ControlFlags, TableCoversEveryBitOnceInOrderWithUniqueSnakeCaseNames) {
     EXPECT_STREQ(to_string(f.bit), f.name);
   }
   EXPECT_EQ(seen, kControlFlagMask);
-  EXPECT_EQ(kControlFlagMask, (static_cast<std::uint32_t>(kFlagInternalNonFinite) << 1) - 1u);
+  EXPECT_EQ(kControlFlagMask, (static_cast<std::uint32_t>(kFlagApproaching) << 1) - 1u);
   EXPECT_STREQ(to_string(kFlagTargetClamped), "target_clamped");
   EXPECT_STREQ(to_string(static_cast<ControlFlag>(kFlagBadPeriod | kFlagForceSlewed)), "unknown");
   EXPECT_STREQ(to_string(static_cast<ControlFlag>(0u)), "unknown");
@@ -158,7 +168,9 @@ TEST(ControlStep, NonFiniteMasterHoldsTheLastGoodTarget) {
   ControlStep step;
   ControlInput in;
   in.theta_m_rad << 0.1, 0.2, 0.3, 0.4, -0.5, 0.6;
+  step.reset(in.theta_m_rad);  // the arm where the master maps: following from the start
   const JointVec good = step.step(in).theta_rad;
+  ASSERT_EQ(good, in.theta_m_rad);
   in.theta_m_rad[3] = kNaN;
   const ControlOutput& o = step.step(in);
   EXPECT_TRUE(o.flags & kFlagMasterNonFinite);
@@ -169,6 +181,7 @@ TEST(ControlStep, TargetLimitsAreTheSeeds) {
   ControlStep step;
   ControlInput in;
   in.theta_m_rad << 0.0, 89.0 * kDegToRad, 0.0, 0.0, -150.0 * kDegToRad, 0.0;
+  step.reset(in.theta_m_rad);  // the arm beyond the limits: θ starts at them
   const ControlOutput& o = step.step(in);
   EXPECT_NEAR(o.theta_rad[1], 80.0 * kDegToRad, 1e-15);
   EXPECT_NEAR(o.theta_rad[4], -95.0 * kDegToRad, 1e-15);
@@ -212,10 +225,11 @@ TEST(ControlStep, HoldFreezesTargetAndFadesForce) {
   EXPECT_EQ(step.step(in).u_nm.cwiseAbs().maxCoeff(), 0.0);
 }
 
-TEST(ControlStep, RunAfterHoldFollowsAMasterThatMovedWithoutAStep) {
-  // Either HOLD (stale input, an overrun storm) returns through the same kHold → kRun:
-  // G_S restarts at rest where it froze, so a master that moved by Δ meanwhile is
-  // followed at most Δ·dt/(e·T) a cycle — its impulse response's peak, at t = T.
+TEST(ControlStep, RunAfterHoldApproachesAMasterThatMovedAtTheApproachRate) {
+  // Either HOLD (stale input, an overrun storm) returns through kHold → kRun, an entry
+  // into following: with operator.engage approach, θ moves from where it was held towards
+  // the master's mapped angle at approach_deg_per_s, and G_S restarts at rest where it
+  // froze, so θ_d never moves faster than θ: at most approach_rad_s·dt a cycle.
   ControlConfig cfg;
   ControlStep step(cfg);
   ControlInput in;
@@ -225,17 +239,47 @@ TEST(ControlStep, RunAfterHoldFollowsAMasterThatMovedWithoutAStep) {
   const double delta_rad = 0.5;
   in.theta_m_rad[0] += delta_rad;
   for (int k = 0; k < 500; ++k) (void)step.step(in);
+  EXPECT_NEAR(step.output().theta_rad[0], 0.2, 1e-12) << "held where following stopped";
   in.mode = ControlMode::kRun;
-  const double bound = delta_rad * in.dt_s / (std::exp(1.0) * cfg.shaper.T_s);
-  double before = step.output().theta_d_rad[0], worst = 0.0;
-  for (int k = 0; k < 5000; ++k) {
-    const double now = step.step(in).theta_d_rad[0];
-    worst = std::max(worst, std::abs(now - before));
-    before = now;
+  const double bound = cfg.op.approach_rad_s * in.dt_s;
+  double before = step.output().theta_d_rad[0], worst = 0.0, worst_theta = 0.0;
+  double theta_before = step.output().theta_rad[0];
+  int approaching = 0;
+  for (int k = 0; k < 15000; ++k) {
+    const ControlOutput& o = step.step(in);
+    worst = std::max(worst, std::abs(o.theta_d_rad[0] - before));
+    worst_theta = std::max(worst_theta, std::abs(o.theta_rad[0] - theta_before));
+    approaching += (o.flags & kFlagApproaching) != 0;
+    before = o.theta_d_rad[0];
+    theta_before = o.theta_rad[0];
   }
-  EXPECT_LE(worst, bound * 1.001);
-  EXPECT_GT(worst, bound * 0.99);  // it does follow, at G_S's own pace
-  EXPECT_NEAR(before, 0.2 + delta_rad, 0.05 * delta_rad);
+  EXPECT_LE(worst_theta, bound * (1 + 1e-9));
+  EXPECT_GT(worst_theta, bound * 0.999);  // it did approach at the rate
+  EXPECT_LE(worst, bound * (1 + 1e-9));
+  // 0.5 rad at 20 °/s: ≈ 1432 cycles approaching, then following absolutely.
+  EXPECT_NEAR(approaching, delta_rad / bound, 2.0);
+  EXPECT_EQ(step.output().engage, EngagePhase::kFollowing);
+  EXPECT_NEAR(before, 0.2 + delta_rad, 1e-3);
+}
+
+TEST(ControlStep, RunAfterHoldWithIndexContinuesFromTheHeldTarget) {
+  // engage: index re-captures the offsets: θ continues from where it was held, and the
+  // master's motion from there is followed; the master's move during HOLD is not.
+  ControlConfig cfg;
+  cfg.op.engage = EngageMode::kIndex;
+  ControlStep step(cfg);
+  ControlInput in;
+  in.theta_m_rad[0] = 0.2;
+  step.reset(in.theta_m_rad);
+  for (int k = 0; k < 100; ++k) (void)step.step(in);
+  in.mode = ControlMode::kHold;
+  in.theta_m_rad[0] += 0.5;
+  for (int k = 0; k < 500; ++k) (void)step.step(in);
+  in.mode = ControlMode::kRun;
+  EXPECT_NEAR(step.step(in).theta_rad[0], 0.2, 1e-12) << "no jump on engaging";
+  EXPECT_NEAR(step.state().map.offset_rad[0], -0.5, 1e-12);
+  in.theta_m_rad[0] += 0.1;
+  EXPECT_NEAR(step.step(in).theta_rad[0], 0.3, 1e-12) << "then the master's motion";
 }
 
 TEST(ControlStep, InvalidMeasurementDisablesOutput) {
@@ -493,6 +537,8 @@ TEST(ControlStep, HundredThousandStepsAllocateNothing) {
   ASSERT_TRUE(rt::AllocGuard::hooks_active());
   ControlConfig cfg;
   cfg.mapping.box.enabled = true;
+  cfg.op.deadman_button = OperatorButton::k1;  // the operator's controls on
+  cfg.op.clutch_button = OperatorButton::k2;
   ControlStep step(cfg);
   std::mt19937_64 rng(99);
   std::vector<ControlInput> inputs(1024);

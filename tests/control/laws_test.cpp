@@ -83,7 +83,7 @@ TEST(JointMap, SignAndOffsetComeFirstThenTheLimits) {
   JointMapConfig c;  // limits: axis 2 −80 … +80°, axis 5 −95 … +90°
   c.sign = {-1, -1, 1, -1, -1, 1};
   c.offset_rad = {10 * kDegToRad, 10 * kDegToRad, -5 * kDegToRad, 0, 20 * kDegToRad, 0};
-  JointMapState s;
+  JointMapState s = initial_state(c, JointVec::Zero());
   JointVec theta_m, theta;
   theta_m << 30, -75, 20, 160, 120, 0;
   theta_m *= kDegToRad;
@@ -114,7 +114,7 @@ TEST(JointMap, RandomSignsAndOffsetsStayInsideTheLimits) {
       c.offset_rad[k] = offset(rng);
     }
     ASSERT_TRUE(validate(c).empty());
-    JointMapState s;
+    JointMapState s = initial_state(c, JointVec::Zero());
     JointVec theta_m, theta;
     for (int i = 0; i < 6; ++i) theta_m[i] = angle(rng);
     const JointMapResult r = map_and_limit(c, s, theta_m, theta);

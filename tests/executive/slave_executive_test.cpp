@@ -371,8 +371,11 @@ TEST(SlaveExecutive, WithHoldAnOverrunStormHoldsAndTheQuietReturnFollowsWithoutA
   // Held: θ_d frozen while the master moved.
   for (std::size_t k = first_hold; k <= last_hold; ++k)
     ASSERT_NEAR(std::stod(thd[k]), std::stod(thd[first_hold]), 1e-6) << "row " << k;
-  // No step anywhere, the return included: G_S from rest moves a step Δ by at most
-  // Δ·dt/(e·T) a cycle (its impulse response's peak, at t = T), + the CSV's 1e-6°.
+  // No step anywhere, the return included. The return is an entry into following: θ
+  // approaches the master at operator.approach_deg_per_s (20 °/s, 1.5 s for the 30°) and
+  // G_S from rest follows that ramp; either alone bounds θ_d's motion a cycle — the ramp's
+  // 0.02°, and G_S's Δ·dt/(e·T) for a step Δ (its impulse response's peak, at t = T) — so
+  // the tighter, 0.011°, holds (+ the CSV's 1e-6°).
   const double dt_s = 1e-3, T_s = cfg.control.shaper.T_s;
   const double bound_deg = 30.0 * dt_s / (std::exp(1.0) * T_s) * 1.01 + 2e-6;
   double worst = 0;
@@ -380,8 +383,9 @@ TEST(SlaveExecutive, WithHoldAnOverrunStormHoldsAndTheQuietReturnFollowsWithoutA
     worst = std::max(worst, std::abs(std::stod(thd[k]) - std::stod(thd[k - 1])));
   EXPECT_LE(worst, bound_deg);
   EXPECT_GT(worst, 0.5 * bound_deg) << "the precondition: θ_d followed the 30° after the return";
-  // And it follows: 5.5 s after the return G_S has covered all but e^-5.5·6.5 ≈ 2.7 %.
-  EXPECT_NEAR(std::stod(thd.back()), pose_deg + 30.0, 1.5);
+  // And it follows: 5.5 s after the return, the 1.5 s approach and G_S behind it have
+  // covered all but ≈ 5 % of the 30° (1.59° measured; G_S alone: e^-5.5·6.5 ≈ 2.7 %).
+  EXPECT_NEAR(std::stod(thd.back()), pose_deg + 30.0, 2.0);
   std::filesystem::remove(path);
 }
 

@@ -1,7 +1,7 @@
 #pragma once
 // The slave's whole control chain for one cycle (DESIGN.md §1, Fig. 4/5):
 //
-//   θ_m ─map+limit─▶ θ ─G_S─▶ θ_d ─PID─▶ u                       (6 joints)
+//   θ_m ─operator+map+limit─▶ θ ─G_S─▶ θ_d ─PID─▶ u              (6 joints)
 //   q, q̇ ─law─▶ τ_d (axes 1–3) ─mapping (+F_p)─▶ F, F_t ─saturate+slew─▶ F_d
 //
 // One function serves the rt loop, the replay tool and the tests. It is noexcept,
@@ -18,6 +18,7 @@
 #include "rtms/control/force_limiter.hpp"
 #include "rtms/control/force_mapping.hpp"
 #include "rtms/control/joint_map.hpp"
+#include "rtms/control/operator.hpp"
 #include "rtms/control/pid.hpp"
 #include "rtms/control/reaction_law.hpp"
 #include "rtms/control/target_shaper.hpp"
@@ -48,6 +49,8 @@ enum ControlFlag : std::uint32_t {
   kFlagForceSlewed = 1u << 9,
   kFlagMasterPoseNonFinite = 1u << 10,
   kFlagInternalNonFinite = 1u << 11,
+  kFlagDisengaged = 1u << 12,
+  kFlagApproaching = 1u << 13,
 };
 
 struct ControlFlagInfo {
@@ -56,7 +59,7 @@ struct ControlFlagInfo {
   const char* meaning;  ///< one line for people: what raised it and what the step did
 };
 
-inline constexpr std::size_t kControlFlagCount = 12;
+inline constexpr std::size_t kControlFlagCount = 14;
 
 /// Every flag, in bit order: the one description that telemetry, the run summary and the
 /// docs read, so a flag cannot be raised without a name to show it by.
@@ -76,6 +79,10 @@ inline constexpr std::array<ControlFlagInfo, kControlFlagCount> kControlFlags{{
      "master pose for J_m non-finite: last good pose used"},
     {kFlagInternalNonFinite, "internal_non_finite",
      "a non-finite value was caught at the output and zeroed"},
+    {kFlagDisengaged, "disengaged",
+     "RUNNING, but the deadman was released or the clutch held: θ_d held, force fades"},
+    {kFlagApproaching, "approaching",
+     "engaging (operator.engage approach): θ moved at approach_deg_per_s"},
 }};
 
 /// Every bit of the table; a flag outside it is a bug.
@@ -107,11 +114,12 @@ constexpr bool control_flags_table_is_complete() noexcept {
 static_assert(detail::control_flags_table_is_complete(),
               "kControlFlags must list every ControlFlag once, in bit order, each with a name");
 static_assert(
-    kControlFlags.back().bit == kFlagInternalNonFinite,
+    kControlFlags.back().bit == kFlagApproaching,
     "kControlFlags must end at the last ControlFlag (its entry cannot go with the count)");
 
 struct ControlConfig {
   JointMapConfig joint_map{};
+  OperatorConfig op{};  ///< deadman, clutch, engagement (operator.hpp)
   TargetShaperConfig shaper{};
   PidConfig pid{};
   ReactionLawConfig reaction{};
@@ -134,24 +142,27 @@ struct ControlInput {
   bool qdot_measured = false;               ///< false: use the H(s)q estimate
   double dt_s = 0.001;                      ///< the period that actually elapsed
   ControlMode mode = ControlMode::kRun;
+  std::uint32_t buttons = 0;  ///< the master's stylus buttons (bit i: button i + 1)
 };
 
 struct ControlOutput {
-  JointVec theta_rad = JointVec::Zero();    ///< after map and limit
-  JointVec theta_d_rad = JointVec::Zero();  ///< shaped target
-  JointVec u_nm = JointVec::Zero();         ///< servo commands
-  JointVec qdot_rad_s = JointVec::Zero();   ///< the rates the law used
-  Vec3 tau_d_nm = Vec3::Zero();             ///< reaction torques, axes 1–3
-  Vec3 tau_m_nm = Vec3::Zero();             ///< master joint torques of F_d (J_mᵀ F_d)
-  Vec3 F_n = Vec3::Zero();                  ///< reaction force in Σ0
-  Vec3 Ft_n = Vec3::Zero();                 ///< in the master frame, before limiting
-  Vec3 Fd_n = Vec3::Zero();                 ///< after saturation and slew: what is sent
-  std::uint32_t flags = 0;                  ///< ControlFlag bits (kControlFlags names them)
-  std::uint8_t active_limits = 0;           ///< bit i: axis i+1 within a limit's margin
+  JointVec theta_rad = JointVec::Zero();          ///< after map and limit
+  JointVec theta_d_rad = JointVec::Zero();        ///< shaped target
+  JointVec u_nm = JointVec::Zero();               ///< servo commands
+  JointVec qdot_rad_s = JointVec::Zero();         ///< the rates the law used
+  Vec3 tau_d_nm = Vec3::Zero();                   ///< reaction torques, axes 1–3
+  Vec3 tau_m_nm = Vec3::Zero();                   ///< master joint torques of F_d (J_mᵀ F_d)
+  Vec3 F_n = Vec3::Zero();                        ///< reaction force in Σ0
+  Vec3 Ft_n = Vec3::Zero();                       ///< in the master frame, before limiting
+  Vec3 Fd_n = Vec3::Zero();                       ///< after saturation and slew: what is sent
+  std::uint32_t flags = 0;                        ///< ControlFlag bits (kControlFlags names them)
+  std::uint8_t active_limits = 0;                 ///< bit i: axis i+1 within a limit's margin
+  EngagePhase engage = EngagePhase::kDisengaged;  ///< the operator's engagement
 };
 
 struct ControlState {
   JointMapState map{};
+  OperatorState op{};
   TargetShaperState shaper{};
   PidState pid{};
   ForceLimiterState limiter{};
@@ -169,6 +180,12 @@ class ControlStep {
 
   /// Bumpless start at the arm's position: target = q, integrators zero, force zero.
   void reset(const JointVec& q_rad) noexcept;
+
+  /// A new joint_map.scale: it waits until the operator is disengaged (operator.hpp).
+  /// False if a value is out of bounds. rt-safe.
+  bool request_scale(const std::array<double, 6>& scale) noexcept {
+    return control::request_scale(state_.op, scale);
+  }
 
   /// One cycle. rt-safe: noexcept, no allocation, bounded time.
   const ControlOutput& step(const ControlInput& in) noexcept;

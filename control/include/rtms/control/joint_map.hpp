@@ -1,7 +1,11 @@
 #pragma once
-// Map and limit: θ = clamp(sign·θ_m + offset, lower, upper) per joint (seed §5).
-// A master vector with any non-finite entry never reaches the servos: the last good
-// target is held and a flag raised.
+// Map and limit: θ = clamp(sign·scale·θ_m + offset, lower, upper) per joint (seed §5;
+// the scale is rtms's motion scaling, 1 in the seed). A master vector with any non-finite
+// entry never reaches the servos: the last good target is held and a flag raised.
+//
+// The offsets and scales in use live in the state, not the config: the operator's clutch
+// and an `index` engagement re-capture the offsets, and a scale change waits there until
+// the operator is disengaged (operator.hpp). The config gives their starting values.
 
 #include <array>
 #include <string>
@@ -20,9 +24,14 @@ inline constexpr double kSeedAxis5LowerDeg = -95.0;
 /// upper_deg): one turn either way. The limits must also lie inside the slave's ranges
 /// (kinematics/limits.hpp), which validate() checks per joint.
 inline constexpr double kJointMapMaxAbsDeg = 360.0;
+/// Bounds of joint_map.scale: a tenth … ten times the master's motion. The sign says the
+/// direction, so the scale is positive.
+inline constexpr double kJointMapScaleMin = 0.1;
+inline constexpr double kJointMapScaleMax = 10.0;
 
 struct JointMapConfig {
   std::array<double, 6> sign{1, 1, 1, 1, 1, 1};
+  std::array<double, 6> scale{1, 1, 1, 1, 1, 1};  ///< motion scaling, each within the bounds
   std::array<double, 6> offset_rad{0, 0, 0, 0, 0, 0};
   /// Defaults: the seed's target limits on axes 2 (upper +80°) and 5 (lower −95°);
   /// the rest are the slave's ranges (kinematics/limits.hpp).
@@ -33,14 +42,32 @@ struct JointMapConfig {
 
 struct JointMapState {
   JointVec last_good_rad = JointVec::Zero();
+  std::array<double, 6> scale{1, 1, 1, 1, 1, 1};       ///< in use (starts as the config's)
+  std::array<double, 6> offset_rad{0, 0, 0, 0, 0, 0};  ///< in use (starts as the config's)
 };
+
+/// The state at the config's scales and offsets, holding `last_good_rad`.
+JointMapState initial_state(const JointMapConfig& c, const JointVec& last_good_rad) noexcept;
+
+/// Offsets that put sign·scale·θ_m + offset at `theta_rad` (the clutch's re-capture).
+/// θ_m must be finite. rt-safe.
+void recapture_offsets(const JointMapConfig& c, JointMapState& s, const JointVec& theta_m_rad,
+                       const JointVec& theta_rad) noexcept;
+
+/// `theta_rad` inside the target limits (a θ that did not come through the map: the arm's
+/// position where following starts). rt-safe.
+JointVec limit(const JointMapConfig& c, const JointVec& theta_rad) noexcept;
+
+/// The master's angles that map to `theta_rad` before the limits (the inverse map).
+JointVec master_angles_for(const JointMapConfig& c, const JointMapState& s,
+                           const JointVec& theta_rad) noexcept;
 
 struct JointMapResult {
   bool held = false;     ///< input was non-finite; the last good target is returned
   bool clamped = false;  ///< at least one joint was limited
 };
 
-/// θ_m (rad) → θ (rad). rt-safe.
+/// θ_m (rad) → θ (rad) with the state's scales and offsets. rt-safe.
 JointMapResult map_and_limit(const JointMapConfig& c, JointMapState& s, const JointVec& theta_m_rad,
                              JointVec& theta_rad) noexcept;
 

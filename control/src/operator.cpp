@@ -1,0 +1,161 @@
+#include "rtms/control/operator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "rtms/control/limits.hpp"
+
+namespace rtms::control {
+namespace {
+
+// The offsets are re-captured only against master angles a Touch can report (±720°):
+// an absurd but finite θ_m would make them absurd, or infinite, for good.
+constexpr double kMaxRecaptureAngleRad = 4.0 * 3.141592653589793;
+
+bool held(OperatorButton b, std::uint32_t buttons) noexcept {
+  return b != OperatorButton::kNone &&
+         (buttons & (1u << (static_cast<unsigned>(b) - 1u))) != 0;
+}
+
+}  // namespace
+
+const char* to_string(EngagePhase p) noexcept {
+  switch (p) {
+    case EngagePhase::kDisengaged:
+      return "disengaged";
+    case EngagePhase::kApproaching:
+      return "approaching";
+    case EngagePhase::kFollowing:
+      return "following";
+  }
+  return "unknown";
+}
+
+const char* to_string(EngageMode m) noexcept {
+  return m == EngageMode::kIndex ? "index" : "approach";
+}
+
+std::vector<std::string> validate(const OperatorConfig& c) {
+  std::vector<std::string> errors;
+  if (c.deadman_button != OperatorButton::kNone && c.deadman_button == c.clutch_button) {
+    std::ostringstream m;
+    m << "operator: deadman_button and clutch_button are both button "
+      << static_cast<int>(c.deadman_button)
+      << "; one button cannot be both (releasing the clutch would release the deadman)";
+    errors.push_back(m.str());
+  }
+  if (!within_deg_bounds(c.approach_rad_s, kApproachMinDegPerS, kApproachMaxDegPerS)) {
+    std::ostringstream m;
+    m << "operator: approach_deg_per_s must be within " << kApproachMinDegPerS << " … "
+      << kApproachMaxDegPerS << ", not " << c.approach_rad_s * kRadToDeg;
+    errors.push_back(m.str());
+  }
+  return errors;
+}
+
+void reset(OperatorState& os, const JointVec& theta_rad) noexcept {
+  const std::array<double, 6> pending = os.pending_scale;
+  const bool scale_pending = os.scale_pending;
+  os = OperatorState{};
+  os.theta_ref_rad = theta_rad;
+  os.theta_rad = theta_rad;
+  os.pending_scale = pending;  // a request survives a reset: it still waits
+  os.scale_pending = scale_pending;
+}
+
+bool request_scale(OperatorState& os, const std::array<double, 6>& scale) noexcept {
+  for (double s : scale)
+    if (!std::isfinite(s) || s < kJointMapScaleMin || s > kJointMapScaleMax) return false;
+  os.pending_scale = scale;
+  os.scale_pending = true;
+  return true;
+}
+
+OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
+                             OperatorState& os, JointMapState& ms, OperatorMode mode,
+                             std::uint32_t buttons, const JointVec& theta_m_rad,
+                             const JointVec& q_rad, double dt_s, JointVec& theta_rad,
+                             JointMapResult& mapped) noexcept {
+  OperatorResult r;
+  const bool deadman = held(oc.deadman_button, buttons);
+  const bool clutch = held(oc.clutch_button, buttons);
+  if (oc.deadman_button != OperatorButton::kNone && os.deadman_held && !deadman)
+    ++os.deadman_releases;
+  if (clutch && !os.clutch_held) ++os.clutches;
+  const bool clutch_released = os.clutch_held && !clutch;
+  os.deadman_held = deadman;
+  os.clutch_held = clutch;
+
+  const bool operator_allows = (oc.deadman_button == OperatorButton::kNone || deadman) && !clutch;
+  const bool want = mode == OperatorMode::kRun && operator_allows;
+  r.disengaged = mode == OperatorMode::kRun && !operator_allows;
+
+  // Following stops: θ stays where it is.
+  if (os.phase != EngagePhase::kDisengaged && !want) {
+    os.phase = EngagePhase::kDisengaged;
+    os.engaging = false;
+    os.theta_ref_rad = os.theta_rad;
+  }
+  // The servos are off: the arm is where following would start from.
+  if (os.phase == EngagePhase::kDisengaged && mode == OperatorMode::kOff)
+    os.theta_ref_rad = limit(mc, q_rad);
+  // A scale change takes effect only here, while disengaged.
+  if (os.phase == EngagePhase::kDisengaged && os.scale_pending) {
+    ms.scale = os.pending_scale;
+    os.scale_pending = false;
+    ++os.scale_changes;
+  }
+  const bool engage_now = os.phase == EngagePhase::kDisengaged && want;
+  // The clutch's release, and an index engagement: θ_m from now maps onto θ_ref. A
+  // non-finite θ_m cannot be re-captured against; the map holds its last good target.
+  if ((clutch_released || (engage_now && oc.engage == EngageMode::kIndex)) &&
+      theta_m_rad.allFinite() && theta_m_rad.cwiseAbs().maxCoeff() <= kMaxRecaptureAngleRad)
+    recapture_offsets(mc, ms, theta_m_rad, os.theta_ref_rad);
+
+  JointVec master_rad;
+  mapped = map_and_limit(mc, ms, theta_m_rad, master_rad);
+
+  const JointVec previous = os.phase == EngagePhase::kDisengaged || engage_now ? os.theta_ref_rad
+                                                                               : os.theta_rad;
+  if (engage_now) {
+    ++os.engagements;
+    os.engaging = true;
+    os.phase = oc.engage == EngageMode::kIndex ? EngagePhase::kFollowing
+                                                : EngagePhase::kApproaching;
+  }
+  switch (os.phase) {
+    case EngagePhase::kDisengaged:
+      theta_rad = os.theta_ref_rad;
+      break;
+    case EngagePhase::kApproaching: {
+      const double step = oc.approach_rad_s * dt_s;
+      bool arrived = true;
+      for (int i = 0; i < 6; ++i) {
+        const double d = master_rad[i] - previous[i];
+        if (std::abs(d) > step) arrived = false;
+        theta_rad[i] = previous[i] + std::clamp(d, -step, step);
+      }
+      if (arrived) {
+        theta_rad = master_rad;
+        os.phase = EngagePhase::kFollowing;
+      } else {
+        r.approaching = true;
+      }
+      break;
+    }
+    case EngagePhase::kFollowing:
+      theta_rad = master_rad;
+      break;
+  }
+  if (os.engaging) {
+    os.engage_step_max_rad =
+        std::max(os.engage_step_max_rad, (theta_rad - previous).cwiseAbs().maxCoeff());
+    if (os.phase == EngagePhase::kFollowing) os.engaging = false;
+  }
+  os.theta_rad = theta_rad;
+  r.follow = os.phase != EngagePhase::kDisengaged;
+  return r;
+}
+
+}  // namespace rtms::control
