@@ -188,14 +188,34 @@ void visit_kinematics(Visitor& v, control::ControlConfig& c) {
 
 void visit_control(Visitor& v, control::ControlConfig& c) {
   using namespace control;  // the bounds: each module's named constants
-  v.begin("joint_map", "θ = clamp(sign·θ_m + offset, lower, upper) per joint");
+  v.begin("joint_map", "θ = clamp(sign·scale·θ_m + offset, lower, upper) per joint");
   nums(v, "sign", c.joint_map.sign, -1, 1, {"", "+1 or -1 per joint"});
+  nums(v, "scale", c.joint_map.scale, kJointMapScaleMin, kJointMapScaleMax,
+       {"", "motion scaling per joint (1: the seed); a change waits until disengaged"});
   degs(v, "offset_deg", c.joint_map.offset_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
        {"°", "offset per joint"});
   degs(v, "lower_deg", c.joint_map.lower_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
        {"°", "target lower limits, inside the slave's range (axis 5: −95°, the seed)"});
   degs(v, "upper_deg", c.joint_map.upper_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
        {"°", "target upper limits, inside the slave's range (axis 2: +80°, the seed)"});
+  v.end();
+
+  v.begin("operator", "the operator's stylus buttons: deadman, clutch, and how following begins");
+  const std::vector<std::pair<const char*, OperatorButton>> buttons{
+      {"none", OperatorButton::kNone}, {"1", OperatorButton::k1}, {"2", OperatorButton::k2}};
+  enumeration(v, "deadman_button", c.op.deadman_button, buttons,
+              {"", "the slave follows only while this button is held; none: always (the seed)"});
+  enumeration(
+      v, "clutch_button", c.op.clutch_button, buttons,
+      {"", "held: the slave holds and the master moves freely; released: offsets re-captured"});
+  enumeration(v, "engage", c.op.engage,
+              {{"approach", EngageMode::kApproach}, {"index", EngageMode::kIndex}},
+              {"",
+               "entering following: approach moves θ to the master at the rate below, then "
+               "follows absolutely; index re-captures the offsets (no motion)"});
+  deg(v, "approach_deg_per_s", c.op.approach_rad_s, kApproachMinDegPerS, kApproachMaxDegPerS,
+      {"°/s", "the approach's rate per joint"});
+  if (v.reading()) report(v, validate(c.op));
   v.end();
 
   v.begin("shaping", "target shaping G_S(s) = 1/(Ts + 1)², exact ZOH");

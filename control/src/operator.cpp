@@ -14,8 +14,7 @@ namespace {
 constexpr double kMaxRecaptureAngleRad = 4.0 * 3.141592653589793;
 
 bool held(OperatorButton b, std::uint32_t buttons) noexcept {
-  return b != OperatorButton::kNone &&
-         (buttons & (1u << (static_cast<unsigned>(b) - 1u))) != 0;
+  return b != OperatorButton::kNone && (buttons & (1u << (static_cast<unsigned>(b) - 1u))) != 0;
 }
 
 }  // namespace
@@ -72,11 +71,10 @@ bool request_scale(OperatorState& os, const std::array<double, 6>& scale) noexce
   return true;
 }
 
-OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
-                             OperatorState& os, JointMapState& ms, OperatorMode mode,
-                             std::uint32_t buttons, const JointVec& theta_m_rad,
-                             const JointVec& q_rad, double dt_s, JointVec& theta_rad,
-                             JointMapResult& mapped) noexcept {
+OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc, OperatorState& os,
+                             JointMapState& ms, OperatorMode mode, std::uint32_t buttons,
+                             const JointVec& theta_m_rad, const JointVec& q_rad, double dt_s,
+                             JointVec& theta_rad, JointMapResult& mapped) noexcept {
   OperatorResult r;
   const bool deadman = held(oc.deadman_button, buttons);
   const bool clutch = held(oc.clutch_button, buttons);
@@ -116,13 +114,13 @@ OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
   JointVec master_rad;
   mapped = map_and_limit(mc, ms, theta_m_rad, master_rad);
 
-  const JointVec previous = os.phase == EngagePhase::kDisengaged || engage_now ? os.theta_ref_rad
-                                                                               : os.theta_rad;
+  const JointVec previous =
+      os.phase == EngagePhase::kDisengaged || engage_now ? os.theta_ref_rad : os.theta_rad;
   if (engage_now) {
     ++os.engagements;
     os.engaging = true;
-    os.phase = oc.engage == EngageMode::kIndex ? EngagePhase::kFollowing
-                                                : EngagePhase::kApproaching;
+    os.phase =
+        oc.engage == EngageMode::kIndex ? EngagePhase::kFollowing : EngagePhase::kApproaching;
   }
   switch (os.phase) {
     case EngagePhase::kDisengaged:

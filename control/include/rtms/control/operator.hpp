@@ -66,11 +66,11 @@ struct OperatorState {
   std::array<double, 6> pending_scale{1, 1, 1, 1, 1, 1};
   bool scale_pending = false;
   // Counts and the measured bound, for telemetry and the summary.
-  std::uint64_t engagements = 0;      ///< entries into following
-  std::uint64_t clutches = 0;         ///< clutch presses
-  std::uint64_t deadman_releases = 0; ///< the deadman let go (while configured)
-  std::uint64_t scale_changes = 0;    ///< scale changes applied
-  double engage_step_max_rad = 0.0;   ///< the largest |Δθ| of one cycle while engaging
+  std::uint64_t engagements = 0;       ///< entries into following
+  std::uint64_t clutches = 0;          ///< clutch presses
+  std::uint64_t deadman_releases = 0;  ///< the deadman let go (while configured)
+  std::uint64_t scale_changes = 0;     ///< scale changes applied
+  double engage_step_max_rad = 0.0;    ///< the largest |Δθ| of one cycle while engaging
 };
 
 /// What the supervisor allows this cycle, from the step's point of view.
@@ -89,11 +89,10 @@ struct OperatorResult {
 /// One cycle: the buttons, the engagement, the map and limit (map_and_limit with the
 /// state's offsets and scales) and θ. `theta_rad` is what the shaper is to follow.
 /// rt-safe: noexcept, fixed-size, bounded.
-OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
-                             OperatorState& os, JointMapState& ms, OperatorMode mode,
-                             std::uint32_t buttons, const JointVec& theta_m_rad,
-                             const JointVec& q_rad, double dt_s, JointVec& theta_rad,
-                             JointMapResult& mapped) noexcept;
+OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc, OperatorState& os,
+                             JointMapState& ms, OperatorMode mode, std::uint32_t buttons,
+                             const JointVec& theta_m_rad, const JointVec& q_rad, double dt_s,
+                             JointVec& theta_rad, JointMapResult& mapped) noexcept;
 
 /// Starts disengaged with θ_ref at `theta_rad` (the arm's position, limited).
 void reset(OperatorState& os, const JointVec& theta_rad) noexcept;
