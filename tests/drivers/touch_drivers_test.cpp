@@ -124,6 +124,101 @@ TEST(MasterCsv, MalformedFilesNameLineAndColumn) {
   EXPECT_THROW((void)MasterTrack::load("/nonexistent.csv"), std::runtime_error);
 }
 
+TEST(MasterCsv, AButtonsColumnIsAStepHeldAtBothEnds) {
+  const std::string path = write_file("buttons.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg,buttons\n"
+                                      "1,0,10,0,0,-50,0,2\n"
+                                      "2,10,20,0,0,-50,0, 1 \r\n"
+                                      "3,10,30,0,0,-50,0,3\n"
+                                      "4,10,30,0,0,-50,0,0\n");
+  const MasterTrack t = MasterTrack::load(path);
+  EXPECT_EQ(t.rows(), 4u);
+  EXPECT_TRUE(t.has_buttons());
+  EXPECT_NEAR(t.sample(1.5)[1], 15.0 * kDeg, 1e-12);  // the angles still interpolate
+  EXPECT_EQ(t.buttons_at(0.0), 2u);                   // before the first row: its mask
+  EXPECT_EQ(t.buttons_at(1.0), 2u);
+  EXPECT_EQ(t.buttons_at(1.999), 2u);  // a step: the row before holds until the next
+  EXPECT_EQ(t.buttons_at(2.0), 1u);
+  EXPECT_EQ(t.buttons_at(2.999), 1u);
+  EXPECT_EQ(t.buttons_at(3.0), 3u);
+  EXPECT_EQ(t.buttons_at(3.5), 3u);
+  EXPECT_EQ(t.buttons_at(4.0), 0u);
+  EXPECT_EQ(t.buttons_at(100.0), 0u);  // after the last row: its mask
+  EXPECT_EQ(t.buttons_at(1.5), 2u);    // backwards after forwards
+  EXPECT_EQ(t.buttons_at(std::nan("")), 2u);
+}
+
+TEST(MasterCsv, SevenColumnsHaveNoButtons) {
+  const std::string path = write_file("no_buttons.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
+                                      "0,0,10,0,0,-50,0\n1,10,20,0,0,-50,0\n");
+  const MasterTrack t = MasterTrack::load(path);
+  EXPECT_FALSE(t.has_buttons());
+  EXPECT_EQ(t.buttons_at(-1.0), 0u);
+  EXPECT_EQ(t.buttons_at(0.5), 0u);
+  EXPECT_EQ(t.buttons_at(5.0), 0u);
+  const MasterTrack in_memory({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()});
+  EXPECT_FALSE(in_memory.has_buttons());
+  EXPECT_EQ(in_memory.buttons_at(0.5), 0u);
+  const MasterTrack with({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u, 3u});
+  EXPECT_TRUE(with.has_buttons());
+  EXPECT_EQ(with.buttons_at(0.5), 1u);
+  EXPECT_EQ(with.buttons_at(1.0), 3u);
+  EXPECT_THROW(MasterTrack({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u}),
+               std::invalid_argument);
+}
+
+TEST(MasterCsv, MalformedButtonsNameLineAndColumn) {
+  const std::string header = "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg,buttons\n";
+  struct Case {
+    std::string row;
+    const char* where;
+  };
+  const Case cases[] = {
+      {"0,1,2,3,4,5,6,-1",
+       ":2:15: column 8 (buttons): expected an integer bit mask 0…255, "
+       "got '-1'"},
+      {"0,1,2,3,4,5,6,1.5",
+       ":2:15: column 8 (buttons): expected an integer bit mask 0…255, "
+       "got '1.5'"},
+      {"0,1,2,3,4,5,6,256",
+       ":2:15: column 8 (buttons): expected an integer bit mask 0…255, "
+       "got '256'"},
+      {"0,1,2,3,4,5,6,", ":2:15: column 8 (buttons): expected an integer bit mask 0…255, got ''"},
+      {"0,1,2,3,4,5,6,+1", ":2:15: column 8 (buttons)"},
+      {"0,1,2,3,4,5,6,0x3", ":2:15: column 8 (buttons)"},
+      {"0,1,2,3,4,5,6,1,0", ":2:16: expected 8 columns, found more"},
+      {"0,1,2,3,4,5,6", ":2:14: expected 8 comma-separated columns, found 7"},
+      // A good row first: the defect is found on the row that has it, not the first one.
+      {"0,1,2,3,4,5,6,1\n1,1,2,3,4,5,6", ":3:14: expected 8 comma-separated columns, found 7"},
+  };
+  int i = 0;
+  for (const auto& c : cases) {
+    const std::string path =
+        write_file("bad_buttons" + std::to_string(i++) + ".csv", header + c.row + "\n");
+    try {
+      (void)MasterTrack::load(path);
+      ADD_FAILURE() << "accepted: " << c.row;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(c.where), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
+    }
+  }
+  // Under the seven-column header an eighth column is one too many, with a hint.
+  const std::string path = write_file("bad_buttons_header.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
+                                      "0,1,2,3,4,5,6,1\n");
+  try {
+    (void)MasterTrack::load(path);
+    ADD_FAILURE() << "an eighth column under a seven-column header accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(":2:14: expected 7 columns, found more (a buttons "
+                                         "column needs ',buttons' in the header)"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(ReplayTouch, PlaysTheFileAtTheLoopRateAndHoldsTheEnd) {
   const std::string path = write_file("replay.csv",
                                       "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
@@ -588,7 +683,7 @@ TEST_F(OpenHapticsTest, NoHeapCallInTheServoCallbackNorOnTheRtThread) {
 TEST_F(OpenHapticsTest, CycleCallsAllocateNothing) {
   OpenHapticsTouch touch(OpenHapticsConfig{}, log_);
   ScriptedTouch scripted(ScriptedTouchConfig{});
-  const MasterTrack track({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()});
+  const MasterTrack track({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u, 2u});
   ticks(1);
   HapticReading r;
   rt::AllocGuard guard;
@@ -599,7 +694,7 @@ TEST_F(OpenHapticsTest, CycleCallsAllocateNothing) {
     (void)touch.apply_force(Vec3(0.1, 0.0, 0.0));
     (void)scripted.read(r);
     (void)scripted.apply_force(Vec3::Zero());
-    sink += track.sample(k * 1e-4)[0];
+    sink += track.sample(k * 1e-4)[0] + track.buttons_at(k * 1e-4);
   }
   guard.disarm();
   EXPECT_GT(sink, 0.0);
