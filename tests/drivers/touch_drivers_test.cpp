@@ -236,6 +236,29 @@ TEST(ReplayTouch, PlaysTheFileAtTheLoopRateAndHoldsTheEnd) {
   EXPECT_EQ(dev->read(r), IoStatus::kStale);
 }
 
+TEST(ReplayTouch, ReportsTheFilesButtonsEachCycle) {
+  // Read k is at t = 10 + k ms; the rows sit half-way between reads, clear of rounding:
+  // button 1 from read 2, both from read 4, button 2 from read 6 and past the end.
+  const std::string path = write_file("replay_buttons.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg,buttons\n"
+                                      "10,0,0,0,0,0,0,0\n"
+                                      "10.0015,0,0,0,0,0,0,1\n"
+                                      "10.0035,0,0,0,0,0,0,3\n"
+                                      "10.0055,0,0,0,0,0,0,2\n");
+  DriverContext ctx;
+  ctx.period_s = 0.001;
+  Params p;
+  p.set("csv", path);
+  auto dev = open_haptic("replay", p, ctx);
+  const std::uint32_t expected[] = {0, 0, 1, 1, 3, 3, 2, 2, 2};
+  for (std::size_t k = 0; k < std::size(expected); ++k) {
+    HapticReading r;
+    r.buttons = 0xFF;  // the driver must write the field, not leave it
+    (void)dev->read(r);
+    EXPECT_EQ(r.buttons, expected[k]) << "read " << k;
+  }
+}
+
 // --- openhaptics, against the fake HD library and its own 1 kHz servo thread ---
 
 /// Stands in for the rtms thread: every ms it reads the device and sends the command the
