@@ -158,6 +158,14 @@ std::vector<double> Params::number_list(const std::string& key, double lo, doubl
   return out;
 }
 
+std::size_t Params::records(const std::string& key) const {
+  for (std::size_t i = 0;; ++i) {
+    const std::string prefix = key + "." + std::to_string(i) + ".";
+    const auto it = entries_.lower_bound(prefix);  // the first key at or after the prefix
+    if (it == entries_.end() || it->first.compare(0, prefix.size(), prefix) != 0) return i;
+  }
+}
+
 std::vector<std::pair<std::string, std::vector<std::string>>> Params::items() const {
   std::vector<std::pair<std::string, std::vector<std::string>>> out;
   for (const auto& [k, e] : entries_) out.emplace_back(k, e.values);

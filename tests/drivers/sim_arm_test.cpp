@@ -175,5 +175,20 @@ TEST(Params, TypedGettersSayWhatWasWrong) {
   EXPECT_NE(unused[0].find("typo"), std::string::npos);
 }
 
+TEST(Params, RecordsCountsTheItemsOfAListOfMapsUpToTheFirstGap) {
+  Params p;
+  p.set("steps.0.t_s", "0");
+  p.set("steps.1.mask", "1");  // an item counts with any of its fields
+  p.set("steps.10.t_s", "5");  // after the gap at 2: not an item of the list
+  p.set("steps_old.3.t_s", "1");
+  p.set("stepsx.0.t_s", "1");
+  p.set("stepsx.10.t_s", "1");  // item 10 is not item 1
+  EXPECT_EQ(p.records("steps"), 2u);
+  EXPECT_EQ(p.records("stepsx"), 1u);
+  EXPECT_EQ(p.records("steps_old"), 0u);
+  EXPECT_EQ(p.records("absent"), 0u);
+  EXPECT_EQ(p.unused().size(), 6u);  // counting reads no field
+}
+
 }  // namespace
 }  // namespace rtms::drivers

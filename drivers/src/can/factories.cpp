@@ -291,11 +291,9 @@ canopen::ExpectedIdentity expected_identity(const Params& p) {
 // config layer makes item i's fields "sdo_writes.i.field".
 std::vector<canopen::ExtraSdoWrite> sdo_writes(const Params& p) {
   std::vector<canopen::ExtraSdoWrite> out;
-  for (std::size_t i = 0;; ++i) {
+  const std::size_t items = p.records("sdo_writes");
+  for (std::size_t i = 0; i < items; ++i) {
     const std::string k = "sdo_writes." + std::to_string(i) + ".";
-    if (!p.has(k + "index") && !p.has(k + "subindex") && !p.has(k + "size") &&
-        !p.has(k + "value") && !p.has(k + "axes"))
-      break;
     if (!p.has(k + "index") || !p.has(k + "size") || !p.has(k + "value"))
       throw ParamError(p.describe(k + "index") +
                        ": each sdo_writes item needs index, size and value (subindex and axes "

@@ -55,6 +55,11 @@ class Params {
   /// when absent.
   std::vector<long> integer_list(const std::string& key, long lo, long hi) const;
 
+  /// How many items the list of records `key` has. The config layer writes a list of maps
+  /// as item i's fields "key.i.field"; items run 0, 1, … up to the first index with no
+  /// field at all. Reads nothing: each field is read by its own getter.
+  [[nodiscard]] std::size_t records(const std::string& key) const;
+
   /// Keys that were set but never read: unknown to the driver (typos, mostly).
   [[nodiscard]] std::vector<std::string> unused() const;
   /// "key (where)" for messages.
