@@ -24,6 +24,8 @@ drivers:
       sweep_from_deg: 50
       sweep_to_deg: 89
       sweep_speed_deg_s: 4
+      # stylus buttons held from t_s on (bit 0 button 1, bit 1 button 2); none if left out:
+      # buttons: [{t_s: 2, mask: 1}, {t_s: 5, mask: 0}]
 
 force:
   saturation: norm

@@ -1,7 +1,10 @@
 // The scripted and replay Touch drivers.
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <sstream>
+#include <string>
 
 #include "factories.hpp"
 #include "rtms/drivers/master_csv.hpp"
@@ -19,6 +22,38 @@ std::array<double, 6> six(const Params& p, const std::string& key,
   std::array<double, 6> out{};
   for (std::size_t i = 0; i < 6; ++i) out[i] = v[i];
   return out;
+}
+
+/// The latest a step may start, s: a sanity bound (≈ 31 years), not a physical one.
+constexpr double kMaxButtonStepTimeS = 1e9;
+
+// buttons: [{t_s: 2, mask: 1}, {t_s: 5, mask: 0}, ...]; item i's fields are
+// "buttons.i.t_s" and "buttons.i.mask".
+void read_buttons(const Params& p, ScriptedTouchConfig& c) {
+  const std::size_t items = p.records("buttons");
+  if (items > ScriptedTouchConfig::kMaxButtonSteps)
+    throw ParamError(p.describe("buttons") + ": " + std::to_string(items) + " items, at most " +
+                     std::to_string(ScriptedTouchConfig::kMaxButtonSteps) +
+                     " (the schedule is a fixed array, so read() never allocates)");
+  for (std::size_t i = 0; i < items; ++i) {
+    const std::string k = "buttons." + std::to_string(i) + ".";
+    for (const char* field : {"t_s", "mask"})
+      if (!p.has(k + field))
+        throw ParamError(p.describe(k + field) +
+                         ": missing; each buttons item is {t_s: seconds, mask: 0…" +
+                         std::to_string(ScriptedTouchConfig::kMaxButtonsMask) + "}");
+    ScriptedTouchConfig::ButtonStep& step = c.buttons[i];
+    step.t_s = p.number(k + "t_s", 0.0, 0.0, kMaxButtonStepTimeS);
+    step.mask = static_cast<std::uint32_t>(
+        p.integer(k + "mask", 0, 0, ScriptedTouchConfig::kMaxButtonsMask));
+    if (i > 0 && !(step.t_s > c.buttons[i - 1].t_s)) {
+      std::ostringstream m;
+      m << p.describe(k + "t_s") << " = " << step.t_s << ": expected a time after item " << i - 1
+        << "'s " << c.buttons[i - 1].t_s << " s (times increase strictly)";
+      throw ParamError(m.str());
+    }
+  }
+  c.button_steps = items;
 }
 
 // 0 → 1 with zero slope at both ends.
@@ -49,6 +84,7 @@ ScriptedTouchConfig ScriptedTouchConfig::from_params(const Params& p, double per
   c.sweep_from_deg = p.number("sweep_from_deg", c.sweep_from_deg, -360, 360);
   c.sweep_to_deg = p.number("sweep_to_deg", c.sweep_to_deg, -360, 360);
   c.sweep_speed_deg_s = p.number("sweep_speed_deg_s", c.sweep_speed_deg_s, 0.01, 360);
+  read_buttons(p, c);
   return c;
 }
 
@@ -108,10 +144,19 @@ JointVec ScriptedTouch::angles_at(double t) const noexcept {
   return deg * kDegToRad;
 }
 
+std::uint32_t ScriptedTouch::buttons_at(double t_s) const noexcept {
+  // In whole ns, as the reading's t_ns: a step at 0.055 s is then pressed on cycle 5 of an
+  // 11 ms loop, though 5 · 0.011 is a shade below 0.055 in doubles.
+  const std::int64_t now_ns = rt::s_to_ns(t_s);
+  for (std::size_t i = std::min(c_.button_steps, c_.buttons.size()); i-- > 0;)
+    if (rt::s_to_ns(c_.buttons[i].t_s) <= now_ns) return c_.buttons[i].mask;
+  return 0;
+}
+
 IoStatus ScriptedTouch::read(HapticReading& out) noexcept {
   const double t = static_cast<double>(cycle_) * c_.period_s;
   out.angles_rad = angles_at(t);
-  out.buttons = 0;
+  out.buttons = buttons_at(t);
   out.t_ns = static_cast<std::uint64_t>(rt::s_to_ns(t));
   ++cycle_;
   return IoStatus::kOk;

@@ -77,6 +77,98 @@ TEST(ScriptedTouch, ReadAdvancesOnePeriodAndParamsAreChecked) {
   EXPECT_THROW((void)open_haptic("scripted", bad, ctx), ParamError);
 }
 
+/// A scripted Touch's params with a button schedule of (t_s, mask) items.
+Params with_buttons(const std::vector<std::pair<std::string, std::string>>& steps) {
+  Params p("drivers.haptic.params");
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    const std::string k = "buttons." + std::to_string(i) + ".";
+    p.set(k + "t_s", steps[i].first, "master.yaml:" + std::to_string(20 + i) + ":17");
+    p.set(k + "mask", steps[i].second, "master.yaml:" + std::to_string(20 + i) + ":27");
+  }
+  return p;
+}
+
+std::string param_error(const Params& p) {
+  DriverContext ctx;
+  try {
+    (void)open_haptic("scripted", p, ctx);
+  } catch (const ParamError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(ScriptedTouch, PressesTheButtonsOnTheSchedule) {
+  DriverContext ctx;
+  ctx.period_s = 0.001;
+  const Params p = with_buttons({{"0.003", "1"}, {"0.005", "3"}, {"0.0075", "2"}, {"0.01", "0"}});
+  auto dev = open_haptic("scripted", p, ctx);
+  EXPECT_TRUE(p.unused().empty());
+  // Read k is at t = k ms; a step is pressed from the first read at or after its t_s.
+  const std::uint32_t expected[] = {0, 0, 0, 1, 1, 3, 3, 3, 2, 2, 0, 0, 0};
+  for (std::size_t k = 0; k < std::size(expected); ++k) {
+    HapticReading r;
+    r.buttons = 0xFF;  // the driver must write the field, not leave it
+    (void)dev->read(r);
+    EXPECT_EQ(r.buttons, expected[k]) << "read " << k;
+  }
+  // On the cycle of a step's time even where cycle · period rounds below it: in doubles
+  // 5 · 0.011 < 0.055 and 9 · 0.011 < 0.099.
+  ctx.period_s = 0.011;
+  auto odd = open_haptic("scripted", with_buttons({{"0.055", "1"}, {"0.099", "2"}}), ctx);
+  const std::uint32_t by_cycle[] = {0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2};
+  for (std::size_t k = 0; k < std::size(by_cycle); ++k) {
+    HapticReading r;
+    (void)odd->read(r);
+    EXPECT_EQ(r.buttons, by_cycle[k]) << "read " << k;
+  }
+  // No schedule: never a button.
+  auto none = open_haptic("scripted", Params{}, ctx);
+  for (int k = 0; k < 5; ++k) {
+    HapticReading r;
+    r.buttons = 0xFF;
+    (void)none->read(r);
+    EXPECT_EQ(r.buttons, 0u);
+  }
+  // A schedule from t = 0 holds from the first read.
+  ScriptedTouchConfig c;
+  c.buttons[0] = {0.0, 2};
+  c.button_steps = 1;
+  EXPECT_EQ(ScriptedTouch(c).buttons_at(0.0), 2u);
+  EXPECT_EQ(ScriptedTouch(c).buttons_at(1e6), 2u);
+}
+
+TEST(ScriptedTouch, BadButtonSchedulesNameTheKey) {
+  struct Case {
+    Params p;
+    const char* message;
+  };
+  std::vector<std::pair<std::string, std::string>> too_many;
+  for (int i = 0; i < 33; ++i) too_many.emplace_back(std::to_string(i), "1");
+  Params no_mask("drivers.haptic.params");
+  no_mask.set("buttons.0.t_s", "1");
+  const Case cases[] = {
+      {with_buttons({{"1", "1"}, {"2", "3"}, {"2", "0"}}),
+       "master.yaml:22:17: drivers.haptic.params.buttons.2.t_s = 2: expected a time after item "
+       "1's 2 s (times increase strictly)"},
+      {with_buttons({{"1", "1"}, {"0.5", "0"}}), "drivers.haptic.params.buttons.1.t_s = 0.5"},
+      {with_buttons({{"1", "1"}, {"2", "4"}}),
+       "master.yaml:21:27: drivers.haptic.params.buttons.1.mask = '4': expected an integer "
+       "within 0 … 3"},
+      {with_buttons({{"-1", "1"}}),
+       "drivers.haptic.params.buttons.0.t_s = '-1': expected a number"},
+      {with_buttons(too_many),
+       "drivers.haptic.params.buttons: 33 items, at most 32 (the schedule is a fixed array"},
+      {no_mask, "drivers.haptic.params.buttons.0.mask: missing; each buttons item is {t_s"},
+  };
+  for (const auto& c : cases) {
+    const std::string msg = param_error(c.p);
+    EXPECT_NE(msg.find(c.message), std::string::npos) << msg;
+  }
+  too_many.pop_back();  // 32 fit
+  EXPECT_EQ(param_error(with_buttons(too_many)), "(accepted)");
+}
+
 TEST(MasterCsv, LoadsAndInterpolates) {
   const std::string path = write_file("ok.csv",
                                       "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
@@ -705,7 +797,11 @@ TEST_F(OpenHapticsTest, NoHeapCallInTheServoCallbackNorOnTheRtThread) {
 
 TEST_F(OpenHapticsTest, CycleCallsAllocateNothing) {
   OpenHapticsTouch touch(OpenHapticsConfig{}, log_);
-  ScriptedTouch scripted(ScriptedTouchConfig{});
+  ScriptedTouchConfig full;  // a schedule at capacity: the longest scan read() can make
+  for (std::size_t i = 0; i < ScriptedTouchConfig::kMaxButtonSteps; ++i)
+    full.buttons[i] = {0.1 * static_cast<double>(i + 1), static_cast<std::uint32_t>(i % 4)};
+  full.button_steps = ScriptedTouchConfig::kMaxButtonSteps;
+  ScriptedTouch scripted(full);
   const MasterTrack track({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u, 2u});
   ticks(1);
   HapticReading r;

@@ -10,8 +10,17 @@
 //            (the others at offset), then held: the drive into the axis-2 limit
 //   demo   — sines for sines_s (all six axes move, the seed's Fig. 6), a ramp over
 //            ramp_s to the sweep's start, then the sweep (Fig. 7)
+//
+// Buttons, in every mode: `buttons`, a list of {t_s: seconds ≥ 0, mask: 0…3}, times
+// strictly increasing, says "from t_s on, these buttons are held" (bit 0 button 1, bit 1
+// button 2); before the first item none is. At most kMaxButtonSteps items, kept in a
+// fixed array so read() never allocates. A step takes effect on the first read whose
+// time (cycle · period, in whole ns as the reading's t_ns) is at or after its t_s.
+//   buttons: [{t_s: 2, mask: 1}, {t_s: 5, mask: 3}, {t_s: 8, mask: 0}]
 
 #include <array>
+#include <cstddef>
+#include <cstdint>
 
 #include "rtms/drivers/interfaces.hpp"
 #include "rtms/drivers/params.hpp"
@@ -19,6 +28,16 @@
 namespace rtms::drivers {
 
 struct ScriptedTouchConfig {
+  /// From t_s on, the buttons in `mask` are held.
+  struct ButtonStep {
+    double t_s = 0.0;
+    std::uint32_t mask = 0;
+  };
+  /// The schedule's capacity: a session's worth of presses, in a fixed array.
+  static constexpr std::size_t kMaxButtonSteps = 32;
+  /// The Touch's two stylus buttons: bits 0 and 1.
+  static constexpr std::uint32_t kMaxButtonsMask = 3;
+
   enum class Mode { kSines, kPose, kSweep, kDemo } mode = Mode::kDemo;
   double period_s = 0.001;
   std::array<double, 6> offset_deg{0, 30, 20, 0, -50, 0};
@@ -32,8 +51,11 @@ struct ScriptedTouchConfig {
   double sweep_from_deg = 50.0;
   double sweep_to_deg = 89.0;
   double sweep_speed_deg_s = 4.0;
+  std::array<ButtonStep, kMaxButtonSteps> buttons{};  ///< the first button_steps, t_s rising
+  std::size_t button_steps = 0;
 
-  /// From a driver's params (keys as the field names; `mode` one of sines, pose, sweep, demo).
+  /// From a driver's params (keys as the field names; `mode` one of sines, pose, sweep, demo;
+  /// `buttons` a list of records, item i's fields as "buttons.i.t_s", "buttons.i.mask").
   static ScriptedTouchConfig from_params(const Params& p, double period_s);
 };
 
@@ -47,6 +69,9 @@ class ScriptedTouch final : public HapticDevice {
 
   /// The angles at script time t (rad). rt-safe.
   [[nodiscard]] JointVec angles_at(double t_s) const noexcept;
+  /// The buttons held at script time t (the last step at or before it; 0 before the
+  /// first). rt-safe: at most kMaxButtonSteps comparisons.
+  [[nodiscard]] std::uint32_t buttons_at(double t_s) const noexcept;
   [[nodiscard]] const Vec3& last_force_n() const noexcept { return last_force_n_; }
 
  private:
