@@ -159,6 +159,10 @@ std::vector<double> Params::number_list(const std::string& key, double lo, doubl
 }
 
 std::size_t Params::records(const std::string& key) const {
+  if (const Entry* e = find(key)) {
+    if (!e->values.empty()) fail(key, e, "a list of maps, like [{field: value, ...}, ...]");
+    return 0;
+  }
   for (std::size_t i = 0;; ++i) {
     const std::string prefix = key + "." + std::to_string(i) + ".";
     const auto it = entries_.lower_bound(prefix);  // the first key at or after the prefix

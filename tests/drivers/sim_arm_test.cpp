@@ -188,6 +188,19 @@ TEST(Params, RecordsCountsTheItemsOfAListOfMapsUpToTheFirstGap) {
   EXPECT_EQ(p.records("steps_old"), 0u);
   EXPECT_EQ(p.records("absent"), 0u);
   EXPECT_EQ(p.unused().size(), 6u);  // counting reads no field
+  // The list's own key: an empty list is no items (and read), a scalar is refused.
+  p.set("cleared", std::vector<std::string>{});
+  EXPECT_EQ(p.records("cleared"), 0u);
+  EXPECT_EQ(p.unused().size(), 6u);
+  p.set("scalar", "3", "sim.yaml:4:12");
+  try {
+    (void)p.records("scalar");
+    ADD_FAILURE() << "a scalar taken for a list of records";
+  } catch (const ParamError& e) {
+    EXPECT_NE(std::string(e.what()).find("sim.yaml:4:12: scalar = '3': expected a list of maps"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

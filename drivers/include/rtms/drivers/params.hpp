@@ -57,7 +57,9 @@ class Params {
 
   /// How many items the list of records `key` has. The config layer writes a list of maps
   /// as item i's fields "key.i.field"; items run 0, 1, … up to the first index with no
-  /// field at all. Reads nothing: each field is read by its own getter.
+  /// field at all, each field read by its own getter. `key` itself is set only by an
+  /// empty list (no items: how a --set clears a file's list) or by a value that is not a
+  /// list of maps, which is refused.
   [[nodiscard]] std::size_t records(const std::string& key) const;
 
   /// Keys that were set but never read: unknown to the driver (typos, mostly).
