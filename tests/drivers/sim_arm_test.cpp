@@ -175,5 +175,33 @@ TEST(Params, TypedGettersSayWhatWasWrong) {
   EXPECT_NE(unused[0].find("typo"), std::string::npos);
 }
 
+TEST(Params, RecordsCountsTheItemsOfAListOfMapsUpToTheFirstGap) {
+  Params p;
+  p.set("steps.0.t_s", "0");
+  p.set("steps.1.mask", "1");  // an item counts with any of its fields
+  p.set("steps.10.t_s", "5");  // after the gap at 2: not an item of the list
+  p.set("steps_old.3.t_s", "1");
+  p.set("stepsx.0.t_s", "1");
+  p.set("stepsx.10.t_s", "1");  // item 10 is not item 1
+  EXPECT_EQ(p.records("steps"), 2u);
+  EXPECT_EQ(p.records("stepsx"), 1u);
+  EXPECT_EQ(p.records("steps_old"), 0u);
+  EXPECT_EQ(p.records("absent"), 0u);
+  EXPECT_EQ(p.unused().size(), 6u);  // counting reads no field
+  // The list's own key: an empty list is no items (and read), a scalar is refused.
+  p.set("cleared", std::vector<std::string>{});
+  EXPECT_EQ(p.records("cleared"), 0u);
+  EXPECT_EQ(p.unused().size(), 6u);
+  p.set("scalar", "3", "sim.yaml:4:12");
+  try {
+    (void)p.records("scalar");
+    ADD_FAILURE() << "a scalar taken for a list of records";
+  } catch (const ParamError& e) {
+    EXPECT_NE(std::string(e.what()).find("sim.yaml:4:12: scalar = '3': expected a list of maps"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace rtms::drivers

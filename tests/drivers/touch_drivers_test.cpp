@@ -77,6 +77,98 @@ TEST(ScriptedTouch, ReadAdvancesOnePeriodAndParamsAreChecked) {
   EXPECT_THROW((void)open_haptic("scripted", bad, ctx), ParamError);
 }
 
+/// A scripted Touch's params with a button schedule of (t_s, mask) items.
+Params with_buttons(const std::vector<std::pair<std::string, std::string>>& steps) {
+  Params p("drivers.haptic.params");
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    const std::string k = "buttons." + std::to_string(i) + ".";
+    p.set(k + "t_s", steps[i].first, "master.yaml:" + std::to_string(20 + i) + ":17");
+    p.set(k + "mask", steps[i].second, "master.yaml:" + std::to_string(20 + i) + ":27");
+  }
+  return p;
+}
+
+std::string param_error(const Params& p) {
+  DriverContext ctx;
+  try {
+    (void)open_haptic("scripted", p, ctx);
+  } catch (const ParamError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(ScriptedTouch, PressesTheButtonsOnTheSchedule) {
+  DriverContext ctx;
+  ctx.period_s = 0.001;
+  const Params p = with_buttons({{"0.003", "1"}, {"0.005", "3"}, {"0.0075", "2"}, {"0.01", "0"}});
+  auto dev = open_haptic("scripted", p, ctx);
+  EXPECT_TRUE(p.unused().empty());
+  // Read k is at t = k ms; a step is pressed from the first read at or after its t_s.
+  const std::uint32_t expected[] = {0, 0, 0, 1, 1, 3, 3, 3, 2, 2, 0, 0, 0};
+  for (std::size_t k = 0; k < std::size(expected); ++k) {
+    HapticReading r;
+    r.buttons = 0xFF;  // the driver must write the field, not leave it
+    (void)dev->read(r);
+    EXPECT_EQ(r.buttons, expected[k]) << "read " << k;
+  }
+  // On the cycle of a step's time even where cycle · period rounds below it: in doubles
+  // 5 · 0.011 < 0.055 and 9 · 0.011 < 0.099.
+  ctx.period_s = 0.011;
+  auto odd = open_haptic("scripted", with_buttons({{"0.055", "1"}, {"0.099", "2"}}), ctx);
+  const std::uint32_t by_cycle[] = {0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2};
+  for (std::size_t k = 0; k < std::size(by_cycle); ++k) {
+    HapticReading r;
+    (void)odd->read(r);
+    EXPECT_EQ(r.buttons, by_cycle[k]) << "read " << k;
+  }
+  // No schedule: never a button.
+  auto none = open_haptic("scripted", Params{}, ctx);
+  for (int k = 0; k < 5; ++k) {
+    HapticReading r;
+    r.buttons = 0xFF;
+    (void)none->read(r);
+    EXPECT_EQ(r.buttons, 0u);
+  }
+  // A schedule from t = 0 holds from the first read.
+  ScriptedTouchConfig c;
+  c.buttons[0] = {0.0, 2};
+  c.button_steps = 1;
+  EXPECT_EQ(ScriptedTouch(c).buttons_at(0.0), 2u);
+  EXPECT_EQ(ScriptedTouch(c).buttons_at(1e6), 2u);
+}
+
+TEST(ScriptedTouch, BadButtonSchedulesNameTheKey) {
+  struct Case {
+    Params p;
+    const char* message;
+  };
+  std::vector<std::pair<std::string, std::string>> too_many;
+  for (int i = 0; i < 33; ++i) too_many.emplace_back(std::to_string(i), "1");
+  Params no_mask("drivers.haptic.params");
+  no_mask.set("buttons.0.t_s", "1");
+  const Case cases[] = {
+      {with_buttons({{"1", "1"}, {"2", "3"}, {"2", "0"}}),
+       "master.yaml:22:17: drivers.haptic.params.buttons.2.t_s = 2: expected a time after item "
+       "1's 2 s (times increase strictly)"},
+      {with_buttons({{"1", "1"}, {"0.5", "0"}}), "drivers.haptic.params.buttons.1.t_s = 0.5"},
+      {with_buttons({{"1", "1"}, {"2", "4"}}),
+       "master.yaml:21:27: drivers.haptic.params.buttons.1.mask = '4': expected an integer "
+       "within 0 … 3"},
+      {with_buttons({{"-1", "1"}}),
+       "drivers.haptic.params.buttons.0.t_s = '-1': expected a number"},
+      {with_buttons(too_many),
+       "drivers.haptic.params.buttons: 33 items, at most 32 (the schedule is a fixed array"},
+      {no_mask, "drivers.haptic.params.buttons.0.mask: missing; each buttons item is {t_s"},
+  };
+  for (const auto& c : cases) {
+    const std::string msg = param_error(c.p);
+    EXPECT_NE(msg.find(c.message), std::string::npos) << msg;
+  }
+  too_many.pop_back();  // 32 fit
+  EXPECT_EQ(param_error(with_buttons(too_many)), "(accepted)");
+}
+
 TEST(MasterCsv, LoadsAndInterpolates) {
   const std::string path = write_file("ok.csv",
                                       "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
@@ -124,6 +216,101 @@ TEST(MasterCsv, MalformedFilesNameLineAndColumn) {
   EXPECT_THROW((void)MasterTrack::load("/nonexistent.csv"), std::runtime_error);
 }
 
+TEST(MasterCsv, AButtonsColumnIsAStepHeldAtBothEnds) {
+  const std::string path = write_file("buttons.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg,buttons\n"
+                                      "1,0,10,0,0,-50,0,2\n"
+                                      "2,10,20,0,0,-50,0, 1 \r\n"
+                                      "3,10,30,0,0,-50,0,3\n"
+                                      "4,10,30,0,0,-50,0,0\n");
+  const MasterTrack t = MasterTrack::load(path);
+  EXPECT_EQ(t.rows(), 4u);
+  EXPECT_TRUE(t.has_buttons());
+  EXPECT_NEAR(t.sample(1.5)[1], 15.0 * kDeg, 1e-12);  // the angles still interpolate
+  EXPECT_EQ(t.buttons_at(0.0), 2u);                   // before the first row: its mask
+  EXPECT_EQ(t.buttons_at(1.0), 2u);
+  EXPECT_EQ(t.buttons_at(1.999), 2u);  // a step: the row before holds until the next
+  EXPECT_EQ(t.buttons_at(2.0), 1u);
+  EXPECT_EQ(t.buttons_at(2.999), 1u);
+  EXPECT_EQ(t.buttons_at(3.0), 3u);
+  EXPECT_EQ(t.buttons_at(3.5), 3u);
+  EXPECT_EQ(t.buttons_at(4.0), 0u);
+  EXPECT_EQ(t.buttons_at(100.0), 0u);  // after the last row: its mask
+  EXPECT_EQ(t.buttons_at(1.5), 2u);    // backwards after forwards
+  EXPECT_EQ(t.buttons_at(std::nan("")), 2u);
+}
+
+TEST(MasterCsv, SevenColumnsHaveNoButtons) {
+  const std::string path = write_file("no_buttons.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
+                                      "0,0,10,0,0,-50,0\n1,10,20,0,0,-50,0\n");
+  const MasterTrack t = MasterTrack::load(path);
+  EXPECT_FALSE(t.has_buttons());
+  EXPECT_EQ(t.buttons_at(-1.0), 0u);
+  EXPECT_EQ(t.buttons_at(0.5), 0u);
+  EXPECT_EQ(t.buttons_at(5.0), 0u);
+  const MasterTrack in_memory({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()});
+  EXPECT_FALSE(in_memory.has_buttons());
+  EXPECT_EQ(in_memory.buttons_at(0.5), 0u);
+  const MasterTrack with({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u, 3u});
+  EXPECT_TRUE(with.has_buttons());
+  EXPECT_EQ(with.buttons_at(0.5), 1u);
+  EXPECT_EQ(with.buttons_at(1.0), 3u);
+  EXPECT_THROW(MasterTrack({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u}),
+               std::invalid_argument);
+}
+
+TEST(MasterCsv, MalformedButtonsNameLineAndColumn) {
+  const std::string header = "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg,buttons\n";
+  struct Case {
+    std::string row;
+    const char* where;
+  };
+  const Case cases[] = {
+      {"0,1,2,3,4,5,6,-1",
+       ":2:15: column 8 (buttons): expected an integer bit mask 0…255, "
+       "got '-1'"},
+      {"0,1,2,3,4,5,6,1.5",
+       ":2:15: column 8 (buttons): expected an integer bit mask 0…255, "
+       "got '1.5'"},
+      {"0,1,2,3,4,5,6,256",
+       ":2:15: column 8 (buttons): expected an integer bit mask 0…255, "
+       "got '256'"},
+      {"0,1,2,3,4,5,6,", ":2:15: column 8 (buttons): expected an integer bit mask 0…255, got ''"},
+      {"0,1,2,3,4,5,6,+1", ":2:15: column 8 (buttons)"},
+      {"0,1,2,3,4,5,6,0x3", ":2:15: column 8 (buttons)"},
+      {"0,1,2,3,4,5,6,1,0", ":2:16: expected 8 columns, found more"},
+      {"0,1,2,3,4,5,6", ":2:14: expected 8 comma-separated columns, found 7"},
+      // A good row first: the defect is found on the row that has it, not the first one.
+      {"0,1,2,3,4,5,6,1\n1,1,2,3,4,5,6", ":3:14: expected 8 comma-separated columns, found 7"},
+  };
+  int i = 0;
+  for (const auto& c : cases) {
+    const std::string path =
+        write_file("bad_buttons" + std::to_string(i++) + ".csv", header + c.row + "\n");
+    try {
+      (void)MasterTrack::load(path);
+      ADD_FAILURE() << "accepted: " << c.row;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(c.where), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
+    }
+  }
+  // Under the seven-column header an eighth column is one too many, with a hint.
+  const std::string path = write_file("bad_buttons_header.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
+                                      "0,1,2,3,4,5,6,1\n");
+  try {
+    (void)MasterTrack::load(path);
+    ADD_FAILURE() << "an eighth column under a seven-column header accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(":2:14: expected 7 columns, found more (a buttons "
+                                         "column needs ',buttons' in the header)"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(ReplayTouch, PlaysTheFileAtTheLoopRateAndHoldsTheEnd) {
   const std::string path = write_file("replay.csv",
                                       "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg\n"
@@ -139,6 +326,29 @@ TEST(ReplayTouch, PlaysTheFileAtTheLoopRateAndHoldsTheEnd) {
   for (int k = 0; k < 10; ++k) (void)dev->read(r);
   EXPECT_EQ(r.angles_rad[0], 10.0 * kDeg);
   EXPECT_EQ(dev->read(r), IoStatus::kStale);
+}
+
+TEST(ReplayTouch, ReportsTheFilesButtonsEachCycle) {
+  // Read k is at t = 10 + k ms; the rows sit half-way between reads, clear of rounding:
+  // button 1 from read 2, both from read 4, button 2 from read 6 and past the end.
+  const std::string path = write_file("replay_buttons.csv",
+                                      "t_s,m1_deg,m2_deg,m3_deg,m4_deg,m5_deg,m6_deg,buttons\n"
+                                      "10,0,0,0,0,0,0,0\n"
+                                      "10.0015,0,0,0,0,0,0,1\n"
+                                      "10.0035,0,0,0,0,0,0,3\n"
+                                      "10.0055,0,0,0,0,0,0,2\n");
+  DriverContext ctx;
+  ctx.period_s = 0.001;
+  Params p;
+  p.set("csv", path);
+  auto dev = open_haptic("replay", p, ctx);
+  const std::uint32_t expected[] = {0, 0, 1, 1, 3, 3, 2, 2, 2};
+  for (std::size_t k = 0; k < std::size(expected); ++k) {
+    HapticReading r;
+    r.buttons = 0xFF;  // the driver must write the field, not leave it
+    (void)dev->read(r);
+    EXPECT_EQ(r.buttons, expected[k]) << "read " << k;
+  }
 }
 
 // --- openhaptics, against the fake HD library and its own 1 kHz servo thread ---
@@ -587,8 +797,12 @@ TEST_F(OpenHapticsTest, NoHeapCallInTheServoCallbackNorOnTheRtThread) {
 
 TEST_F(OpenHapticsTest, CycleCallsAllocateNothing) {
   OpenHapticsTouch touch(OpenHapticsConfig{}, log_);
-  ScriptedTouch scripted(ScriptedTouchConfig{});
-  const MasterTrack track({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()});
+  ScriptedTouchConfig full;  // a schedule at capacity: the longest scan read() can make
+  for (std::size_t i = 0; i < ScriptedTouchConfig::kMaxButtonSteps; ++i)
+    full.buttons[i] = {0.1 * static_cast<double>(i + 1), static_cast<std::uint32_t>(i % 4)};
+  full.button_steps = ScriptedTouchConfig::kMaxButtonSteps;
+  ScriptedTouch scripted(full);
+  const MasterTrack track({0.0, 1.0}, {JointVec::Zero(), JointVec::Ones()}, {1u, 2u});
   ticks(1);
   HapticReading r;
   rt::AllocGuard guard;
@@ -599,7 +813,7 @@ TEST_F(OpenHapticsTest, CycleCallsAllocateNothing) {
     (void)touch.apply_force(Vec3(0.1, 0.0, 0.0));
     (void)scripted.read(r);
     (void)scripted.apply_force(Vec3::Zero());
-    sink += track.sample(k * 1e-4)[0];
+    sink += track.sample(k * 1e-4)[0] + track.buttons_at(k * 1e-4);
   }
   guard.disarm();
   EXPECT_GT(sink, 0.0);
