@@ -683,6 +683,7 @@ template <typename C>
 C load(const std::string& path, const std::vector<std::string>& overrides) {
   C c;
   c.file = path;
+  c.overrides = overrides;
   if (!std::filesystem::exists(path))
     throw ConfigErrors({"config file '" + path + "' does not exist"});
   std::vector<Layer> chain = read_chain(path);

@@ -22,7 +22,10 @@ int main(int argc, char** argv) {
   double duration_s = 0.0;
   app.add_option("-c,--config", config_path, "slave config (YAML); its drivers must be simulated")
       ->required();
-  app.add_option("--master-csv", csv, "recorded master angles: t_s, m1_deg … m6_deg")->required();
+  app.add_option("--master-csv", csv,
+                 "recorded master: t_s, m1_deg … m6_deg[, buttons] (buttons: bit 0 button 1, bit 1 "
+                 "button 2)")
+      ->required();
   app.add_option("--out", out_dir, "output folder; DIR/telemetry.csv is written")->required();
   app.add_option("--set", overrides, "override a config key (repeatable)");
   app.add_option("--duration-s", duration_s, "virtual seconds to run (default: the CSV's length)")

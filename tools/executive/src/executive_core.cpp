@@ -15,6 +15,9 @@ void add_rx_quality(Json& j, const net::RxQuality& quality) {
   else
     j.raw("rx_success_rate", "null");
   j.num("rx_consecutive_misses_max", quality.consecutive_misses_max());
+  // The counted cycles that consumed nothing new: each held the last value (the slave its
+  // target, the master its force) — up to the timeout, after which the state changes.
+  j.num("rx_missed_cycles", quality.cycles() - quality.fresh_cycles());
 }
 
 namespace {

@@ -220,10 +220,11 @@ std::string MasterExecutive::status_line() const {
   char buf[256];
   std::snprintf(buf, sizeof buf,
                 " rx_accepted=%" PRIu64 " rx_rejected=%" PRIu64 " rx_lost=%" PRIu64
-                " rtt_p50_ms=%.3f rtt_p99_ms=%.3f rtt_max_ms=%.3f rx_success_rate=%.2f",
+                " rtt_p50_ms=%.3f rtt_p99_ms=%.3f rtt_max_ms=%.3f rx_success_rate=%.2f"
+                " rx_consecutive_misses_max=%" PRIu64,
                 s.accepted, s.rejected_total(), s.lost, rt::ns_to_ms(rtt.percentile_ns(0.5)),
                 rt::ns_to_ms(rtt.percentile_ns(0.99)), rt::ns_to_ms(rtt.max_ns()),
-                rx_quality_.window_rate());
+                rx_quality_.window_rate(), rx_quality_.consecutive_misses_max());
   line += buf;
   return core_.line(line);
 }

@@ -13,6 +13,8 @@ extern "C" void on_signal(int signo) {
   g_flags.last_signal.store(signo);
   if (signo == SIGUSR1)
     g_flags.reset.store(true);
+  else if (signo == SIGHUP)
+    g_flags.reload.store(true);
   else
     g_flags.stop.store(true);
 }
@@ -27,6 +29,7 @@ SignalFlags& install_signal_handlers() {
     sigaction(SIGINT, &sa, nullptr);
     sigaction(SIGTERM, &sa, nullptr);
     sigaction(SIGUSR1, &sa, nullptr);
+    sigaction(SIGHUP, &sa, nullptr);
     return true;
   }();
   (void)installed;

@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cinttypes>
+#include <cmath>
 #include <condition_variable>
 #include <cstring>
 #include <fstream>
@@ -32,7 +33,9 @@ void SlaveRecord::csv_header(std::FILE* f) {
   for (int i = 1; i <= 3; ++i) std::fprintf(f, ",tau%d", i);
   for (const char* p : {"F", "Ft", "Fd"})
     for (const char* a : {"x", "y", "z"}) std::fprintf(f, ",%s_%s", p, a);
-  std::fputs(",wake_us,compute_us,rx_age_ms,flags,rx_seq\n", f);
+  std::fputs(",wake_us,compute_us,rx_age_ms,flags,rx_seq,buttons,engaged", f);
+  for (int i = 1; i <= 6; ++i) std::fprintf(f, ",off%d_deg", i);
+  std::fputc('\n', f);
 }
 
 void SlaveRecord::csv_row(std::FILE* f) const {
@@ -43,8 +46,10 @@ void SlaveRecord::csv_row(std::FILE* f) const {
   for (double v : tau) std::fprintf(f, ",%.6f", v);
   for (const auto* a : {&F, &Ft, &Fd})
     for (double v : *a) std::fprintf(f, ",%.6f", v);
-  std::fprintf(f, ",%.3f,%.3f,%.3f,%" PRIu32 ",%" PRIu64 "\n", wake_us, compute_us, rx_age_ms,
-               flags, rx_seq);
+  std::fprintf(f, ",%.3f,%.3f,%.3f,%" PRIu32 ",%" PRIu64 ",%" PRIu32 ",%u", wake_us, compute_us,
+               rx_age_ms, flags, rx_seq, buttons, static_cast<unsigned>(engaged));
+  for (double v : offset_deg) std::fprintf(f, ",%.6f", v);
+  std::fputc('\n', f);
 }
 
 // `--record-can`: a non-rt thread drains every recording monitor every 10 ms into one
@@ -168,8 +173,9 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   /// inverse of the joint map), so HOLD's target and the telemetry start there.
   Task(SlaveExecutive& e, const kinematics::JointVec& q_now) : e_(e) {
     const auto& map = e.config_.control.joint_map;
-    for (std::size_t i = 0; i < 6; ++i)
-      theta_m_[i] = (q_now[static_cast<int>(i)] - map.offset_rad[i]) / map.sign[i];
+    const kinematics::JointVec m =
+        control::master_angles_for(map, control::initial_state(map, q_now), q_now);
+    for (std::size_t i = 0; i < 6; ++i) theta_m_[i] = m[static_cast<int>(i)];
   }
 
   void on_cycle(const rt::CycleInfo& info) noexcept override {
@@ -214,6 +220,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       const drivers::MasterTrack& track = *e_.options_.track;
       const kinematics::JointVec m = track.sample(track.start_s() + rt::ns_to_s(t_ns_));
       for (int i = 0; i < 6; ++i) theta_m_[static_cast<std::size_t>(i)] = m[i];
+      buttons_ = track.buttons_at(track.start_s() + rt::ns_to_s(t_ns_));
       last_rx_ns_ = now_ns_;
       have_master_ = true;
       e_.supervisor_.note_input(now_ns_);
@@ -224,6 +231,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       // stale and the arm holds (HOLD after input_timeout_ms) until it is well again.
       if (in_.message.state != net::PeerState::kFault) {
         theta_m_ = in_.message.joint_rad;
+        buttons_ = in_.message.buttons;
         last_rx_ns_ = in_.rx_ns;
         have_master_ = true;
         e_.supervisor_.note_input(in_.rx_ns);
@@ -301,6 +309,11 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     in_ctl_.qdot_rad_s = reading_.qdot_rad_s;
     in_ctl_.qdot_measured = reading_.qdot_valid;
     in_ctl_.dt_s = e_.core_.cycle_dt_s(info);
+    in_ctl_.buttons = buttons_;
+    // A scale request from the main thread (reload, tests): the step applies it once the
+    // operator is disengaged.
+    if (std::array<double, 6> scale{}; e_.scale_requests_.fetch(scale))
+      (void)e_.control_.request_scale(scale);
     return e_.control_.step(in_ctl_);
   }
 
@@ -337,6 +350,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     }
 
     fill_record(o);
+    publish_operator(o);
     // The link's quality over the cycles that follow the master.
     if (e_.link_ && act_.follow_master) e_.rx_quality_.note(rx_new_);
     for (std::size_t i = 0; i < control::kControlFlagCount; ++i)
@@ -355,6 +369,24 @@ class SlaveExecutive::Task final : public rt::CycleTask {
           now_ns_ - stop_started_ns_ > rt::s_to_ns(kStopTimeout_s))
         e_.core_.end_loop();
     }
+  }
+
+  /// The operator's controls for the status line and the summary (relaxed stores).
+  void publish_operator(const control::ControlOutput& o) noexcept {
+    auto& r = e_.operator_;
+    const control::ControlState& cs = e_.control_.state();
+    r.phase.store(static_cast<std::uint8_t>(o.engage), std::memory_order_relaxed);
+    r.buttons.store(buttons_, std::memory_order_relaxed);
+    for (std::size_t i = 0; i < 6; ++i) {
+      r.offset_rad[i].store(cs.map.offset_rad[i], std::memory_order_relaxed);
+      r.scale[i].store(cs.map.scale[i], std::memory_order_relaxed);
+    }
+    r.scale_pending.store(cs.op.scale_pending, std::memory_order_relaxed);
+    r.engagements.store(cs.op.engagements, std::memory_order_relaxed);
+    r.clutches.store(cs.op.clutches, std::memory_order_relaxed);
+    r.deadman_releases.store(cs.op.deadman_releases, std::memory_order_relaxed);
+    r.scale_changes.store(cs.op.scale_changes, std::memory_order_relaxed);
+    r.engage_step_max_rad.store(cs.op.engage_step_max_rad, std::memory_order_relaxed);
   }
 
   void fill_record(const control::ControlOutput& o) noexcept {
@@ -378,6 +410,10 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     rec_.rx_age_ms = have_master_ ? rt::ns_to_ms(now_ns_ - last_rx_ns_) : -1.0;
     rec_.flags = o.flags;
     rec_.rx_seq = in_.meta.seq;
+    rec_.buttons = buttons_;
+    rec_.engaged = o.engage != control::EngagePhase::kDisengaged ? 1 : 0;
+    const auto& offsets = e_.control_.state().map.offset_rad;
+    for (std::size_t i = 0; i < 6; ++i) rec_.offset_deg[i] = offsets[i] * kRadToDeg;
   }
 
   SlaveExecutive& e_;
@@ -392,6 +428,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   net::Received<net::MasterSample> in_{};
   bool rx_new_ = false;  ///< this cycle consumed a new master sample
   std::array<double, 6> theta_m_{};
+  std::uint32_t buttons_ = 0;  ///< the newest followed sample's stylus buttons
   std::int64_t last_rx_ns_ = 0;
   bool have_master_ = false;
   control::ControlInput in_ctl_{};
@@ -442,7 +479,54 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
   (void)encoder_->read(first);
   control_.reset(first.q_rad);
   core_.loop().attach_supervisor(&supervisor_);
+  requested_scale_ = config.control.joint_map.scale;
+  for (std::size_t i = 0; i < 6; ++i) {
+    operator_.scale[i].store(control_.state().map.scale[i], std::memory_order_relaxed);
+    operator_.offset_rad[i].store(control_.state().map.offset_rad[i], std::memory_order_relaxed);
+  }
   task_ = std::make_unique<Task>(*this, first.q_rad);
+}
+
+bool SlaveExecutive::request_scale(const std::array<double, 6>& scale) noexcept {
+  for (double v : scale)
+    if (!std::isfinite(v) || v < control::kJointMapScaleMin || v > control::kJointMapScaleMax)
+      return false;
+  requested_scale_ = scale;
+  scale_requests_.publish(scale);
+  return true;
+}
+
+std::vector<std::string> SlaveExecutive::reload() {
+  const std::string restart = "; other keys take effect only on a restart";
+  if (config_.file.empty()) return {core_.line("reload: no config file to re-read")};
+  config::SlaveConfig fresh;
+  try {
+    fresh = config::load_slave_config(config_.file, config_.overrides);
+  } catch (const config::ConfigErrors& e) {
+    std::vector<std::string> lines{core_.line("reload: " + config_.file + " has " +
+                                              std::to_string(e.errors().size()) +
+                                              " error(s); nothing changed:")};
+    for (const auto& err : e.errors()) lines.push_back(core_.line("  " + err));
+    return lines;
+  } catch (const std::exception& e) {
+    return {core_.line(std::string("reload: ") + e.what() + "; nothing changed")};
+  }
+  const std::array<double, 6>& scale = fresh.control.joint_map.scale;
+  auto text = [](const std::array<double, 6>& a) {
+    std::string t = "[";
+    char b[24];
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      std::snprintf(b, sizeof b, "%s%g", i ? ", " : "", a[i]);
+      t += b;
+    }
+    return t + "]";
+  };
+  if (scale == requested_scale_)
+    return {core_.line("reload: joint_map.scale unchanged " + text(scale) + restart)};
+  const std::string was = text(requested_scale_);
+  (void)request_scale(scale);  // the schema bounded it
+  return {core_.line("reload: joint_map.scale " + was + " -> " + text(scale) +
+                     ", applied when the operator is next disengaged" + restart)};
 }
 
 SlaveExecutive::~SlaveExecutive() { finish(); }
@@ -602,14 +686,30 @@ std::string SlaveExecutive::status_line() const {
   line += core_.loop_status();
   if (link_) {
     const net::LinkStats s = link_->stats();
-    char buf[192];
+    char buf[224];
     std::snprintf(buf, sizeof buf,
                   " rx_accepted=%" PRIu64 " rx_rejected=%" PRIu64 " rx_lost=%" PRIu64
-                  " rx_age_p99_ms=%.3f rx_success_rate=%.2f",
+                  " rx_age_p99_ms=%.3f rx_success_rate=%.2f rx_consecutive_misses_max=%" PRIu64,
                   s.accepted, s.rejected_total(), s.lost,
                   rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99)),
-                  rx_quality_.window_rate());
+                  rx_quality_.window_rate(), rx_quality_.consecutive_misses_max());
     line += buf;
+  }
+  {
+    const auto phase =
+        static_cast<control::EngagePhase>(operator_.phase.load(std::memory_order_relaxed));
+    line += " engage=";
+    line += control::to_string(phase);
+    char buf[48];
+    std::snprintf(buf, sizeof buf, " buttons=%" PRIu32 " offsets_deg=",
+                  operator_.buttons.load(std::memory_order_relaxed));
+    line += buf;
+    for (std::size_t i = 0; i < 6; ++i) {
+      std::snprintf(buf, sizeof buf, "%s%.2f", i ? "," : "",
+                    operator_.offset_rad[i].load(std::memory_order_relaxed) * kRadToDeg);
+      line += buf;
+    }
+    if (operator_.scale_pending.load(std::memory_order_relaxed)) line += " scale_pending";
   }
   {
     char buf[96];
@@ -651,6 +751,41 @@ std::string SlaveExecutive::summary_json() const {
     j.num("rx_master_fault_samples", master_fault_samples_.load(std::memory_order_relaxed));
   } else {
     for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j.num(k, std::uint64_t{0});
+  }
+  {
+    const control::OperatorConfig& oc = config_.control.op;
+    auto button = [](control::OperatorButton b) {
+      return b == control::OperatorButton::kNone ? std::string("none")
+                                                 : std::to_string(static_cast<int>(b));
+    };
+    auto list = [](const std::array<std::atomic<double>, 6>& a, double k) {
+      std::string t = "[";
+      char b[32];
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        std::snprintf(b, sizeof b, "%s%.6g", i ? "," : "",
+                      a[i].load(std::memory_order_relaxed) * k);
+        t += b;
+      }
+      return t + "]";
+    };
+    Json o;
+    o.str("deadman_button", button(oc.deadman_button));
+    o.str("clutch_button", button(oc.clutch_button));
+    o.str("engage", control::to_string(oc.engage));
+    o.num("approach_deg_per_s", oc.approach_rad_s * kRadToDeg);
+    o.str("phase", control::to_string(static_cast<control::EngagePhase>(
+                       operator_.phase.load(std::memory_order_relaxed))));
+    o.num("engagements", operator_.engagements.load(std::memory_order_relaxed));
+    o.num("clutches", operator_.clutches.load(std::memory_order_relaxed));
+    o.num("deadman_releases", operator_.deadman_releases.load(std::memory_order_relaxed));
+    o.num("scale_changes", operator_.scale_changes.load(std::memory_order_relaxed));
+    o.raw("scale_pending",
+          operator_.scale_pending.load(std::memory_order_relaxed) ? "true" : "false");
+    o.num("engage_step_max_deg",
+          operator_.engage_step_max_rad.load(std::memory_order_relaxed) * kRadToDeg);
+    o.raw("offsets_deg", list(operator_.offset_rad, kRadToDeg));
+    o.raw("scale", list(operator_.scale, 1.0));
+    j.raw("operator", o.str());
   }
   Json flags;
   for (std::size_t i = 0; i < control::kControlFlagCount; ++i)

@@ -52,7 +52,9 @@ inline constexpr double kStatusIntervalMinS = 0.1;
 inline constexpr double kStatusIntervalMaxS = 3600.0;
 
 struct SlaveConfig {
-  std::string file;        ///< where it was read from ("" for defaults)
+  std::string file;  ///< where it was read from ("" for defaults)
+  std::vector<std::string>
+      overrides;           ///< the `--set`s applied on top (a reload applies them again)
   std::string config_dir;  ///< its folder: relative driver files resolve against it
   LoopSettings loop{};
   control::ControlConfig control{};
@@ -72,6 +74,7 @@ inline constexpr double kFeedbackTimeoutMaxS = 10.0;
 
 struct MasterConfig {
   std::string file;
+  std::vector<std::string> overrides;
   std::string config_dir;
   LoopSettings loop{};
   net::LinkConfig net{};

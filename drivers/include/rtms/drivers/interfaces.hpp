@@ -81,7 +81,7 @@ class Servo {
 
 struct HapticReading {
   JointVec angles_rad = JointVec::Zero();  ///< six joint angles in rtms's master convention
-  std::uint32_t buttons = 0;               ///< bit i: button i pressed
+  std::uint32_t buttons = 0;               ///< bit i: button i + 1 pressed (bit 0: button 1)
   std::uint64_t t_ns = 0;
 };
 

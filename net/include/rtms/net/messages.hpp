@@ -32,7 +32,8 @@ inline constexpr std::uint8_t kPeerStateMax = 6;
 /// Master → slave, every cycle: the Touch's joint angles and buttons.
 struct MasterSample {
   std::array<double, kMasterJoints> joint_rad{};
-  std::uint8_t buttons = 0;  ///< bit i: button i pressed; every pattern is valid
+  std::uint8_t buttons =
+      0;  ///< bit i: button i + 1 pressed (bit 0: button 1); any pattern is valid
   PeerState state = PeerState::kUnknown;
 };
 

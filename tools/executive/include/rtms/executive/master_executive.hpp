@@ -72,6 +72,12 @@ class MasterExecutive {
   void finish();
 
   std::vector<std::string> drain_log(std::int64_t now_ns);
+  /// SIGHUP: nothing of the master's config changes while it runs; the line says so.
+  std::vector<std::string> reload() const {
+    return {
+        core_.line("reload: nothing in the master's config changes while it runs; restart "
+                   "it to apply a change")};
+  }
   [[nodiscard]] std::string status_line() const;
   [[nodiscard]] std::string summary_json() const;
   [[nodiscard]] const rt::CyclicLoop& loop() const noexcept { return core_.loop(); }

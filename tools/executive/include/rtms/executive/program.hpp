@@ -34,6 +34,7 @@ enum ExitCode : int {
 struct SignalFlags {
   std::atomic<bool> stop{false};
   std::atomic<bool> reset{false};
+  std::atomic<bool> reload{false};  ///< SIGHUP (systemctl reload)
   std::atomic<int> last_signal{0};
 };
 SignalFlags& install_signal_handlers();
@@ -150,6 +151,8 @@ void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_i
     if constexpr (requires { exec.request_reset(); }) {
       if (sig.reset.exchange(false)) exec.request_reset();
     }
+    if (sig.reload.exchange(false))
+      for (const auto& line : exec.reload()) std::printf("%s\n", line.c_str());
     for (const auto& line : exec.drain_log(now)) std::printf("%s\n", line.c_str());
     if (now >= next_status) {
       const std::string line = exec.status_line();

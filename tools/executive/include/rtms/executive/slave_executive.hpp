@@ -35,6 +35,7 @@
 #include "rtms/net/rx_quality.hpp"
 #include "rtms/rt/clock.hpp"
 #include "rtms/rt/cyclic_loop.hpp"
+#include "rtms/rt/mailbox.hpp"
 #include "rtms/rt/phase_lock.hpp"
 #include "rtms/rt/supervisor.hpp"
 #include "rtms/rt/telemetry.hpp"
@@ -48,8 +49,11 @@ struct SlaveRecord {
   std::array<double, 6> m_deg{}, th_deg{}, thd_deg{}, q_deg{}, u_nm{};
   std::array<double, 3> tau{}, F{}, Ft{}, Fd{};
   double wake_us = 0, compute_us = 0, rx_age_ms = 0;
-  std::uint32_t flags = 0;   ///< ControlOutput::flags: bit i is control::kControlFlags[i]
-  std::uint64_t rx_seq = 0;  ///< the master's sequence number of the newest sample (0: none)
+  std::uint32_t flags = 0;    ///< ControlOutput::flags: bit i is control::kControlFlags[i]
+  std::uint64_t rx_seq = 0;   ///< the master's sequence number of the newest sample (0: none)
+  std::uint32_t buttons = 0;  ///< the master's stylus buttons the cycle used
+  std::uint8_t engaged = 0;   ///< 1: following the master (approaching included)
+  std::array<double, 6> offset_deg{};  ///< the joint map's offsets in use
 
   static void csv_header(std::FILE* f);
   void csv_row(std::FILE* f) const;
@@ -109,6 +113,15 @@ class SlaveExecutive {
   /// Stops the link, flushes telemetry and writes the rest of the CAN recording (main
   /// thread, after run() returned).
   void finish();
+
+  /// A new joint_map.scale (any thread): the rt thread takes it at its next cycle and the
+  /// control step applies it once the operator is disengaged. False, and nothing sent, if
+  /// a value is outside the scale's bounds.
+  bool request_scale(const std::array<double, 6>& scale) noexcept;
+  /// SIGHUP (main thread): re-reads the config file with the same `--set`s and applies what
+  /// can change while running — joint_map.scale; the rest waits for a restart. The lines
+  /// say what happened (an invalid file changes nothing).
+  std::vector<std::string> reload();
 
   /// Main thread: the transitions and overrun warnings since the last call, as lines.
   std::vector<std::string> drain_log(std::int64_t now_ns);
@@ -179,6 +192,18 @@ class SlaveExecutive {
   std::atomic<bool> operational_{false};
   /// Samples whose master reported its device in FAULT (not followed).
   std::atomic<std::uint64_t> master_fault_samples_{0};
+  /// joint_map.scale requests on their way to the rt thread; the main thread's last one.
+  rt::Mailbox<std::array<double, 6>> scale_requests_;
+  std::array<double, 6> requested_scale_{};
+  /// The operator's controls as the rt thread last saw them, for the status and summary.
+  struct OperatorReport {
+    std::atomic<std::uint8_t> phase{0};  ///< control::EngagePhase
+    std::atomic<std::uint32_t> buttons{0};
+    std::array<std::atomic<double>, 6> offset_rad{}, scale{};
+    std::atomic<bool> scale_pending{false};
+    std::atomic<std::uint64_t> engagements{0}, clutches{0}, deadman_releases{0}, scale_changes{0};
+    std::atomic<double> engage_step_max_rad{0.0};
+  } operator_;
 };
 
 }  // namespace rtms::executive
