@@ -22,6 +22,7 @@
 #include "rtms/executive/fault_codes.hpp"
 #include "rtms/executive/program.hpp"
 #include "rtms/net/link.hpp"
+#include "slave_harness.hpp"
 
 namespace rtms::executive {
 namespace {
@@ -31,65 +32,16 @@ using rt::Reason;
 using rt::SupervisorState;
 using testing::FakeBusMonitor;
 using testing::FaultyEncoder;
+using testing::kDeg;
+using testing::number;
+using testing::read_csv;
 using testing::RecordingServo;
+using testing::sim_config;
+using testing::Slave;
+using testing::start_pose;
+using testing::still_track;
+using testing::transition;
 using testing::wait_for;
-
-constexpr double kDeg = control::kDegToRad;
-
-config::SlaveConfig sim_config(std::vector<std::string> overrides = {}) {
-  overrides.emplace_back("telemetry.enabled=false");
-  return config::load_slave_config(RTMS_SOURCE_DIR "/config/sim.yaml", overrides);
-}
-
-/// The sim config's start pose (config/sim.yaml: initial_q_deg), as the master's angles.
-JointVec start_pose() {
-  JointVec q;
-  q << 0, 30, 20, 0, -50, 0;
-  return q * kDeg;
-}
-
-/// A master that stays at `pose` for the whole session.
-drivers::MasterTrack still_track(const JointVec& pose, double length_s = 100.0) {
-  return drivers::MasterTrack({0.0, length_s}, {pose, pose});
-}
-
-/// A slave on the virtual clock, driven by a track, its encoder and servo decorated.
-struct Slave {
-  explicit Slave(const config::SlaveConfig& cfg, const drivers::MasterTrack* track,
-                 std::string telemetry_path = {},
-                 const std::function<void(SlaveOptions&)>& more = {}) {
-    SlaveOptions opt;
-    opt.track = track;
-    opt.telemetry_path = std::move(telemetry_path);
-    opt.wrap_encoder = [this](std::unique_ptr<drivers::Encoder> inner) {
-      auto f = std::make_unique<FaultyEncoder>(std::move(inner));
-      encoder = f.get();
-      return std::unique_ptr<drivers::Encoder>(std::move(f));
-    };
-    opt.wrap_servo = [this](std::unique_ptr<drivers::Servo> inner) {
-      auto f = std::make_unique<RecordingServo>(std::move(inner));
-      servo = f.get();
-      return std::unique_ptr<drivers::Servo>(std::move(f));
-    };
-    if (more) more(opt);
-    exec = std::make_unique<SlaveExecutive>(cfg, clock, std::move(opt));
-    exec->start_io();
-  }
-
-  /// Runs until the supervisor reaches `state` (at most max_cycles); false if it did not.
-  bool run_until(SupervisorState state, std::uint64_t max_cycles = 5000) {
-    for (std::uint64_t i = 0; i < max_cycles; ++i) {
-      if (exec->supervisor().state() == state) return true;
-      exec->run(1);
-    }
-    return exec->supervisor().state() == state;
-  }
-
-  rt::VirtualClock clock;
-  FaultyEncoder* encoder = nullptr;
-  RecordingServo* servo = nullptr;
-  std::unique_ptr<SlaveExecutive> exec;
-};
 
 /// The last transition into FAULT the supervisor logged, from the summary's JSON: its
 /// reason and detail, as an operator reads them.
@@ -229,23 +181,6 @@ TEST(SlaveExecutive, ANonFiniteMeasurementFaultsWithTorqueZeroInThatCycle) {
 
 // ---- the stop: torque zero at once, the force faded, then the end --------------------
 
-std::map<std::string, std::vector<std::string>> read_csv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> names;
-  std::stringstream hs(line);
-  for (std::string c; std::getline(hs, c, ',');) names.push_back(c);
-  std::map<std::string, std::vector<std::string>> cols;
-  while (std::getline(in, line)) {
-    std::stringstream ls(line);
-    std::size_t i = 0;
-    for (std::string c; std::getline(ls, c, ',') && i < names.size(); ++i)
-      cols[names[i]].push_back(c);
-  }
-  return cols;
-}
-
 TEST(SlaveExecutive, AStopZeroesTheTorqueAtOnceAndEndsOnceTheForceHasFaded) {
   // Axis 2 driven towards 89° on the master: the slave holds at its +80° target limit,
   // inside the barrier's margin, so the master is shown a reaction force.
@@ -293,22 +228,6 @@ TEST(SlaveExecutive, AStopZeroesTheTorqueAtOnceAndEndsOnceTheForceHasFaded) {
 }
 
 // ---- overrun_action: hold — the storm's HOLD, the quiet return, the counters -----------
-
-double number(const std::string& json, const std::string& key, std::size_t from = 0) {
-  const std::string k = "\"" + key + "\":";
-  const std::size_t at = json.find(k, from);
-  if (at == std::string::npos) return -1;
-  return std::stod(json.substr(at + k.size(), 32));
-}
-
-/// The summary's transition object whose "to" and "reason" are these, or "".
-std::string transition(const std::string& json, const std::string& to, const std::string& reason) {
-  const std::string key = "\"to\":\"" + to + "\",\"reason\":\"" + reason + "\"";
-  const std::size_t at = json.find(key);
-  if (at == std::string::npos) return {};
-  const std::size_t begin = json.rfind('{', at);
-  return json.substr(begin, json.find('}', at) + 1 - begin);
-}
 
 TEST(SlaveExecutive, WithHoldAnOverrunStormHoldsAndTheQuietReturnFollowsWithoutAStep) {
   // The master moves axis 1 by 30° from 3.0 to 3.5 s, while the slave is held: the return
