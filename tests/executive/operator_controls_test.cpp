@@ -21,8 +21,8 @@ using rt::SupervisorState;
 using testing::kDeg;
 using testing::number;
 using testing::read_csv;
-using testing::Slave;
 using testing::sim_config;
+using testing::Slave;
 using testing::start_pose;
 
 constexpr std::uint32_t kDeadman = 1u, kClutch = 2u;
@@ -125,6 +125,7 @@ TEST(OperatorControlsExecutive, DeadmanReleasedHoldsThetaDToANanoradianAndTheFor
   EXPECT_EQ(largest(fx.size() - 1), 0.0);
   const std::string json = s.exec->summary_json();
   EXPECT_EQ(number(json, "deadman_releases"), 1.0) << json;
+  EXPECT_EQ(number(json, "heap_calls"), 0.0) << json;
   EXPECT_GT(number(json, "disengaged"), 2900.0) << "flag_cycles counts the held cycles";
   std::filesystem::remove(path);
 }
@@ -179,6 +180,8 @@ TEST(OperatorControlsExecutive, ClutchHeldTheSlaveStaysThenContinuesFromWhereItW
   EXPECT_GT(worst, 0.009) << "the precondition: θ followed the master's 10°";
   const std::string json = s.exec->summary_json();
   EXPECT_EQ(number(json, "clutches"), 1.0) << json;
+  // The rt thread allocated nothing (the guard is armed from the 1000th cycle on).
+  EXPECT_EQ(number(json, "heap_calls"), 0.0) << json;
   EXPECT_NE(json.find("\"offsets_deg\":[-20"), std::string::npos) << json;
   EXPECT_NE(s.exec->status_line().find("offsets_deg=-20.00,"), std::string::npos)
       << s.exec->status_line();

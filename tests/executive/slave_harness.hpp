@@ -106,7 +106,8 @@ inline double number(const std::string& json, const std::string& key, std::size_
 }
 
 /// The summary's transition object whose "to" and "reason" are these, or "".
-inline std::string transition(const std::string& json, const std::string& to, const std::string& reason) {
+inline std::string transition(const std::string& json, const std::string& to,
+                              const std::string& reason) {
   const std::string key = "\"to\":\"" + to + "\",\"reason\":\"" + reason + "\"";
   const std::size_t at = json.find(key);
   if (at == std::string::npos) return {};

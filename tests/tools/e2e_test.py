@@ -4,7 +4,9 @@
   1. kill -9 the master once the force has built up: the slave reaches HOLD in the
      first cycle past its input timeout and F_d fades to zero through the slew limiter;
   2. restart the master: the slave follows again, and neither θ_d nor q jumps;
-  3. SIGTERM the slave: it prints its summary, exits 0, telemetry rows = cycles − drops.
+  3. SIGHUP the slave (systemctl reload): it re-reads its config and says what it applied
+     (joint_map.scale, unchanged here) and that it runs on;
+  4. SIGTERM the slave: it prints its summary, exits 0, telemetry rows = cycles − drops.
 Every wait is for something the programs say (log lines, telemetry rows), and every
 time is the slave's own (telemetry t_s, transition t_s).
     e2e_test.py BIN_DIR SOURCE_DIR WORK_DIR
@@ -66,6 +68,11 @@ def body():
                    log_path=os.path.join(work, "master2.log"))
     back_tr = slave.wait_for_transition("RUNNING", 20, start=hold["index"], from_="HOLD")
     tel.time_after(back_tr["t_s"] + RUN_AFTER_RETURN_S, 20)
+    at_hup = slave.mark()
+    slave.send_signal(signal.SIGHUP)
+    reload = slave.wait_for_line(r"reload: joint_map\.scale unchanged \[1, 1, 1, 1, 1, 1\]; other keys take "
+                                 r"effect only on a restart", 10, start=at_hup)
+    h.check(reload is not None and slave.alive(), "SIGHUP: the config re-read, the scale unchanged, still running")
     rc = slave.stop(signal.SIGTERM, timeout_s=20)
     m2.stop(signal.SIGTERM, timeout_s=20)
 
