@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Plots and report of tools/demo's sessions (out/demo by default).
 
-tracking.png  six panels: master θ (after map and limit, solid) and slave q (dashed), like the seed's Fig. 6
+tracking.png  six panels: the slave's target θ (after map, limit and engagement, solid) and slave q (dashed),
+              like the seed's Fig. 6, beside the master mapped (m + offset); session 1's clutch and deadman shaded
 reaction.png  slave q1–q3 and the force sent to the master (Fx, Fy, Fz) for both laws, like Fig. 7
 timing.png    wake-latency histogram and compute time of the slave's rt loop
 report.md     what ran and what was measured; the virtual rig's CAN buses (bus_section)
@@ -21,8 +22,8 @@ L1 = L2 = 0.13335  # the Touch's links (kinematics/touch.hpp)
 LIMITS = [(-170.0, 170.0), (-80.0, 80.0), (-85.0, 65.0)]
 MARGIN = 10.0
 # What the checks accept (checks()): G_S's 2T = 2 s lag, within what the sines allow (the
-# best-aligning shift of a sine is near 2T: 1.82–2.02 s measured), judged on a stretch of
-# at least LAG_MIN_STRETCH_S RUNNING;
+# best-aligning shift of a sine is near 2T: 1.81–2.03 s measured), judged on a stretch of
+# at least LAG_MIN_STRETCH_S following, settled (SETTLE_S below);
 # the force the barrier law must reach inside its margin; the 80° target limit plus what
 # the PID's overshoot may add; the leak of a law that pushes only the limited joint.
 LAG_RANGE_S = (1.5, 2.5)
@@ -30,6 +31,22 @@ LAG_MIN_STRETCH_S = 8.0
 FORCE_MIN_N = 1.0
 Q2_MAX_DEG = 81.0
 LEAK_MAX = 0.05
+# Session 1's operator (tools/demo: deadman on button 1, clutch on button 2). Disengaged, θ
+# and θ_d do not move: the CSV prints 6 decimals, so a held value reads back the same, and
+# HELD_TOL_DEG allows its last digit. Re-engaging, θ moves per cycle by at most the master's
+# own motion (× joint_map.scale) plus the approach's rate × the cycle's period; JUMP_TOL_DEG
+# is the CSV's rounding of the values that bound takes, and of a row a busy host dropped.
+# A clutch re-captures the offsets so that θ_held = sign·scale·m + offset at its release
+# (RECAPTURE_TOL_DEG: the rounding of three values); config/sim.yaml's joint_map.sign is +1.
+# The lag is judged SETTLE_S after the latest entry into following: re-engaging, the shaping
+# starts again from rest where θ_d was frozen, and that transient is not the lag.
+HELD_TOL_DEG = 1e-6
+JUMP_TOL_DEG = 1e-4
+RECAPTURE_TOL_DEG = 1e-5
+JOINT_SIGN = (1, 1, 1, 1, 1, 1)
+SETTLE_S = 5.0
+REENGAGE_WINDOW_S = 1.0  # judged from the re-engagement until this long after the approach ends
+FLAG_APPROACHING = 1 << 13  # bit 13 of the slave's flags (control::kControlFlags)
 
 
 def load(path):
@@ -190,7 +207,7 @@ def longest_run(mask):
     return out
 
 
-def checks(sessions, lags=None, reaction=None, lag_stretch_s=None):
+def checks(sessions, lags=None, reaction=None, lag_stretch_s=None, operator=None):
     """The results a correct build must give, as (ok, what) pairs; any False fails the demo.
 
     sessions  name → the slave's summary, for every session that ran (a missing one is a
@@ -198,6 +215,7 @@ def checks(sessions, lags=None, reaction=None, lag_stretch_s=None):
     lags      session 1's (lag_s, rms_deg) per axis, or None when it could not be measured
               (RUNNING for less than LAG_MIN_STRETCH_S in a row: lag_stretch_s says how long)
     reaction  {"rtms": (max_force_n, max_q2_deg, leak), "seed": (...)} of the sweeps
+    operator  session 1's (operator_figures(), the summary's operator object), or None
     """
     out = []
     for name, s in sessions.items():
@@ -212,9 +230,12 @@ def checks(sessions, lags=None, reaction=None, lag_stretch_s=None):
             out.append((any(t["to"] == "RUNNING" for t in tr), f"{name}: reached RUNNING"))
         out.append((s.get("heap_calls", s.get("allocations")) == 0,
                     f"{name}: no heap call on the rt thread ({_num(s.get('heap_calls', s.get('allocations')))})"))
+    if operator is not None:
+        out += operator_checks(*operator)
     if lags is None and lag_stretch_s is not None:
-        out.append((True, f"tracking lag not judged: session 1 was RUNNING {lag_stretch_s:.1f} s in a row at most "
-                          f"while the axes moved (a busy host held it), under the {LAG_MIN_STRETCH_S:g} s the lag needs"))
+        out.append((True, f"tracking lag not judged: session 1 followed, settled, {lag_stretch_s:.1f} s in a row at most "
+                          f"while the axes moved (its operator's clutch and deadman, or a busy host's HOLD, broke it "
+                          f"up), under the {LAG_MIN_STRETCH_S:g} s the lag needs"))
     if lags is not None:
         for i, (lag, rms) in enumerate(lags, start=1):
             out.append((LAG_RANGE_S[0] <= lag <= LAG_RANGE_S[1],
@@ -227,6 +248,212 @@ def checks(sessions, lags=None, reaction=None, lag_stretch_s=None):
         out.append((leak_rt <= LEAK_MAX and leak_seed > leak_rt,
                     f"rtms's force stays on the limited joint: leak {leak_rt:.4f} ≤ {LEAK_MAX}, below the seed's {leak_seed:.4f}"))
     return out
+
+
+def button_bit(b):
+    """The `flags`-style bit of a summary's operator.deadman_button / clutch_button ("1", "2",
+    "none"), or None."""
+    return {"1": 1, "2": 2}.get(str(b))
+
+
+def operator_intervals(d, deadman_bit, clutch_bit):
+    """The operator's clutch presses and deadman releases in a slave's telemetry (columns by
+    name: state, buttons), from its first RUNNING row on, in time order: [{"kind": "clutch" or
+    "deadman", "i0": first row, "i1": last row}]. The buttons are the newest sample's in every
+    state, so a HOLD does not cut one in two. A master's telemetry (no state): from its first row."""
+    buttons = [int(float(b)) for b in d.get("buttons", [])]
+    state = list(d.get("state", ["RUNNING"] * len(buttons)))  # the master's CSV has none: every row
+    first = next((k for k, st in enumerate(state) if st == "RUNNING"), None)
+    out = []
+    if first is None or len(buttons) != len(state):
+        return out
+    for kind, bit, pressed in (("clutch", clutch_bit, True), ("deadman", deadman_bit, False)):
+        if bit is None:
+            continue
+        start = None
+        for k in range(first, len(state) + 1):
+            on = k < len(state) and bool(buttons[k] & bit) == pressed
+            if on and start is None:
+                start = k
+            elif not on and start is not None:
+                out.append({"kind": kind, "i0": start, "i1": k - 1})
+                start = None
+    return sorted(out, key=lambda iv: iv["i0"])
+
+
+def operator_figures(d, op):
+    """What session 1's telemetry shows of each clutch press and deadman release: the
+    operator_intervals() with, added, t_from (its first row) and t_to (the first row after it),
+    engaged_max (1: the slave followed in it), th_held_deg / thd_held_deg (the largest change of θ
+    and θ_d from the row before it to its last row, over the six axes), fd_start_n / fd_end_n
+    (‖F_d‖ the row before it and at its last row), off_before / off_after (the offsets before it
+    and on re-engaging), t_engaged (the first row engaged again, None: never), approach_s (from
+    there to the first row following, not approaching: 0 at once), and, from the interval's end
+    until REENGAGE_WINDOW_S after that first row following: step_max_deg (the largest |Δθ| of one row), step_axis, step_t, step_excess_deg (the
+    largest |Δθ| − (scale·|Δm| + rate·Δt) of any row and axis: > 0 is a jump); for a clutch,
+    recapture_err_deg: the largest |off − (θ_held − sign·scale·m)| at its release.
+    d: columns by name (sequences); op: the summary's operator object."""
+    n = len(d.get("t_s", []))
+    t = [float(x) for x in d.get("t_s", [])]
+    state = list(d.get("state", []))
+    engaged = [int(float(x)) for x in d.get("engaged", [0] * n)]
+    flags = [int(float(x)) for x in d.get("flags", [0] * n)]
+    col = lambda p: [[float(x) for x in d[f"{p}{i}_deg"]] for i in range(1, 7)]
+    th, thd, m = col("th"), col("thd"), col("m")
+    off = col("off") if "off1_deg" in d else [[0.0] * n for _ in range(6)]
+    fd = [math.sqrt(sum(float(d[f"Fd_{a}"][k]) ** 2 for a in "xyz")) for k in range(n)] if "Fd_x" in d else [0.0] * n
+    scale = [float(x) for x in op.get("scale", [1] * 6)]
+    rate = float(op.get("approach_deg_per_s", 20.0))
+    out = []
+    for iv in operator_intervals(d, button_bit(op.get("deadman_button")), button_bit(op.get("clutch_button"))):
+        i0, i1 = iv["i0"], iv["i1"]
+        b = max(i0 - 1, 0)
+        f = dict(iv, t_from=t[i0], t_to=t[i1 + 1] if i1 + 1 < n else None,
+                 engaged_max=max(engaged[i0:i1 + 1]),
+                 th_held_deg=max(abs(th[a][k] - th[a][b]) for a in range(6) for k in range(b, i1 + 1)),
+                 thd_held_deg=max(abs(thd[a][k] - thd[a][b]) for a in range(6) for k in range(b, i1 + 1)),
+                 fd_start_n=fd[b], fd_end_n=fd[i1], off_before=[off[a][b] for a in range(6)],
+                 off_after=None, t_engaged=None, approach_s=None, step_max_deg=None, step_axis=None,
+                 step_t=None, step_excess_deg=None, recapture_err_deg=None)
+        e = next((k for k in range(i1 + 1, n) if engaged[k] and state[k] == "RUNNING"), None)
+        if iv["kind"] == "clutch" and i1 + 1 < n:
+            r = i1 + 1  # the row whose sample released it: the offsets re-captured against its m
+            f["recapture_err_deg"] = max(abs(off[a][r] - (th[a][i1] - JOINT_SIGN[a] * scale[a] * m[a][r]))
+                                         for a in range(6))
+        if e is not None:
+            # Following again: the approach over (a busy host's HOLD may interrupt it).
+            a_end = next((k for k in range(e, n) if engaged[k] and state[k] == "RUNNING"
+                          and not flags[k] & FLAG_APPROACHING), n - 1)
+            f.update(t_engaged=t[e], approach_s=t[a_end] - t[e], off_after=[off[a][e] for a in range(6)])
+            last = next((k for k in range(a_end, n) if t[k] > t[a_end] + REENGAGE_WINDOW_S), n)
+            best = (-1.0, None, None)
+            excess = -math.inf
+            for k in range(i1 + 1, last):
+                dt = t[k] - t[k - 1]
+                for a in range(6):
+                    step = abs(th[a][k] - th[a][k - 1])
+                    excess = max(excess, step - (scale[a] * abs(m[a][k] - m[a][k - 1]) + rate * dt))
+                    if step > best[0]:
+                        best = (step, a + 1, t[k])
+            f.update(step_max_deg=best[0], step_axis=best[1], step_t=best[2], step_excess_deg=excess)
+        out.append(f)
+    return out
+
+
+def steady_following(d, t_lo, t_hi, settle_s=SETTLE_S):
+    """Rows of a slave's telemetry in t_lo < t_s < t_hi in which it followed the master (RUNNING,
+    engaged, not approaching) at least settle_s after it last began to: a list of bools."""
+    t = [float(x) for x in d["t_s"]]
+    state = list(d["state"])
+    engaged = [int(float(x)) for x in d.get("engaged", [1] * len(t))]
+    flags = [int(float(x)) for x in d.get("flags", [0] * len(t))]
+    out, since = [], None
+    for k in range(len(t)):
+        follows = state[k] == "RUNNING" and engaged[k] == 1
+        if follows and since is None:
+            since = t[k]
+        elif not follows:
+            since = None
+        out.append(follows and not flags[k] & FLAG_APPROACHING and t[k] - since >= settle_s
+                   and t_lo < t[k] < t_hi)
+    return out
+
+
+def operator_checks(figs, op):
+    """Checks of session 1's operator controls (tools/demo presses one clutch and releases the
+    deadman once): figs from operator_figures(), op the slave summary's operator object."""
+    out = []
+    names = {"clutch": "the clutch (button %s)" % op.get("clutch_button"),
+             "deadman": "the deadman's release (button %s)" % op.get("deadman_button")}
+    for kind in ("clutch", "deadman"):
+        fs = [f for f in figs if f["kind"] == kind]
+        what = names[kind]
+        if len(fs) != 1:
+            out.append((False, f"session 1: {what} in the telemetry once: {len(fs)} times"))
+            continue
+        f = fs[0]
+        out.append((f["engaged_max"] == 0 and f["t_engaged"] is not None,
+                    f"session 1: {what} in the telemetry, t = {f['t_from']:.3f} → {_num(f['t_to'], '%.3f')} s: "
+                    + ("disengaged throughout" if f["engaged_max"] == 0 else "**the slave followed in it**")
+                    + ("" if f["t_engaged"] is not None else ", **never following again**")))
+        out.append((f["thd_held_deg"] <= HELD_TOL_DEG + 1e-9 and f["th_held_deg"] <= HELD_TOL_DEG + 1e-9,
+                    f"session 1: θ_d and θ held during {what}: largest change {f['thd_held_deg']:.6f}° and "
+                    f"{f['th_held_deg']:.6f}° ≤ {HELD_TOL_DEG:g}°"))
+        if f["step_excess_deg"] is not None:
+            out.append((f["step_excess_deg"] <= JUMP_TOL_DEG,
+                        f"session 1: no jump of θ re-engaging after {what}: largest |Δθ| of a cycle "
+                        f"{f['step_max_deg']:.4f}° (axis {f['step_axis']}, t = {f['step_t']:.3f} s); every cycle's "
+                        f"within the master's own motion + the approach's {_num(op.get('approach_deg_per_s'))} °/s × dt "
+                        f"(over it by {max(f['step_excess_deg'], 0.0):.6f}° at most; {JUMP_TOL_DEG:g}° allowed: the "
+                        f"CSV's rounding)"))
+        if kind == "clutch" and f["recapture_err_deg"] is not None:
+            out.append((f["recapture_err_deg"] <= RECAPTURE_TOL_DEG,
+                        f"session 1: the clutch re-captured the offsets so θ continues from where it was held: "
+                        f"|offset − (θ_held − m)| {f['recapture_err_deg']:.6f}° ≤ {RECAPTURE_TOL_DEG:g}° at its release"))
+    for key in ("clutches", "deadman_releases"):
+        out.append((op.get(key) == 1, f"session 1: summary operator.{key} {_num(op.get(key))} = 1"))
+    return out
+
+
+def _degs(v):
+    return "—" if v is None else "[" + ", ".join(f"{x:.2f}" for x in v) + "]"
+
+
+def operator_lines(figs, op, master_figs=()):
+    """Markdown lines of the report's "Operator controls" section (session 1). figs: its
+    operator_figures(); op: the slave summary's operator object; master_figs: operator_intervals()
+    of the master's telemetry with t_from / t_to (its own clock)."""
+    lines = ["## Operator controls (session 1)", "",
+             f"Session 1's slave runs with `operator.deadman_button={op.get('deadman_button')}`, "
+             f"`operator.clutch_button={op.get('clutch_button')}` (engage: {op.get('engage')}, "
+             f"{_num(op.get('approach_deg_per_s'))} °/s). The scripted Touch holds button 1 from the start, presses",
+             "button 2 as well for 2 s while its axis 2 moves down, and lets button 1 go for 1.5 s later in the sines.",
+             "Disengaged, the slave holds θ and θ_d, the arm holds under the PID and the force fades; the supervisor",
+             "stays RUNNING. On the clutch's release the offsets are re-captured so θ continues from where it was held",
+             "(following at once); after the deadman θ approaches the master's mapped angle at the approach rate.",
+             "Shaded on tracking.png.", ""]
+    if not figs:
+        return lines + ["**No clutch press or deadman release in the telemetry.**", ""]
+    heads = {"clutch": f"clutch (button {op.get('clutch_button')} held)",
+             "deadman": f"deadman (button {op.get('deadman_button')}) released"}
+    lines += ["| | " + " | ".join(heads[f["kind"]] for f in figs) + " |", "|---" * (len(figs) + 1) + "|"]
+
+    def row(name, cell):
+        lines.append(f"| {name} | " + " | ".join(cell(f) for f in figs) + " |")
+
+    def pressed(f):
+        same = [g for g in master_figs if g["kind"] == f["kind"]]
+        return "; ".join(f"{g['t_from']:.3f} → {_num(g.get('t_to'), '%.3f')}" for g in same) or "—"
+
+    row("on the master (its clock, s)", pressed)
+    row("in the slave's telemetry: from → to (s)", lambda f: f"{f['t_from']:.3f} → {_num(f['t_to'], '%.3f')}")
+    row("the slave followed in it", lambda f: "no" if f["engaged_max"] == 0 else "**yes**")
+    row("largest change of θ_d while held (°)", lambda f: f"{f['thd_held_deg']:.6f}")
+    row("largest change of θ while held (°)", lambda f: f"{f['th_held_deg']:.6f}")
+    row("‖F_d‖ as it began → at its end (N)", lambda f: f"{f['fd_start_n']:.3f} → {f['fd_end_n']:.3f}")
+    row("engaged again at (s)", lambda f: _num(f["t_engaged"], "%.3f") + (
+        "" if f["approach_s"] is None else ", following at once" if f["approach_s"] == 0 else
+        f", following the master {f['approach_s']:.2f} s later (approaching, and any HOLD between)"))
+    row("largest step of θ in a cycle, re-engaging (°)", lambda f: "—" if f["step_max_deg"] is None else
+        f"{f['step_max_deg']:.4f} (axis {f['step_axis']}, t = {f['step_t']:.3f} s)")
+    row("offsets before (°)", lambda f: _degs(f["off_before"]))
+    row("offsets following again (°)", lambda f: _degs(f["off_after"]))
+    lines += ["",
+              f"The summary's `operator`: engagements {_num(op.get('engagements'))} (the start, and one after each "
+              "press; a busy host's HOLD adds one), "
+              f"clutches {_num(op.get('clutches'))}, deadman_releases {_num(op.get('deadman_releases'))}, "
+              f"engage_step_max_deg {_num(op.get('engage_step_max_deg'))} (the largest step of θ in one cycle while "
+              f"engaging: the approach's {_num(op.get('approach_deg_per_s'))} °/s × that cycle's period, longer than "
+              f"1 ms after a late wake), offsets_deg at the end {_degs(op.get('offsets_deg'))}, phase at the end "
+              f"{op.get('phase')} (the master stopped first).",
+              "",
+              "θ_d's largest change is over the held rows (and the one before: it freezes at once); a jump would "
+              "be a |Δθ| of one cycle above the master's own motion in it (× joint_map.scale) plus the approach's "
+              "rate × the cycle's period — the Checks say by how much every cycle stayed under that."]
+    if all(f["fd_start_n"] < 0.005 for f in figs):
+        lines.append("No limit is near during the sines, so there was no force to fade: ‖F_d‖ was already 0 as each began "
+                     "(tests/control/operator_test.cpp measures the fade).")
+    return lines + [""]
 
 
 def check_lines(results):
@@ -353,13 +580,15 @@ def main(out):
     seed = load(os.path.join(out, "slave-seed.csv"))
     s_rt, s_seed = summary(os.path.join(out, "slave-rtms.log")), summary(os.path.join(out, "slave-seed.log"))
     m_rt, m_seed = summary(os.path.join(out, "master-rtms.log")), summary(os.path.join(out, "master-seed.log"))
-    run_rt = rt["state"] == "RUNNING"
     t0_rt, t0_seed = sweep_start(rt), sweep_start(seed)
 
     # Tracking lag per axis over the part where all six axes move (before the sweep), in
-    # its longest stretch RUNNING without a break: a HOLD (a busy host's overrun storm)
-    # freezes θ_d, and a lag found across it would be the hold's, not the shaping's.
-    moving = longest_run(run_rt & (rt["t_s"] < t0_rt - 4.0) & (rt["t_s"] > 3.0))
+    # its longest stretch following without a break, settled: the operator's clutch and
+    # deadman, and a HOLD (a busy host's overrun storm), freeze θ_d, and re-engaging the
+    # shaping starts again from rest there — a lag found across that would be theirs, not
+    # the shaping's.
+    moving = longest_run(np.array(steady_following(rt, 3.0, t0_rt - 4.0)))
+    moving_from, moving_to = (float(rt["t_s"][moving][0]), float(rt["t_s"][moving][-1])) if moving.any() else (0, 0)
     lags = []
     dt = float(np.median(np.diff(rt["t_s"])))
     moving_s = float(np.sum(moving)) * dt
@@ -374,20 +603,56 @@ def main(out):
         lags.append((best[1] * dt, rms))
     judged_lags = lags if moving_s >= LAG_MIN_STRETCH_S else None
 
+    # Session 1's operator: its clutch press and deadman release, from the telemetry.
+    op_rt = s_rt.get("operator", {})
+    figs_rt = operator_figures(rt, op_rt)
+    m_csv = os.path.join(out, "master-rtms.csv")
+    mrt = load(m_csv) if os.path.exists(m_csv) else {}
+    master_figs = []
+    for iv in operator_intervals(mrt, button_bit(op_rt.get("deadman_button")), button_bit(op_rt.get("clutch_button"))):
+        n_m = len(mrt["t_s"])
+        master_figs.append(dict(iv, t_from=float(mrt["t_s"][iv["i0"]]),
+                                t_to=float(mrt["t_s"][iv["i1"] + 1]) if iv["i1"] + 1 < n_m else None))
+
     # --- tracking.png
-    fig, axes = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
+    # θ (the slave's target: map, limit, engagement) against q, as the seed's Fig. 6, and the
+    # master mapped (m + the offsets in use, before the limit): θ lies on it while following;
+    # the clutch moves it by the offset it re-captures; during the approach θ closes on it.
+    span_style = {"clutch": dict(color="tab:orange", alpha=0.2, label="clutch held (disengaged)"),
+                  "deadman": dict(color="tab:red", alpha=0.15, label="deadman released (disengaged)")}
+    approach = [bool(int(f) & FLAG_APPROACHING) for f in rt["flags"]] if "flags" in rt else []
+    approach_runs, start = [], None
+    for k, a in enumerate(approach + [False]):
+        if a and start is None:
+            start = k
+        elif not a and start is not None:
+            approach_runs.append((rt["t_s"][start], rt["t_s"][k - 1]))
+            start = None
+    fig, axes = plt.subplots(3, 2, figsize=(12, 9.5), sharex=True)
     for i, ax in enumerate(axes.flat, start=1):
-        ax.plot(rt["t_s"], rt[f"th{i}_deg"], "-", lw=1.2, label="master θ (after map and limit)")
-        ax.plot(rt["t_s"], rt[f"q{i}_deg"], "--", lw=1.2, label="slave q")
+        off = rt[f"off{i}_deg"] if f"off{i}_deg" in rt else np.zeros(len(rt["t_s"]))
+        mapped = rt[f"m{i}_deg"] + off
+        mapped[1:][np.diff(off) != 0] = np.nan  # no line across a re-captured offset's step
+        ax.plot(rt["t_s"], mapped, "-", color="0.6", lw=0.8, label="master m + offset (mapped, before the limit)")
+        ax.plot(rt["t_s"], rt[f"th{i}_deg"], "-", color="C0", lw=1.2, label="θ: the slave's target (map, limit, engagement)")
+        ax.plot(rt["t_s"], rt[f"q{i}_deg"], "--", color="C1", lw=1.2, label="slave q")
+        for f in figs_rt:
+            ax.axvspan(f["t_from"], f["t_to"] if f["t_to"] is not None else rt["t_s"][-1], lw=0, **span_style[f["kind"]])
+        for a, b in approach_runs:
+            ax.axvspan(a, b, color="tab:green", alpha=0.12, lw=0, label="approaching (θ → m + offset at the approach rate)")
         ax.set_title(f"axis {i}  (lag {lags[i - 1][0]:.2f} s)")
         ax.set_ylabel("deg")
         ax.grid(alpha=0.3)
-        ax.axvline(t0_rt, color="grey", lw=0.8, ls=":")
+        ax.axvline(t0_rt, color="grey", lw=0.8, ls=":", label="the drive into the axis-2 limit begins")
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
-    axes[0][0].legend(loc="upper right", fontsize=8)
-    fig.suptitle("Tracking: master (solid) and slave (dashed); dotted line: the drive into the axis-2 limit begins")
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    seen = {}
+    for h, l in zip(handles, labels):
+        seen.setdefault(l, h)
+    fig.legend(list(seen.values()), list(seen.keys()), loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.suptitle("Tracking, session 1: target θ (solid) and slave q (dashed); shaded: the operator's clutch and deadman")
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(os.path.join(out, "tracking.png"), dpi=110)
     plt.close(fig)
 
@@ -400,7 +665,9 @@ def main(out):
         ax = axes[0][col]
         for i in (1, 2, 3):
             ax.plot(t[sel], d[f"q{i}_deg"][sel], label=f"slave q{i}")
-        ax.plot(t[sel], d["m2_deg"][sel], ":", color="C1", label="master m2")
+        # The master's axis 2 mapped: m2 + the offset in use (session 1's clutch re-captured one).
+        m2 = d["m2_deg"] + (d["off2_deg"] if "off2_deg" in d else 0.0)
+        ax.plot(t[sel], m2[sel], ":", color="C1", label="master m2 + offset (mapped)")
         ax.axhline(80, color="k", lw=0.8, ls="--", label="axis-2 target limit 80°")
         ax.set_title(title)
         ax.set_ylabel("deg")
@@ -455,14 +722,19 @@ def main(out):
         "(`supervisor.overrun_action: hold`) and return by themselves once the host is quiet again: a shared",
         "host's stalls show as HOLD episodes (listed below with the host's wake latency), not as a failed demo.",
         "",
-        f"1. **rtms** (barrier × master_joint × norm): {rt['t_s'][-1]:.0f} s; all six axes move, then axis 2 is driven into its limit (sweep from t = {t0_rt:.1f} s).",
+        f"1. **rtms** (barrier × master_joint × norm): {rt['t_s'][-1]:.0f} s; all six axes move — with a clutch and a deadman release by the operator — then axis 2 is driven into its limit (sweep from t = {t0_rt:.1f} s).",
         "2. **seed** (paper × jacobian × per-axis): the same drive into the axis-2 limit.",
         "",
         "## Tracking (session 1, while all six axes move)",
         "",
         "The slave follows the shaped target θ_d = G_S θ with G_S = 1/(Ts+1)², T = 1 s; the seed reports about 2 s (= 2T).",
         "Lag = the shift that best aligns q with θ. The residual is mostly G_S's attenuation of the faster sines",
-        "(|G_S(jω)| = 1/(1 + (ωT)²): 0.72 at axis 6's 0.1 Hz), not tracking error of the PID.",
+        "(|G_S(jω)| = 1/(1 + (ωT)²): 0.72 at axis 6's 0.1 Hz), not tracking error of the PID. It is judged on the",
+        f"longest stretch in which the slave follows (RUNNING, engaged, not approaching) at least {SETTLE_S:g} s after it",
+        "last began to: the operator's clutch and deadman freeze θ_d, and re-engaging the shaping starts again from",
+        "rest there, a transient that is not the lag. θ and q are the slave's, so the offsets the clutch re-captured",
+        "are in both. Here: " + (f"t = {moving_from:.1f}–{moving_to:.1f} s ({moving_s:.1f} s)" + (
+            "" if judged_lags is not None else f", under the {LAG_MIN_STRETCH_S:g} s the lag needs: not judged")),
         "",
         "| axis | lag (s) | rms residual after the shift (°) |",
         "|---|---|---|",
@@ -493,6 +765,7 @@ def main(out):
                 "telemetry_rows", "telemetry_dropped"]:
         lines.append(f"| {key} | " + " | ".join(fnum(s.get(key, "—"), "%g") for s in (s_rt, s_seed, m_rt, m_seed)) + " |")
     lines += ["", "Plots: tracking.png, reaction.png, timing.png. Telemetry: slave-*.csv, master-*.csv. Logs: *.log.", ""]
+    lines += operator_lines(figs_rt, op_rt, master_figs)
     bus = rig_lines(out)
 
     # The episodes of every session, and the checks a correct build must pass.
@@ -505,7 +778,7 @@ def main(out):
     ep = episode_lines([(n, s, list(d.get("t_s", [])), list(d.get("wake_us", []))) for n, s, d in sessions])
     results = checks({"session 1 (rtms)": s_rt, "session 2 (seed)": s_seed, "session 3 (virtual rig)": s_rig,
                       "master 1": m_rt, "master 2": m_seed},
-                     lags=judged_lags, lag_stretch_s=moving_s,
+                     lags=judged_lags, lag_stretch_s=moving_s, operator=(figs_rt, op_rt),
                      reaction={"rtms": (fmax(rt, sweep_rt), float(np.max(rt["q2_deg"][sweep_rt])), leak_rt),
                                "seed": (fmax(seed, sweep_seed), float(np.max(seed["q2_deg"][sweep_seed])), leak_seed)})
     head = check_lines(results) + ep
@@ -513,6 +786,7 @@ def main(out):
         f.write("\n".join(lines[:2] + head + lines[2:] + bus))
     print("\n".join(head))
     print("\n".join(lines[:40]))
+    print("\n".join(operator_lines(figs_rt, op_rt, master_figs)))
     print("\n".join(bus))
     return 0 if all(ok for ok, _ in results) else 1
 

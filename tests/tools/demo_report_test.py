@@ -6,6 +6,7 @@ the state line says RUNNING and FAULT, and the budget parser reads what rtms-sla
 
     demo_report_test.py RTMS_SLAVE SOURCE_DIR
 """
+import math
 import os
 import subprocess
 import sys
@@ -182,13 +183,132 @@ class Checks(unittest.TestCase):
     def test_a_lag_that_could_not_be_measured_is_said_not_failed(self):
         r = report.checks({}, None, REACTION, lag_stretch_s=3.2)
         self.assertTrue(all(ok for ok, _ in r))
-        self.assertIn("tracking lag not judged: session 1 was RUNNING 3.2 s in a row at most", r[0][1])
+        self.assertIn("tracking lag not judged: session 1 followed, settled, 3.2 s in a row at most", r[0][1])
 
     def test_wrong_results_fail(self):
         self.assertEqual(len(self.failed({}, lags=[(0.2, 0.1)] + LAGS[1:])), 1)
         self.assertEqual(len(self.failed({}, reaction={"rtms": (0.1, 80.0, 0.0), "seed": REACTION["seed"]})), 1)
         self.assertEqual(len(self.failed({}, reaction={"rtms": (3.3, 85.0, 0.0), "seed": REACTION["seed"]})), 1)
         self.assertEqual(len(self.failed({}, reaction={"rtms": (3.3, 80.0, 0.5), "seed": REACTION["seed"]})), 1)
+
+
+OP = {"deadman_button": "1", "clutch_button": "2", "engage": "approach", "approach_deg_per_s": 20, "phase": "following",
+      "engagements": 3, "clutches": 1, "deadman_releases": 1, "engage_step_max_deg": 0.02,
+      "offsets_deg": [0, 0, 0, 0, 0, 0], "scale": [1, 1, 1, 1, 1, 1]}
+
+
+def operator_session(schedule=((0.0, 1), (1.0, 3), (1.5, 1), (3.0, 0), (3.4, 1)), n=6000, dt=0.001, rate=20.0,
+                     hold=(), defect=None):
+    """Made-up telemetry of a slave with the deadman on button 1 and the clutch on button 2, as
+    the control step does it: following θ = m + offset, disengaged θ and θ_d held, the clutch's
+    release re-captures the offsets, every entry approaches at `rate` °/s. hold: (from, to) of a
+    supervisor HOLD. defect: "thd_moves" (θ_d drifts while disengaged), "jump" (re-engaging
+    snaps θ to the master), "no_recapture" (the clutch's release keeps the old offsets)."""
+    d = {k: [] for k in ["t_s", "state", "buttons", "engaged", "flags", "Fd_x", "Fd_y", "Fd_z"]
+         + [f"{p}{i}_deg" for p in ("m", "th", "thd", "off") for i in range(1, 7)]}
+    th, thd, off = [0.0] * 6, [0.0] * 6, [0.0] * 6
+    phase, clutch_held = "disengaged", False
+    for k in range(n):
+        t = k * dt
+        buttons = next(mask for t0, mask in reversed(schedule) if t0 <= t + 1e-12)
+        m = [10.0 * math.sin(2 * math.pi * (0.3 + 0.05 * a) * t) + a for a in range(6)]
+        held = any(a <= t < b for a, b in hold)
+        clutch, deadman = bool(buttons & 2), bool(buttons & 1)
+        released = clutch_held and not clutch
+        clutch_held = clutch
+        if released and defect != "no_recapture":
+            off = [th[a] - m[a] for a in range(6)]
+        want = not held and deadman and not clutch and k > 0
+        flags = 0
+        if not want:
+            phase = "disengaged"
+            flags |= 4096 if not held and k > 0 else 0
+        else:
+            target = [m[a] + off[a] for a in range(6)]
+            if phase == "disengaged":
+                phase = "approaching" if defect != "jump" else "following"
+            if phase == "approaching":
+                step = rate * dt
+                th = [th[a] + max(-step, min(step, target[a] - th[a])) for a in range(6)]
+                if all(abs(target[a] - th[a]) < 1e-12 for a in range(6)):
+                    phase = "following"
+                else:
+                    flags |= 8192
+            else:
+                th = target
+            thd = [x + 0.5 * (y - x) * dt for x, y in zip(thd, th)]
+        if phase == "disengaged" and defect == "thd_moves":
+            thd = [x + 1e-4 for x in thd]
+        row = {"t_s": t, "state": "HOLD" if held or k == 0 else "RUNNING", "buttons": buttons,
+               "engaged": int(phase != "disengaged"), "flags": flags, "Fd_x": 0.0, "Fd_y": 0.0, "Fd_z": 0.0}
+        for a in range(6):
+            row[f"m{a + 1}_deg"], row[f"th{a + 1}_deg"] = round(m[a], 6), round(th[a], 6)
+            row[f"thd{a + 1}_deg"], row[f"off{a + 1}_deg"] = round(thd[a], 6), round(off[a], 6)
+        for key, v in row.items():
+            d[key].append(v)
+    return d
+
+
+class OperatorControls(unittest.TestCase):
+    def failed(self, d, op=OP):
+        return [what for ok, what in report.operator_checks(report.operator_figures(d, op), op) if not ok]
+
+    def test_the_clutch_and_the_deadman_found_by_their_buttons(self):
+        d = operator_session()
+        f = report.operator_figures(d, OP)
+        self.assertEqual([(x["kind"], round(x["t_from"], 3), round(x["t_to"], 3)) for x in f],
+                         [("clutch", 1.0, 1.5), ("deadman", 3.0, 3.4)])
+        self.assertEqual(f[0]["approach_s"], 0.0, "after the clutch: following at once")
+        self.assertGreater(f[1]["approach_s"], 0.1, "after the deadman: an approach")
+        self.assertEqual(f[0]["off_before"], [0.0] * 6)
+        self.assertEqual(f[0]["off_after"], f[1]["off_before"])
+        self.assertNotEqual(f[0]["off_after"], [0.0] * 6)
+
+    def test_a_good_session_passes(self):
+        self.assertEqual(self.failed(operator_session()), [])
+
+    def test_a_hold_in_a_press_does_not_cut_it_or_fail_it(self):
+        d = operator_session(hold=((1.2, 1.3),))
+        self.assertEqual([x["kind"] for x in report.operator_figures(d, OP)], ["clutch", "deadman"])
+        self.assertEqual(self.failed(d), [])
+
+    def test_defects_fail(self):
+        self.assertTrue(any("θ_d and θ held during the clutch" in w for w in self.failed(operator_session(defect="thd_moves"))))
+        jumps = self.failed(operator_session(defect="jump"))
+        self.assertTrue(any("no jump of θ re-engaging after the deadman" in w for w in jumps), jumps)
+        self.assertTrue(any("re-captured the offsets" in w for w in self.failed(operator_session(defect="no_recapture"))))
+
+    def test_a_missing_or_second_press_and_wrong_counts_fail(self):
+        none = self.failed(operator_session(schedule=((0.0, 1),)))
+        self.assertIn("session 1: the clutch (button 2) in the telemetry once: 0 times", none)
+        self.assertIn("session 1: the deadman's release (button 1) in the telemetry once: 0 times", none)
+        twice = operator_session(schedule=((0.0, 1), (1.0, 3), (1.5, 1), (2.0, 3), (2.5, 1), (3.0, 0), (3.4, 1)))
+        self.assertIn("session 1: the clutch (button 2) in the telemetry once: 2 times", self.failed(twice))
+        self.assertEqual(self.failed(operator_session(), dict(OP, clutches=2)),
+                         ["session 1: summary operator.clutches 2 = 1"])
+
+    def test_checks_include_them(self):
+        d = operator_session(defect="jump")
+        r = report.checks({}, LAGS, REACTION, operator=(report.operator_figures(d, OP), OP))
+        self.assertFalse(all(ok for ok, _ in r))
+
+    def test_the_lag_is_judged_settled_after_each_engagement(self):
+        d = operator_session(n=12000)
+        mask = report.steady_following(d, 0.0, 12.0, settle_s=5.0)
+        t = [x for x, ok in zip(d["t_s"], mask) if ok]
+        # Engaged again at 3.4 s: judged from 5 s after that once the approach is over, and
+        # nothing of the stretch before the clutch (0–1 s) is 5 s after the start.
+        approach_end = max(x for x, f in zip(d["t_s"], d["flags"]) if f & 8192) + 0.001
+        self.assertGreater(approach_end, 3.5)
+        self.assertAlmostEqual(t[0], max(8.4, approach_end), delta=0.0015)
+        self.assertEqual(len(t), round((12.0 - t[0]) / 0.001), "from there to the end")
+
+    def test_the_section(self):
+        d = operator_session()
+        text = "\n".join(report.operator_lines(report.operator_figures(d, OP), OP))
+        self.assertIn("## Operator controls (session 1)", text)
+        self.assertIn("| in the slave's telemetry: from → to (s) | 1.000 → 1.500 | 3.000 → 3.400 |", text)
+        self.assertIn("engagements 3", text)
 
 
 class BudgetParser(unittest.TestCase):
