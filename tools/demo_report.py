@@ -456,6 +456,29 @@ def operator_lines(figs, op, master_figs=()):
     return lines + [""]
 
 
+def link_lines(sessions):
+    """Markdown lines of the report's link table: sessions is [(name, slave summary, master summary)]."""
+    lines = ["## The link, both sides (every session)", "",
+             "Each side's count of the cycles in which it should have consumed a new datagram from the other (the",
+             "slave: its RUNNING cycles; the master: its cycles while the slave says RUNNING): the success rate is",
+             "the share that did. The misses are the other process's late wakes on this shared host; a slave still",
+             "RUNNING when its master stops counts misses until its input timeout holds it (100 ms: 99 cycles at",
+             "1 kHz, 39 at the rig's 400 Hz). On the virtual rig the slave sends feedback at 400 Hz to a 1 kHz",
+             "master, which can find a new one in 40 % of its cycles at most. Reported, not checked: a busy host",
+             "lowers them without a defect.", "",
+             "| session | slave: success rate | slave: longest miss run (cycles) | slave: missed / counted cycles | "
+             "master: success rate | master: longest miss run (cycles) | master: missed / counted cycles |",
+             "|---|---|---|---|---|---|---|"]
+    for name, s, m in sessions:
+        cells = []
+        for x in (s, m):
+            rate = x.get("rx_success_rate")
+            cells += [_num(rate, "%.4f"), _num(x.get("rx_consecutive_misses_max")),
+                      f"{_num(x.get('rx_missed_cycles'))} / {_num(x.get('rx_counted_cycles'))}"]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def check_lines(results):
     lines = ["## Checks", "", "What a correct build must show; tools/demo exits 1 when one fails.", ""]
     lines += [f"- {'ok' if ok else '**FAILED**'}: {what}" for ok, what in results]
@@ -766,6 +789,11 @@ def main(out):
         lines.append(f"| {key} | " + " | ".join(fnum(s.get(key, "—"), "%g") for s in (s_rt, s_seed, m_rt, m_seed)) + " |")
     lines += ["", "Plots: tracking.png, reaction.png, timing.png. Telemetry: slave-*.csv, master-*.csv. Logs: *.log.", ""]
     lines += operator_lines(figs_rt, op_rt, master_figs)
+    link = [("1 rtms", s_rt, m_rt), ("2 seed", s_seed, m_seed)]
+    if os.path.exists(os.path.join(out, "slave-rig.log")):
+        m_rig = os.path.join(out, "master-rig.log")
+        link.append(("3 rig", summary(os.path.join(out, "slave-rig.log")), summary(m_rig) if os.path.exists(m_rig) else {}))
+    lines += link_lines(link)
     bus = rig_lines(out)
 
     # The episodes of every session, and the checks a correct build must pass.
@@ -786,7 +814,7 @@ def main(out):
         f.write("\n".join(lines[:2] + head + lines[2:] + bus))
     print("\n".join(head))
     print("\n".join(lines[:40]))
-    print("\n".join(operator_lines(figs_rt, op_rt, master_figs)))
+    print("\n".join(operator_lines(figs_rt, op_rt, master_figs) + link_lines(link)))
     print("\n".join(bus))
     return 0 if all(ok for ok, _ in results) else 1
 
