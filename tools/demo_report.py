@@ -643,14 +643,21 @@ def main(out):
     # the clutch moves it by the offset it re-captures; during the approach θ closes on it.
     span_style = {"clutch": dict(color="tab:orange", alpha=0.2, label="clutch held (disengaged)"),
                   "deadman": dict(color="tab:red", alpha=0.15, label="deadman released (disengaged)")}
-    approach = [bool(int(f) & FLAG_APPROACHING) for f in rt["flags"]] if "flags" in rt else []
-    approach_runs, start = [], None
-    for k, a in enumerate(approach + [False]):
-        if a and start is None:
-            start = k
-        elif not a and start is not None:
-            approach_runs.append((rt["t_s"][start], rt["t_s"][k - 1]))
-            start = None
+    def runs(mask):
+        out, start = [], None
+        for k, a in enumerate(list(mask) + [False]):
+            if a and start is None:
+                start = k
+            elif not a and start is not None:
+                out.append((rt["t_s"][start], rt["t_s"][min(k, len(mask) - 1)]))
+                start = None
+        return out
+
+    approach_runs = runs([bool(int(f) & FLAG_APPROACHING) for f in rt["flags"]] if "flags" in rt else [])
+    # The supervisor's HOLDs after the first RUNNING (a busy host's overrun storms, the end):
+    # θ flat there too, for another reason.
+    first_run = int(np.argmax(rt["state"] == "RUNNING"))
+    hold_runs = runs([k >= first_run and st == "HOLD" for k, st in enumerate(rt["state"])])
     fig, axes = plt.subplots(3, 2, figsize=(12, 9.5), sharex=True)
     for i, ax in enumerate(axes.flat, start=1):
         off = rt[f"off{i}_deg"] if f"off{i}_deg" in rt else np.zeros(len(rt["t_s"]))
@@ -663,7 +670,11 @@ def main(out):
             ax.axvspan(f["t_from"], f["t_to"] if f["t_to"] is not None else rt["t_s"][-1], lw=0, **span_style[f["kind"]])
         for a, b in approach_runs:
             ax.axvspan(a, b, color="tab:green", alpha=0.12, lw=0, label="approaching (θ → m + offset at the approach rate)")
-        ax.set_title(f"axis {i}  (lag {lags[i - 1][0]:.2f} s)")
+        for a, b in hold_runs:
+            ax.axvspan(a, b, facecolor="none", edgecolor="0.7", hatch="///", lw=0,
+                       label="HOLD (supervisor: a busy host's overrun storm, the master gone)")
+        ax.set_title(f"axis {i}  (lag {lags[i - 1][0]:.2f} s)" if judged_lags is not None else
+                     f"axis {i}  (lag not judged)")
         ax.set_ylabel("deg")
         ax.grid(alpha=0.3)
         ax.axvline(t0_rt, color="grey", lw=0.8, ls=":", label="the drive into the axis-2 limit begins")
@@ -674,7 +685,7 @@ def main(out):
     for h, l in zip(handles, labels):
         seen.setdefault(l, h)
     fig.legend(list(seen.values()), list(seen.keys()), loc="lower center", ncol=3, fontsize=8, frameon=False)
-    fig.suptitle("Tracking, session 1: target θ (solid) and slave q (dashed); shaded: the operator's clutch and deadman")
+    fig.suptitle("Tracking, session 1: target θ (solid) and slave q (dashed); shaded: the operator's clutch and deadman; hatched: HOLD")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(os.path.join(out, "tracking.png"), dpi=110)
     plt.close(fig)
