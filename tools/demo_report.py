@@ -22,7 +22,7 @@ L1 = L2 = 0.13335  # the Touch's links (kinematics/touch.hpp)
 LIMITS = [(-170.0, 170.0), (-80.0, 80.0), (-85.0, 65.0)]
 MARGIN = 10.0
 # What the checks accept (checks()): G_S's 2T = 2 s lag, within what the sines allow (the
-# best-aligning shift of a sine is near 2T: 1.81–2.03 s measured), judged on a stretch of
+# best-aligning shift of a sine is near 2T: 1.81–2.04 s measured), judged on a stretch of
 # at least LAG_MIN_STRETCH_S following, settled (SETTLE_S below);
 # the force the barrier law must reach inside its margin; the 80° target limit plus what
 # the PID's overshoot may add; the leak of a law that pushes only the limited joint.
