@@ -252,7 +252,7 @@ TEST(OperatorControlsExecutive, AScaleChangeWhileEngagedWaitsForTheDeadmanReleas
   EXPECT_NEAR(s.exec->control().output().theta_rad[0], th0 + 15 * kDeg, 1e-6);
   const std::string json = s.exec->summary_json();
   EXPECT_EQ(number(json, "scale_changes"), 1.0);
-  EXPECT_NE(json.find("\"scale\":[0.5,1,1,1,1,1]"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"scale\":[0.5,1.0,1.0,1.0,1.0,1.0]"), std::string::npos) << json;
 }
 
 TEST(OperatorControlsExecutive, OneButtonForDeadmanAndClutchIsRefusedAtLoad) {

@@ -375,7 +375,7 @@ TEST(SlaveExecutive, TheSummaryHasOneCanEntryPerMonitorInOrderWithNullsForWhatWa
             "[{\"interface\":\"can0\",\"bitrate\":1000000,\"load_mean\":0.472,\"load_max\":0.49,"
             "\"cycles\":4000,\"frames\":1234,\"tpdo_missing\":3,\"tpdo_late\":9,"
             "\"rpdo_deadline_faults\":1,\"rpdo_gap_max_ms\":2.6,"
-            "\"tx_queue_full\":2,\"tpdo_after_sync_p50_us\":612,\"tpdo_after_sync_p99_us\":640,"
+            "\"tx_queue_full\":2,\"tpdo_after_sync_p50_us\":612.0,\"tpdo_after_sync_p99_us\":640.0,"
             "\"tpdo_after_sync_max_us\":701.5,\"recording_dropped\":4},"
             "{\"interface\":\"can1\",\"bitrate\":500000,\"load_mean\":null,\"load_max\":null,"
             "\"cycles\":4000,\"frames\":52000,\"tpdo_missing\":0,\"tpdo_late\":0,"

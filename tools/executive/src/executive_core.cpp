@@ -3,21 +3,21 @@
 #include <cinttypes>
 #include <cstdio>
 
-#include "json.hpp"
+#include "rtms/executive/json.hpp"
 #include "rtms/net/rx_quality.hpp"
 
 namespace rtms::executive {
 
 void add_rx_quality(Json& j, const net::RxQuality& quality) {
-  j.num("rx_counted_cycles", quality.cycles());
+  j["rx_counted_cycles"] = quality.cycles();
   if (quality.cycles() > 0)
-    j.num("rx_success_rate", quality.session_rate());
+    j["rx_success_rate"] = quality.session_rate();
   else
-    j.raw("rx_success_rate", "null");
-  j.num("rx_consecutive_misses_max", quality.consecutive_misses_max());
+    j["rx_success_rate"] = nullptr;
+  j["rx_consecutive_misses_max"] = quality.consecutive_misses_max();
   // The counted cycles that consumed nothing new: each held the last value (the slave its
   // target, the master its force) — up to the timeout, after which the state changes.
-  j.num("rx_missed_cycles", quality.cycles() - quality.fresh_cycles());
+  j["rx_missed_cycles"] = quality.cycles() - quality.fresh_cycles();
 }
 
 namespace {
@@ -75,20 +75,20 @@ std::optional<std::string> ExecutiveCore::overrun_line(std::int64_t now_ns) {
 void ExecutiveCore::add_loop_summary(Json& j) const {
   const auto& w = loop_.wake_latency();
   const auto& c = loop_.compute();
-  j.num("cycles", loop_.cycles());
-  j.num("overruns", loop_.overruns());
-  j.num("missed_cycles", loop_.missed_cycles());
-  j.num("wake_p50_us", rt::ns_to_us(w.percentile_ns(0.5)));
-  j.num("wake_p99_us", rt::ns_to_us(w.percentile_ns(0.99)));
-  j.num("wake_p999_us", rt::ns_to_us(w.percentile_ns(0.999)));
-  j.num("wake_max_us", rt::ns_to_us(w.max_ns()));
-  j.num("compute_p50_us", rt::ns_to_us(c.percentile_ns(0.5)));
-  j.num("compute_p99_us", rt::ns_to_us(c.percentile_ns(0.99)));
-  j.num("compute_max_us", rt::ns_to_us(c.max_ns()));
-  j.num("allocations", guard_.counts().allocations());
-  j.num("heap_calls", guard_.counts().total());
-  j.num("minor_faults", guard_.page_faults().minor);
-  j.num("major_faults", guard_.page_faults().major);
+  j["cycles"] = loop_.cycles();
+  j["overruns"] = loop_.overruns();
+  j["missed_cycles"] = loop_.missed_cycles();
+  j["wake_p50_us"] = rt::ns_to_us(w.percentile_ns(0.5));
+  j["wake_p99_us"] = rt::ns_to_us(w.percentile_ns(0.99));
+  j["wake_p999_us"] = rt::ns_to_us(w.percentile_ns(0.999));
+  j["wake_max_us"] = rt::ns_to_us(w.max_ns());
+  j["compute_p50_us"] = rt::ns_to_us(c.percentile_ns(0.5));
+  j["compute_p99_us"] = rt::ns_to_us(c.percentile_ns(0.99));
+  j["compute_max_us"] = rt::ns_to_us(c.max_ns());
+  j["allocations"] = guard_.counts().allocations();
+  j["heap_calls"] = guard_.counts().total();
+  j["minor_faults"] = guard_.page_faults().minor;
+  j["major_faults"] = guard_.page_faults().major;
 }
 
 std::string ExecutiveCore::loop_status() const {

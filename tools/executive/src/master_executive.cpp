@@ -2,8 +2,8 @@
 
 #include <cinttypes>
 
-#include "json.hpp"
 #include "rtms/control/limits.hpp"
+#include "rtms/executive/json.hpp"
 
 namespace rtms::executive {
 
@@ -234,20 +234,20 @@ std::string MasterExecutive::summary_json() const {
   const net::LinkStats s = link_->stats();
   Json j;
   core_.add_loop_summary(j);
-  j.num("rx_accepted", s.accepted);
-  j.num("rx_rejected", s.rejected_total());
-  j.num("rx_lost", s.lost);
-  j.num("tx_sent", s.sent);
-  j.num("rtt_count", rtt.count());
-  j.num("rtt_p50_ms", rt::ns_to_ms(rtt.percentile_ns(0.5)));
-  j.num("rtt_p99_ms", rt::ns_to_ms(rtt.percentile_ns(0.99)));
-  j.num("rtt_p999_ms", rt::ns_to_ms(rtt.percentile_ns(0.999)));
-  j.num("rtt_max_ms", rt::ns_to_ms(rtt.max_ns()));
-  j.num("feedback_losses", feedback_losses());
+  j["rx_accepted"] = s.accepted;
+  j["rx_rejected"] = s.rejected_total();
+  j["rx_lost"] = s.lost;
+  j["tx_sent"] = s.sent;
+  j["rtt_count"] = rtt.count();
+  j["rtt_p50_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.5));
+  j["rtt_p99_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.99));
+  j["rtt_p999_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.999));
+  j["rtt_max_ms"] = rt::ns_to_ms(rtt.max_ns());
+  j["feedback_losses"] = feedback_losses();
   add_rx_quality(j, rx_quality_);
-  j.num("telemetry_rows", telemetry_.rows());
-  j.num("telemetry_dropped", telemetry_.dropped());
-  return j.str();
+  j["telemetry_rows"] = telemetry_.rows();
+  j["telemetry_dropped"] = telemetry_.dropped();
+  return j.dump();
 }
 
 }  // namespace rtms::executive

@@ -14,12 +14,12 @@
 #include <stdexcept>
 #include <thread>
 
-#include "json.hpp"
 #include "rtms/control/hard_stop.hpp"
 #include "rtms/control/limits.hpp"
 #include "rtms/drivers/can/candump.hpp"
 #include "rtms/drivers/can/replay.hpp"
 #include "rtms/executive/fault_codes.hpp"
+#include "rtms/executive/json.hpp"
 
 namespace rtms::executive {
 
@@ -605,39 +605,39 @@ std::string can_line(const drivers::can::BusReport& r) {
 }
 
 /// One element of the summary's `can` array (docs/programs.md).
-std::string can_json(const drivers::can::BusReport& r) {
+Json can_json(const drivers::can::BusReport& r) {
   Json o;
-  o.str("interface", r.interface);
-  o.num("bitrate", std::uint64_t{r.bitrate_bps});
+  o["interface"] = r.interface;
+  o["bitrate"] = std::uint64_t{r.bitrate_bps};
   const bool timed = r.timed;
   if (timed) {
-    o.num("load_mean", r.load_mean);
-    o.num("load_max", r.load_max);
+    o["load_mean"] = r.load_mean;
+    o["load_max"] = r.load_max;
   } else {
-    o.raw("load_mean", "null");
-    o.raw("load_max", "null");
+    o["load_mean"] = nullptr;
+    o["load_max"] = nullptr;
   }
-  o.num("cycles", r.cycles);
-  o.num("frames", r.frames);
-  o.num("tpdo_missing", r.tpdo_missing);
-  o.num("tpdo_late", r.tpdo_late);
-  o.num("rpdo_deadline_faults", r.rpdo_deadline_faults);
+  o["cycles"] = r.cycles;
+  o["frames"] = r.frames;
+  o["tpdo_missing"] = r.tpdo_missing;
+  o["tpdo_late"] = r.tpdo_late;
+  o["rpdo_deadline_faults"] = r.rpdo_deadline_faults;
   if (timed)
-    o.num("rpdo_gap_max_ms", r.rpdo_gap_max_ms);
+    o["rpdo_gap_max_ms"] = r.rpdo_gap_max_ms;
   else
-    o.raw("rpdo_gap_max_ms", "null");
-  o.num("tx_queue_full", r.tx_queue_full);
+    o["rpdo_gap_max_ms"] = nullptr;
+  o["tx_queue_full"] = r.tx_queue_full;
   const bool measured = r.tpdo_after_sync_count > 0;
   for (const auto& [key, v] : {std::pair{"tpdo_after_sync_p50_us", r.tpdo_after_sync_p50_us},
                                std::pair{"tpdo_after_sync_p99_us", r.tpdo_after_sync_p99_us},
                                std::pair{"tpdo_after_sync_max_us", r.tpdo_after_sync_max_us}}) {
     if (measured)
-      o.num(key, v);
+      o[key] = v;
     else
-      o.raw(key, "null");
+      o[key] = nullptr;
   }
-  o.num("recording_dropped", r.recording_dropped);
-  return o.str();
+  o["recording_dropped"] = r.recording_dropped;
+  return o;
 }
 
 }  // namespace
@@ -732,25 +732,25 @@ std::string SlaveExecutive::summary_json() const {
   core_.add_loop_summary(j);
   if (link_) {
     const net::LinkStats s = link_->stats();
-    j.num("rx_received", s.datagrams_received);
-    j.num("rx_accepted", s.accepted);
-    j.num("rx_rejected", s.rejected_total());
-    j.num("rx_lost", s.lost);
-    j.num("rx_reordered", s.reordered);
-    j.num("rx_session_changes", s.session_changes);
-    j.num("rx_kernel_drops", s.kernel_drops);
-    j.num("rx_ring_drops", s.rx_ring_drops);
+    j["rx_received"] = s.datagrams_received;
+    j["rx_accepted"] = s.accepted;
+    j["rx_rejected"] = s.rejected_total();
+    j["rx_lost"] = s.lost;
+    j["rx_reordered"] = s.reordered;
+    j["rx_session_changes"] = s.session_changes;
+    j["rx_kernel_drops"] = s.kernel_drops;
+    j["rx_ring_drops"] = s.rx_ring_drops;
     Json by;
     for (std::size_t r = 1; r < net::kRejectReasonCount; ++r)
-      by.num(net::to_string(static_cast<net::RejectReason>(r)), s.rejected[r]);
-    j.raw("rx_rejected_by", by.str());
-    j.num("rx_age_p99_ms", rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99)));
-    j.num("rx_age_max_ms", rt::ns_to_ms(link_->rx_age_histogram().max_ns()));
-    j.num("tx_sent", s.sent);
+      by[net::to_string(static_cast<net::RejectReason>(r))] = s.rejected[r];
+    j["rx_rejected_by"] = by;
+    j["rx_age_p99_ms"] = rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99));
+    j["rx_age_max_ms"] = rt::ns_to_ms(link_->rx_age_histogram().max_ns());
+    j["tx_sent"] = s.sent;
     add_rx_quality(j, rx_quality_);
-    j.num("rx_master_fault_samples", master_fault_samples_.load(std::memory_order_relaxed));
+    j["rx_master_fault_samples"] = master_fault_samples_.load(std::memory_order_relaxed);
   } else {
-    for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j.num(k, std::uint64_t{0});
+    for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j[k] = std::uint64_t{0};
   }
   {
     const control::OperatorConfig& oc = config_.control.op;
@@ -759,79 +759,66 @@ std::string SlaveExecutive::summary_json() const {
                                                  : std::to_string(static_cast<int>(b));
     };
     auto list = [](const std::array<std::atomic<double>, 6>& a, double k) {
-      std::string t = "[";
-      char b[32];
-      for (std::size_t i = 0; i < a.size(); ++i) {
-        std::snprintf(b, sizeof b, "%s%.6g", i ? "," : "",
-                      a[i].load(std::memory_order_relaxed) * k);
-        t += b;
-      }
-      return t + "]";
+      Json t = Json::array();
+      for (const auto& v : a) t.push_back(v.load(std::memory_order_relaxed) * k);
+      return t;
     };
     Json o;
-    o.str("deadman_button", button(oc.deadman_button));
-    o.str("clutch_button", button(oc.clutch_button));
-    o.str("engage", control::to_string(oc.engage));
-    o.num("approach_deg_per_s", oc.approach_rad_s * kRadToDeg);
-    o.str("phase", control::to_string(static_cast<control::EngagePhase>(
-                       operator_.phase.load(std::memory_order_relaxed))));
-    o.num("engagements", operator_.engagements.load(std::memory_order_relaxed));
-    o.num("clutches", operator_.clutches.load(std::memory_order_relaxed));
-    o.num("deadman_releases", operator_.deadman_releases.load(std::memory_order_relaxed));
-    o.num("scale_changes", operator_.scale_changes.load(std::memory_order_relaxed));
-    o.raw("scale_pending",
-          operator_.scale_pending.load(std::memory_order_relaxed) ? "true" : "false");
-    o.num("engage_step_max_deg",
-          operator_.engage_step_max_rad.load(std::memory_order_relaxed) * kRadToDeg);
-    o.raw("offsets_deg", list(operator_.offset_rad, kRadToDeg));
-    o.raw("scale", list(operator_.scale, 1.0));
-    j.raw("operator", o.str());
+    o["deadman_button"] = button(oc.deadman_button);
+    o["clutch_button"] = button(oc.clutch_button);
+    o["engage"] = control::to_string(oc.engage);
+    o["approach_deg_per_s"] = oc.approach_rad_s * kRadToDeg;
+    o["phase"] = control::to_string(
+        static_cast<control::EngagePhase>(operator_.phase.load(std::memory_order_relaxed)));
+    o["engagements"] = operator_.engagements.load(std::memory_order_relaxed);
+    o["clutches"] = operator_.clutches.load(std::memory_order_relaxed);
+    o["deadman_releases"] = operator_.deadman_releases.load(std::memory_order_relaxed);
+    o["scale_changes"] = operator_.scale_changes.load(std::memory_order_relaxed);
+    o["scale_pending"] = operator_.scale_pending.load(std::memory_order_relaxed);
+    o["engage_step_max_deg"] =
+        operator_.engage_step_max_rad.load(std::memory_order_relaxed) * kRadToDeg;
+    o["offsets_deg"] = list(operator_.offset_rad, kRadToDeg);
+    o["scale"] = list(operator_.scale, 1.0);
+    j["operator"] = o;
   }
   Json flags;
   for (std::size_t i = 0; i < control::kControlFlagCount; ++i)
-    flags.num(control::kControlFlags[i].name, flag_cycles(i));
-  j.raw("flag_cycles", flags.str());
+    flags[control::kControlFlags[i].name] = flag_cycles(i);
+  j["flag_cycles"] = flags;
   {
     Json p;
-    p.str("mode", phase_.enabled() ? "master" : "off");
-    p.raw("locked", phase_.locked() ? "true" : "false");
-    p.num("locks", phase_.locks());
-    p.num("locked_cycles", phase_.locked_cycles());
-    p.num("guard_us", rt::ns_to_us(phase_.config().guard_ns));
-    p.num("error_us", rt::ns_to_us(phase_.error_ns()));
-    p.num("shift_total_us", rt::ns_to_us(core_.loop().grid_shift_ns()));
-    p.num("shift_abs_us", rt::ns_to_us(phase_.shift_abs_ns()));
-    p.num("max_step_us", rt::ns_to_us(phase_.max_step_ns()));
-    j.raw("phase_lock", p.str());
+    p["mode"] = phase_.enabled() ? "master" : "off";
+    p["locked"] = phase_.locked();
+    p["locks"] = phase_.locks();
+    p["locked_cycles"] = phase_.locked_cycles();
+    p["guard_us"] = rt::ns_to_us(phase_.config().guard_ns);
+    p["error_us"] = rt::ns_to_us(phase_.error_ns());
+    p["shift_total_us"] = rt::ns_to_us(core_.loop().grid_shift_ns());
+    p["shift_abs_us"] = rt::ns_to_us(phase_.shift_abs_ns());
+    p["max_step_us"] = rt::ns_to_us(phase_.max_step_ns());
+    j["phase_lock"] = p;
   }
-  j.num("telemetry_rows", telemetry_rows());
-  j.num("telemetry_dropped", telemetry_dropped());
-  j.str("state", rt::to_string(supervisor_.state()));
-  j.str("overrun_action", rt::to_string(supervisor_.config().overrun_action));
-  j.num("overrun_storms", supervisor_.overrun_storms());
-  j.num("overrun_hold_s", rt::ns_to_s(supervisor_.overrun_hold_ns()));
-  std::string list = "[";
-  for (std::size_t i = 0; i < transitions_.size(); ++i) {
-    const auto& t = transitions_[i];
+  j["telemetry_rows"] = telemetry_rows();
+  j["telemetry_dropped"] = telemetry_dropped();
+  j["state"] = rt::to_string(supervisor_.state());
+  j["overrun_action"] = rt::to_string(supervisor_.config().overrun_action);
+  j["overrun_storms"] = supervisor_.overrun_storms();
+  j["overrun_hold_s"] = rt::ns_to_s(supervisor_.overrun_hold_ns());
+  Json list = Json::array();
+  for (const auto& t : transitions_) {
     Json o;
-    o.num("t_s", rt::ns_to_s(t.t_ns));
-    o.str("from", rt::to_string(t.from));
-    o.str("to", rt::to_string(t.to));
-    o.str("reason", rt::to_string(t.reason));
-    o.num("detail", static_cast<std::int64_t>(t.detail));
-    if (i) list += ',';
-    list += o.str();
+    o["t_s"] = rt::ns_to_s(t.t_ns);
+    o["from"] = rt::to_string(t.from);
+    o["to"] = rt::to_string(t.to);
+    o["reason"] = rt::to_string(t.reason);
+    o["detail"] = static_cast<std::int64_t>(t.detail);
+    list.push_back(std::move(o));
   }
-  list += ']';
-  j.raw("transitions", list);
-  std::string can = "[";
-  for (const auto& m : can_monitors()) {
-    if (can.size() > 1) can += ',';
-    can += can_json(m->report());
-  }
-  can += ']';
-  j.raw("can", can);
-  return j.str();
+  j["transitions"] = std::move(list);
+  Json can = Json::array();
+  for (const auto& m : can_monitors()) can.push_back(can_json(m->report()));
+  j["can"] = std::move(can);
+  return j.dump();
 }
 
 }  // namespace rtms::executive

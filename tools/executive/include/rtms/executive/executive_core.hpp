@@ -19,6 +19,8 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "rtms/config/programs.hpp"
 #include "rtms/drivers/params.hpp"
 #include "rtms/drivers/registry.hpp"
@@ -33,7 +35,7 @@ class RxQuality;
 
 namespace rtms::executive {
 
-class Json;
+using Json = nlohmann::ordered_json;  ///< rtms/executive/json.hpp has the whole of it
 
 /// The summary's rx_counted_cycles, rx_success_rate (over the session; null before a
 /// counted cycle) and rx_consecutive_misses_max (main thread).
