@@ -1,0 +1,370 @@
+#!/usr/bin/python3
+"""The operator page (live/page/index.html) in headless Chromium against the mock server.
+
+Usage: page_test.py SOURCE_DIR OUT_DIR
+
+Starts live/page/mock_server.py on a free port with a token, starts Debian's chromium
+headless with a DevTools port, and drives it over the DevTools protocol (a WebSocket,
+python3-websockets). It checks, each with a deadline, never a fixed sleep for another
+process:
+  - the mock refuses a WebSocket without the token, so data on the page proves the page
+    passed its ?token= on;
+  - the page connects (foxglove.websocket.v1), subscribes to each side's 50 Hz cycle,
+    events and status (not to the 1 kHz cycles), shows a supervisor state in #state with
+    the class of its colour, and within one second receives ≥ 20 messages and draws
+    ≥ 20 frames, with the slave's t_s on screen moving;
+  - the status figures arrive (link, timing), a key the mock's master status lacks
+    shows "—", and a transition appears in the log and the state on screen changes;
+  - at 1366×768, 1366×650 (that screen's browser viewport) and 1920×1080 nothing
+    scrolls, no two panels overlap, no element's content overflows its box (the
+    transition log excepted: it scrolls by design) and no text is under 11 px;
+  - when the server goes away the page says it is reconnecting, and when it comes back
+    on the same port — advertising only the 1 kHz cycle channels — the page subscribes
+    to those and the data flows again (≥ 300 messages and ≥ 20 frames a second);
+  - no exception is thrown in the page and nothing is logged as a console error.
+Screenshots: OUT_DIR/live-page.png (1366×768), live-page-1366x650.png,
+live-page-1920.png and live-page-reconnecting.png.
+"""
+
+import asyncio
+import base64
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+
+try:
+    import websockets
+except ImportError:
+    print(f"FAIL: {sys.executable} has no websockets module; run this test with Debian's "
+          "/usr/bin/python3 and python3-websockets installed (tools/debian-packages.txt)")
+    sys.exit(1)
+
+STATES = ["BOOT", "READY", "RUNNING", "HOLD", "FAULT", "STOPPING"]
+TOKEN = "page-test-token"
+SIZES = [(1366, 768, "live-page.png"), (1366, 650, "live-page-1366x650.png"), (1920, 1080, "live-page-1920.png")]
+MIN_FONT_PX = 11
+FULL_RATE_MIN = 300  # messages a second on the two 1 kHz channels: well above 2 × 50 Hz
+
+
+class Failure(Exception):
+    pass
+
+
+def find_chromium():
+    """RTMS_CHROMIUM if set, else Debian's /usr/bin/chromium, else chromium on PATH."""
+    chosen = os.environ.get("RTMS_CHROMIUM")
+    for c in [chosen] if chosen else ["/usr/bin/chromium", shutil.which("chromium")]:
+        if c and os.access(c, os.X_OK):
+            return c
+    raise Failure(f"chromium not found ({chosen or '/usr/bin/chromium, nor on PATH'}): install Debian's "
+                  "chromium (tools/debian-packages.txt; tools/install-deps) or set RTMS_CHROMIUM")
+
+
+async def read_line(proc, deadline_s, what):
+    try:
+        line = await asyncio.wait_for(proc.stdout.readline(), deadline_s)
+    except asyncio.TimeoutError:
+        raise Failure(f"{what}: no line within {deadline_s} s")
+    if not line:
+        err = (await proc.stderr.read()).decode(errors="replace")
+        raise Failure(f"{what}: exited ({proc.returncode}) before it listened:\n{err}")
+    return line.decode().strip()
+
+
+async def start_mock(src, port, *extra):
+    mock = os.path.join(src, "live", "page", "mock_server.py")
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, mock, "--port", str(port), "--token", TOKEN, *extra,
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+    line = await read_line(proc, 20, "mock_server.py")
+    prefix = "mock_server: listening on http://127.0.0.1:"
+    if not line.startswith(prefix):
+        raise Failure(f"mock_server.py said {line!r}, not {prefix}PORT/")
+    return proc, int(line[len(prefix):].rstrip("/"))
+
+
+async def stop(proc):
+    if proc and proc.returncode is None:
+        proc.terminate()
+        try:
+            await asyncio.wait_for(proc.wait(), 10)
+        except asyncio.TimeoutError:
+            proc.kill()
+            await proc.wait()
+
+
+async def token_is_required(port):
+    try:
+        async with websockets.connect(f"ws://127.0.0.1:{port}/", subprotocols=["foxglove.websocket.v1"]):
+            pass
+    except websockets.InvalidStatusCode as e:
+        if e.status_code == 401:
+            return
+        raise Failure(f"a WebSocket without the token got HTTP {e.status_code}, not 401")
+    raise Failure("the mock accepted a WebSocket without the token: the token check proves nothing")
+
+
+class DevTools:
+    """A DevTools protocol client on one page target: call() and the events seen."""
+
+    def __init__(self, ws):
+        self.ws = ws
+        self.next_id = 0
+        self.pending = {}
+        self.exceptions = []
+        self.console_errors = []
+        self.reader = asyncio.ensure_future(self._read())
+
+    async def _read(self):
+        async for raw in self.ws:
+            m = json.loads(raw)
+            if "id" in m:
+                fut = self.pending.pop(m["id"], None)
+                if fut and not fut.done():
+                    fut.set_result(m)
+            elif m.get("method") == "Runtime.exceptionThrown":
+                d = m["params"]["exceptionDetails"]
+                self.exceptions.append(d.get("exception", {}).get("description") or d.get("text"))
+            elif m.get("method") == "Runtime.consoleAPICalled" and m["params"]["type"] == "error":
+                self.console_errors.append(" ".join(str(a.get("value", a.get("description")))
+                                                    for a in m["params"]["args"]))
+
+    async def call(self, method, **params):
+        self.next_id += 1
+        fut = asyncio.get_running_loop().create_future()
+        self.pending[self.next_id] = fut
+        await self.ws.send(json.dumps({"id": self.next_id, "method": method, "params": params}))
+        m = await asyncio.wait_for(fut, 30)
+        if "error" in m:
+            raise Failure(f"DevTools {method}: {m['error']}")
+        return m["result"]
+
+    async def eval(self, expr):
+        r = await self.call("Runtime.evaluate", expression=expr, returnByValue=True)
+        if "exceptionDetails" in r:
+            raise Failure(f"evaluating {expr!r}: {r['exceptionDetails'].get('exception', {}).get('description')}")
+        return r["result"].get("value")
+
+    async def wait_for(self, expr, deadline_s, what):
+        """Polls expr until it is truthy; fails naming what was awaited and the page's state."""
+        end = time.monotonic() + deadline_s
+        while True:
+            v = await self.eval(expr)
+            if v:
+                return v
+            if time.monotonic() > end:
+                info = await self.eval("JSON.stringify({conn: rtms.conn.phase, why: rtms.conn.why, "
+                                       "messages: rtms.messages, frames: rtms.frames, "
+                                       "state: document.querySelector('#state').textContent})")
+                raise Failure(f"{what}: not within {deadline_s} s (page: {info})")
+            await asyncio.sleep(0.1)
+
+    async def screenshot(self, path):
+        r = await self.call("Page.captureScreenshot", format="png")
+        with open(path, "wb") as f:
+            f.write(base64.b64decode(r["data"]))
+        print(f"screenshot: {path}")
+
+
+LAYOUT_JS = r"""
+(() => {
+  const minFont = %d;
+  const probs = [];
+  const de = document.documentElement;
+  if (de.scrollHeight > innerHeight + 1 || de.scrollWidth > innerWidth + 1)
+    probs.push(`the page scrolls: ${de.scrollWidth}×${de.scrollHeight} in a ${innerWidth}×${innerHeight} viewport`);
+  const name = (el) => el.tagName.toLowerCase() + (el.id ? '#' + el.id : '') +
+    (el.className && typeof el.className === 'string' ? '.' + el.className.trim().split(/\s+/).join('.') : '');
+  const boxes = [...document.querySelectorAll('header, main > .panel, footer')];
+  for (let i = 0; i < boxes.length; i++) for (let j = i + 1; j < boxes.length; j++) {
+    const a = boxes[i].getBoundingClientRect(), b = boxes[j].getBoundingClientRect();
+    const w = Math.min(a.right, b.right) - Math.max(a.left, b.left), h = Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top);
+    if (w > 0.5 && h > 0.5) probs.push(`${name(boxes[i])} and ${name(boxes[j])} overlap by ${w.toFixed(0)}×${h.toFixed(0)} px`);
+  }
+  for (const b of boxes) {
+    const r = b.getBoundingClientRect();
+    if (r.right > innerWidth + 0.5 || r.bottom > innerHeight + 0.5) probs.push(`${name(b)} reaches beyond the viewport`);
+  }
+  for (const el of document.querySelectorAll('header, header *, main *, footer')) {
+    if (el.closest('#log') && el.id !== 'log') continue;  // the transition log scrolls
+    const cs = getComputedStyle(el);
+    if (cs.display === 'none' || cs.display === 'inline' || el.tagName === 'CANVAS') continue;
+    if (el.id === 'log') continue;
+    if (el.scrollWidth > el.clientWidth + 1 || el.scrollHeight > el.clientHeight + 1)
+      probs.push(`${name(el)}'s content overflows: ${el.scrollWidth}×${el.scrollHeight} in ${el.clientWidth}×${el.clientHeight}`);
+  }
+  const small = [];
+  for (const el of document.querySelectorAll('body *')) {
+    const text = [...el.childNodes].some((n) => n.nodeType === 3 && n.textContent.trim());
+    if (!text || el.closest('script, style')) continue;
+    const px = parseFloat(getComputedStyle(el).fontSize);
+    if (px < minFont - 0.05) small.push(`${name(el)} ${px.toFixed(1)} px`);
+  }
+  if (small.length) probs.push(`${small.length} elements with text under ${minFont} px, e.g. ${small.slice(0, 4).join(', ')}`);
+  for (const c of document.querySelectorAll('canvas')) {
+    const r = c.getBoundingClientRect();
+    if (r.width < 40 || r.height < 18) probs.push(`${name(c)} is only ${r.width.toFixed(0)}×${r.height.toFixed(0)} px`);
+  }
+  const jf = rtms.canvasFontPx;
+  if (!(jf >= minFont - 0.05)) probs.push(`the charts' labels are ${jf} px`);
+  return probs;
+})()
+""" % MIN_FONT_PX
+
+
+async def check_layout(dt, width, height, out, shot):
+    await dt.call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1, mobile=False)
+    await dt.wait_for(f"innerWidth === {width} && innerHeight === {height}", 10, f"the viewport to be {width}×{height}")
+    frames = await dt.eval("rtms.frames")
+    await dt.wait_for(f"rtms.frames > {frames + 2}", 10, "frames drawn at the new size")
+    probs = await dt.eval(LAYOUT_JS)
+    await dt.screenshot(os.path.join(out, shot))
+    return [f"{width}×{height}: {p}" for p in probs]
+
+
+async def session(src, out, chromium, profile):
+    mock, port = await start_mock(src, 0)
+    browser = None
+    try:
+        await token_is_required(port)
+        log = os.path.join(os.path.dirname(profile), "chromium.log")
+        browser = subprocess.Popen(
+            [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768",
+             "--remote-debugging-port=0", f"--user-data-dir={profile}", "--no-first-run",
+             "--no-default-browser-check", "--disable-extensions", "--disable-background-networking",
+             "--disable-dev-shm-usage", "--disable-background-timer-throttling",
+             "--disable-renderer-backgrounding", "--disable-backgrounding-occluded-windows",
+             "--mute-audio", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=open(log, "wb"),
+            start_new_session=True)
+        active = os.path.join(profile, "DevToolsActivePort")
+        end = time.monotonic() + 60
+        while not (os.path.exists(active) and open(active).read().count("\n") >= 1):
+            if browser.poll() is not None or time.monotonic() > end:
+                why = (f"exited ({browser.returncode})" if browser.returncode is not None
+                       else "did not open it within 60 s")
+                tail = open(log, errors="replace").read()[-3000:]
+                raise Failure(f"chromium {why} before its DevTools port was open; its log ends:\n{tail}")
+            await asyncio.sleep(0.1)
+        dport = int(open(active).read().split()[0])
+        targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{dport}/json/list", timeout=10).read())
+        page = next(t for t in targets if t["type"] == "page")
+        async with websockets.connect(page["webSocketDebuggerUrl"], max_size=None) as ws:
+            dt = DevTools(ws)
+            await dt.call("Runtime.enable")
+            await dt.call("Page.enable")
+            await dt.call("Emulation.setDeviceMetricsOverride", width=1366, height=768, deviceScaleFactor=1, mobile=False)
+            await dt.call("Page.navigate", url=f"http://127.0.0.1:{port}/?token={TOKEN}")
+            await dt.wait_for("window.rtms && rtms.conn.phase === 'live'", 20, "the page connected (serverInfo received)")
+            await dt.wait_for("rtms.messages > 0", 20, "the first message")
+            probs = []
+            state = await dt.wait_for(
+                "(() => { const s = document.querySelector('#state').textContent;"
+                f" return {json.dumps(STATES)}.includes(s) && s; }})()", 10, "#state shows a supervisor state")
+            cls = await dt.eval("document.querySelector('#state').className")
+            if f"st-{state}" not in cls.split():
+                probs.append(f"#state shows {state} but has the classes {cls!r}")
+
+            topics = await dt.eval("[...rtms.subs.values()].map((s) => s.topic).sort()")
+            want = sorted(["/rtms/master/cycle_50hz", "/rtms/master/status", "/rtms/slave/cycle_50hz",
+                           "/rtms/slave/events", "/rtms/slave/status"])
+            if topics != want:
+                probs.append(f"the page subscribed to {topics}, not {want}")
+
+            before = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
+            await asyncio.sleep(1.0)  # the measured interval
+            after = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
+            print(f"in 1 s: {after['m'] - before['m']} messages, {after['f'] - before['f']} frames; "
+                  f"t_s {before['t']} → {after['t']}")
+            if after["m"] - before["m"] < 20:
+                probs.append(f"only {after['m'] - before['m']} messages received in 1 s (≥ 20 wanted)")
+            if after["f"] - before["f"] < 20:
+                probs.append(f"only {after['f'] - before['f']} frames drawn in 1 s (≥ 20 wanted)")
+            if before["t"] == after["t"] or after["t"] == "—":
+                probs.append(f"the slave's t_s on screen did not move: {before['t']} → {after['t']}")
+
+            await dt.wait_for("!['—', ''].includes(document.querySelector('#l-succ-s').textContent) && "
+                              "document.querySelector('#t-cyc-m').textContent !== '—'", 15,
+                              "the status figures (slave link, master timing)")
+            missing = await dt.eval("document.querySelector('#l-agep99-m').textContent")
+            if missing != "—":
+                probs.append(f"the master's rx_age_p99_ms is missing from the mock's status, yet the page shows {missing!r}")
+            await dt.wait_for("document.querySelector('#log-body').textContent.includes('→')", 30,
+                              "a transition in the log")
+            await dt.wait_for(f"document.querySelector('#state').textContent !== {json.dumps(state)}", 30,
+                              f"the state on screen to change from {state}")
+
+            for w, h, shot in SIZES:
+                probs += await check_layout(dt, w, h, out, shot)
+            await dt.call("Emulation.setDeviceMetricsOverride", width=1366, height=768, deviceScaleFactor=1, mobile=False)
+
+            await stop(mock)
+            await dt.wait_for("document.querySelector('#conn').textContent.includes('reconnecting') && "
+                              "document.querySelector('#banner').classList.contains('show')", 20,
+                              "the page to say it is reconnecting once the server is gone")
+            await dt.screenshot(os.path.join(out, "live-page-reconnecting.png"))
+            # It comes back without the 50 Hz channels: the page takes the 1 kHz ones.
+            mock, _ = await start_mock(src, port, "--no-50hz")
+            m0 = await dt.eval("rtms.messages")
+            await dt.wait_for(f"rtms.conn.phase === 'live' && rtms.messages > {m0 + 20}", 30,
+                              "data again after the server came back")
+            print(f"reconnected after {await dt.eval('rtms.reconnects')} scheduled retries")
+            topics = await dt.eval("[...rtms.subs.values()].map((s) => s.topic).sort()")
+            want = sorted(["/rtms/master/cycle", "/rtms/master/status", "/rtms/slave/cycle",
+                           "/rtms/slave/events", "/rtms/slave/status"])
+            if topics != want:
+                probs.append(f"without 50 Hz channels the page subscribed to {topics}, not {want}")
+            before = await dt.eval("({m: rtms.messages, f: rtms.frames})")
+            await asyncio.sleep(1.0)  # the measured interval
+            after = await dt.eval("({m: rtms.messages, f: rtms.frames})")
+            print(f"1 kHz channels, in 1 s: {after['m'] - before['m']} messages, {after['f'] - before['f']} frames")
+            if after["m"] - before["m"] < FULL_RATE_MIN:
+                probs.append(f"on the 1 kHz channels only {after['m'] - before['m']} messages in 1 s "
+                             f"(≥ {FULL_RATE_MIN} wanted)")
+            if after["f"] - before["f"] < 20:
+                probs.append(f"on the 1 kHz channels only {after['f'] - before['f']} frames drawn in 1 s (≥ 20 wanted)")
+
+            probs += [f"exception in the page: {e}" for e in dt.exceptions]
+            probs += [f"console error: {e}" for e in dt.console_errors]
+            dt.reader.cancel()
+            return probs
+    finally:
+        if browser and browser.poll() is None:
+            os.killpg(browser.pid, signal.SIGTERM)
+            try:
+                browser.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(browser.pid, signal.SIGKILL)
+                browser.wait()
+        await stop(mock)
+
+
+def main(argv):
+    if len(argv) != 3:
+        print("usage: page_test.py SOURCE_DIR OUT_DIR", file=sys.stderr)
+        return 2
+    src, out = argv[1], os.path.abspath(argv[2])
+    os.makedirs(out, exist_ok=True)
+    try:
+        chromium = find_chromium()
+        with tempfile.TemporaryDirectory(prefix="rtms-page-test-") as tmp:
+            profile = os.path.join(tmp, "profile")
+            os.makedirs(profile)
+            probs = asyncio.run(session(src, out, chromium, profile))
+    except Failure as e:
+        print(f"FAIL: {e}")
+        return 1
+    for p in probs:
+        print(f"FAIL: {p}")
+    print("PASS" if not probs else f"{len(probs)} problems")
+    return 1 if probs else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
