@@ -2,7 +2,7 @@
 # configs open and the test's own link peers on loopback.
 rtms_add_test(executive_tests
   SOURCES slave_executive_test.cpp master_executive_test.cpp virtual_rig_executive_test.cpp
-          operator_controls_test.cpp
+          operator_controls_test.cpp record_fields_test.cpp
   LIBS rtms::executive
   LABELS threaded)
 target_compile_definitions(executive_tests PRIVATE RTMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

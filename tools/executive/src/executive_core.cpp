@@ -4,9 +4,17 @@
 #include <cstdio>
 
 #include "rtms/executive/json.hpp"
+#include "rtms/executive/record_fields.hpp"
 #include "rtms/net/rx_quality.hpp"
 
 namespace rtms::executive {
+
+std::string indexed_name(const char* prefix, std::size_t index, const char* suffix) {
+  std::string n = prefix;
+  n += std::to_string(index);
+  n += suffix;
+  return n;
+}
 
 void add_rx_quality(Json& j, const net::RxQuality& quality) {
   j["rx_counted_cycles"] = quality.cycles();

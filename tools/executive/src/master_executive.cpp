@@ -4,25 +4,34 @@
 
 #include "rtms/control/limits.hpp"
 #include "rtms/executive/json.hpp"
+#include "rtms/executive/record_fields.hpp"
 
 namespace rtms::executive {
 
-void MasterRecord::csv_header(std::FILE* f) {
-  std::fputs("t_s", f);
-  for (int i = 1; i <= 6; ++i) std::fprintf(f, ",m%d_deg", i);
-  for (const char* p : {"Fs", "Fd"})
-    for (const char* a : {"x", "y", "z"}) std::fprintf(f, ",%s_%s", p, a);
-  std::fputs(",fb_age_ms,rtt_ms,slave_state,wake_us,compute_us,fb_seq,buttons\n", f);
+template <typename V>
+void MasterRecord::visit(V& v) const {
+  v.real("t_s", t_s, 6);
+  for (std::size_t i = 0; i < 6; ++i) v.real(indexed_name("m", i + 1, "_deg"), m_deg[i], 6);
+  const std::pair<const char*, const std::array<double, 3>*> threes[] = {{"Fs_", &Fs},
+                                                                         {"Fd_", &Fd}};
+  for (const auto& [p, a] : threes)
+    for (std::size_t i = 0; i < 3; ++i) v.real(std::string(p) + "xyz"[i], (*a)[i], 6);
+  v.real("fb_age_ms", fb_age_ms, 3);
+  v.real("rtt_ms", rtt_ms, 3);
+  v.text("slave_state", net::to_string(static_cast<net::PeerState>(slave_state)));
+  v.real("wake_us", wake_us, 3);
+  v.real("compute_us", compute_us, 3);
+  v.count("fb_seq", fb_seq);
+  v.count("buttons", buttons);
 }
 
-void MasterRecord::csv_row(std::FILE* f) const {
-  std::fprintf(f, "%.6f", t_s);
-  for (double v : m_deg) std::fprintf(f, ",%.6f", v);
-  for (const auto* a : {&Fs, &Fd})
-    for (double v : *a) std::fprintf(f, ",%.6f", v);
-  std::fprintf(f, ",%.3f,%.3f,%s,%.3f,%.3f,%" PRIu64 ",%" PRIu32 "\n", fb_age_ms, rtt_ms,
-               net::to_string(static_cast<net::PeerState>(slave_state)), wake_us, compute_us,
-               fb_seq, buttons);
+void MasterRecord::csv_header(std::FILE* f) { write_csv_header<MasterRecord>(f); }
+void MasterRecord::csv_row(std::FILE* f) const { write_csv_row(f, *this); }
+Json MasterRecord::to_json() const { return record_json(*this); }
+Json MasterRecord::json_schema() {
+  return record_schema<MasterRecord>(
+      "rtms.MasterCycle",
+      "one cycle of rtms-master: the telemetry CSV's columns (docs/programs.md)");
 }
 
 class MasterExecutive::Task final : public rt::CycleTask {

@@ -20,36 +20,42 @@
 #include "rtms/drivers/can/replay.hpp"
 #include "rtms/executive/fault_codes.hpp"
 #include "rtms/executive/json.hpp"
+#include "rtms/executive/record_fields.hpp"
 
 namespace rtms::executive {
 
 using control::kRadToDeg;
 
-void SlaveRecord::csv_header(std::FILE* f) {
-  std::fputs("t_s,state", f);
-  for (const char* p : {"m", "th", "thd", "q"})
-    for (int i = 1; i <= 6; ++i) std::fprintf(f, ",%s%d_deg", p, i);
-  for (int i = 1; i <= 6; ++i) std::fprintf(f, ",u%d", i);
-  for (int i = 1; i <= 3; ++i) std::fprintf(f, ",tau%d", i);
-  for (const char* p : {"F", "Ft", "Fd"})
-    for (const char* a : {"x", "y", "z"}) std::fprintf(f, ",%s_%s", p, a);
-  std::fputs(",wake_us,compute_us,rx_age_ms,flags,rx_seq,buttons,engaged", f);
-  for (int i = 1; i <= 6; ++i) std::fprintf(f, ",off%d_deg", i);
-  std::fputc('\n', f);
+template <typename V>
+void SlaveRecord::visit(V& v) const {
+  v.real("t_s", t_s, 6);
+  v.text("state", rt::to_string(static_cast<rt::SupervisorState>(state)));
+  const std::pair<const char*, const std::array<double, 6>*> sixes[] = {
+      {"m", &m_deg}, {"th", &th_deg}, {"thd", &thd_deg}, {"q", &q_deg}};
+  for (const auto& [p, a] : sixes)
+    for (std::size_t i = 0; i < 6; ++i) v.real(indexed_name(p, i + 1, "_deg"), (*a)[i], 6);
+  for (std::size_t i = 0; i < 6; ++i) v.real(indexed_name("u", i + 1, ""), u_nm[i], 6);
+  for (std::size_t i = 0; i < 3; ++i) v.real(indexed_name("tau", i + 1, ""), tau[i], 6);
+  const std::pair<const char*, const std::array<double, 3>*> threes[] = {
+      {"F_", &F}, {"Ft_", &Ft}, {"Fd_", &Fd}};
+  for (const auto& [p, a] : threes)
+    for (std::size_t i = 0; i < 3; ++i) v.real(std::string(p) + "xyz"[i], (*a)[i], 6);
+  v.real("wake_us", wake_us, 3);
+  v.real("compute_us", compute_us, 3);
+  v.real("rx_age_ms", rx_age_ms, 3);
+  v.count("flags", flags);
+  v.count("rx_seq", rx_seq);
+  v.count("buttons", buttons);
+  v.count("engaged", engaged);
+  for (std::size_t i = 0; i < 6; ++i) v.real(indexed_name("off", i + 1, "_deg"), offset_deg[i], 6);
 }
 
-void SlaveRecord::csv_row(std::FILE* f) const {
-  std::fprintf(f, "%.6f,%s", t_s, rt::to_string(static_cast<rt::SupervisorState>(state)));
-  for (const auto* a : {&m_deg, &th_deg, &thd_deg, &q_deg})
-    for (double v : *a) std::fprintf(f, ",%.6f", v);
-  for (double v : u_nm) std::fprintf(f, ",%.6f", v);
-  for (double v : tau) std::fprintf(f, ",%.6f", v);
-  for (const auto* a : {&F, &Ft, &Fd})
-    for (double v : *a) std::fprintf(f, ",%.6f", v);
-  std::fprintf(f, ",%.3f,%.3f,%.3f,%" PRIu32 ",%" PRIu64 ",%" PRIu32 ",%u", wake_us, compute_us,
-               rx_age_ms, flags, rx_seq, buttons, static_cast<unsigned>(engaged));
-  for (double v : offset_deg) std::fprintf(f, ",%.6f", v);
-  std::fputc('\n', f);
+void SlaveRecord::csv_header(std::FILE* f) { write_csv_header<SlaveRecord>(f); }
+void SlaveRecord::csv_row(std::FILE* f) const { write_csv_row(f, *this); }
+Json SlaveRecord::to_json() const { return record_json(*this); }
+Json SlaveRecord::json_schema() {
+  return record_schema<SlaveRecord>(
+      "rtms.SlaveCycle", "one cycle of rtms-slave: the telemetry CSV's columns (docs/programs.md)");
 }
 
 // `--record-can`: a non-rt thread drains every recording monitor every 10 ms into one

@@ -6,4 +6,3 @@
 #include <nlohmann/json.hpp>
 
 #include "rtms/executive/executive_core.hpp"  // the Json alias
-

@@ -57,6 +57,12 @@ struct SlaveRecord {
 
   static void csv_header(std::FILE* f);
   void csv_row(std::FILE* f) const;
+  /// Every column, in order (record_fields.hpp): the CSV, the live view, their schema.
+  template <typename V>
+  void visit(V& v) const;
+  /// The row as a JSON object keyed by the column names, and that object's JSON Schema.
+  [[nodiscard]] Json to_json() const;
+  static Json json_schema();
 };
 
 struct SlaveOptions : CommonOptions {

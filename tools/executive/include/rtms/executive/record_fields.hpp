@@ -1,0 +1,126 @@
+#pragma once
+// One list of a telemetry record's columns, four uses: the CSV header and rows, the live
+// view's JSON messages and their JSON Schema (and MCAP's, which carries the same). A
+// record type lists its columns once, in order, by calling the visitor:
+//
+//   template <typename V> void visit(V& v) const {
+//     v.real("t_s", t_s, 6);            // a number, written with 6 decimals in the CSV
+//     v.count("flags", flags);          // an unsigned integer
+//     v.text("state", "RUNNING");       // a string
+//   }
+//
+// so a column cannot be in the CSV and missing from the live view, or named twice
+// differently. Writer threads only (the CSV writer, the live pump): they may allocate.
+
+#include <cinttypes>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+
+#include "rtms/executive/json.hpp"
+
+namespace rtms::executive {
+
+/// "m3_deg" from ("m", 3, "_deg"); a column name of a per-joint family.
+std::string indexed_name(const char* prefix, std::size_t index, const char* suffix);
+
+namespace detail {
+
+struct CsvHeader {
+  std::FILE* f;
+  bool first = true;
+  void name(const char* n) {
+    std::fputs(first ? "" : ",", f);
+    std::fputs(n, f);
+    first = false;
+  }
+  void real(const char* n, double, int) { name(n); }
+  void count(const char* n, std::uint64_t) { name(n); }
+  void text(const char* n, const char*) { name(n); }
+  void real(const std::string& n, double v, int d) { real(n.c_str(), v, d); }
+  void count(const std::string& n, std::uint64_t v) { count(n.c_str(), v); }
+};
+
+struct CsvRow {
+  std::FILE* f;
+  bool first = true;
+  const char* sep() {
+    const char* s = first ? "" : ",";
+    first = false;
+    return s;
+  }
+  void real(const char*, double v, int decimals) { std::fprintf(f, "%s%.*f", sep(), decimals, v); }
+  void count(const char*, std::uint64_t v) { std::fprintf(f, "%s%" PRIu64, sep(), v); }
+  void text(const char*, const char* v) { std::fprintf(f, "%s%s", sep(), v); }
+  void real(const std::string&, double v, int d) { real(nullptr, v, d); }
+  void count(const std::string&, std::uint64_t v) { count(nullptr, v); }
+};
+
+struct ToJson {
+  Json& j;
+  void real(const char* n, double v, int) { j[n] = v; }  // NaN and ±Inf are written as null
+  void count(const char* n, std::uint64_t v) { j[n] = v; }
+  void text(const char* n, const char* v) { j[n] = v; }
+  void real(const std::string& n, double v, int d) { real(n.c_str(), v, d); }
+  void count(const std::string& n, std::uint64_t v) { count(n.c_str(), v); }
+};
+
+struct ToSchema {
+  Json& properties;
+  Json& required;
+  void add(const char* n, const char* type) {
+    properties[n] = Json{{"type", type}};
+    required.push_back(n);
+  }
+  // A non-finite real is written as null, so a number column may be null.
+  void real(const char* n, double, int) {
+    add(n, "number");
+    properties[n]["type"] = Json::array({"number", "null"});
+  }
+  void count(const char* n, std::uint64_t) { add(n, "integer"); }
+  void text(const char* n, const char*) { add(n, "string"); }
+  void real(const std::string& n, double v, int d) { real(n.c_str(), v, d); }
+  void count(const std::string& n, std::uint64_t v) { count(n.c_str(), v); }
+};
+
+}  // namespace detail
+
+template <typename Record>
+void write_csv_header(std::FILE* f) {
+  detail::CsvHeader v{f};
+  Record{}.visit(v);
+  std::fputc('\n', f);
+}
+
+template <typename Record>
+void write_csv_row(std::FILE* f, const Record& r) {
+  detail::CsvRow v{f};
+  r.visit(v);
+  std::fputc('\n', f);
+}
+
+/// The record as one JSON object, keyed by the CSV's column names.
+template <typename Record>
+Json record_json(const Record& r) {
+  Json j = Json::object();
+  detail::ToJson v{j};
+  r.visit(v);
+  return j;
+}
+
+/// The JSON Schema (draft 2020-12) of record_json()'s objects.
+template <typename Record>
+Json record_schema(const std::string& title, const std::string& description) {
+  Json properties = Json::object(), required = Json::array();
+  detail::ToSchema v{properties, required};
+  Record{}.visit(v);
+  return Json{{"$schema", "https://json-schema.org/draft/2020-12/schema"},
+              {"title", title},
+              {"description", description},
+              {"type", "object"},
+              {"properties", std::move(properties)},
+              {"required", std::move(required)},
+              {"additionalProperties", false}};
+}
+
+}  // namespace rtms::executive
