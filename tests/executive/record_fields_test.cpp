@@ -1,5 +1,5 @@
-// The records' one column list (record_fields.hpp): the CSV header, the JSON message and its schema name the
-// same columns in the same order, with the types the values have.
+// The records' one column list (record_fields.hpp): the CSV header, the JSON message and its schema
+// name the same columns in the same order, with the types the values have.
 
 #include "rtms/executive/json.hpp"
 
@@ -67,7 +67,8 @@ TEST(RecordFields, TheSlaveRecordsCsvJsonAndSchemaNameTheSameColumnsInOrder) {
   EXPECT_EQ(j["state"], "RUNNING");
   EXPECT_EQ(j["th3_deg"], 12.5);
   EXPECT_EQ(j["rx_seq"], 42u);
-  EXPECT_TRUE(Json::parse(j.dump())["Fd_z"].is_null()) << "a non-finite value is null, never invalid JSON";
+  EXPECT_TRUE(Json::parse(j.dump())["Fd_z"].is_null())
+      << "a non-finite value is null, never invalid JSON";
   EXPECT_EQ(Json::parse(j.dump())["th3_deg"], 12.5) << "what is written parses back";
 }
 
