@@ -63,9 +63,14 @@ void reset(OperatorState& os, const JointVec& theta_rad) noexcept {
   os.scale_pending = scale_pending;
 }
 
-bool request_scale(OperatorState& os, const std::array<double, 6>& scale) noexcept {
+bool scale_within_bounds(const std::array<double, 6>& scale) noexcept {
   for (double s : scale)
     if (!std::isfinite(s) || s < kJointMapScaleMin || s > kJointMapScaleMax) return false;
+  return true;
+}
+
+bool request_scale(OperatorState& os, const std::array<double, 6>& scale) noexcept {
+  if (!scale_within_bounds(scale)) return false;
   os.pending_scale = scale;
   os.scale_pending = true;
   return true;

@@ -494,9 +494,7 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
 }
 
 bool SlaveExecutive::request_scale(const std::array<double, 6>& scale) noexcept {
-  for (double v : scale)
-    if (!std::isfinite(v) || v < control::kJointMapScaleMin || v > control::kJointMapScaleMax)
-      return false;
+  if (!control::scale_within_bounds(scale)) return false;
   requested_scale_ = scale;
   scale_requests_.publish(scale);
   return true;

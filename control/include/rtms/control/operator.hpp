@@ -97,6 +97,9 @@ OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
 /// Starts disengaged with θ_ref at `theta_rad` (the arm's position, limited).
 void reset(OperatorState& os, const JointVec& theta_rad) noexcept;
 
+/// Every value finite and within kJointMapScaleMin … Max (joint_map.scale's bounds).
+bool scale_within_bounds(const std::array<double, 6>& scale) noexcept;
+
 /// A new scale per joint, applied while disengaged (at once if disengaged now). False,
 /// and nothing changes, if a value is outside kJointMapScaleMin … Max. rt-safe.
 bool request_scale(OperatorState& os, const std::array<double, 6>& scale) noexcept;
