@@ -25,9 +25,10 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 
 # Dependency direction (DESIGN.md §4): kinematics <- control; rt <- net, drivers;
-# config uses the Config structs of all; tools, bench and tests use everything.
+# config uses the Config structs of all; mcap (the recording format) and live (the live
+# server) stand alone; tools, bench and tests use everything.
 # A module folder becomes its library target once it has sources (a CMakeLists.txt).
-foreach(module kinematics control rt net drivers config)
+foreach(module kinematics control rt net drivers config mcap live)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

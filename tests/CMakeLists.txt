@@ -25,7 +25,7 @@ add_subdirectory(check)
 add_subdirectory(executive)
 
 # Module suites register themselves here as their modules land.
-foreach(module control rt net drivers config fault docs live)
+foreach(module control rt net drivers config fault docs mcap live)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
