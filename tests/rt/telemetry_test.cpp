@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cinttypes>
 #include <cstdio>
 #include <fstream>
@@ -124,6 +125,68 @@ TEST(Telemetry, UnwritablePathIsNamed) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/telemetry.csv"), std::string::npos);
   }
+}
+
+// A sink of the test's own: what it was given, and whether it fails at record `fail_at`.
+struct Recorded {
+  std::vector<std::uint64_t> n;
+  int begins = 0, flushes = 0, finishes = 0;
+};
+class RecordingSink final : public TelemetrySink<TestRecord> {
+ public:
+  RecordingSink(Recorded& out, std::uint64_t fail_at) : out_(out), fail_at_(fail_at) {}
+  void begin() override { ++out_.begins; }
+  void write(const TestRecord& r) override {
+    if (r.n == fail_at_) throw std::runtime_error("disk full at record " + std::to_string(r.n));
+    out_.n.push_back(r.n);
+  }
+  void flush() override { ++out_.flushes; }
+  void finish() override { ++out_.finishes; }
+
+ private:
+  Recorded& out_;
+  std::uint64_t fail_at_;
+};
+
+TEST(Telemetry, AnotherSinkGetsEveryRecordInOrderAndIsFinishedOnce) {
+  Recorded got;
+  Telemetry<TestRecord, 64> t;
+  t.start(std::make_unique<RecordingSink>(got, UINT64_MAX));
+  EXPECT_EQ(got.begins, 1);
+  for (std::uint64_t i = 0; i < 5000; ++i)
+    while (!t.offer({i, 0.0})) std::this_thread::yield();
+  t.stop();
+  t.stop();
+  ASSERT_EQ(got.n.size(), 5000u);
+  for (std::uint64_t i = 0; i < got.n.size(); ++i) ASSERT_EQ(got.n[i], i);
+  EXPECT_EQ(got.finishes, 1);
+  EXPECT_GE(got.flushes, 1);  // at least the final one
+  EXPECT_FALSE(t.failed());
+  EXPECT_EQ(t.rows_written(), 5000u);
+}
+
+TEST(Telemetry, AFailingSinkStopsWritingSaysWhyAndTheRingKeepsDraining) {
+  Recorded got;
+  Telemetry<TestRecord, 16> t;
+  t.start(std::make_unique<RecordingSink>(got, 100));
+  // Far more than the ring holds: a failed sink must still empty it, or the ring stays
+  // full and these are refused for good (the test gives each one 2 s).
+  std::uint64_t accepted = 0;
+  for (std::uint64_t i = 0; i < 2000; ++i) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+    bool ok = false;
+    while (!(ok = t.offer({i, 0.0})) && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::yield();
+    if (!ok) break;
+    ++accepted;
+  }
+  t.stop();
+  EXPECT_EQ(accepted, 2000u);
+  EXPECT_TRUE(t.failed());
+  EXPECT_NE(t.error().find("disk full at record 100"), std::string::npos) << t.error();
+  EXPECT_EQ(got.n.size(), 100u);
+  EXPECT_EQ(t.rows_written(), 100u);
+  EXPECT_EQ(got.finishes, 0);  // a failed output is not finished as if it were whole
 }
 
 TEST(Telemetry, RejectsZeroDecimation) {

@@ -1,8 +1,9 @@
 #pragma once
-// Telemetry: one fixed-size record per cycle from the rt thread to a CSV file.
+// Telemetry: one fixed-size record per cycle from the rt thread to a sink off it: a CSV
+// file by default, or any TelemetrySink (an MCAP recording, the live server's pump).
 //
 // The rt thread offers a record each cycle; every `decimation`-th one goes into an SPSC
-// ring (full rate with decimation 1). A writer thread drains the ring to the file. The
+// ring (full rate with decimation 1). A writer thread drains the ring into the sink. The
 // rt side never blocks: a full ring drops the record and counts it, and rows + drops
 // always add up to the records pushed or dropped (so a reader can tell a gap from a
 // quiet loop).
@@ -18,6 +19,10 @@
 //   telemetry.start("run.csv");      // main thread: opens the file, starts the writer
 //   telemetry.offer(record);         // rt thread, each cycle
 //   telemetry.stop();                // drains, flushes, closes
+//
+// A sink other than the CSV file: derive from TelemetrySink<MyRecord> and hand it over,
+// `telemetry.start(std::make_unique<MySink>(...))`. Its calls all come from the writer
+// thread, so it may allocate and block on its own output (never on the rt thread).
 //
 // CycleRecord is a default record (the loop's own timing) for tools and tests.
 
@@ -60,6 +65,60 @@ struct TelemetryConfig {
   std::int64_t flush_interval_ns = 200 * kNsPerMs;
 };
 
+/// Where the writer thread puts the records (every call on the writer thread). A sink
+/// that fails throws; the writer stops writing, keeps draining the ring (so the rt side
+/// sees no difference) and Telemetry::error() says what happened.
+template <typename Record>
+class TelemetrySink {
+ public:
+  virtual ~TelemetrySink() = default;
+  /// Before the first record (the CSV header).
+  virtual void begin() {}
+  virtual void write(const Record& r) = 0;
+  /// Every flush_interval_ns while records come, and at the end before finish().
+  virtual void flush() {}
+  /// After the last record: complete and close the output.
+  virtual void finish() {}
+};
+
+/// The default sink: Record's CSV header and rows to a FILE*.
+template <TelemetryRecord Record>
+class CsvSink final : public TelemetrySink<Record> {
+ public:
+  /// Opens `path` for writing (truncating). Throws std::runtime_error naming the file.
+  explicit CsvSink(const std::string& path) : out_(std::fopen(path.c_str(), "w")), own_(true) {
+    if (out_ == nullptr) {
+      throw std::runtime_error("telemetry: cannot open '" + path +
+                               "' for writing: " + std::strerror(errno));
+    }
+    buffer();
+  }
+  /// Writes to an open file; with `own` it is closed by finish().
+  CsvSink(std::FILE* out, bool own) : out_(out), own_(own) { buffer(); }
+  ~CsvSink() override { close(); }
+  CsvSink(const CsvSink&) = delete;
+  CsvSink& operator=(const CsvSink&) = delete;
+
+  void begin() override { Record::csv_header(out_); }
+  void write(const Record& r) override { r.csv_row(out_); }
+  void flush() override {
+    if (out_ != nullptr) std::fflush(out_);
+  }
+  void finish() override { close(); }
+
+ private:
+  // A large buffer: the writer makes few, big writes.
+  void buffer() { std::setvbuf(out_, nullptr, _IOFBF, std::size_t{1} << 20); }
+  void close() {
+    if (out_ == nullptr) return;
+    std::fflush(out_);
+    if (own_) std::fclose(out_);
+    out_ = nullptr;
+  }
+  std::FILE* out_;
+  bool own_;
+};
+
 template <TelemetryRecord Record, std::size_t Capacity = 8192>
 class Telemetry {
  public:
@@ -91,37 +150,38 @@ class Telemetry {
   [[nodiscard]] std::size_t pending() const noexcept { return ring_->size_approx(); }
   [[nodiscard]] static constexpr std::size_t capacity() noexcept { return Capacity; }
 
-  /// Opens `path` for writing (truncating), writes the header and starts the writer.
+  /// Opens `path` for writing (truncating), writes the CSV header and starts the writer.
   /// Throws std::runtime_error naming the file when it cannot be opened.
-  void start(const std::string& path) {
-    std::FILE* f = std::fopen(path.c_str(), "w");
-    if (f == nullptr) {
-      throw std::runtime_error("telemetry: cannot open '" + path +
-                               "' for writing: " + std::strerror(errno));
-    }
-    start(f, true);
-  }
-  /// Writes to an open file; with `own` the writer closes it on stop().
-  void start(std::FILE* out, bool own) {
+  void start(const std::string& path) { start(std::make_unique<CsvSink<Record>>(path)); }
+  /// Writes CSV to an open file; with `own` the writer closes it on stop().
+  void start(std::FILE* out, bool own) { start(std::make_unique<CsvSink<Record>>(out, own)); }
+  /// Starts the writer thread on `sink` (its begin() runs here, on the calling thread, so
+  /// a sink that cannot start throws to the caller).
+  void start(std::unique_ptr<TelemetrySink<Record>> sink) {
     if (writer_.joinable()) throw std::logic_error("telemetry: writer already started");
-    out_ = out;
-    own_ = own;
-    // A large buffer: the writer makes few, big writes.
-    std::setvbuf(out_, nullptr, _IOFBF, std::size_t{1} << 20);
-    Record::csv_header(out_);
+    sink_ = std::move(sink);
+    sink_->begin();
     stopping_.store(false, std::memory_order_relaxed);
     writer_ = std::thread([this] { write_loop(); });
   }
-  /// Stops the writer after it has written everything pushed so far; flushes, closes.
-  /// Call it once the rt thread has stopped offering (e.g. after joining it).
+  /// Stops the writer after it has written everything pushed so far; flushes, finishes
+  /// the sink. Call it once the rt thread has stopped offering (e.g. after joining it).
   void stop() {
     if (!writer_.joinable()) return;
     stopping_.store(true, std::memory_order_release);
     writer_.join();
-    std::fflush(out_);
-    if (own_) std::fclose(out_);
-    out_ = nullptr;
+    if (!failed_.load(std::memory_order_acquire))
+      guarded([this] {
+        sink_->flush();
+        sink_->finish();
+      });
+    sink_.reset();
   }
+
+  /// The sink's failure, if it threw ("" while it works). Read after stop(), or while
+  /// running once failed() is true.
+  [[nodiscard]] bool failed() const noexcept { return failed_.load(std::memory_order_acquire); }
+  [[nodiscard]] const std::string& error() const noexcept { return error_; }
 
   /// Records offered / dropped because the ring was full / rows in the file. Any thread.
   [[nodiscard]] std::uint64_t offered() const noexcept {
@@ -138,12 +198,29 @@ class Telemetry {
     c.store(c.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
   }
 
+  // Runs a sink call; the first exception fails the sink for good (writer thread).
+  template <typename F>
+  void guarded(F&& f) noexcept {
+    try {
+      f();
+    } catch (const std::exception& e) {
+      error_ = e.what();
+      failed_.store(true, std::memory_order_release);
+    } catch (...) {
+      error_ = "telemetry: the sink failed";
+      failed_.store(true, std::memory_order_release);
+    }
+  }
+
   std::size_t drain() {
     Record r;
     std::size_t n = 0;
     while (ring_->try_pop(r)) {
-      r.csv_row(out_);
-      ++n;
+      // A failed sink still empties the ring, so the rt side keeps its full rate.
+      if (!failed_.load(std::memory_order_relaxed)) {
+        guarded([&] { sink_->write(r); });
+        if (!failed_.load(std::memory_order_relaxed)) ++n;
+      }
     }
     rows_.fetch_add(n, std::memory_order_relaxed);
     return n;
@@ -160,7 +237,7 @@ class Telemetry {
       if (last) break;
       const auto now = steady_clock::now();
       if (now - last_flush >= nanoseconds(config_.flush_interval_ns)) {
-        std::fflush(out_);
+        if (!failed_.load(std::memory_order_relaxed)) guarded([this] { sink_->flush(); });
         last_flush = now;
       }
       if (n == 0) std::this_thread::sleep_for(nanoseconds(config_.writer_poll_ns));
@@ -173,8 +250,9 @@ class Telemetry {
   std::atomic<std::uint64_t> offered_{0};
   std::atomic<std::uint64_t> rows_{0};
   std::atomic<bool> stopping_{false};
-  std::FILE* out_ = nullptr;
-  bool own_ = false;
+  std::atomic<bool> failed_{false};
+  std::string error_;  // written by the writer thread before failed_ is set
+  std::unique_ptr<TelemetrySink<Record>> sink_;
   std::thread writer_;
 };
 
