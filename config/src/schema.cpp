@@ -419,15 +419,76 @@ void visit_driver(Visitor& v, const char* role, DriverChoice& d, const char* tex
   v.end();
 }
 
+bool is_ipv4(const std::string& s) {
+  in_addr a{};
+  return inet_pton(AF_INET, s.c_str(), &a) == 1;
+}
+
+bool is_loopback(const std::string& s) { return s.rfind("127.", 0) == 0 && is_ipv4(s); }
+
+void visit_live(Visitor& v, LiveOutput& l) {
+  v.begin("live",
+          "the live view: Foxglove WebSocket and the operator page at http://ADDRESS:PORT/");
+  v.boolean("enabled", l.enabled, {"", "serve the live view (off the rt path)"});
+  v.text("bind_address", l.bind_address, false,
+         {"", "IPv4 address to listen on; off loopback it needs allowed_peers and token_file"});
+  integer(v, "port", l.port, 0, 65535, {"", "TCP port (0: the kernel picks, the start line says)"});
+  v.texts("allowed_peers", l.allowed_peers, {"", "IPv4 addresses allowed to connect; empty: any"});
+  v.text("token_file", l.token_file, true,
+         {"", "file with the token clients present (?token=…); not world-readable"});
+  integer(v, "max_clients", l.max_clients, 1, kLiveMaxClientsMax,
+          {"", "connections at once; more are refused (503)"});
+  integer(v, "client_queue_messages", l.client_queue_messages, kLiveClientQueueMin,
+          kLiveClientQueueMax, {"", "per client; a client that falls behind loses messages"});
+  if (v.reading()) {
+    if (!is_ipv4(l.bind_address))
+      v.invalid("telemetry.live.bind_address: '" + l.bind_address +
+                "' is not an IPv4 address such as 127.0.0.1");
+    for (const auto& p : l.allowed_peers)
+      if (!is_ipv4(p))
+        v.invalid("telemetry.live.allowed_peers: '" + p + "' is not an IPv4 address");
+    if (l.enabled && is_ipv4(l.bind_address) && !is_loopback(l.bind_address) &&
+        (l.allowed_peers.empty() || l.token_file.empty()))
+      v.invalid("telemetry.live: bind_address " + l.bind_address +
+                " is not loopback: set allowed_peers (who may connect) and token_file (what "
+                "they present), or bind 127.0.0.1 and reach it through an SSH tunnel");
+  }
+  v.end();
+}
+
 void visit_telemetry(Visitor& v, TelemetryOutput& t) {
-  v.begin("telemetry", "the per-cycle CSV");
-  v.boolean("enabled", t.enabled, {"", "write the CSV"});
-  v.text("path", t.path, false, {"", "CSV file (its folder is created)"});
+  v.begin("telemetry", "the per-cycle record: a CSV or MCAP file, and the live view");
+  v.boolean("enabled", t.enabled, {"", "write the file"});
+  enumeration(v, "format", t.format,
+              {{"csv", TelemetryFormat::kCsv}, {"mcap", TelemetryFormat::kMcap}},
+              {"", "csv: one row a record; mcap: the live view's channels, for Foxglove"});
+  v.text("path", t.path, false, {"", "the file (its folder is created); .csv or .mcap"});
+  enumeration(v, "mcap_compression", t.mcap_compression,
+              {{"zstd", McapCompression::kZstd},
+               {"lz4", McapCompression::kLz4},
+               {"none", McapCompression::kNone}},
+              {"", "MCAP chunk compression"});
   integer(v, "decimation", t.writer.decimation, 1, 1000, {"", "keep one row in this many cycles"});
+  if (v.reading())
+    if (std::string why = telemetry_path_problem(t.format, t.path); !why.empty())
+      v.invalid("telemetry.path: " + why);
+  visit_live(v, t.live);
   v.end();
 }
 
 }  // namespace
+
+std::string telemetry_path_problem(TelemetryFormat format, const std::string& path) {
+  const auto ends = [&](const char* ext) {
+    const std::size_t n = std::char_traits<char>::length(ext);
+    return path.size() >= n && path.compare(path.size() - n, n, ext) == 0;
+  };
+  if (format == TelemetryFormat::kMcap && ends(".csv"))
+    return "'" + path + "' ends in .csv but telemetry.format is mcap: name it .mcap";
+  if (format == TelemetryFormat::kCsv && ends(".mcap"))
+    return "'" + path + "' ends in .mcap but telemetry.format is csv: set format: mcap";
+  return {};
+}
 
 void visit(Visitor& v, SlaveConfig& c) {
   visit_loop(v, c.loop, true);

@@ -179,6 +179,57 @@ TEST(Config, LinkThreadSchedulingIsMappedAndStaysBelowTheLoop) {
   }
 }
 
+TEST(Config, TelemetryFormatAndTheLiveViewAreMappedAndChecked) {
+  const SlaveConfig d = load_slave_config(write("tl0.yaml", "net: {auth: none}\n"));
+  EXPECT_EQ(d.telemetry.format, TelemetryFormat::kCsv);
+  EXPECT_EQ(d.telemetry.mcap_compression, McapCompression::kZstd);
+  EXPECT_FALSE(d.telemetry.live.enabled);
+  EXPECT_EQ(d.telemetry.live.bind_address, "127.0.0.1");
+  EXPECT_EQ(d.telemetry.live.port, kLivePortSlave);
+  EXPECT_EQ(load_master_config(write("tl0m.yaml", "net: {auth: none}\n")).telemetry.live.port,
+            kLivePortMaster);
+
+  const SlaveConfig c = load_slave_config(
+      write("tl1.yaml",
+            "net: {auth: none}\n"
+            "telemetry:\n  format: mcap\n  path: out/s.mcap\n  mcap_compression: lz4\n"
+            "  live: {enabled: true, bind_address: 10.0.0.2, port: 9000,\n"
+            "         allowed_peers: [10.0.0.7], token_file: /etc/rtms/live.token,\n"
+            "         max_clients: 3, client_queue_messages: 64}\n"));
+  EXPECT_EQ(c.telemetry.format, TelemetryFormat::kMcap);
+  EXPECT_EQ(c.telemetry.mcap_compression, McapCompression::kLz4);
+  EXPECT_TRUE(c.telemetry.live.enabled);
+  EXPECT_EQ(c.telemetry.live.port, 9000);
+  EXPECT_EQ(c.telemetry.live.allowed_peers, std::vector<std::string>{"10.0.0.7"});
+  EXPECT_EQ(c.telemetry.live.token_file, "/etc/rtms/live.token");
+  EXPECT_EQ(c.telemetry.live.max_clients, 3);
+  EXPECT_EQ(c.telemetry.live.client_queue_messages, 64);
+
+  // Off loopback a token and an allow-list are required; a CSV named .mcap is refused.
+  const auto open = errors_of(
+      write("tl2.yaml",
+            "net: {auth: none}\ntelemetry: {live: {enabled: true, bind_address: 0.0.0.0}}\n"));
+  EXPECT_TRUE(has(open, "bind_address 0.0.0.0 is not loopback: set allowed_peers"))
+      << testing::PrintToString(open);
+  EXPECT_TRUE(has(errors_of(write("tl3.yaml",
+                                  "net: {auth: none}\ntelemetry: {live: {enabled: true, "
+                                  "bind_address: 0.0.0.0, allowed_peers: [10.0.0.7]}}\n")),
+                  "is not loopback"));
+  EXPECT_TRUE(has(errors_of(write("tl4.yaml", "net: {auth: none}\ntelemetry: {path: x.mcap}\n")),
+                  "ends in .mcap but telemetry.format is csv"));
+  EXPECT_TRUE(has(
+      errors_of(write("tl5.yaml", "net: {auth: none}\ntelemetry: {format: mcap, path: x.csv}\n")),
+      "ends in .csv but telemetry.format is mcap"));
+  EXPECT_TRUE(has(
+      errors_of(write("tl6.yaml", "net: {auth: none}\ntelemetry: {live: {bind_address: local}}\n")),
+      "'local' is not an IPv4 address"));
+  EXPECT_TRUE(has(errors_of(write("tl7.yaml", "net: {auth: none}\ntelemetry: {format: parquet}\n")),
+                  "telemetry.format"));
+  EXPECT_TRUE(
+      has(errors_of(write("tl8.yaml", "net: {auth: none}\ntelemetry: {live: {max_clients: 0}}\n")),
+          "telemetry.live.max_clients"));
+}
+
 TEST(Config, HardStopsDefaultToTheModuleAndAreMapped) {
   const SlaveConfig d = load_slave_config(write("hs0.yaml", "net: {auth: none}\n"));
   const control::HardStopConfig m;

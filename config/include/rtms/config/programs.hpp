@@ -34,11 +34,43 @@ struct DriverChoice {
   drivers::Params params;
 };
 
+/// The telemetry file's format: CSV rows, or an MCAP recording of the live view's channels.
+enum class TelemetryFormat { kCsv, kMcap };
+/// An MCAP file's chunk compression.
+enum class McapCompression { kZstd, kLz4, kNone };
+
+/// The live view's ports: one per program, so both run on one host.
+inline constexpr std::uint16_t kLivePortSlave = 8765;
+inline constexpr std::uint16_t kLivePortMaster = 8766;
+/// Bounds of telemetry.live.max_clients and client_queue_messages.
+inline constexpr std::int64_t kLiveMaxClientsMax = 64;
+inline constexpr std::int64_t kLiveClientQueueMin = 16;
+inline constexpr std::int64_t kLiveClientQueueMax = 1 << 16;
+
+/// The live server (Foxglove WebSocket and the operator page), off the rt path.
+struct LiveOutput {
+  bool enabled = false;
+  std::string bind_address = "127.0.0.1";
+  std::uint16_t port = kLivePortSlave;  ///< 0: any free port (tests)
+  /// Peers (IPv4 addresses) allowed to connect; required beside a token off loopback.
+  std::vector<std::string> allowed_peers;
+  /// A file holding the token clients present (`?token=` or `Authorization: Bearer`).
+  std::string token_file;
+  std::int64_t max_clients = 8;
+  std::int64_t client_queue_messages = 2048;
+};
+
 struct TelemetryOutput {
   bool enabled = true;
   std::string path = "out/telemetry.csv";  ///< relative to the working directory
+  TelemetryFormat format = TelemetryFormat::kCsv;
+  McapCompression mcap_compression = McapCompression::kZstd;
   rt::TelemetryConfig writer{};
+  LiveOutput live{};
 };
+
+/// "": `path` fits `format`; else why not (a .csv path with format mcap, or the reverse).
+std::string telemetry_path_problem(TelemetryFormat format, const std::string& path);
 
 struct LoopSettings {
   rt::LoopConfig loop{};
@@ -72,6 +104,13 @@ struct SlaveConfig {
 inline constexpr double kFeedbackTimeoutMinS = 0.001;
 inline constexpr double kFeedbackTimeoutMaxS = 10.0;
 
+/// The master's telemetry defaults: as the slave's, the live view on its own port.
+inline TelemetryOutput master_telemetry() {
+  TelemetryOutput t;
+  t.live.port = kLivePortMaster;
+  return t;
+}
+
 struct MasterConfig {
   std::string file;
   std::vector<std::string> overrides;
@@ -83,7 +122,7 @@ struct MasterConfig {
   control::ForceLimiterConfig force{};
   /// No feedback for this long: the force fades to zero through the slew limiter.
   double feedback_timeout_s = 0.1;
-  TelemetryOutput telemetry{};
+  TelemetryOutput telemetry = master_telemetry();
   double status_interval_s = 1.0;
 };
 
