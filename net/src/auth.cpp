@@ -264,48 +264,78 @@ void create_parent_folders(const std::string& path) {
 
 }  // namespace
 
-void create_key_file(const std::string& path) {
-  ensure_sodium();
-  const std::string where = "key file '" + path + "'";
-  if (path.empty()) throw std::runtime_error("key file: the path is empty");
-  create_parent_folders(path);
+namespace {
+
+// A new file of `bytes` at `path`, mode 0600, never replacing one (create_key_file,
+// create_token_file). `bytes` is wiped here.
+void create_secret_file(const std::string& path, const char* what, std::uint8_t* bytes,
+                        std::size_t size) {
+  const std::string where = std::string(what) + " '" + path + "'";
+  const auto wipe = [&] { sodium_memzero(bytes, size); };
+  if (path.empty()) {
+    wipe();
+    throw std::runtime_error(std::string(what) + ": the path is empty");
+  }
+  try {
+    create_parent_folders(path);
+  } catch (...) {
+    wipe();
+    throw;
+  }
   // O_EXCL also refuses a symbolic link at path, dangling or not.
   const Fd fd(::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOCTTY, 0600));
   if (fd.get() < 0) {
     const int err = errno;
+    wipe();
     if (err == EEXIST) {
       throw KeyFileExists(where +
-                          " already exists: it is left as it is (the other PC holds a copy of a "
-                          "key in use); to make a new key, remove it first, then copy the new "
-                          "one to both PCs");
+                          " already exists: it is left as it is (the other side holds a copy of "
+                          "a secret in use); to make a new one, remove it first, then copy the "
+                          "new one to where it is needed");
     }
     throw std::runtime_error(where + " cannot be created: " + std::strerror(err));
   }
-  const auto fail = [&](const char* what, int err) {
+  const auto fail = [&](const char* why, int err) {
+    wipe();
     ::unlink(path.c_str());
-    throw std::runtime_error(where + " " + what + ": " + std::strerror(err) +
+    throw std::runtime_error(where + " " + why + ": " + std::strerror(err) +
                              " (the partial file was removed)");
   };
   // The umask may have taken bits off 0600; the loader needs the owner's read bit.
   if (::fchmod(fd.get(), 0600) != 0) fail("cannot be given mode 0600", errno);
+  std::size_t n = 0;
+  while (n < size) {
+    const ssize_t w = ::write(fd.get(), bytes + n, size - n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) fail("cannot be written", w < 0 ? errno : EIO);
+    n += static_cast<std::size_t>(w);
+  }
+  wipe();
+  if (::fsync(fd.get()) != 0) fail("cannot be flushed to disk", errno);
+}
 
+}  // namespace
+
+void create_key_file(const std::string& path) {
+  ensure_sodium();
   std::array<std::uint8_t, kKeyBytes> bytes{};
   do {
     randombytes_buf(bytes.data(), bytes.size());
   } while (sodium_is_zero(bytes.data(), bytes.size()) == 1);
-  std::size_t n = 0;
-  while (n < bytes.size()) {
-    const ssize_t w = ::write(fd.get(), bytes.data() + n, bytes.size() - n);
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) {
-      const int err = w < 0 ? errno : EIO;
-      sodium_memzero(bytes.data(), bytes.size());
-      fail("cannot be written", err);
-    }
-    n += static_cast<std::size_t>(w);
-  }
-  sodium_memzero(bytes.data(), bytes.size());
-  if (::fsync(fd.get()) != 0) fail("cannot be flushed to disk", errno);
+  create_secret_file(path, "key file", bytes.data(), bytes.size());
+}
+
+void create_token_file(const std::string& path) {
+  ensure_sodium();
+  std::array<std::uint8_t, kTokenRandomBytes> random{};
+  randombytes_buf(random.data(), random.size());
+  // Hex: it travels in a URL (?token=…) and a header unescaped.
+  std::array<char, 2 * kTokenRandomBytes + 2> text{};
+  sodium_bin2hex(text.data(), text.size() - 1, random.data(), random.size());
+  sodium_memzero(random.data(), random.size());
+  text[2 * kTokenRandomBytes] = '\n';
+  create_secret_file(path, "token file", reinterpret_cast<std::uint8_t*>(text.data()),
+                     2 * kTokenRandomBytes + 1);
 }
 
 // The keyed state lives in opaque bytes (see auth.hpp) and moves in and out by memcpy,

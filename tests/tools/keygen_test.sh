@@ -63,6 +63,19 @@ rc=$?
 [ $rc -eq 0 ] && grep -q "PATH" "$work/help" && grep -q "never replaces" "$work/help" \
   && ok "--help: exit 0, says what it does" || bad "--help: rc=$rc"
 
+# --token: the live view's token file, text, mode 0600, never replaced.
+"$keygen" --token "$work/t/live.token" >"$work/stdout" 2>"$work/err"; rc=$?
+mode=$(stat -c %a "$work/t/live.token" 2>/dev/null)
+[ $rc -eq 0 ] && [ "$mode" = 600 ] && grep -qE '^[0-9a-f]{64}$' "$work/t/live.token" \
+  && [ "$(wc -c <"$work/t/live.token")" -eq 65 ] \
+  && ok "--token: 64 hex digits and a newline, mode 0600" || bad "--token: rc=$rc mode=$mode $(cat "$work/err")"
+"$keygen" --token "$work/t/live2.token" >/dev/null 2>&1
+cmp -s "$work/t/live.token" "$work/t/live2.token" && bad "--token: two tokens are equal" || ok "--token: each token is new"
+before=$(cat "$work/t/live.token")
+"$keygen" --token "$work/t/live.token" >/dev/null 2>"$work/err"; rc=$?
+[ $rc -eq 1 ] && [ "$(cat "$work/t/live.token")" = "$before" ] && grep -q "token file '$work/t/live.token' already exists" "$work/err" \
+  && ok "--token: an existing token is left as it is (exit 1)" || bad "--token over a file: rc=$rc $(cat "$work/err")"
+
 # rtms-slave takes the key it made; a missing key's error names the command.
 "$bin/rtms-slave" --check-config "$src/config/sim.yaml" >/dev/null 2>&1 || bad "sim.yaml does not check"
 cd "$work" || exit 1

@@ -21,9 +21,16 @@ int main(int argc, char** argv) {
       "rtms-keygen: writes a new key for the UDP link: 32 random bytes, mode 0600, to PATH. "
       "It never replaces an existing file, and creates missing folders with mode 0700. Copy "
       "the same file to the slave's and the master's PC. Exit code: 0 written, 1 not "
-      "written (the file exists, or cannot be created), 2 bad command line."};
+      "written (the file exists, or cannot be created), 2 bad command line. With --token it "
+      "writes the live view's token instead: 64 hex digits, mode 0600."};
   std::string path;
-  app.add_option("PATH", path, "the key file to create (net.key_file of the configs)")->required();
+  bool token = false;
+  app.add_option("PATH", path,
+                 "the key file to create (net.key_file of the configs), or with --token the "
+                 "token file (telemetry.live.token_file)")
+      ->required();
+  app.add_flag("--token", token,
+               "write a live-view token (text, for ?token= and Authorization: Bearer)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -31,11 +38,17 @@ int main(int argc, char** argv) {
     return e.get_exit_code() == 0 ? rc : kExitUsage;
   }
   try {
-    rtms::net::create_key_file(path);
+    if (token)
+      rtms::net::create_token_file(path);
+    else
+      rtms::net::create_key_file(path);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rtms-keygen: %s\n", e.what());
     return kExitFailed;
   }
-  std::printf("rtms-keygen: wrote a new 32-byte key to '%s' (mode 0600)\n", path.c_str());
+  if (token)
+    std::printf("rtms-keygen: wrote a new live-view token to '%s' (mode 0600)\n", path.c_str());
+  else
+    std::printf("rtms-keygen: wrote a new 32-byte key to '%s' (mode 0600)\n", path.c_str());
   return 0;
 }

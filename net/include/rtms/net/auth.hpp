@@ -109,6 +109,14 @@ enum class KeyText : std::uint8_t { kRaw, kHex, kWrongLength, kNotHex, kAllZero 
 /// the file is already there. Set-up code.
 void create_key_file(const std::string& path);
 
+/// Random bytes in a live-view token (telemetry.live.token_file): 32, written as 64 hex
+/// digits and a newline.
+inline constexpr std::size_t kTokenRandomBytes = 32;
+/// A new token file for the live view at `path`, as create_key_file() makes a key (mode
+/// 0600, never replacing a file, folders 0700): 64 hex digits and a newline. Throws as
+/// create_key_file() does.
+void create_token_file(const std::string& path);
+
 /// create_key_file()'s error when the file already exists (the one a caller may tell).
 struct KeyFileExists : std::runtime_error {
   using std::runtime_error::runtime_error;
