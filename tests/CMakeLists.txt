@@ -1,10 +1,11 @@
 include(GoogleTest)
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 
-# rtms_add_test(<name> SOURCES ... LIBS ... [LABELS ...]): one GoogleTest binary, its cases
-# in ctest (with LABELS as ctest labels, e.g. "threaded" for the TSan run).
+# rtms_add_test(<name> SOURCES ... LIBS ... [LABELS ...] [TEST_PREFIX p]): one GoogleTest
+# binary, its cases in ctest (with LABELS as ctest labels, e.g. "threaded" for the TSan run;
+# TEST_PREFIX before each case's name, so `ctest -R <module>` selects a module's cases).
 function(rtms_add_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "TEST_PREFIX" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   rtms_set_warnings(${name})
@@ -13,7 +14,11 @@ function(rtms_add_test name)
   if(T_LABELS)
     list(APPEND properties LABELS "${T_LABELS}")
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${properties})
+  set(prefix)
+  if(T_TEST_PREFIX)
+    set(prefix TEST_PREFIX ${T_TEST_PREFIX})
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${prefix} PROPERTIES ${properties})
 endfunction()
 
 rtms_add_test(kinematics_tests
