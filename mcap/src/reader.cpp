@@ -1,0 +1,592 @@
+#include "rtms/mcap/reader.hpp"
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <stdexcept>
+
+#include "compression.hpp"
+#include "wire.hpp"
+
+namespace rtms::mcap {
+namespace {
+
+using wire::Op;
+
+std::string hex(std::uint64_t v) {
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "0x%llx", static_cast<unsigned long long>(v));
+  return buf;
+}
+
+std::uint32_t crc_of(std::string_view bytes, uLong crc = 0) {
+  return static_cast<std::uint32_t>(
+      crc32_z(crc, reinterpret_cast<const Bytef*>(bytes.data()), bytes.size()));
+}
+
+// Where a byte sits, for error messages: a file offset, or a byte inside a chunk's
+// uncompressed records (which have no file offset of their own; the chunk's is given).
+struct Where {
+  const std::string& path;
+  std::uint64_t base;  // file offset of byte 0, or the chunk's file offset when in_chunk
+  bool in_chunk = false;
+
+  [[noreturn]] void fail(std::uint64_t at, const std::string& what) const {
+    if (in_chunk) {
+      throw std::runtime_error(path + ": offset " + std::to_string(base) +
+                               ": chunk records, byte " + std::to_string(at) + ": " + what);
+    }
+    throw std::runtime_error(path + ": offset " + std::to_string(base + at) + ": " + what);
+  }
+};
+
+// Reads a record's fields, checking each length against the bytes left in the record.
+class Cursor {
+ public:
+  Cursor(std::string_view data, const Where& where, std::uint64_t start)
+      : data_(data), where_(where), start_(start) {}
+
+  std::uint16_t u16(const char* field) { return static_cast<std::uint16_t>(fixed(field, 2)); }
+  std::uint32_t u32(const char* field) { return static_cast<std::uint32_t>(fixed(field, 4)); }
+  std::uint64_t u64(const char* field) { return fixed(field, 8); }
+  std::uint8_t u8(const char* field) { return static_cast<std::uint8_t>(fixed(field, 1)); }
+
+  // uint32 length-prefixed (String, Bytes with a 4-byte length, and the body of a map).
+  std::string_view prefixed32(const char* field) { return take(field, u32(field)); }
+  // uint64 length-prefixed bytes (a chunk's records).
+  std::string_view prefixed64(const char* field) { return take(field, u64(field)); }
+  std::string_view rest() {
+    std::string_view r = data_.substr(pos_);
+    pos_ = data_.size();
+    return r;
+  }
+
+  std::map<std::string, std::string> string_map(const char* field) {
+    Cursor body = sub(field);
+    std::map<std::string, std::string> out;
+    while (!body.done()) {
+      std::string key(body.prefixed32(field));
+      out[key] = std::string(body.prefixed32(field));
+    }
+    return out;
+  }
+
+  // Map<uint16, uint64>: entries of 2 + 8 bytes.
+  std::map<std::uint16_t, std::uint64_t> u16_u64_map(const char* field) {
+    Cursor body = sub(field);
+    std::map<std::uint16_t, std::uint64_t> out;
+    while (!body.done()) {
+      const std::uint16_t key = body.u16(field);
+      out[key] = body.u64(field);
+    }
+    return out;
+  }
+
+  [[nodiscard]] bool done() const noexcept { return pos_ == data_.size(); }
+
+ private:
+  // The body of a uint32 length-prefixed map or array, as a cursor of its own.
+  Cursor sub(const char* field) {
+    const std::uint32_t bytes = u32(field);
+    const std::uint64_t body_start = start_ + pos_;
+    return Cursor(take(field, bytes), where_, body_start);
+  }
+  std::uint64_t fixed(const char* field, std::size_t bytes) {
+    need(field, bytes);
+    const std::uint64_t v = wire::load_le(data_.data() + pos_, bytes);
+    pos_ += bytes;
+    return v;
+  }
+  std::string_view take(const char* field, std::uint64_t bytes) {
+    need(field, bytes);
+    std::string_view r = data_.substr(pos_, static_cast<std::size_t>(bytes));
+    pos_ += static_cast<std::size_t>(bytes);
+    return r;
+  }
+  void need(const char* field, std::uint64_t bytes) const {
+    if (bytes > data_.size() - pos_) {
+      where_.fail(start_ + pos_, std::string(field) + ": needs " + std::to_string(bytes) +
+                                     " bytes, the record has " +
+                                     std::to_string(data_.size() - pos_) + " left");
+    }
+  }
+
+  std::string_view data_;
+  const Where& where_;
+  std::uint64_t start_;  // offset of data_[0] relative to where_.base
+  std::size_t pos_ = 0;
+};
+
+// One record in a buffer: its opcode, its offset (relative to the buffer's Where) and content.
+struct RecordView {
+  std::uint8_t op;
+  std::uint64_t at;
+  std::string_view content;
+};
+
+// Splits a buffer of records (a chunk's records, the summary section), checking every length.
+template <typename F>
+void for_each_record(std::string_view buffer, const Where& where, F&& f) {
+  std::size_t pos = 0;
+  while (pos < buffer.size()) {
+    const std::size_t left = buffer.size() - pos;
+    if (left < wire::kRecordPrefixBytes) {
+      where.fail(pos, "truncated record: " + std::to_string(left) + " bytes left, need " +
+                          std::to_string(wire::kRecordPrefixBytes));
+    }
+    const auto op = static_cast<std::uint8_t>(buffer[pos]);
+    const std::uint64_t length = wire::load_le(buffer.data() + pos + 1, 8);
+    if (op == 0) {
+      where.fail(pos, "opcode 0 is not a record");
+    }
+    if (length > left - wire::kRecordPrefixBytes) {
+      where.fail(pos, "record " + hex(op) + " of " + std::to_string(length) +
+                          " bytes runs past the end (" +
+                          std::to_string(left - wire::kRecordPrefixBytes) + " bytes left)");
+    }
+    f(RecordView{op, pos,
+                 buffer.substr(pos + wire::kRecordPrefixBytes, static_cast<std::size_t>(length))});
+    pos += wire::kRecordPrefixBytes + static_cast<std::size_t>(length);
+  }
+}
+
+Schema parse_schema(const RecordView& r, const Where& where) {
+  Cursor c(r.content, where, r.at + wire::kRecordPrefixBytes);
+  Schema s;
+  s.id = c.u16("schema id");
+  s.name = c.prefixed32("schema name");
+  s.encoding = c.prefixed32("schema encoding");
+  s.data = c.prefixed32("schema data");
+  return s;
+}
+
+Channel parse_channel(const RecordView& r, const Where& where) {
+  Cursor c(r.content, where, r.at + wire::kRecordPrefixBytes);
+  Channel ch;
+  ch.id = c.u16("channel id");
+  ch.schema_id = c.u16("channel schema_id");
+  ch.topic = c.prefixed32("channel topic");
+  ch.message_encoding = c.prefixed32("channel message_encoding");
+  ch.metadata = c.string_map("channel metadata");
+  return ch;
+}
+
+struct Statistics {
+  std::uint64_t message_count;
+  std::uint32_t chunk_count;
+  std::uint64_t start_ns, end_ns;
+  std::map<std::uint16_t, std::uint64_t> channel_message_counts;
+};
+
+Statistics parse_statistics(const RecordView& r, const Where& where) {
+  Cursor c(r.content, where, r.at + wire::kRecordPrefixBytes);
+  Statistics s;
+  s.message_count = c.u64("statistics message_count");
+  c.u16("statistics schema_count");
+  c.u32("statistics channel_count");
+  c.u32("statistics attachment_count");
+  c.u32("statistics metadata_count");
+  s.chunk_count = c.u32("statistics chunk_count");
+  s.start_ns = c.u64("statistics message_start_time");
+  s.end_ns = c.u64("statistics message_end_time");
+  s.channel_message_counts = c.u16_u64_map("statistics channel_message_counts");
+  return s;
+}
+
+// Checks the fields of the summary section's other records are within their records.
+void check_summary_record(const RecordView& r, const Where& where) {
+  Cursor c(r.content, where, r.at + wire::kRecordPrefixBytes);
+  switch (static_cast<Op>(r.op)) {
+    case Op::kChunkIndex:
+      for (const char* f : {"chunk index message_start_time", "chunk index message_end_time",
+                            "chunk index chunk_start_offset", "chunk index chunk_length"}) {
+        c.u64(f);
+      }
+      c.u16_u64_map("chunk index message_index_offsets");
+      c.u64("chunk index message_index_length");
+      c.prefixed32("chunk index compression");
+      c.u64("chunk index compressed_size");
+      c.u64("chunk index uncompressed_size");
+      break;
+    case Op::kMetadataIndex:
+      c.u64("metadata index offset");
+      c.u64("metadata index length");
+      c.prefixed32("metadata index name");
+      break;
+    case Op::kSummaryOffset:
+      c.u8("summary offset group_opcode");
+      c.u64("summary offset group_start");
+      c.u64("summary offset group_length");
+      break;
+    default:
+      break;
+  }
+}
+
+// A chunk's records, decompressed and checked against the chunk's CRC (if not zero).
+std::string chunk_records(const RecordView& r, const Where& where) {
+  Cursor c(r.content, where, r.at + wire::kRecordPrefixBytes);
+  c.u64("chunk message_start_time");
+  c.u64("chunk message_end_time");
+  const std::uint64_t uncompressed_size = c.u64("chunk uncompressed_size");
+  const std::uint32_t stored_crc = c.u32("chunk uncompressed_crc");
+  const std::string_view compression = c.prefixed32("chunk compression");
+  const std::string_view records = c.prefixed64("chunk records");
+  std::string plain;
+  try {
+    plain = detail::decompress(compression, records, uncompressed_size);
+  } catch (const std::runtime_error& e) {
+    where.fail(r.at, std::string("chunk: ") + e.what());
+  }
+  if (stored_crc != 0) {
+    const std::uint32_t computed = crc_of(plain);
+    if (computed != stored_crc) {
+      where.fail(r.at, "chunk CRC mismatch: the chunk says " + hex(stored_crc) +
+                           ", its records give " + hex(computed));
+    }
+  }
+  return plain;
+}
+
+}  // namespace
+
+struct Reader::ScanResult {
+  Summary summary{};
+};
+
+Reader::Reader(const std::string& path) : path_(path) {
+  errno = 0;
+  file_.open(path, std::ios::binary);
+  if (!file_) {
+    throw std::runtime_error(path + ": cannot open for reading: " + std::strerror(errno));
+  }
+  file_.seekg(0, std::ios::end);
+  const std::streamoff size = file_.tellg();
+  if (size < 0) {
+    throw std::runtime_error(path + ": cannot find the file's size");
+  }
+  file_size_ = static_cast<std::uint64_t>(size);
+  const Where where{path_, 0};
+  const std::size_t magic_bytes = wire::magic().size();
+  if (file_size_ < magic_bytes) {
+    where.fail(
+        0, "not an MCAP file: " + std::to_string(file_size_) + " bytes, shorter than the magic");
+  }
+  std::string head(magic_bytes, '\0');
+  file_.seekg(0);
+  file_.read(head.data(), static_cast<std::streamsize>(head.size()));
+  if (head.compare(0, 5, wire::magic().substr(0, 5)) != 0 ||
+      head.compare(6, 2, wire::magic().substr(6, 2)) != 0) {
+    where.fail(0, "not an MCAP file (no magic)");
+  }
+  if (head[5] != wire::magic()[5]) {
+    where.fail(5, "MCAP major version '" + std::string(1, head[5]) + "', this reader reads '0'");
+  }
+  if (file_size_ - magic_bytes < wire::kRecordPrefixBytes) {
+    where.fail(magic_bytes, "truncated: no header record after the magic");
+  }
+  std::string prefix(wire::kRecordPrefixBytes, '\0');
+  file_.read(prefix.data(), static_cast<std::streamsize>(prefix.size()));
+  if (static_cast<std::uint8_t>(prefix[0]) != static_cast<std::uint8_t>(Op::kHeader)) {
+    where.fail(magic_bytes, "the first record is " + hex(static_cast<std::uint8_t>(prefix[0])) +
+                                ", not a header (0x1)");
+  }
+  const std::uint64_t length = wire::load_le(prefix.data() + 1, 8);
+  const std::uint64_t left = file_size_ - magic_bytes - wire::kRecordPrefixBytes;
+  if (length > left) {
+    where.fail(magic_bytes, "header of " + std::to_string(length) +
+                                " bytes runs past the end of the file (" + std::to_string(left) +
+                                " bytes left)");
+  }
+  std::string content(static_cast<std::size_t>(length), '\0');
+  file_.read(content.data(), static_cast<std::streamsize>(content.size()));
+  if (!file_) {
+    where.fail(magic_bytes, "read error in the header");
+  }
+  Cursor c(content, where, magic_bytes + wire::kRecordPrefixBytes);
+  profile_ = c.prefixed32("header profile");
+  library_ = c.prefixed32("header library");
+  data_start_ = magic_bytes + wire::kRecordPrefixBytes + length;
+}
+
+namespace {
+
+// Reads [offset, offset + n) of an open file whose size is known; the caller has checked the
+// range lies in the file.
+std::string read_at(std::ifstream& file, const Where& where, std::uint64_t offset,
+                    std::uint64_t n) {
+  std::string out(static_cast<std::size_t>(n), '\0');
+  file.clear();
+  file.seekg(static_cast<std::streamoff>(offset));
+  file.read(out.data(), static_cast<std::streamsize>(n));
+  if (!file || static_cast<std::uint64_t>(file.gcount()) != n) {
+    where.fail(offset, "read error (" + std::to_string(n) + " bytes)");
+  }
+  return out;
+}
+
+}  // namespace
+
+std::optional<Summary> Reader::summary_from_footer() const {
+  const Where where{path_, 0};
+  const std::uint64_t tail = wire::kFooterRecordBytes + wire::magic().size();
+  if (file_size_ < data_start_ + tail) {
+    return std::nullopt;
+  }
+  const std::uint64_t footer_at = file_size_ - tail;
+  const std::string end = read_at(file_, where, footer_at, tail);
+  if (std::string_view(end).substr(wire::kFooterRecordBytes) != wire::magic()) {
+    return std::nullopt;  // not closed (a recording cut short): only a scan can tell
+  }
+  if (static_cast<std::uint8_t>(end[0]) != static_cast<std::uint8_t>(Op::kFooter) ||
+      wire::load_le(end.data() + 1, 8) != wire::kFooterContentBytes) {
+    where.fail(footer_at, "the file ends with the magic but no footer record before it");
+  }
+  const std::uint64_t summary_start = wire::load_le(end.data() + 9, 8);
+  const auto summary_crc = static_cast<std::uint32_t>(wire::load_le(end.data() + 25, 4));
+  if (summary_start == 0) {
+    return std::nullopt;
+  }
+  if (summary_start < data_start_ || summary_start > footer_at) {
+    where.fail(footer_at + 9, "footer summary_start " + std::to_string(summary_start) +
+                                  " is outside the file's records [" + std::to_string(data_start_) +
+                                  ", " + std::to_string(footer_at) + ")");
+  }
+  const std::string section = read_at(file_, where, summary_start, footer_at - summary_start);
+  if (summary_crc != 0) {
+    const std::uint32_t computed =
+        crc_of(std::string_view(end).substr(0, 1 + 8 + 8 + 8), crc_of(section));
+    if (computed != summary_crc) {
+      where.fail(summary_start, "summary CRC mismatch: footer says " + hex(summary_crc) +
+                                    ", the summary section gives " + hex(computed));
+    }
+  }
+  Summary s{};
+  bool have_statistics = false;
+  const Where in_summary{path_, summary_start};
+  for_each_record(section, in_summary, [&](const RecordView& r) {
+    switch (static_cast<Op>(r.op)) {
+      case Op::kSchema: {
+        Schema schema = parse_schema(r, in_summary);
+        if (schema.id != 0) s.schemas[schema.id] = std::move(schema);
+        break;
+      }
+      case Op::kChannel: {
+        Channel ch = parse_channel(r, in_summary);
+        s.channels[ch.id] = std::move(ch);
+        break;
+      }
+      case Op::kStatistics: {
+        const Statistics st = parse_statistics(r, in_summary);
+        s.message_count = st.message_count;
+        s.chunk_count = st.chunk_count;
+        s.message_start_time_ns = st.start_ns;
+        s.message_end_time_ns = st.end_ns;
+        s.channel_message_counts = st.channel_message_counts;
+        have_statistics = true;
+        break;
+      }
+      default:
+        check_summary_record(r, in_summary);
+        break;
+    }
+  });
+  if (!have_statistics) {
+    return std::nullopt;  // counts and times are only in the messages themselves
+  }
+  return s;
+}
+
+Reader::ScanResult Reader::scan(const std::function<void(const Message&)>* f) const {
+  const Where where{path_, 0};
+  ScanResult result;
+  Summary& s = result.summary;
+  bool any_message = false;
+
+  const auto on_message = [&](const RecordView& r, const Where& w) {
+    Cursor c(r.content, w, r.at + wire::kRecordPrefixBytes);
+    Message m;
+    m.channel_id = c.u16("message channel_id");
+    m.sequence = c.u32("message sequence");
+    m.log_time_ns = c.u64("message log_time");
+    m.publish_time_ns = c.u64("message publish_time");
+    if (s.channels.count(m.channel_id) == 0) {
+      w.fail(r.at, "message on channel " + std::to_string(m.channel_id) +
+                       ", which no channel record before it defines");
+    }
+    m.data = c.rest();
+    ++s.message_count;
+    ++s.channel_message_counts[m.channel_id];
+    if (!any_message) {
+      s.message_start_time_ns = s.message_end_time_ns = m.log_time_ns;
+      any_message = true;
+    } else {
+      s.message_start_time_ns = std::min(s.message_start_time_ns, m.log_time_ns);
+      s.message_end_time_ns = std::max(s.message_end_time_ns, m.log_time_ns);
+    }
+    if (f != nullptr) (*f)(m);
+  };
+  // Schemas, channels and messages: in the data section or inside a chunk.
+  const auto on_content = [&](const RecordView& r, const Where& w) {
+    switch (static_cast<Op>(r.op)) {
+      case Op::kSchema: {
+        Schema schema = parse_schema(r, w);
+        if (schema.id != 0) s.schemas[schema.id] = std::move(schema);
+        break;
+      }
+      case Op::kChannel: {
+        Channel ch = parse_channel(r, w);
+        s.channel_message_counts.try_emplace(ch.id, 0);
+        s.channels[ch.id] = std::move(ch);
+        break;
+      }
+      case Op::kMessage:
+        on_message(r, w);
+        break;
+      default:
+        break;  // other records (and private ones) carry no messages
+    }
+  };
+
+  uLong crc = crc_of(read_at(file_, where, 0, data_start_));
+  std::uint64_t pos = data_start_;
+  std::uint64_t data_end = 0;  // offset just past the data end record, once seen
+  std::uint64_t footer_at = 0;
+  for (;;) {
+    if (file_size_ - pos < wire::kRecordPrefixBytes) {
+      where.fail(pos, file_size_ == pos
+                          ? "file ends with no data end or footer (truncated?)"
+                          : "truncated record: " + std::to_string(file_size_ - pos) +
+                                " bytes left, need " + std::to_string(wire::kRecordPrefixBytes));
+    }
+    const std::string prefix = read_at(file_, where, pos, wire::kRecordPrefixBytes);
+    const auto op = static_cast<std::uint8_t>(prefix[0]);
+    const std::uint64_t length = wire::load_le(prefix.data() + 1, 8);
+    const std::uint64_t left = file_size_ - pos - wire::kRecordPrefixBytes;
+    if (op == 0) {
+      where.fail(pos, "opcode 0 is not a record");
+    }
+    if (length > left) {
+      where.fail(pos, "record " + hex(op) + " of " + std::to_string(length) +
+                          " bytes runs past the end of the file (" + std::to_string(left) +
+                          " bytes left)");
+    }
+    if (op == static_cast<std::uint8_t>(Op::kFooter)) {
+      footer_at = pos;  // a file with no data end record (spec's diagrams show such files)
+      break;
+    }
+    const std::string content = read_at(file_, where, pos + wire::kRecordPrefixBytes, length);
+    const RecordView r{op, pos, content};
+    if (op == static_cast<std::uint8_t>(Op::kDataEnd)) {
+      Cursor c(content, where, pos + wire::kRecordPrefixBytes);
+      const std::uint32_t stored = c.u32("data end data_section_crc");
+      if (stored != 0 && stored != static_cast<std::uint32_t>(crc)) {
+        where.fail(pos, "data section CRC mismatch: data end says " + hex(stored) + ", bytes [0, " +
+                            std::to_string(pos) + ") give " + hex(crc));
+      }
+      data_end = pos + wire::kRecordPrefixBytes + length;
+      break;
+    }
+    crc = crc_of(content, crc_of(prefix, crc));
+    if (op == static_cast<std::uint8_t>(Op::kChunk)) {
+      ++s.chunk_count;
+      const std::string plain = chunk_records(r, where);
+      const Where in_chunk{path_, pos, true};
+      for_each_record(plain, in_chunk,
+                      [&](const RecordView& inner) { on_content(inner, in_chunk); });
+    } else {
+      on_content(r, where);
+    }
+    pos += wire::kRecordPrefixBytes + length;
+  }
+
+  if (f == nullptr) {
+    return result;  // a summary needs only the data section
+  }
+
+  // The full check goes on to the end: the footer (fixed length) and the trailing magic,
+  // the summary CRC, then every record between the data end and the footer.
+  const std::uint64_t tail = wire::kFooterRecordBytes + wire::magic().size();
+  if (data_end != 0) {
+    if (file_size_ - data_end < tail) {
+      where.fail(data_end, "the file ends " + std::to_string(file_size_ - data_end) +
+                               " bytes after the data end, too soon for a footer (truncated?)");
+    }
+    footer_at = file_size_ - tail;
+  } else if (file_size_ - footer_at != tail) {
+    where.fail(footer_at, "footer and magic take " + std::to_string(tail) +
+                              " bytes, the file has " + std::to_string(file_size_ - footer_at) +
+                              " from here");
+  }
+  const std::string end = read_at(file_, where, footer_at, tail);
+  if (std::string_view(end).substr(wire::kFooterRecordBytes) != wire::magic()) {
+    where.fail(footer_at + wire::kFooterRecordBytes, "no magic at the end (truncated?)");
+  }
+  if (static_cast<std::uint8_t>(end[0]) != static_cast<std::uint8_t>(Op::kFooter) ||
+      wire::load_le(end.data() + 1, 8) != wire::kFooterContentBytes) {
+    where.fail(footer_at, "no footer record before the trailing magic");
+  }
+  const std::uint64_t summary_start = wire::load_le(end.data() + 9, 8);
+  const auto summary_crc = static_cast<std::uint32_t>(wire::load_le(end.data() + 25, 4));
+  const std::uint64_t section_start = data_end != 0 ? data_end : footer_at;
+  if (summary_start != 0 && (summary_start < section_start || summary_start > footer_at)) {
+    where.fail(footer_at + 9, "footer summary_start " + std::to_string(summary_start) +
+                                  " is outside [" + std::to_string(section_start) + ", " +
+                                  std::to_string(footer_at) + "], after the data end");
+  }
+  const std::string section = read_at(file_, where, section_start, footer_at - section_start);
+  if (summary_crc != 0) {
+    const std::uint64_t crc_from = summary_start != 0 ? summary_start : footer_at;
+    const std::uint32_t computed =
+        crc_of(std::string_view(end).substr(0, 1 + 8 + 8 + 8),
+               crc_of(std::string_view(section).substr(crc_from - section_start)));
+    if (computed != summary_crc) {
+      where.fail(crc_from, "summary CRC mismatch: footer says " + hex(summary_crc) +
+                               ", the summary section gives " + hex(computed));
+    }
+  }
+  const Where in_summary{path_, section_start};
+  for_each_record(section, in_summary, [&](const RecordView& r) {
+    switch (static_cast<Op>(r.op)) {
+      case Op::kSchema:
+        parse_schema(r, in_summary);
+        break;
+      case Op::kChannel:
+        parse_channel(r, in_summary);
+        break;
+      case Op::kStatistics:
+        parse_statistics(r, in_summary);
+        break;
+      default:
+        check_summary_record(r, in_summary);
+        break;
+    }
+  });
+  return result;
+}
+
+const Summary& Reader::summary() const {
+  if (!summary_) {
+    summary_ = summary_from_footer();
+    if (!summary_) summary_ = scan(nullptr).summary;
+  }
+  return *summary_;
+}
+
+void Reader::for_each_message(const std::function<void(const Message&)>& f) { scan(&f); }
+
+std::uint16_t Reader::channel_id(std::string_view topic) const {
+  const Summary& s = summary();
+  std::string topics;
+  for (const auto& [id, ch] : s.channels) {
+    if (ch.topic == topic) return id;
+    topics += (topics.empty() ? "" : ", ") + ch.topic;
+  }
+  throw std::out_of_range(path_ + ": no channel on topic '" + std::string(topic) +
+                          "'; the file's topics: " + (topics.empty() ? "(none)" : topics));
+}
+
+}  // namespace rtms::mcap
