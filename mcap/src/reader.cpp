@@ -196,10 +196,19 @@ Statistics parse_statistics(const RecordView& r, const Where& where) {
   return s;
 }
 
-// Checks the fields of the summary section's other records are within their records.
+// Checks that the fields of a summary section record lie within it.
 void check_summary_record(const RecordView& r, const Where& where) {
   Cursor c(r.content, where, r.at + wire::kRecordPrefixBytes);
   switch (static_cast<Op>(r.op)) {
+    case Op::kSchema:
+      parse_schema(r, where);
+      break;
+    case Op::kChannel:
+      parse_channel(r, where);
+      break;
+    case Op::kStatistics:
+      parse_statistics(r, where);
+      break;
     case Op::kChunkIndex:
       for (const char* f : {"chunk index message_start_time", "chunk index message_end_time",
                             "chunk index chunk_start_offset", "chunk index chunk_length"}) {
@@ -328,42 +337,66 @@ std::string read_at(std::ifstream& file, const Where& where, std::uint64_t offse
   return out;
 }
 
+// The footer record before the closing magic (spec, "Footer").
+struct Footer {
+  std::uint64_t at;
+  std::uint64_t summary_start;
+  std::uint32_t summary_crc;
+  std::string prefix;  // opcode, length, summary_start, summary_offset_start: what the CRC covers
+};
+
+constexpr std::uint64_t kTailBytes = wire::kFooterRecordBytes + wire::kMagic.size();
+
+// nullopt when the file does not end with the magic (a recording that was never closed).
+std::optional<Footer> read_footer(std::ifstream& file, const Where& where, std::uint64_t file_size,
+                                  std::uint64_t data_start) {
+  if (file_size < data_start + kTailBytes) {
+    return std::nullopt;
+  }
+  const std::uint64_t at = file_size - kTailBytes;
+  const std::string end = read_at(file, where, at, kTailBytes);
+  if (std::string_view(end).substr(wire::kFooterRecordBytes) != wire::magic()) {
+    return std::nullopt;
+  }
+  if (static_cast<std::uint8_t>(end[0]) != static_cast<std::uint8_t>(Op::kFooter) ||
+      wire::load_le(end.data() + 1, 8) != wire::kFooterContentBytes) {
+    where.fail(at, "the file ends with the magic but no footer record before it");
+  }
+  Footer f{at, wire::load_le(end.data() + 9, 8),
+           static_cast<std::uint32_t>(wire::load_le(end.data() + 25, 4)),
+           end.substr(0, wire::kFooterRecordBytes - 4)};
+  if (f.summary_start != 0 && (f.summary_start < data_start || f.summary_start > at)) {
+    where.fail(at + wire::kRecordPrefixBytes,
+               "footer summary_start " + std::to_string(f.summary_start) +
+                   " is outside the file's records [" + std::to_string(data_start) + ", " +
+                   std::to_string(at) + "]");
+  }
+  return f;
+}
+
+// `covered` holds the bytes from the summary start (or the footer, with no summary) up to
+// the footer; the CRC also covers the footer's own fields before summary_crc.
+void check_summary_crc(const Footer& f, std::string_view covered, const Where& where) {
+  if (f.summary_crc == 0) return;
+  const std::uint32_t computed = crc_of(f.prefix, crc_of(covered));
+  if (computed != f.summary_crc) {
+    where.fail(f.summary_start != 0 ? f.summary_start : f.at,
+               "summary CRC mismatch: footer says " + hex(f.summary_crc) +
+                   ", the summary section gives " + hex(computed));
+  }
+}
+
 }  // namespace
 
 std::optional<Summary> Reader::summary_from_footer() const {
   const Where where{path_, 0};
-  const std::uint64_t tail = wire::kFooterRecordBytes + wire::magic().size();
-  if (file_size_ < data_start_ + tail) {
-    return std::nullopt;
+  const std::optional<Footer> footer = read_footer(file_, where, file_size_, data_start_);
+  if (!footer || footer->summary_start == 0) {
+    return std::nullopt;  // never closed, or closed with no summary: only a scan can tell
   }
-  const std::uint64_t footer_at = file_size_ - tail;
-  const std::string end = read_at(file_, where, footer_at, tail);
-  if (std::string_view(end).substr(wire::kFooterRecordBytes) != wire::magic()) {
-    return std::nullopt;  // not closed (a recording cut short): only a scan can tell
-  }
-  if (static_cast<std::uint8_t>(end[0]) != static_cast<std::uint8_t>(Op::kFooter) ||
-      wire::load_le(end.data() + 1, 8) != wire::kFooterContentBytes) {
-    where.fail(footer_at, "the file ends with the magic but no footer record before it");
-  }
-  const std::uint64_t summary_start = wire::load_le(end.data() + 9, 8);
-  const auto summary_crc = static_cast<std::uint32_t>(wire::load_le(end.data() + 25, 4));
-  if (summary_start == 0) {
-    return std::nullopt;
-  }
-  if (summary_start < data_start_ || summary_start > footer_at) {
-    where.fail(footer_at + 9, "footer summary_start " + std::to_string(summary_start) +
-                                  " is outside the file's records [" + std::to_string(data_start_) +
-                                  ", " + std::to_string(footer_at) + ")");
-  }
-  const std::string section = read_at(file_, where, summary_start, footer_at - summary_start);
-  if (summary_crc != 0) {
-    const std::uint32_t computed =
-        crc_of(std::string_view(end).substr(0, 1 + 8 + 8 + 8), crc_of(section));
-    if (computed != summary_crc) {
-      where.fail(summary_start, "summary CRC mismatch: footer says " + hex(summary_crc) +
-                                    ", the summary section gives " + hex(computed));
-    }
-  }
+  const std::uint64_t summary_start = footer->summary_start;
+  const std::string section = read_at(file_, where, summary_start, footer->at - summary_start);
+  check_summary_crc(*footer, section, where);
   Summary s{};
   bool have_statistics = false;
   const Where in_summary{path_, summary_start};
@@ -507,64 +540,24 @@ Reader::ScanResult Reader::scan(const std::function<void(const Message&)>* f) co
     return result;  // a summary needs only the data section
   }
 
-  // The full check goes on to the end: the footer (fixed length) and the trailing magic,
-  // the summary CRC, then every record between the data end and the footer.
-  const std::uint64_t tail = wire::kFooterRecordBytes + wire::magic().size();
-  if (data_end != 0) {
-    if (file_size_ - data_end < tail) {
-      where.fail(data_end, "the file ends " + std::to_string(file_size_ - data_end) +
-                               " bytes after the data end, too soon for a footer (truncated?)");
-    }
-    footer_at = file_size_ - tail;
-  } else if (file_size_ - footer_at != tail) {
-    where.fail(footer_at, "footer and magic take " + std::to_string(tail) +
-                              " bytes, the file has " + std::to_string(file_size_ - footer_at) +
-                              " from here");
-  }
-  const std::string end = read_at(file_, where, footer_at, tail);
-  if (std::string_view(end).substr(wire::kFooterRecordBytes) != wire::magic()) {
-    where.fail(footer_at + wire::kFooterRecordBytes, "no magic at the end (truncated?)");
-  }
-  if (static_cast<std::uint8_t>(end[0]) != static_cast<std::uint8_t>(Op::kFooter) ||
-      wire::load_le(end.data() + 1, 8) != wire::kFooterContentBytes) {
-    where.fail(footer_at, "no footer record before the trailing magic");
-  }
-  const std::uint64_t summary_start = wire::load_le(end.data() + 9, 8);
-  const auto summary_crc = static_cast<std::uint32_t>(wire::load_le(end.data() + 25, 4));
+  // The full check goes on to the end: the footer and the closing magic, the summary CRC,
+  // then every record between the data end and the footer.
+  const std::optional<Footer> footer = read_footer(file_, where, file_size_, data_start_);
   const std::uint64_t section_start = data_end != 0 ? data_end : footer_at;
-  if (summary_start != 0 && (summary_start < section_start || summary_start > footer_at)) {
-    where.fail(footer_at + 9, "footer summary_start " + std::to_string(summary_start) +
-                                  " is outside [" + std::to_string(section_start) + ", " +
-                                  std::to_string(footer_at) + "], after the data end");
+  if (!footer || footer->at < section_start || (data_end == 0 && footer->at != footer_at)) {
+    where.fail(section_start, "no footer and closing magic at the end of the file (truncated?)");
   }
-  const std::string section = read_at(file_, where, section_start, footer_at - section_start);
-  if (summary_crc != 0) {
-    const std::uint64_t crc_from = summary_start != 0 ? summary_start : footer_at;
-    const std::uint32_t computed =
-        crc_of(std::string_view(end).substr(0, 1 + 8 + 8 + 8),
-               crc_of(std::string_view(section).substr(crc_from - section_start)));
-    if (computed != summary_crc) {
-      where.fail(crc_from, "summary CRC mismatch: footer says " + hex(summary_crc) +
-                               ", the summary section gives " + hex(computed));
-    }
+  if (footer->summary_start != 0 && footer->summary_start < section_start) {
+    where.fail(footer->at + wire::kRecordPrefixBytes, "footer summary_start " +
+                                                          std::to_string(footer->summary_start) +
+                                                          " is before the data end");
   }
+  const std::string section = read_at(file_, where, section_start, footer->at - section_start);
+  const std::uint64_t crc_from = footer->summary_start != 0 ? footer->summary_start : footer->at;
+  check_summary_crc(*footer, std::string_view(section).substr(crc_from - section_start), where);
   const Where in_summary{path_, section_start};
-  for_each_record(section, in_summary, [&](const RecordView& r) {
-    switch (static_cast<Op>(r.op)) {
-      case Op::kSchema:
-        parse_schema(r, in_summary);
-        break;
-      case Op::kChannel:
-        parse_channel(r, in_summary);
-        break;
-      case Op::kStatistics:
-        parse_statistics(r, in_summary);
-        break;
-      default:
-        check_summary_record(r, in_summary);
-        break;
-    }
-  });
+  for_each_record(section, in_summary,
+                  [&](const RecordView& r) { check_summary_record(r, in_summary); });
   return result;
 }
 
