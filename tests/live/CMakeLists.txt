@@ -10,3 +10,17 @@ rtms_add_test(live_tests
   LABELS threaded)
 target_compile_definitions(live_tests PRIVATE
   RTMS_LIVE_PAGE_PATH="${PROJECT_SOURCE_DIR}/live/page/index.html")
+
+# A Foxglove-like client in Python (foxglove_client.py, pointable at the real slave or
+# master) against the real server code publishing at 1 kHz (live_demo_server); the test
+# also makes the client fail on purpose: too low a rate, a missing topic, bad messages,
+# no token. It runs on Debian's python3 for its websockets and jsonschema (page.cmake).
+add_executable(live_demo_server live_demo_server.cpp)
+target_link_libraries(live_demo_server PRIVATE rtms::live nlohmann_json::nlohmann_json CLI11::CLI11)
+rtms_set_warnings(live_demo_server)
+set_target_properties(live_demo_server PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_test(NAME live_foxglove_client
+  COMMAND ${rtms_page_python} ${CMAKE_CURRENT_SOURCE_DIR}/demo_client_test.py
+          $<TARGET_FILE:live_demo_server> ${CMAKE_CURRENT_SOURCE_DIR}/foxglove_client.py)
+# The 1 kHz publisher and the validating client take about a core each.
+set_tests_properties(live_foxglove_client PROPERTIES TIMEOUT 120 PROCESSORS 2)
