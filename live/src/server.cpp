@@ -5,8 +5,11 @@
 // * publish() runs on the executive's pump thread. It must never wait for the network, so
 //   it copies the payload once into a shared buffer and pushes it into a bounded
 //   single-producer/single-consumer lock-free ring; a full ring drops the message (and
-//   counts it) instead of waiting. It posts a drain to the io thread only when none is
-//   already pending, so a burst costs one post, not one per message.
+//   counts it) instead of waiting. It never wakes the io thread: waking a sleeping thread
+//   is a syscall and, on two shared cores, often a context switch that the publisher pays
+//   for (measured at ~8 µs a call against ~0.1 µs without). Instead the io thread drains
+//   the ring on a 1 ms tick while anyone subscribes, which adds at most 1 ms of latency
+//   to a live view and costs nothing while nobody watches.
 // * The drain fans each message out to the clients subscribed to its channel. Each
 //   client has a bounded queue of frames that share the payload buffer and differ only
 //   in their 13-byte header (the subscription id); a full queue drops for that client
@@ -54,11 +57,12 @@ using tcp = asio::ip::tcp;
 using steady = std::chrono::steady_clock;
 using namespace std::chrono_literals;
 
-/// Messages in flight from the pump to the io thread: a few seconds of every rtms channel
-/// (about 1.1 kHz in all) if the io thread is held up, 32 B each.
+/// Messages in flight from the pump to the io thread, 32 B each: a drain tick takes about
+/// one per channel, so this is seconds of every rtms channel (about 1.1 kHz in all) should
+/// the io thread be held up.
 constexpr std::size_t kPublishRingCapacity = 8192;
-/// A drain hands back to the io thread's other work (reads, writes) after this many.
-constexpr std::size_t kDrainBatch = 256;
+/// How often the io thread takes what the pump has published, while anyone subscribes.
+constexpr auto kDrainPeriod = 1ms;
 /// No command of the subset comes near it; it bounds what one client can make us buffer.
 constexpr std::size_t kMaxClientMessageBytes = 64 * 1024;
 /// An HTTP request (page or upgrade) is a request line and a few headers.
@@ -132,6 +136,8 @@ class Server::Impl {
   void do_accept();
   void arm_sweep();
   void sweep();
+  void count_subscription(std::size_t channel, bool added);
+  void arm_drain();
   void drain();
   void deliver(const Published& p);
   void close_all();
@@ -167,7 +173,9 @@ class Server::Impl {
 
   // The pump -> io thread hand-off.
   boost::lockfree::spsc_queue<Published, boost::lockfree::capacity<kPublishRingCapacity>> ring_;
-  std::atomic<bool> drain_posted_{false};
+  std::optional<asio::steady_timer> drain_timer_;
+  bool drain_armed_ = false;       // io thread only
+  std::size_t subscriptions_ = 0;  // io thread only: all clients' subscriptions
   std::unique_ptr<std::atomic<std::uint32_t>[]> subscribers_;  // per channel, written on io
 
   std::atomic<std::uint64_t> connections_accepted_{0}, refused_peer_{0}, refused_token_{0},
@@ -250,7 +258,7 @@ class Server::Impl::Session : public std::enable_shared_from_this<Session> {
   void release_subscriptions() {
     for (std::size_t ch = 0; ch < channel_subscription_.size(); ++ch) {
       if (channel_subscription_[ch]) {
-        server_.subscribers_[ch].fetch_sub(1, std::memory_order_relaxed);
+        server_.count_subscription(ch, false);
         channel_subscription_[ch].reset();
       }
     }
@@ -319,7 +327,7 @@ class Server::Impl::Session : public std::enable_shared_from_this<Session> {
     }
     by_id_.emplace(e.id, ch);
     channel_subscription_[ch] = e.id;
-    server_.subscribers_[ch].fetch_add(1, std::memory_order_relaxed);
+    server_.count_subscription(ch, true);
     counters_->subscriptions.fetch_add(1, std::memory_order_relaxed);
   }
 
@@ -330,7 +338,7 @@ class Server::Impl::Session : public std::enable_shared_from_this<Session> {
                     "unsubscribe: no subscription with id " + std::to_string(id));
     }
     channel_subscription_[it->second].reset();
-    server_.subscribers_[it->second].fetch_sub(1, std::memory_order_relaxed);
+    server_.count_subscription(it->second, false);
     counters_->subscriptions.fetch_sub(1, std::memory_order_relaxed);
     by_id_.erase(it);
   }
@@ -542,6 +550,7 @@ Server::Impl::~Impl() {
   sessions_.clear();
   work_.reset();
   accept_retry_.reset();
+  drain_timer_.reset();
   sweep_timer_.reset();
   acceptor_.reset();
   io_.reset();  // destroys what the stopped loop still held, sessions included
@@ -573,6 +582,7 @@ void Server::Impl::start() {
   server_info_ = std::make_shared<const std::string>(
       protocol::server_info(config_.name, std::to_string(session_ns)));
   sweep_timer_.emplace(*io_);
+  drain_timer_.emplace(*io_);
   accept_retry_.emplace(*io_);
   work_.emplace(io_->get_executor());
   do_accept();
@@ -599,6 +609,7 @@ void Server::Impl::close_all() {
   boost::system::error_code ignored;
   acceptor_->close(ignored);
   sweep_timer_->cancel();
+  drain_timer_->cancel();
   accept_retry_->cancel();
   for (const auto& s : sessions_) {
     s->close_now();
@@ -684,27 +695,46 @@ void Server::Impl::publish(std::size_t channel, std::uint64_t t_ns, std::string_
                             std::memory_order_relaxed);
   if (!running_.load(std::memory_order_acquire) || !has_subscribers(channel)) return;
   Published p{static_cast<std::uint32_t>(channel), t_ns, std::make_shared<const std::string>(json)};
-  if (!ring_.push(std::move(p))) {
-    bump(messages_dropped_);
-    return;
-  }
-  // acq_rel pairs with drain()'s exchange: a drain that clears the flag sees this push.
-  if (!drain_posted_.exchange(true, std::memory_order_acq_rel)) {
-    asio::post(*io_, [this] { drain(); });
+  if (!ring_.push(p)) bump(messages_dropped_);
+}
+
+void Server::Impl::count_subscription(std::size_t channel, bool added) {
+  if (added) {
+    subscribers_[channel].fetch_add(1, std::memory_order_relaxed);
+    if (subscriptions_++ == 0 && !drain_armed_) {
+      // What is still in the ring was published for subscribers that have left; a new
+      // subscriber gets only what is published after it subscribed.
+      Published stale;
+      while (ring_.pop(stale)) {
+      }
+      arm_drain();
+    }
+  } else {
+    subscribers_[channel].fetch_sub(1, std::memory_order_relaxed);
+    --subscriptions_;
   }
 }
 
+void Server::Impl::arm_drain() {
+  drain_armed_ = true;
+  drain_timer_->expires_after(kDrainPeriod);
+  drain_timer_->async_wait([this](boost::system::error_code ec) {
+    if (ec) {
+      drain_armed_ = false;
+      return;
+    }
+    drain();
+    if (subscriptions_ > 0) {
+      arm_drain();
+    } else {
+      drain_armed_ = false;
+    }
+  });
+}
+
 void Server::Impl::drain() {
-  drain_posted_.exchange(false, std::memory_order_acq_rel);
-  std::size_t n = 0;
   Published p;
-  while (n < kDrainBatch && ring_.pop(p)) {
-    deliver(p);
-    ++n;
-  }
-  if (n == kDrainBatch && !drain_posted_.exchange(true, std::memory_order_acq_rel)) {
-    asio::post(*io_, [this] { drain(); });
-  }
+  while (ring_.pop(p)) deliver(p);
 }
 
 void Server::Impl::deliver(const Published& p) {
