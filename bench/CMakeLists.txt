@@ -25,3 +25,7 @@ target_link_libraries(rtms-bench PRIVATE rtms::net PkgConfig::rtms_sodium)
 add_executable(rtms-netbench netbench.cpp)
 target_link_libraries(rtms-netbench PRIVATE rtms::net CLI11::CLI11)
 rtms_set_warnings(rtms-netbench)
+
+# live: publish() with no subscriber and with one reading client on 127.0.0.1.
+target_sources(rtms-bench PRIVATE live_bench.cpp)
+target_link_libraries(rtms-bench PRIVATE rtms::live)
