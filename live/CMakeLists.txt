@@ -28,3 +28,10 @@ target_link_libraries(rtms_live PRIVATE Boost::headers nlohmann_json::nlohmann_j
   Threads::Threads)
 target_compile_features(rtms_live PUBLIC cxx_std_20)
 rtms_set_warnings(rtms_live)
+# Asio 1.74 marks handler completion with std::atomic_thread_fence, which GCC 12 warns
+# TSan does not model (-Wtsan). The io thread's hand-offs go through Asio's scheduler
+# mutex, which TSan does see, so the warning is noise here; PUBLIC because the tests and
+# benchmarks that link this library drive Asio too.
+if(RTMS_SANITIZE STREQUAL "thread")
+  target_compile_options(rtms_live PUBLIC -Wno-tsan)
+endif()
