@@ -367,6 +367,15 @@ TEST(LiveServer, MalformedCommandsGetAStatusAndTheConnectionLives) {
       eventually([&] { return r.server.stats().client_commands_refused == cases.size() + 3; }));
   WsClient again(r.port());
   EXPECT_EQ(again.connect(), 101u);
+
+  // Text that is not UTF-8 ends the connection too (close 1007), not the server.
+  ASSERT_TRUE(again.skip_greeting());
+  ASSERT_TRUE(again.send_text("{\"op\":\"\xff\xfe\"}"));
+  EXPECT_FALSE(again.next(5s));
+  EXPECT_TRUE(again.closed());
+  EXPECT_EQ(again.close_reason().code, boost::beast::websocket::close_code::bad_payload);
+  WsClient third(r.port());
+  EXPECT_EQ(third.connect(), 101u);
 }
 
 TEST(LiveServer, MalformedHttpIsRefusedAndCounted) {
