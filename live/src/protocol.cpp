@@ -54,45 +54,48 @@ Command refused(std::string problem) {
   return c;
 }
 
-void read_subscribe(const json& message, Command& c) {
-  const auto subs = message.find("subscriptions");
-  if (subs == message.end() || !subs->is_array()) {
-    c.problems.emplace_back("subscribe: \"subscriptions\" must be an array of {id, channelId}");
+// Runs `take` on each entry of the array `key`; an entry it refuses, or no array at all,
+// is one problem each, so the good entries of a message still apply.
+template <typename Take>
+void for_each_entry(const json& message, const char* key, const std::string& op,
+                    const std::string& entry_needs, Command& c, Take take) {
+  const auto list = message.find(key);
+  if (list == message.end() || !list->is_array()) {
+    c.problems.push_back(op + ": \"" + key + "\" must be an array");
     return;
   }
   std::size_t index = 0;
-  for (const auto& s : *subs) {
-    SubscribeEntry e;
-    const bool ok = s.is_object() && s.contains("id") && s.contains("channelId") &&
-                    as_uint32(s["id"], e.id) && s["channelId"].is_number_unsigned();
-    if (ok) {
-      e.channel = s["channelId"].get<std::uint64_t>();
-      c.subscribe.push_back(e);
-    } else {
-      c.problems.push_back("subscribe: entry " + std::to_string(index) +
-                           " needs an integer id (0..4294967295) and an integer channelId");
+  for (const auto& entry : *list) {
+    if (!take(entry)) {
+      c.problems.push_back(op + ": entry " + std::to_string(index) + " " + entry_needs);
     }
     ++index;
   }
 }
 
+void read_subscribe(const json& message, Command& c) {
+  for_each_entry(message, "subscriptions", "subscribe",
+                 "needs an integer id (0..4294967295) and an integer channelId", c,
+                 [&](const json& s) {
+                   SubscribeEntry e;
+                   if (!s.is_object() || !s.contains("id") || !s.contains("channelId") ||
+                       !as_uint32(s["id"], e.id) || !s["channelId"].is_number_unsigned()) {
+                     return false;
+                   }
+                   e.channel = s["channelId"].get<std::uint64_t>();
+                   c.subscribe.push_back(e);
+                   return true;
+                 });
+}
+
 void read_unsubscribe(const json& message, Command& c) {
-  const auto ids = message.find("subscriptionIds");
-  if (ids == message.end() || !ids->is_array()) {
-    c.problems.emplace_back("unsubscribe: \"subscriptionIds\" must be an array of integers");
-    return;
-  }
-  std::size_t index = 0;
-  for (const auto& id : *ids) {
-    std::uint32_t v = 0;
-    if (as_uint32(id, v)) {
-      c.unsubscribe.push_back(v);
-    } else {
-      c.problems.push_back("unsubscribe: entry " + std::to_string(index) +
-                           " is not a subscription id (0..4294967295)");
-    }
-    ++index;
-  }
+  for_each_entry(message, "subscriptionIds", "unsubscribe",
+                 "is not a subscription id (0..4294967295)", c, [&](const json& id) {
+                   std::uint32_t v = 0;
+                   if (!as_uint32(id, v)) return false;
+                   c.unsubscribe.push_back(v);
+                   return true;
+                 });
 }
 
 }  // namespace
