@@ -51,6 +51,12 @@ json subscribe(std::uint32_t id, std::uint64_t channel) {
   return {{"op", "subscribe"}, {"subscriptions", {{{"id", id}, {"channelId", channel}}}}};
 }
 
+// Subscribes and waits until the server has taken it in, so a publish that follows counts.
+bool subscribed(WsClient& c, const Server& server, std::uint32_t id, std::uint64_t channel) {
+  return c.send_json(subscribe(id, channel)) &&
+         eventually([&] { return server.has_subscribers(channel); });
+}
+
 // The next frame must be a status of `level`; returns its message.
 std::string expect_status(WsClient& c, int level) {
   const auto j = c.next_json();
@@ -114,8 +120,7 @@ TEST(LiveServer, SubscribedChannelArrivesAsMessageDataFramesInOrder) {
   // Distinct bytes in the id and the timestamp: a byte-order slip cannot pass.
   constexpr std::uint32_t kSubId = 0x0A0B0C0Du;
   constexpr std::uint64_t kT0 = 0x0102030405060708ull;
-  ASSERT_TRUE(c.send_json(subscribe(kSubId, 1)));
-  ASSERT_TRUE(eventually([&] { return r.server.has_subscribers(1); }));
+  ASSERT_TRUE(subscribed(c, r.server, kSubId, 1));
   EXPECT_FALSE(r.server.has_subscribers(0));
   EXPECT_FALSE(r.server.has_subscribers(2));  // not a channel
 
@@ -147,8 +152,7 @@ TEST(LiveServer, UnsubscribeStopsTheChannel) {
   WsClient c(r.port());
   ASSERT_EQ(c.connect(), 101u);
   ASSERT_TRUE(c.skip_greeting());
-  ASSERT_TRUE(c.send_json(subscribe(1, 1)));
-  ASSERT_TRUE(eventually([&] { return r.server.has_subscribers(1); }));
+  ASSERT_TRUE(subscribed(c, r.server, 1, 1));
   r.server.publish(1, 10, R"({"t_s":1})");
   const auto first = c.next_message();
   ASSERT_TRUE(first);
@@ -159,8 +163,7 @@ TEST(LiveServer, UnsubscribeStopsTheChannel) {
   for (int i = 0; i < 20; ++i) r.server.publish(1, 20, R"({"t_s":2})");
   // A marker on another channel: one connection keeps order, so any channel-1 frame
   // published above would arrive before it.
-  ASSERT_TRUE(c.send_json(subscribe(2, 0)));
-  ASSERT_TRUE(eventually([&] { return r.server.has_subscribers(0); }));
+  ASSERT_TRUE(subscribed(c, r.server, 2, 0));
   r.server.publish(0, 30, R"({"marker":true})");
   const auto next = c.next_message();
   ASSERT_TRUE(next);
@@ -316,8 +319,7 @@ TEST(LiveServer, ClientCommandsThatWouldChangeSomethingAreRefusedAndCounted) {
   ASSERT_EQ(fresh.connect(), 101u);
   ASSERT_TRUE(fresh.next_json());
   EXPECT_EQ((*fresh.next_json())["channels"].size(), 2u);
-  ASSERT_TRUE(c.send_json(subscribe(3, 0)));
-  ASSERT_TRUE(eventually([&] { return r.server.has_subscribers(0); }));
+  ASSERT_TRUE(subscribed(c, r.server, 3, 0));
 }
 
 // --- Malformed input -----------------------------------------------------------------------
@@ -486,8 +488,7 @@ TEST(LiveServer, FullClientQueueDropsForThatClientOnlyAndCounts) {
   WsClient c(r.port(), {.receive_buffer_bytes = 4096});
   ASSERT_EQ(c.connect(), 101u);
   ASSERT_TRUE(c.skip_greeting());
-  ASSERT_TRUE(c.send_json(subscribe(1, 0)));
-  ASSERT_TRUE(eventually([&] { return r.server.has_subscribers(0); }));
+  ASSERT_TRUE(subscribed(c, r.server, 1, 0));
   const std::string payload = R"({"pad":")" + std::string(64 * 1024, 'x') + R"("})";
   // Far more than 4 messages beyond what the socket buffers hold.
   constexpr int kCount = 400;
@@ -557,8 +558,7 @@ TEST(LiveServer, StopClosesClientsAndIsIdempotent) {
   WsClient c(r->port());
   ASSERT_EQ(c.connect(), 101u);
   ASSERT_TRUE(c.skip_greeting());
-  ASSERT_TRUE(c.send_json(subscribe(1, 1)));
-  ASSERT_TRUE(eventually([&] { return r->server.has_subscribers(1); }));
+  ASSERT_TRUE(subscribed(c, r->server, 1, 1));
   r->server.stop();
   r->server.stop();
   EXPECT_FALSE(r->server.has_subscribers(1));
