@@ -268,7 +268,10 @@ TEST(OperatorControlsExecutive, ReloadAppliesTheFilesScaleAndRefusesABadFile) {
   const std::string file = temp("rtms_op_reload.yaml");
   auto write = [&](const std::string& scale) {
     std::ofstream(file) << "extends: " RTMS_SOURCE_DIR "/config/sim.yaml\n"
-                        << "telemetry: {enabled: false}\n"
+                        << "telemetry: {enabled: false, live: {enabled: false}}\n"
+                        // This file is in the temp folder: the model by its full path.
+                        << "drivers: {encoder: {params: {model: " RTMS_SOURCE_DIR
+                           "/config/hp3j.xml}}}\n"
                         << "joint_map: {scale: " << scale << "}\n";
   };
   write("[1, 1, 1, 1, 1, 1]");
