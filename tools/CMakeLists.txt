@@ -11,11 +11,16 @@ rtms_set_warnings(rtms-keygen)
 add_library(rtms_executive
   executive/src/executive_core.cpp
   executive/src/slave_executive.cpp
-  executive/src/master_executive.cpp)
+  executive/src/master_executive.cpp
+  executive/src/telemetry_channel.cpp
+  executive/src/mcap_track.cpp)
 add_library(rtms::executive ALIAS rtms_executive)
 target_include_directories(rtms_executive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/executive/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/executive/src)
-target_link_libraries(rtms_executive PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers)
+target_link_libraries(rtms_executive PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers
+  PRIVATE rtms::live rtms::mcap)
+find_package(nlohmann_json 3.11 REQUIRED)
+target_link_libraries(rtms_executive PUBLIC nlohmann_json::nlohmann_json)
 rtms_set_warnings(rtms_executive)
 target_sources(rtms_executive PRIVATE executive/src/program.cpp)
 find_package(PkgConfig REQUIRED)

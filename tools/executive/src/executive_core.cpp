@@ -1,6 +1,9 @@
 #include "rtms/executive/executive_core.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <cinttypes>
+#include <cmath>
 #include <cstdio>
 
 #include "rtms/executive/json.hpp"
@@ -26,6 +29,38 @@ void add_rx_quality(Json& j, const net::RxQuality& quality) {
   // The counted cycles that consumed nothing new: each held the last value (the slave its
   // target, the master its force) — up to the timeout, after which the state changes.
   j["rx_missed_cycles"] = quality.cycles() - quality.fresh_cycles();
+}
+
+Json histogram_json(const rt::TimingHistogram& h, double min_bin_us, double range_us) {
+  const double bin_us = rt::ns_to_us(h.bin_ns());
+  // Whole source bins per display bin, so no source bin is split between two.
+  const std::size_t per =
+      std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(min_bin_us / bin_us)));
+  const double width_us = bin_us * static_cast<double>(per);
+  const std::size_t n = std::max<std::size_t>(1, static_cast<std::size_t>(range_us / width_us));
+  Json edges = Json::array(), counts = Json::array();
+  std::uint64_t above = h.overflow();
+  std::vector<std::uint64_t> c(n, 0);
+  for (std::size_t i = 0; i < h.bins(); ++i) {
+    const std::size_t k = i / per;
+    if (k < n)
+      c[k] += h.bin_count(i);
+    else
+      above += h.bin_count(i);
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    edges.push_back(width_us * static_cast<double>(k));
+    counts.push_back(c[k]);
+  }
+  edges.push_back(width_us * static_cast<double>(n));
+  counts.push_back(above);
+  return Json{{"edges_us", std::move(edges)}, {"counts", std::move(counts)}};
+}
+
+std::int64_t wall_clock_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
 }
 
 namespace {

@@ -158,7 +158,7 @@ MasterExecutive::MasterExecutive(const config::MasterConfig& config, rt::Clock& 
     : config_(config),
       options_(std::move(options)),
       core_("rtms-master", config.loop, config.config_dir, clock, options_),
-      telemetry_(config.telemetry, options_.telemetry_path) {
+      telemetry_(config.telemetry, options_.telemetry_path, "rtms-master", "master") {
   haptic_ = drivers::open_haptic(config.haptic.name, config.haptic.params, core_.drivers());
   ExecutiveCore::reject_unused(config.haptic.params);
   if (options_.wrap_haptic) haptic_ = options_.wrap_haptic(std::move(haptic_));
@@ -173,7 +173,8 @@ MasterExecutive::MasterExecutive(const config::MasterConfig& config, rt::Clock& 
 MasterExecutive::~MasterExecutive() { finish(); }
 
 void MasterExecutive::start_io() {
-  telemetry_.start();
+  for (auto& l : telemetry_.start(status_json(), wall_clock_ns()))
+    pending_lines_.push_back(core_.line(l));
   link_->start(config_.loop.rt.require_rt);
 }
 
@@ -183,13 +184,24 @@ std::uint64_t MasterExecutive::run(std::uint64_t max_cycles) noexcept {
 
 void MasterExecutive::finish() {
   if (link_) link_->stop();
+  // The session's last status, into the recording and to the live clients.
+  publish_status();
   telemetry_.stop();
 }
 
 std::vector<std::string> MasterExecutive::drain_log(std::int64_t now_ns) {
-  std::vector<std::string> lines;
+  std::vector<std::string> lines = std::move(pending_lines_);
+  pending_lines_.clear();
+  const auto event = [&](const char* from, const char* to, const char* reason) {
+    telemetry_.event(session_now_ns(), Json{{"t_s", rt::ns_to_s(session_now_ns())},
+                                            {"from", from},
+                                            {"to", to},
+                                            {"reason", reason},
+                                            {"detail", 0}});
+  };
   const bool live = feedback_live();
   if (live != reported_live_) {
+    event(live ? "none" : "live", live ? "live" : "none", "feedback");
     lines.push_back(core_.line(live ? "feedback from the slave: rendering its force"
                                     : "no feedback for longer than the timeout: force fading "
                                       "to zero"));
@@ -197,6 +209,7 @@ std::vector<std::string> MasterExecutive::drain_log(std::int64_t now_ns) {
   }
   const bool not_ready = device_not_ready();
   if (not_ready != reported_not_ready_) {
+    event(not_ready ? "ready" : "not-ready", not_ready ? "not-ready" : "ready", "device");
     lines.push_back(core_.line(not_ready ? "the device is not ready (" +
                                                std::string(haptic_->not_ready_reason()) +
                                                "): no samples to the slave, which holds"
@@ -238,6 +251,38 @@ std::string MasterExecutive::status_line() const {
   return core_.line(line);
 }
 
+Json MasterExecutive::status_json() const {
+  const auto& rtt = link_->rtt_histogram();
+  const net::LinkStats s = link_->stats();
+  const auto& w = core_.loop().wake_latency();
+  Json j;
+  j["t_s"] = rt::ns_to_s(session_now_ns());
+  j["feedback"] = feedback_live() ? "live" : "none";
+  j["device"] = device_not_ready() ? "not-ready" : "ready";
+  j["cycles"] = core_.loop().cycles();
+  j["overruns"] = core_.loop().overruns();
+  j["wake_p99_us"] = rt::ns_to_us(w.percentile_ns(0.99));
+  j["wake_max_us"] = rt::ns_to_us(w.max_ns());
+  j["compute_p99_us"] = rt::ns_to_us(core_.loop().compute().percentile_ns(0.99));
+  j["wake_histogram"] = histogram_json(w);
+  j["rx_accepted"] = s.accepted;
+  j["rx_rejected"] = s.rejected_total();
+  j["rx_lost"] = s.lost;
+  j["rx_success_rate"] = rx_quality_.cycles() > 0 ? rx_quality_.window_rate() : -1.0;
+  j["rx_consecutive_misses_max"] = rx_quality_.consecutive_misses_max();
+  j["rtt_p50_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.5));
+  j["rtt_p99_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.99));
+  j["fb_age_p99_ms"] = rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99));
+  j["telemetry_dropped"] = telemetry_.dropped();
+  return j;
+}
+
+void MasterExecutive::publish_status() { telemetry_.status(session_now_ns(), status_json()); }
+
+std::int64_t MasterExecutive::session_now_ns() const {
+  return core_.origin_ns() == 0 ? 0 : core_.clock().now_ns() - core_.origin_ns();
+}
+
 std::string MasterExecutive::summary_json() const {
   const auto& rtt = link_->rtt_histogram();
   const net::LinkStats s = link_->stats();
@@ -254,8 +299,7 @@ std::string MasterExecutive::summary_json() const {
   j["rtt_max_ms"] = rt::ns_to_ms(rtt.max_ns());
   j["feedback_losses"] = feedback_losses();
   add_rx_quality(j, rx_quality_);
-  j["telemetry_rows"] = telemetry_.rows();
-  j["telemetry_dropped"] = telemetry_.dropped();
+  telemetry_.add_summary(j);
   return j.dump();
 }
 

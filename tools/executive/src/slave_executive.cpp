@@ -453,7 +453,7 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
       control_(config.control),
       supervisor_(config.supervisor),
       phase_(config.loop.phase, config.loop.loop.period_ns),
-      telemetry_(config.telemetry, options_.telemetry_path) {
+      telemetry_(config.telemetry, options_.telemetry_path, "rtms-slave", "slave") {
   // The log file first: a path that cannot be written fails before any bus opens.
   if (!options_.record_can_path.empty()) {
     can_recorder_ = std::make_unique<CanRecorder>(options_.record_can_path);
@@ -536,7 +536,8 @@ std::vector<std::string> SlaveExecutive::reload() {
 SlaveExecutive::~SlaveExecutive() { finish(); }
 
 void SlaveExecutive::start_io() {
-  telemetry_.start();
+  for (auto& l : telemetry_.start(status_json(), wall_clock_ns()))
+    pending_lines_.push_back(core_.line(l));
   if (link_) link_->start(config_.loop.rt.require_rt);
   if (can_recorder_) can_recorder_->start();
 }
@@ -547,6 +548,8 @@ std::uint64_t SlaveExecutive::run(std::uint64_t max_cycles) noexcept {
 
 void SlaveExecutive::finish() {
   if (link_) link_->stop();
+  // The session's last status, into the recording and to the live clients.
+  publish_status();
   telemetry_.stop();
   if (can_recorder_) can_recorder_->stop();
 }
@@ -659,13 +662,29 @@ std::vector<std::string> SlaveExecutive::final_lines() const {
   return lines;
 }
 
+namespace {
+
+Json transition_json(const rt::Transition& t) {
+  Json o;
+  o["t_s"] = rt::ns_to_s(t.t_ns);
+  o["from"] = rt::to_string(t.from);
+  o["to"] = rt::to_string(t.to);
+  o["reason"] = rt::to_string(t.reason);
+  o["detail"] = static_cast<std::int64_t>(t.detail);
+  return o;
+}
+
+}  // namespace
+
 std::vector<std::string> SlaveExecutive::drain_log(std::int64_t now_ns) {
-  std::vector<std::string> lines;
+  std::vector<std::string> lines = std::move(pending_lines_);
+  pending_lines_.clear();
   rt::Transition t;
   while (supervisor_.pop_transition(t)) {
     t.t_ns -= core_.origin_ns();
     transitions_.push_back(t);
     lines.push_back(core_.line(rt::to_string(t)));
+    telemetry_.event(t.t_ns, transition_json(t));
   }
   if (auto w = core_.overrun_line(now_ns)) lines.push_back(std::move(*w));
   if (driver_log_) {
@@ -729,6 +748,66 @@ std::string SlaveExecutive::status_line() const {
     line += buf;
   }
   return core_.line(line);
+}
+
+Json SlaveExecutive::status_json() const {
+  Json j;
+  j["t_s"] = rt::ns_to_s(session_now_ns());
+  j["state"] = rt::to_string(supervisor_.state());
+  const auto& w = core_.loop().wake_latency();
+  j["cycles"] = core_.loop().cycles();
+  j["overruns"] = core_.loop().overruns();
+  j["wake_p99_us"] = rt::ns_to_us(w.percentile_ns(0.99));
+  j["wake_max_us"] = rt::ns_to_us(w.max_ns());
+  j["compute_p99_us"] = rt::ns_to_us(core_.loop().compute().percentile_ns(0.99));
+  j["wake_histogram"] = histogram_json(w);
+  if (link_) {
+    const net::LinkStats s = link_->stats();
+    j["rx_accepted"] = s.accepted;
+    j["rx_rejected"] = s.rejected_total();
+    j["rx_lost"] = s.lost;
+    j["rx_age_p99_ms"] = rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99));
+  } else {
+    for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j[k] = std::uint64_t{0};
+    j["rx_age_p99_ms"] = 0.0;
+  }
+  // −1: no cycle counted yet (the page shows "—").
+  j["rx_success_rate"] = rx_quality_.cycles() > 0 ? rx_quality_.window_rate() : -1.0;
+  j["rx_consecutive_misses_max"] = rx_quality_.consecutive_misses_max();
+  j["engage"] = control::to_string(
+      static_cast<control::EngagePhase>(operator_.phase.load(std::memory_order_relaxed)));
+  j["buttons"] = operator_.buttons.load(std::memory_order_relaxed);
+  const auto degs = [](const auto& a) {
+    Json t = Json::array();
+    for (const auto& v : a) t.push_back(static_cast<double>(v) * kRadToDeg);
+    return t;
+  };
+  Json off = Json::array(), scale = Json::array();
+  for (std::size_t i = 0; i < 6; ++i) {
+    off.push_back(operator_.offset_rad[i].load(std::memory_order_relaxed) * kRadToDeg);
+    scale.push_back(operator_.scale[i].load(std::memory_order_relaxed));
+  }
+  j["offsets_deg"] = std::move(off);
+  j["scale"] = std::move(scale);
+  j["scale_pending"] = operator_.scale_pending.load(std::memory_order_relaxed);
+  const control::JointMapConfig& map = config_.control.joint_map;
+  j["joint_lower_deg"] = degs(map.lower_rad);
+  j["joint_upper_deg"] = degs(map.upper_rad);
+  j["hard_stop_lower_deg"] = degs(config_.hard_stops.lower_rad);
+  j["hard_stop_upper_deg"] = degs(config_.hard_stops.upper_rad);
+  j["force_limit_n"] = config_.control.limiter.limit_n;
+  j["overrun_storms"] = supervisor_.overrun_storms();
+  j["overrun_hold_s"] = rt::ns_to_s(supervisor_.overrun_hold_ns());
+  j["phase_locked"] = phase_.enabled() && phase_.locked();
+  j["phase_err_us"] = rt::ns_to_us(phase_.error_ns());
+  j["telemetry_dropped"] = telemetry_.dropped();
+  return j;
+}
+
+void SlaveExecutive::publish_status() { telemetry_.status(session_now_ns(), status_json()); }
+
+std::int64_t SlaveExecutive::session_now_ns() const {
+  return core_.origin_ns() == 0 ? 0 : core_.clock().now_ns() - core_.origin_ns();
 }
 
 std::string SlaveExecutive::summary_json() const {
@@ -802,22 +881,13 @@ std::string SlaveExecutive::summary_json() const {
     p["max_step_us"] = rt::ns_to_us(phase_.max_step_ns());
     j["phase_lock"] = p;
   }
-  j["telemetry_rows"] = telemetry_rows();
-  j["telemetry_dropped"] = telemetry_dropped();
+  telemetry_.add_summary(j);
   j["state"] = rt::to_string(supervisor_.state());
   j["overrun_action"] = rt::to_string(supervisor_.config().overrun_action);
   j["overrun_storms"] = supervisor_.overrun_storms();
   j["overrun_hold_s"] = rt::ns_to_s(supervisor_.overrun_hold_ns());
   Json list = Json::array();
-  for (const auto& t : transitions_) {
-    Json o;
-    o["t_s"] = rt::ns_to_s(t.t_ns);
-    o["from"] = rt::to_string(t.from);
-    o["to"] = rt::to_string(t.to);
-    o["reason"] = rt::to_string(t.reason);
-    o["detail"] = static_cast<std::int64_t>(t.detail);
-    list.push_back(std::move(o));
-  }
+  for (const auto& t : transitions_) list.push_back(transition_json(t));
   j["transitions"] = std::move(list);
   Json can = Json::array();
   for (const auto& m : can_monitors()) can.push_back(can_json(m->report()));

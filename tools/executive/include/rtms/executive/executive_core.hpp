@@ -28,6 +28,7 @@
 #include "rtms/rt/clock.hpp"
 #include "rtms/rt/cyclic_loop.hpp"
 #include "rtms/rt/telemetry.hpp"
+#include "rtms/rt/timing_histogram.hpp"
 
 namespace rtms::net {
 class RxQuality;
@@ -40,6 +41,14 @@ using Json = nlohmann::ordered_json;  ///< rtms/executive/json.hpp has the whole
 /// The summary's rx_counted_cycles, rx_success_rate (over the session; null before a
 /// counted cycle) and rx_consecutive_misses_max (main thread).
 void add_rx_quality(Json& j, const net::RxQuality& quality);
+
+/// A timing histogram for the live view: `{edges_us, counts}`, bins of at least
+/// `min_bin_us` up to `range_us`, the last count holding every sample at or above the last
+/// edge (main thread).
+Json histogram_json(const rt::TimingHistogram& h, double min_bin_us = 5.0, double range_us = 200.0);
+
+/// Nanoseconds since the Unix epoch (the live view's and MCAP's time base).
+std::int64_t wall_clock_ns();
 
 /// Options every program gives its executive.
 struct CommonOptions {
@@ -98,7 +107,7 @@ class ExecutiveCore {
   [[nodiscard]] rt::AllocGuard& guard() noexcept { return guard_; }
   [[nodiscard]] const rt::AllocGuard& guard() const noexcept { return guard_; }
   [[nodiscard]] drivers::DriverContext& drivers() noexcept { return context_; }
-  [[nodiscard]] rt::Clock& clock() noexcept { return clock_; }
+  [[nodiscard]] rt::Clock& clock() const noexcept { return clock_; }
   [[nodiscard]] const char* program() const noexcept { return program_; }
   /// The first cycle's deadline on the loop's clock: t = 0 of telemetry and logs.
   [[nodiscard]] std::int64_t origin_ns() const noexcept { return origin_ns_; }
@@ -124,49 +133,6 @@ class ExecutiveCore {
   std::atomic<std::uint64_t> heartbeat_{0};
   std::int64_t origin_ns_ = 0;
   bool origin_set_ = false;
-};
-
-/// The telemetry of one program: the writer thread, its file, its counters.
-template <typename Record>
-class TelemetryChannel {
- public:
-  /// `path_override` replaces output.path when not empty. Set-up code.
-  TelemetryChannel(const config::TelemetryOutput& output, const std::string& path_override)
-      : path_(path_override.empty() ? output.path : path_override) {
-    if (output.enabled) writer_ = std::make_unique<rt::Telemetry<Record>>(output.writer);
-  }
-
-  /// Creates the file's folder and starts the writer (main thread). Throws naming the file.
-  void start() {
-    if (!writer_) return;
-    const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
-    if (!dir.empty()) std::filesystem::create_directories(dir);
-    writer_->start(path_);
-  }
-  void stop() {
-    if (writer_) writer_->stop();
-  }
-
-  /// rt thread: a full ring drops and counts. With `wait` (virtual time only: replay and
-  /// tests, where the loop runs as fast as it can) it waits for the writer instead, so the
-  /// output is complete and deterministic.
-  void offer(const Record& r, bool wait) noexcept {
-    if (!writer_) return;
-    if (wait)
-      while (writer_->pending() + 1 >= writer_->capacity()) std::this_thread::yield();
-    (void)writer_->offer(r);
-  }
-
-  [[nodiscard]] bool enabled() const noexcept { return writer_ != nullptr; }
-  [[nodiscard]] const std::string& path() const noexcept { return path_; }
-  [[nodiscard]] std::uint64_t rows() const noexcept {
-    return writer_ ? writer_->rows_written() : 0;
-  }
-  [[nodiscard]] std::uint64_t dropped() const noexcept { return writer_ ? writer_->dropped() : 0; }
-
- private:
-  std::string path_;
-  std::unique_ptr<rt::Telemetry<Record>> writer_;
 };
 
 }  // namespace rtms::executive

@@ -29,6 +29,7 @@
 #include "rtms/drivers/driver_log.hpp"
 #include "rtms/drivers/registry.hpp"
 #include "rtms/executive/executive_core.hpp"
+#include "rtms/executive/telemetry_channel.hpp"
 #include "rtms/net/link.hpp"
 #include "rtms/net/rx_quality.hpp"
 #include "rtms/rt/clock.hpp"
@@ -85,6 +86,10 @@ class MasterExecutive {
                    "it to apply a change")};
   }
   [[nodiscard]] std::string status_line() const;
+  /// The status line's fields as the live view's status message (any time).
+  [[nodiscard]] Json status_json() const;
+  /// Main thread, once per status interval: to the live view and the MCAP recording.
+  void publish_status();
   [[nodiscard]] std::string summary_json() const;
   [[nodiscard]] const rt::CyclicLoop& loop() const noexcept { return core_.loop(); }
   [[nodiscard]] const net::MasterLink& link() const noexcept { return *link_; }
@@ -115,7 +120,11 @@ class MasterExecutive {
   ExecutiveCore core_;
   std::unique_ptr<drivers::HapticDevice> haptic_;
   std::unique_ptr<net::MasterLink> link_;
+  /// Now on the telemetry's time base (0 before the first cycle).
+  [[nodiscard]] std::int64_t session_now_ns() const;
+
   TelemetryChannel<MasterRecord> telemetry_;
+  std::vector<std::string> pending_lines_;  ///< start-up lines for the next drain_log
   std::unique_ptr<Task> task_;
   std::atomic<bool> feedback_live_{false};
   std::atomic<bool> device_not_ready_{false};

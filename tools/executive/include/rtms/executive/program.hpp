@@ -155,6 +155,7 @@ void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_i
       for (const auto& line : exec.reload()) std::printf("%s\n", line.c_str());
     for (const auto& line : exec.drain_log(now)) std::printf("%s\n", line.c_str());
     if (now >= next_status) {
+      if constexpr (requires { exec.publish_status(); }) exec.publish_status();
       const std::string line = exec.status_line();
       if (!quiet) std::printf("%s\n", line.c_str());
       notify.status(line);
@@ -181,8 +182,10 @@ int serve(const char* prog, Exec& exec, const rt::RtConfig& rt_config, double st
     return kExitRtRefused;
   main_thread_loop(exec, done, status_interval_s, duration_s, quiet);
   thread.join();
-  exec.finish();
   rt::RealClock clock;
+  // The last transitions before the outputs close, so the recording has them too.
+  for (const auto& line : exec.drain_log(clock.now_ns())) std::printf("%s\n", line.c_str());
+  exec.finish();
   for (const auto& line : exec.drain_log(clock.now_ns())) std::printf("%s\n", line.c_str());
   if constexpr (requires { exec.final_lines(); }) {
     for (const auto& line : exec.final_lines()) std::printf("%s\n", line.c_str());

@@ -31,6 +31,7 @@
 #include "rtms/drivers/master_csv.hpp"
 #include "rtms/drivers/registry.hpp"
 #include "rtms/executive/executive_core.hpp"
+#include "rtms/executive/telemetry_channel.hpp"
 #include "rtms/net/link.hpp"
 #include "rtms/net/rx_quality.hpp"
 #include "rtms/rt/clock.hpp"
@@ -135,6 +136,11 @@ class SlaveExecutive {
   [[nodiscard]] bool ended_in_fault() const noexcept;
   /// One journald-friendly status line.
   [[nodiscard]] std::string status_line() const;
+  /// The status line's fields as the live view's status message (any time).
+  [[nodiscard]] Json status_json() const;
+  /// Main thread, once per status interval: the status message to the live view and the
+  /// MCAP recording.
+  void publish_status();
   /// The `rtms-summary {json}` line's JSON.
   [[nodiscard]] std::string summary_json() const;
   /// Main thread, after finish(): the lines printed before the summary, one per CAN
@@ -175,6 +181,8 @@ class SlaveExecutive {
   /// The bus monitors the CAN drivers registered; empty without a CAN driver.
   [[nodiscard]] const std::vector<std::shared_ptr<drivers::can::BusMonitor>>& can_monitors()
       const noexcept;
+  /// Now on the telemetry's time base (0 before the first cycle).
+  [[nodiscard]] std::int64_t session_now_ns() const;
 
   config::SlaveConfig config_;
   SlaveOptions options_;
@@ -191,6 +199,7 @@ class SlaveExecutive {
   rt::PhaseLock phase_;
   std::atomic<bool> reset_requested_{false};  ///< the operator's, until the rt thread takes it
   TelemetryChannel<SlaveRecord> telemetry_;
+  std::vector<std::string> pending_lines_;  ///< start-up lines for the next drain_log
   std::unique_ptr<Task> task_;
   std::vector<rt::Transition> transitions_;  ///< main thread's copy, for the summary
   std::array<std::atomic<std::uint64_t>, control::kControlFlagCount> flag_cycles_{};

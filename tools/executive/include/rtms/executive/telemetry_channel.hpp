@@ -1,0 +1,290 @@
+#pragma once
+// The telemetry of one program, off the rt path: the per-cycle record to a file (CSV or
+// MCAP) and to the live view (the Foxglove WebSocket server and its operator page).
+//
+// Both outputs carry the same four channels per side, with the same JSON messages and
+// JSON Schemas (record_fields.hpp gives the cycle's):
+//
+//   /rtms/<side>/cycle        every telemetry record (full rate)
+//   /rtms/<side>/cycle_50hz   the same, the first record of each 20 ms
+//   /rtms/<side>/events       state transitions {t_s, from, to, reason, detail}
+//   /rtms/<side>/status       the status line's fields, once per status interval
+//
+// The rt thread only offers its record: into the file's ring, and — while a live client
+// subscribes to a cycle channel — into the live view's own ring. Each ring has its writer
+// thread (the file's writer, the live pump); a full ring drops and counts. Events and
+// status come from the main thread. A message's timestamp is the wall clock at the start
+// of the session plus the record's t_s, so Foxglove shows the session's real date.
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rtms/config/programs.hpp"
+#include "rtms/executive/json.hpp"
+#include "rtms/executive/record_fields.hpp"
+#include "rtms/rt/telemetry.hpp"
+
+namespace rtms::live {
+class Server;
+struct ServerConfig;
+}
+namespace rtms::mcap {
+class Writer;
+}
+
+namespace rtms::executive {
+
+/// The four channels of one side ("slave" or "master").
+struct SideChannels {
+  std::string side;
+  std::string cycle, cycle_50hz, events, status;
+  explicit SideChannels(const std::string& side_name);
+};
+/// The cycle channels' decimated rate: the first record of every 20 ms.
+inline constexpr std::int64_t kCycle50HzPeriodNs = 20'000'000;
+
+/// "rtms.SlaveStatus" from ("slave", "Status").
+std::string type_name(const std::string& side, const char* what);
+/// The JSON Schema of the events' messages.
+Json event_schema(const std::string& side);
+/// A JSON Schema that the object `example` and every object of its shape fit: the same
+/// keys (all required, no others), each of the type the executive writes there (a status
+/// message's fields are fixed by the code that writes them; integers stay integers).
+Json schema_of(const Json& example, const std::string& title, const std::string& description);
+
+/// The live view's token from `path`: the first line, trimmed. Throws
+/// std::runtime_error naming the file when it cannot be read, is empty, or can be read by
+/// others than its owner and group (a token is a password).
+std::string read_token_file(const std::string& path);
+
+/// The schemas, the names and the time base that the MCAP file and the live view share.
+struct ChannelSchemas {
+  SideChannels names;
+  std::string cycle_name;  ///< "rtms.SlaveCycle"
+  Json cycle, event, status;
+};
+
+/// An MCAP recording of the four channels (writer thread for records, main thread for
+/// events and status: one lock between them).
+class McapRecording {
+ public:
+  McapRecording(const std::string& path, config::McapCompression compression,
+                const ChannelSchemas& schemas, std::int64_t wall_origin_ns);
+  ~McapRecording();
+  McapRecording(const McapRecording&) = delete;
+  McapRecording& operator=(const McapRecording&) = delete;
+
+  /// A cycle record's JSON at session time t_ns (writer thread).
+  void cycle(std::int64_t t_ns, const std::string& json);
+  /// Main thread.
+  void note(bool status, std::int64_t t_ns, const std::string& json);
+  /// Completes the file (summary, footer). Throws naming the file.
+  void close();
+  [[nodiscard]] std::uint64_t messages() const noexcept;
+
+ private:
+  void write(std::uint16_t channel, std::uint32_t& seq, std::int64_t t_ns,
+             const std::string& json);
+  std::mutex mutex_;
+  std::unique_ptr<mcap::Writer> writer_;
+  std::int64_t wall_origin_ns_;
+  std::int64_t last_50hz_slot_ = -1;
+  bool closed_ = false;
+  std::uint16_t ch_cycle_ = 0, ch_50hz_ = 0, ch_events_ = 0, ch_status_ = 0;
+  std::uint32_t seq_cycle_ = 0, seq_50hz_ = 0, seq_events_ = 0, seq_status_ = 0;
+};
+
+/// The live server of one side and what the programs report of it.
+class LiveServer {
+ public:
+  /// Does not bind yet. Throws std::runtime_error naming the token file (set-up).
+  LiveServer(const config::LiveOutput& output, const std::string& program);
+  ~LiveServer();
+  LiveServer(const LiveServer&) = delete;
+  LiveServer& operator=(const LiveServer&) = delete;
+
+  /// Binds and serves; on failure (the port in use) the live view is off and the line
+  /// says why — the session runs on: the live view only watches. Main thread.
+  std::string start(std::int64_t wall_origin_ns, const ChannelSchemas& schemas);
+  void stop();
+  [[nodiscard]] bool serving() const noexcept { return serving_.load(std::memory_order_acquire); }
+  /// Any client subscribed to a cycle channel (an atomic read; rt-safe).
+  [[nodiscard]] bool wants_cycles() const noexcept;
+  /// The pump thread.
+  void cycle(std::int64_t t_ns, const std::string& json, bool full, bool decimated);
+  [[nodiscard]] bool wants(bool decimated) const noexcept;
+  /// Main thread.
+  void note(bool status, std::int64_t t_ns, const std::string& json);
+  /// The summary's `live` object.
+  [[nodiscard]] Json summary(std::uint64_t ring_dropped) const;
+  [[nodiscard]] std::uint16_t port() const;
+
+ private:
+  std::unique_ptr<live::ServerConfig> config_;
+  std::unique_ptr<live::Server> server_;
+  std::mutex publish_mutex_;  // the pump and the main thread publish; the server wants one
+  std::atomic<bool> serving_{false};
+  std::string bind_address_;
+  std::string error_;
+  std::int64_t wall_origin_ns_ = 0;
+};
+
+namespace detail {
+
+/// Session time of a record: its t_s in ns.
+template <typename Record>
+std::int64_t record_t_ns(const Record& r) noexcept {
+  return static_cast<std::int64_t>(r.t_s * 1e9 + (r.t_s >= 0 ? 0.5 : -0.5));
+}
+
+/// The file's writer thread: CSV rows, or MCAP messages.
+template <typename Record>
+class McapSink final : public rt::TelemetrySink<Record> {
+ public:
+  explicit McapSink(McapRecording& out) : out_(out) {}
+  void write(const Record& r) override { out_.cycle(record_t_ns(r), record_json(r).dump()); }
+  void finish() override { out_.close(); }
+
+ private:
+  McapRecording& out_;
+};
+
+/// The live pump: builds a record's JSON only when a client wants it.
+template <typename Record>
+class LivePump final : public rt::TelemetrySink<Record> {
+ public:
+  explicit LivePump(LiveServer& server) : server_(server) {}
+  void write(const Record& r) override {
+    const std::int64_t t_ns = record_t_ns(r);
+    const std::int64_t slot = t_ns / kCycle50HzPeriodNs;
+    const bool decimated = slot != last_slot_;
+    last_slot_ = slot;
+    const bool full = server_.wants(false);
+    if (!full && !(decimated && server_.wants(true))) return;
+    server_.cycle(t_ns, record_json(r).dump(), full, decimated);
+  }
+
+ private:
+  LiveServer& server_;
+  std::int64_t last_slot_ = -1;
+};
+
+}  // namespace detail
+
+template <typename Record>
+class TelemetryChannel {
+ public:
+  /// `path_override` replaces output.path when not empty; `side` is "slave" or "master".
+  /// Throws with a message a user can act on (set-up code).
+  TelemetryChannel(const config::TelemetryOutput& output, const std::string& path_override,
+                   const std::string& program, const std::string& side)
+      : output_(output),
+        path_(path_override.empty() ? output.path : path_override),
+        schemas_{SideChannels(side), Record::json_schema()["title"].template get<std::string>(),
+                 Record::json_schema(), event_schema(side), Json::object()} {
+    if (std::string why = config::telemetry_path_problem(output.format, path_); !why.empty())
+      throw std::invalid_argument("telemetry: " + why);
+    if (output.enabled) file_ = std::make_unique<rt::Telemetry<Record>>(output.writer);
+    if (output.live.enabled) {
+      live_ = std::make_unique<LiveServer>(output.live, program);
+      rt::TelemetryConfig pump;
+      pump.writer_poll_ns = 2 * rt::kNsPerMs;  // the live view's latency, not the disk's
+      live_ring_ = std::make_unique<rt::Telemetry<Record, kLiveRingCapacity>>(pump);
+    }
+  }
+  ~TelemetryChannel() { stop(); }
+  TelemetryChannel(const TelemetryChannel&) = delete;
+  TelemetryChannel& operator=(const TelemetryChannel&) = delete;
+
+  /// Creates the file's folder, opens it and starts the writer, then the live view (main
+  /// thread). `status_example` is one status message: its shape is the status channel's
+  /// schema. Throws naming the file. Returns the lines to print (the live view's address,
+  /// or why it is off).
+  std::vector<std::string> start(const Json& status_example, std::int64_t wall_origin_ns) {
+    std::vector<std::string> lines;
+    schemas_.status =
+        schema_of(status_example, type_name(schemas_.names.side, "Status"),
+                  "the " + schemas_.names.side + "'s status line, once per status interval");
+    if (file_) {
+      const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
+      if (!dir.empty()) std::filesystem::create_directories(dir);
+      if (output_.format == config::TelemetryFormat::kMcap) {
+        mcap_ = std::make_unique<McapRecording>(path_, output_.mcap_compression, schemas_,
+                                                wall_origin_ns);
+        file_->start(std::make_unique<detail::McapSink<Record>>(*mcap_));
+      } else {
+        file_->start(path_);
+      }
+    }
+    if (live_) {
+      lines.push_back(live_->start(wall_origin_ns, schemas_));
+      if (live_->serving()) live_ring_->start(std::make_unique<detail::LivePump<Record>>(*live_));
+    }
+    return lines;
+  }
+  /// Flushes and closes the file, stops the live view (main thread, after the rt thread).
+  void stop() {
+    if (file_) file_->stop();
+    if (live_ring_) live_ring_->stop();
+    if (live_) live_->stop();
+  }
+
+  /// rt thread: a full ring drops and counts. With `wait` (virtual time only: replay and
+  /// tests, where the loop runs as fast as it can) it waits for the file's writer
+  /// instead, so the file is complete and deterministic. rt-safe otherwise.
+  void offer(const Record& r, bool wait) noexcept {
+    if (file_) {
+      if (wait)
+        while (file_->pending() + 1 >= file_->capacity()) std::this_thread::yield();
+      (void)file_->offer(r);
+    }
+    if (live_ && live_->wants_cycles()) (void)live_ring_->offer(r);
+  }
+
+  /// Main thread: a transition, a status message (session time t_ns).
+  void event(std::int64_t t_ns, const Json& e) { note(false, t_ns, e); }
+  void status(std::int64_t t_ns, const Json& s) { note(true, t_ns, s); }
+
+  [[nodiscard]] bool enabled() const noexcept { return file_ != nullptr; }
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+  [[nodiscard]] std::uint64_t rows() const noexcept { return file_ ? file_->rows_written() : 0; }
+  [[nodiscard]] std::uint64_t dropped() const noexcept { return file_ ? file_->dropped() : 0; }
+  /// Why the file stopped being written ("" while it is fine). After stop().
+  [[nodiscard]] std::string error() const { return file_ ? file_->error() : std::string(); }
+  [[nodiscard]] const LiveServer* live() const noexcept { return live_.get(); }
+  /// The summary's telemetry fields: rows, drops, format, MCAP messages, the live view.
+  void add_summary(Json& j) const {
+    j["telemetry_rows"] = rows();
+    j["telemetry_dropped"] = dropped();
+    j["telemetry_format"] = output_.format == config::TelemetryFormat::kMcap ? "mcap" : "csv";
+    if (mcap_) j["telemetry_mcap_messages"] = mcap_->messages();
+    if (file_ && file_->failed()) j["telemetry_error"] = file_->error();
+    if (live_) j["live"] = live_->summary(live_ring_->dropped());
+  }
+
+ private:
+  static constexpr std::size_t kLiveRingCapacity = 2048;  // 2 s at 1 kHz
+
+  void note(bool is_status, std::int64_t t_ns, const Json& j) {
+    if (!mcap_ && !(live_ && live_->serving())) return;
+    const std::string text = j.dump();
+    if (mcap_ && file_ && !file_->failed()) mcap_->note(is_status, t_ns, text);
+    if (live_ && live_->serving()) live_->note(is_status, t_ns, text);
+  }
+
+  config::TelemetryOutput output_;
+  std::string path_;
+  ChannelSchemas schemas_;
+  std::unique_ptr<McapRecording> mcap_;  // before file_: its sink refers to it
+  std::unique_ptr<rt::Telemetry<Record>> file_;
+  std::unique_ptr<LiveServer> live_;  // before live_ring_: the pump refers to it
+  std::unique_ptr<rt::Telemetry<Record, kLiveRingCapacity>> live_ring_;
+};
+
+}  // namespace rtms::executive
