@@ -153,6 +153,10 @@ drivers:
 
 telemetry:
   path: /var/lib/rtms/slave-telemetry.csv
+  live:                   # the live view (docs/live-server.md), off the rt path
+    enabled: false        # on: the operator page and Foxglove at 127.0.0.1:8765; from
+    bind_address: 127.0.0.1  # another PC through ssh -L 8765:127.0.0.1:8765 THIS-PC. Another
+    port: 8765            # address needs allowed_peers: [IP, …] and token_file (rtms-keygen --token)
   decimation: 1
 
 supervisor:

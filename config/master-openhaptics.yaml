@@ -75,3 +75,7 @@ feedback_timeout_s: 0.1
 
 telemetry:
   path: /var/lib/rtms/master-telemetry.csv
+  live:                   # the live view (docs/live-server.md), off the rt path
+    enabled: false        # on: the operator page and Foxglove at 127.0.0.1:8766; from
+    bind_address: 127.0.0.1  # another PC through ssh -L 8766:127.0.0.1:8766 THIS-PC. Another
+    port: 8766            # address needs allowed_peers: [IP, …] and token_file (rtms-keygen --token)

@@ -50,6 +50,7 @@ drivers:
 
 telemetry:
   path: out/rig-sim-telemetry.csv
+  live: {enabled: true}   # the operator page at http://127.0.0.1:8765/ (a simulation)
 
 supervisor:
   # The virtual rig runs on a development machine (not PREEMPT_RT): an overrun storm is the

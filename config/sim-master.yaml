@@ -35,3 +35,7 @@ feedback_timeout_s: 0.1
 
 telemetry:
   path: out/master-telemetry.csv
+  # format: mcap          # an MCAP recording for Foxglove instead (then path: ….mcap)
+  live:                   # the live view, off the rt path: the operator page at
+    enabled: true         # http://127.0.0.1:8766/ and Foxglove's "Foxglove WebSocket"
+    port: 8766            # connection to ws://127.0.0.1:8766 (docs/live-server.md)

@@ -52,6 +52,10 @@ drivers:
 
 telemetry:
   path: out/slave-telemetry.csv
+  # format: mcap          # an MCAP recording for Foxglove instead (then path: ….mcap)
+  live:                   # the live view, off the rt path: the operator page at
+    enabled: true         # http://127.0.0.1:8765/ and Foxglove's "Foxglove WebSocket"
+    port: 8765            # connection to ws://127.0.0.1:8765 (docs/live-server.md)
 
 supervisor:
   input_timeout_ms: 100
