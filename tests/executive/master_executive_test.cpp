@@ -40,8 +40,9 @@ struct Master {
     slave = std::make_unique<net::SlaveLink>(s, clock);
     slave->start();
 
-    auto cfg = config::load_master_config(RTMS_SOURCE_DIR "/config/sim-master.yaml",
-                                          {"telemetry.enabled=false"});
+    auto cfg =
+        config::load_master_config(RTMS_SOURCE_DIR "/config/sim-master.yaml",
+                                   {"telemetry.enabled=false", "telemetry.live.enabled=false"});
     cfg.net.auth = net::AuthMode::kNone;
     cfg.net.key_file.clear();
     cfg.net.bind_port = 0;

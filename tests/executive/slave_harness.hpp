@@ -28,6 +28,7 @@ inline constexpr double kDeg = control::kDegToRad;
 
 inline config::SlaveConfig sim_config(std::vector<std::string> overrides = {}) {
   overrides.emplace_back("telemetry.enabled=false");
+  overrides.emplace_back("telemetry.live.enabled=false");  // a test that wants it says so
   return config::load_slave_config(RTMS_SOURCE_DIR "/config/sim.yaml", overrides);
 }
 

@@ -24,3 +24,22 @@ add_test(NAME live_foxglove_client
           $<TARGET_FILE:live_demo_server> ${CMAKE_CURRENT_SOURCE_DIR}/foxglove_client.py)
 # The 1 kHz publisher and the validating client take about a core each.
 set_tests_properties(live_foxglove_client PROPERTIES TIMEOUT 120 PROCESSORS 2)
+
+# The live view and the MCAP recording of the programs themselves: rtms-slave and
+# rtms-master in a simulated session with real clients (the Foxglove client, a client that
+# never reads, the operator page in Chromium), then npm's @mcap/core on the slave's
+# recording (tests/mcap's npm step); and a replay recorded as CSV and as MCAP, compared row
+# by row through @mcap/core, and played back with --master-mcap.
+if(RTMS_MCAP_CORE_CHECK)
+  set(rtms_mcap_check ${CMAKE_BINARY_DIR}/tests/mcap/npm/check_with_mcap_core.mjs)
+  add_test(NAME live_session
+    COMMAND ${rtms_page_python} ${CMAKE_CURRENT_SOURCE_DIR}/session_test.py ${PROJECT_SOURCE_DIR}
+            $<TARGET_FILE_DIR:rtms-slave> ${CMAKE_BINARY_DIR} ${RTMS_NODE} ${rtms_mcap_check})
+  # Two programs at 1 kHz, two validating clients and then Chromium: the whole machine.
+  set_tests_properties(live_session PROPERTIES TIMEOUT 240 PROCESSORS 2 RUN_SERIAL TRUE)
+  add_test(NAME live_recording_matches_csv
+    COMMAND ${rtms_page_python} ${CMAKE_CURRENT_SOURCE_DIR}/recording_test.py ${PROJECT_SOURCE_DIR}
+            $<TARGET_FILE_DIR:rtms-replay> ${CMAKE_CURRENT_BINARY_DIR}/recording_work ${RTMS_NODE}
+            ${rtms_mcap_check})
+  set_tests_properties(live_recording_matches_csv PROPERTIES TIMEOUT 180)
+endif()

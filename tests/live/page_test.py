@@ -228,34 +228,51 @@ async def check_layout(dt, width, height, out, shot):
     return [f"{width}×{height}: {p}" for p in probs]
 
 
+async def launch_chromium(chromium, profile):
+    """Debian's chromium, headless at 1366×768 with a DevTools port; returns the process
+    and the DevTools WebSocket URL of its page. The caller ends it with end_chromium()."""
+    log = os.path.join(os.path.dirname(profile), "chromium.log")
+    browser = subprocess.Popen(
+        [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768",
+         "--remote-debugging-port=0", f"--user-data-dir={profile}", "--no-first-run",
+         "--no-default-browser-check", "--disable-extensions", "--disable-background-networking",
+         "--disable-dev-shm-usage", "--disable-background-timer-throttling",
+         "--disable-renderer-backgrounding", "--disable-backgrounding-occluded-windows",
+         "--mute-audio", "about:blank"],
+        stdout=subprocess.DEVNULL, stderr=open(log, "wb"),
+        start_new_session=True)
+    active = os.path.join(profile, "DevToolsActivePort")
+    end = time.monotonic() + 60
+    while not (os.path.exists(active) and open(active).read().count("\n") >= 1):
+        if browser.poll() is not None or time.monotonic() > end:
+            why = (f"exited ({browser.returncode})" if browser.returncode is not None
+                   else "did not open it within 60 s")
+            tail = open(log, errors="replace").read()[-3000:]
+            raise Failure(f"chromium {why} before its DevTools port was open; its log ends:\n{tail}")
+        await asyncio.sleep(0.1)
+    dport = int(open(active).read().split()[0])
+    targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{dport}/json/list", timeout=10).read())
+    page = next(t for t in targets if t["type"] == "page")
+    return browser, page["webSocketDebuggerUrl"]
+
+
+def end_chromium(browser):
+    if browser and browser.poll() is None:
+        os.killpg(browser.pid, signal.SIGTERM)
+        try:
+            browser.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(browser.pid, signal.SIGKILL)
+            browser.wait()
+
+
 async def session(src, out, chromium, profile):
     mock, port = await start_mock(src, 0)
     browser = None
     try:
         await token_is_required(port)
-        log = os.path.join(os.path.dirname(profile), "chromium.log")
-        browser = subprocess.Popen(
-            [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1366,768",
-             "--remote-debugging-port=0", f"--user-data-dir={profile}", "--no-first-run",
-             "--no-default-browser-check", "--disable-extensions", "--disable-background-networking",
-             "--disable-dev-shm-usage", "--disable-background-timer-throttling",
-             "--disable-renderer-backgrounding", "--disable-backgrounding-occluded-windows",
-             "--mute-audio", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=open(log, "wb"),
-            start_new_session=True)
-        active = os.path.join(profile, "DevToolsActivePort")
-        end = time.monotonic() + 60
-        while not (os.path.exists(active) and open(active).read().count("\n") >= 1):
-            if browser.poll() is not None or time.monotonic() > end:
-                why = (f"exited ({browser.returncode})" if browser.returncode is not None
-                       else "did not open it within 60 s")
-                tail = open(log, errors="replace").read()[-3000:]
-                raise Failure(f"chromium {why} before its DevTools port was open; its log ends:\n{tail}")
-            await asyncio.sleep(0.1)
-        dport = int(open(active).read().split()[0])
-        targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{dport}/json/list", timeout=10).read())
-        page = next(t for t in targets if t["type"] == "page")
-        async with websockets.connect(page["webSocketDebuggerUrl"], max_size=None) as ws:
+        browser, page_ws = await launch_chromium(chromium, profile)
+        async with websockets.connect(page_ws, max_size=None) as ws:
             dt = DevTools(ws)
             await dt.call("Runtime.enable")
             await dt.call("Page.enable")
@@ -335,13 +352,7 @@ async def session(src, out, chromium, profile):
             dt.reader.cancel()
             return probs
     finally:
-        if browser and browser.poll() is None:
-            os.killpg(browser.pid, signal.SIGTERM)
-            try:
-                browser.wait(10)
-            except subprocess.TimeoutExpired:
-                os.killpg(browser.pid, signal.SIGKILL)
-                browser.wait()
+        end_chromium(browser)
         await stop(mock)
 
 

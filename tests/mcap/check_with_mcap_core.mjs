@@ -318,4 +318,6 @@ if (args.dumpTopic !== undefined) {
 
 for (const p of problems) process.stderr.write(`${me}: ${args.file}: ${p}\n`);
 say(problems.length === 0 ? `  ok: ${viaStream.count} messages read alike through the index and linearly` : `  FAILED: ${problems.length} problems`);
-process.exit(problems.length === 0 ? 0 : 1);
+// Not process.exit(): into a pipe stdout is written asynchronously, and exiting now would
+// cut a long --dump-topic short.
+process.exitCode = problems.length === 0 ? 0 : 1;

@@ -1,0 +1,236 @@
+#!/usr/bin/python3
+"""The live view and the MCAP recording of a real simulated session, with real clients.
+
+Usage: session_test.py SOURCE_DIR BIN_DIR OUT_DIR NODE MCAP_CHECK_SCRIPT
+
+Runs rtms-slave (config/sim.yaml) and rtms-master (config/sim-master.yaml) on loopback as
+the README does, with the live view on a free port and the slave recording MCAP, and
+checks, each with a deadline:
+  - both programs say where their live view is;
+  - an independent Foxglove client (tests/live/foxglove_client.py, python3-websockets and
+    python3-jsonschema) subscribes to every advertised channel of each program, checks every
+    message against its channel's advertised JSON Schema and receives ≥ 950 messages a
+    second on /rtms/slave/cycle and /rtms/master/cycle;
+  - meanwhile a client that subscribes to the full-rate channel and never reads is
+    disconnected by the slave (clients_disconnected_slow), and the reading client's rate
+    does not suffer;
+  - the operator page, loaded from the slave's server in headless Chromium, connects,
+    shows the supervisor state and draws ≥ 20 frames a second with the slave's t_s moving
+    (screenshot OUT_DIR/live-page-session.png);
+  - both programs exit 0 with 0 heap calls on the rt thread;
+  - npm's @mcap/core reads the slave's recording completely (through its index and
+    linearly), and its /rtms/slave/cycle holds as many messages as the slave wrote
+    telemetry rows.
+"""
+
+import asyncio
+import json
+import os
+import re
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import page_test  # noqa: E402  (the DevTools client and Chromium's launch)
+
+try:
+    import websockets
+except ImportError:
+    print(f"FAIL: {sys.executable} has no websockets module; run with Debian's /usr/bin/python3")
+    sys.exit(1)
+
+SESSION_S = 26
+MIN_RATE = 950
+CLIENT_S = 8
+
+
+class Failure(Exception):
+    pass
+
+
+def start(cmd, cwd, log):
+    return subprocess.Popen(cmd, cwd=cwd, stdout=open(log, "wb"), stderr=subprocess.STDOUT)
+
+
+def wait_for_line(log, pattern, proc, deadline_s, what):
+    end = time.monotonic() + deadline_s
+    rx = re.compile(pattern)
+    while time.monotonic() < end:
+        text = open(log, errors="replace").read()
+        m = rx.search(text)
+        if m:
+            return m
+        if proc.poll() is not None:
+            raise Failure(f"{what}: the program exited ({proc.returncode}) first; its log:\n{text[-3000:]}")
+        time.sleep(0.05)
+    raise Failure(f"{what}: not within {deadline_s} s; the log:\n{open(log, errors='replace').read()[-3000:]}")
+
+
+def summary_of(log):
+    for line in open(log, errors="replace"):
+        if line.startswith("rtms-summary "):
+            return json.loads(line[len("rtms-summary "):])
+    raise Failure(f"no rtms-summary line in {log}:\n{open(log, errors='replace').read()[-3000:]}")
+
+
+async def stalled_client(port):
+    """Subscribes to /rtms/slave/cycle and then never reads again."""
+    ws = await websockets.connect(f"ws://127.0.0.1:{port}/", subprotocols=["foxglove.websocket.v1"],
+                                  max_queue=1, read_limit=4096, max_size=None)
+    # The socket's receive buffer small, so the server's writes back up within seconds.
+    ws.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    channel = None
+    while channel is None:
+        m = json.loads(await ws.recv())
+        if m.get("op") == "advertise":
+            channel = next(c["id"] for c in m["channels"] if c["topic"] == "/rtms/slave/cycle")
+    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channel}]}))
+    ws.transport.pause_reading()  # never reads again
+    return ws
+
+
+async def run_client(src, url, min_rates, topics, seconds):
+    cmd = [sys.executable, os.path.join(src, "tests/live/foxglove_client.py"), "--url", url,
+           "--seconds", str(seconds), "--expect-topics", ",".join(topics)]
+    for t, r in min_rates.items():
+        cmd += ["--min-rate", f"{t}={r}"]
+    p = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+    out, err = await p.communicate()
+    return p.returncode, out.decode(errors="replace"), err.decode(errors="replace")
+
+
+def topics_of(side):
+    return [f"/rtms/{side}/{c}" for c in ("cycle", "cycle_50hz", "events", "status")]
+
+
+async def page_check(chromium, profile, port, out):
+    probs = []
+    browser = None
+    try:
+        browser, page_ws = await page_test.launch_chromium(chromium, profile)
+        async with websockets.connect(page_ws, max_size=None) as ws:
+            dt = page_test.DevTools(ws)
+            await dt.call("Runtime.enable")
+            await dt.call("Page.enable")
+            await dt.call("Emulation.setDeviceMetricsOverride", width=1366, height=768,
+                          deviceScaleFactor=1, mobile=False)
+            await dt.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
+            await dt.wait_for("window.rtms && rtms.conn.phase === 'live'", 20,
+                              "the page connected to the slave's live server")
+            state = await dt.wait_for(
+                "(() => { const s = document.querySelector('#state').textContent;"
+                f" return {json.dumps(page_test.STATES)}.includes(s) && s; }})()", 15,
+                "#state shows the slave's supervisor state")
+            await dt.wait_for("document.querySelector('#t-cyc-s').textContent !== '—'", 15,
+                              "the slave's status figures")
+            before = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
+            await asyncio.sleep(1.0)  # the measured interval
+            after = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
+            print(f"page: state {state}; in 1 s {after['m'] - before['m']} messages, "
+                  f"{after['f'] - before['f']} frames; t_s {before['t']} → {after['t']}")
+            if after["f"] - before["f"] < 20:
+                probs.append(f"the page drew {after['f'] - before['f']} frames in 1 s (≥ 20 wanted)")
+            if after["m"] - before["m"] < 20:
+                probs.append(f"the page received {after['m'] - before['m']} messages in 1 s (≥ 20 wanted)")
+            if before["t"] == after["t"] or after["t"] == "—":
+                probs.append(f"the slave's t_s on the page did not move: {before['t']} → {after['t']}")
+            await dt.screenshot(os.path.join(out, "live-page-session.png"))
+            probs += [f"exception in the page: {e}" for e in dt.exceptions]
+            probs += [f"console error: {e}" for e in dt.console_errors]
+            dt.reader.cancel()
+    finally:
+        page_test.end_chromium(browser)
+    return probs
+
+
+async def session(src, bindir, out, node, check_script, work):
+    probs = []
+    key = os.path.join(work, "rtms.key")
+    subprocess.run([os.path.join(bindir, "rtms-keygen"), key], check=True, stdout=subprocess.DEVNULL)
+    rec = os.path.join(work, "slave.mcap")
+    slave_log, master_log = os.path.join(work, "slave.log"), os.path.join(work, "master.log")
+    slave = start([os.path.join(bindir, "rtms-slave"), "--config", os.path.join(src, "config/sim.yaml"),
+                   "--set", f"net.key_file={key}", "--set", "telemetry.live.port=0",
+                   "--set", "telemetry.format=mcap", "--set", f"telemetry.path={rec}",
+                   "--duration-s", str(SESSION_S)], work, slave_log)
+    master = start([os.path.join(bindir, "rtms-master"), "--config", os.path.join(src, "config/sim-master.yaml"),
+                    "--set", f"net.key_file={key}", "--set", "telemetry.live.port=0",
+                    "--set", f"telemetry.path={os.path.join(work, 'master.csv')}",
+                    "--duration-s", str(SESSION_S - 2)], work, master_log)
+    try:
+        url_rx = r"live view: http://127\.0\.0\.1:(\d+)/"
+        sport = int(wait_for_line(slave_log, url_rx, slave, 20, "rtms-slave's live view line").group(1))
+        mport = int(wait_for_line(master_log, url_rx, master, 20, "rtms-master's live view line").group(1))
+        print(f"slave live view on {sport}, master on {mport}")
+        wait_for_line(slave_log, r"RUNNING", slave, 20, "the slave following the master")
+
+        stalled = await stalled_client(sport)
+        results = await asyncio.gather(
+            run_client(src, f"ws://127.0.0.1:{sport}/", {"/rtms/slave/cycle": MIN_RATE}, topics_of("slave"), CLIENT_S),
+            run_client(src, f"ws://127.0.0.1:{mport}/", {"/rtms/master/cycle": MIN_RATE}, topics_of("master"), CLIENT_S))
+        for side, (rc, stdout, stderr) in zip(("slave", "master"), results):
+            print(f"{side} client (exit {rc}):\n{stdout.strip()}\n{stderr.strip()}")
+            if rc != 0:
+                probs.append(f"the Foxglove client of the {side} failed (exit {rc}): {stderr.strip()[-800:]}")
+        stalled.transport.abort()
+
+        chromium = page_test.find_chromium()
+        profile = os.path.join(work, "profile")
+        os.makedirs(profile)
+        probs += await page_check(chromium, profile, sport, out)
+    finally:
+        for p in (master, slave):
+            try:
+                p.wait(SESSION_S + 30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                probs.append(f"{p.args[0]} did not end by itself")
+
+    for name, p, log in (("rtms-slave", slave, slave_log), ("rtms-master", master, master_log)):
+        if p.returncode != 0:
+            probs.append(f"{name} exited {p.returncode}; its log ends:\n{open(log, errors='replace').read()[-2000:]}")
+    s, m = summary_of(slave_log), summary_of(master_log)
+    for name, j in (("rtms-slave", s), ("rtms-master", m)):
+        if j.get("heap_calls") != 0:
+            probs.append(f"{name}: {j.get('heap_calls')} heap calls on the rt thread with clients connected")
+    live = s.get("live", {})
+    print("slave live summary:", json.dumps({k: v for k, v in live.items() if k != "clients"}))
+    if live.get("clients_disconnected_slow", 0) < 1:
+        probs.append(f"the client that never read was not disconnected: {live}")
+    if live.get("connections_accepted", 0) < 3:
+        probs.append(f"the slave accepted {live.get('connections_accepted')} connections (3 made)")
+
+    rows = s["telemetry_rows"]
+    chk = subprocess.run([node, check_script, rec, "--expect-topics", ",".join(topics_of("slave")),
+                          "--expect-counts", f"/rtms/slave/cycle={rows}"],
+                         capture_output=True, text=True)
+    print(f"@mcap/core on {rec} ({os.path.getsize(rec)} bytes, {rows} telemetry rows):\n"
+          f"{chk.stdout.strip()}\n{chk.stderr.strip()}")
+    if chk.returncode != 0:
+        probs.append(f"@mcap/core: the recording does not read back as written (exit {chk.returncode})")
+    return probs
+
+
+def main(argv):
+    if len(argv) != 6:
+        print("usage: session_test.py SOURCE_DIR BIN_DIR OUT_DIR NODE MCAP_CHECK_SCRIPT", file=sys.stderr)
+        return 2
+    src, bindir, out, node, check_script = argv[1], argv[2], os.path.abspath(argv[3]), argv[4], argv[5]
+    os.makedirs(out, exist_ok=True)
+    try:
+        with tempfile.TemporaryDirectory(prefix="rtms-live-session-") as work:
+            probs = asyncio.run(session(src, bindir, out, node, check_script, work))
+    except (Failure, page_test.Failure) as e:
+        print(f"FAIL: {e}")
+        return 1
+    for p in probs:
+        print(f"FAIL: {p}")
+    print("PASS" if not probs else f"{len(probs)} problems")
+    return 1 if probs else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
