@@ -183,6 +183,16 @@ class Server::Impl {
   std::atomic<std::uint64_t> messages_published_{0}, messages_sent_{0}, messages_dropped_{0},
       clients_disconnected_slow_{0}, client_commands_refused_{0};
 
+  // Latched channels' last messages: the pump (publish) appends, the io thread reads on a
+  // subscribe. One lock between two non-rt threads, held for a copy of a few pointers.
+  std::mutex latched_mutex_;
+  std::vector<std::deque<Published>> latched_;
+  /// The latched messages of `channel`, oldest first (io thread).
+  std::vector<Published> latched_messages(std::size_t channel) {
+    const std::lock_guard lock(latched_mutex_);
+    return {latched_[channel].begin(), latched_[channel].end()};
+  }
+
   mutable std::mutex clients_mutex_;  // guards clients_ (io thread writes on join/leave)
   std::vector<std::shared_ptr<const ClientCounters>> clients_;
 };
@@ -329,6 +339,8 @@ class Server::Impl::Session : public std::enable_shared_from_this<Session> {
     channel_subscription_[ch] = e.id;
     server_.count_subscription(ch, true);
     counters_->subscriptions.fetch_add(1, std::memory_order_relaxed);
+    // A message published while this runs may come once more through the drain.
+    for (const auto& p : server_.latched_messages(ch)) send_message(e.id, p);
   }
 
   void unsubscribe(std::uint32_t id) {
@@ -543,7 +555,8 @@ Server::Impl::Impl(ServerConfig config, std::vector<ChannelSpec> channels)
       stall_timeout_(config_.stall_timeout_ms),
       io_(std::make_unique<asio::io_context>(1)),
       port_(config_.port),
-      subscribers_(std::make_unique<std::atomic<std::uint32_t>[]>(channels_.size())) {}
+      subscribers_(std::make_unique<std::atomic<std::uint32_t>[]>(channels_.size())),
+      latched_(channels_.size()) {}
 
 Server::Impl::~Impl() {
   stop();
@@ -693,8 +706,17 @@ void Server::Impl::publish(std::size_t channel, std::uint64_t t_ns, std::string_
   // One producer: a load and a store count without a locked instruction.
   messages_published_.store(messages_published_.load(std::memory_order_relaxed) + 1,
                             std::memory_order_relaxed);
-  if (!running_.load(std::memory_order_acquire) || !has_subscribers(channel)) return;
+  if (!running_.load(std::memory_order_acquire) || channel >= channels_.size()) return;
+  const std::size_t keep = channels_[channel].latched;
+  if (keep == 0 && !has_subscribers(channel)) return;
   Published p{static_cast<std::uint32_t>(channel), t_ns, std::make_shared<const std::string>(json)};
+  if (keep > 0) {
+    const std::lock_guard lock(latched_mutex_);
+    auto& history = latched_[channel];
+    history.push_back(p);
+    while (history.size() > keep) history.pop_front();
+  }
+  if (!has_subscribers(channel)) return;
   if (!ring_.push(p)) bump(messages_dropped_);
 }
 

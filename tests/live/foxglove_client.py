@@ -55,6 +55,7 @@ class Channel:
         self.validator = None
         self.schema_problem = None
         self.messages = 0
+        self.validated = 0
         self.failures = 0
         self.first_failures = []
         self.subscribed_at = None
@@ -77,13 +78,14 @@ class Channel:
             return
         self.validator = jsonschema.Draft202012Validator(schema)
 
-    def take(self, t_ns, payload):
+    def take(self, t_ns, payload, check_every=1):
         self.messages += 1
         if self.first_ts is None:
             self.first_ts = t_ns
         self.last_ts = t_ns
-        if self.validator is None:
+        if self.validator is None or (self.messages - 1) % check_every:
             return
+        self.validated += 1
         try:
             message = json.loads(payload)
         except (ValueError, UnicodeDecodeError) as e:
@@ -108,6 +110,7 @@ class Channel:
             "id": self.id,
             "schemaName": self.schema_name,
             "messages": self.messages,
+            "validated": self.validated,
             "seconds": round(seconds, 3),
             "rate_hz": round(self.messages / seconds, 2) if seconds > 0 else 0.0,
             "rate_by_timestamp_hz": round(by_ts, 2) if by_ts is not None else None,
@@ -126,7 +129,7 @@ def with_token(url, token):
     return urllib.parse.urlunsplit(parts._replace(query=urllib.parse.urlencode(query)))
 
 
-async def listen(url, seconds, token):
+async def listen(url, seconds, token, check_every=1):
     """Returns (server_info, channels by id, statuses, end time)."""
     try:
         ws = await asyncio.wait_for(
@@ -170,7 +173,7 @@ async def listen(url, seconds, token):
                 channel = by_subscription.get(sub_id)
                 if channel is None:
                     raise ProtocolError(f"Message Data for subscription {sub_id}, never made")
-                channel.take(t_ns, frame[HEADER.size:])
+                channel.take(t_ns, frame[HEADER.size:], check_every)
                 continue
 
             message = json.loads(frame)
@@ -220,13 +223,16 @@ def main(argv):
     ap.add_argument("--min-rate", action="append", default=[], metavar="TOPIC=HZ",
                     help="fail if TOPIC arrives slower than HZ (repeatable)")
     ap.add_argument("--token", default=None)
+    ap.add_argument("--check-every", type=int, default=1, metavar="N",
+                    help="check one message in N per channel against its schema (default 1: "
+                         "every one); a load generator that must keep up uses more")
     ap.add_argument("--expect-topics", default="", help="comma-separated topics that must be advertised")
     args = ap.parse_args(argv)
     min_rates = parse_rates(args.min_rate)
     expected = [t for t in args.expect_topics.split(",") if t] + list(min_rates)
 
     try:
-        server_info, channels, statuses, now = asyncio.run(listen(args.url, args.seconds, args.token))
+        server_info, channels, statuses, now = asyncio.run(listen(args.url, args.seconds, args.token, max(1, args.check_every)))
     except ProtocolError as e:
         print(f"foxglove_client: {e}", file=sys.stderr)
         print(json.dumps({"url": args.url, "ok": False, "problems": [str(e)]}, indent=2))

@@ -147,6 +147,35 @@ TEST(LiveServer, SubscribedChannelArrivesAsMessageDataFramesInOrder) {
   EXPECT_EQ(s.clients[0].subscriptions, 1u);
 }
 
+TEST(LiveServer, ALatchedChannelsLastMessagesGreetALateSubscriber) {
+  auto channels = two_channels();
+  channels[0].latched = 3;
+  Running r(local_config(), channels);
+  // Published before anyone connected: kept on the latched channel only.
+  for (int i = 0; i < 5; ++i) {
+    r.server.publish(0, static_cast<std::uint64_t>(100 + i), R"({"n":)" + std::to_string(i) + "}");
+    r.server.publish(1, 1, R"({"t_s":0})");
+  }
+  WsClient c(r.port());
+  ASSERT_EQ(c.connect(), 101u);
+  ASSERT_TRUE(c.skip_greeting());
+  ASSERT_TRUE(subscribed(c, r.server, 7, 0));
+  for (int i = 2; i < 5; ++i) {  // the last three, oldest first
+    const auto m = c.next_message();
+    ASSERT_TRUE(m) << i;
+    EXPECT_EQ(m->subscription_id, 7u);
+    EXPECT_EQ(m->t_ns, static_cast<std::uint64_t>(100 + i));
+    EXPECT_EQ(m->payload, R"({"n":)" + std::to_string(i) + "}");
+  }
+  // Then what comes next, live; the unlatched channel sent nothing old.
+  ASSERT_TRUE(subscribed(c, r.server, 8, 1));
+  r.server.publish(0, 200, R"({"n":5})");
+  const auto live = c.next_message();
+  ASSERT_TRUE(live);
+  EXPECT_EQ(live->subscription_id, 7u);
+  EXPECT_EQ(live->payload, R"({"n":5})");
+}
+
 TEST(LiveServer, UnsubscribeStopsTheChannel) {
   Running r;
   WsClient c(r.port());

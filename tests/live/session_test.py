@@ -6,7 +6,10 @@ Usage: session_test.py SOURCE_DIR BIN_DIR OUT_DIR NODE MCAP_CHECK_SCRIPT
 Runs rtms-slave (config/sim.yaml) and rtms-master (config/sim-master.yaml) on loopback as
 the README does, with the live view on a free port and the slave recording MCAP, and
 checks, each with a deadline:
-  - both programs say where their live view is;
+  - both programs say where their live view is; the slave's asks for a token (written by
+    rtms-keygen --token, given as telemetry.live.token_file): without it, with a wrong one,
+    and without the foxglove.websocket.v1 subprotocol the upgrade is refused (401, 401,
+    400) and counted in the slave's summary;
   - an independent Foxglove client (tests/live/foxglove_client.py, python3-websockets and
     python3-jsonschema) subscribes to every advertised channel of each program, checks every
     message against its channel's advertised JSON Schema and receives ≥ 950 messages a
@@ -15,8 +18,9 @@ checks, each with a deadline:
     disconnected by the slave (clients_disconnected_slow), and the reading client's rate
     does not suffer;
   - the operator page, loaded from the slave's server in headless Chromium, connects,
-    shows the supervisor state and draws ≥ 20 frames a second with the slave's t_s moving
-    (screenshot OUT_DIR/live-page-session.png);
+    shows the supervisor state, the transitions from before it joined (latched), and draws
+    ≥ 20 frames a second with the slave's t_s moving (screenshot
+    OUT_DIR/live-page-session.png);
   - both programs exit 0 with 0 heap calls on the rt thread;
   - npm's @mcap/core reads the slave's recording completely (through its index and
     linearly), and its /rtms/slave/cycle holds as many messages as the slave wrote
@@ -76,9 +80,9 @@ def summary_of(log):
     raise Failure(f"no rtms-summary line in {log}:\n{open(log, errors='replace').read()[-3000:]}")
 
 
-async def stalled_client(port):
+async def stalled_client(port, token):
     """Subscribes to /rtms/slave/cycle and then never reads again."""
-    ws = await websockets.connect(f"ws://127.0.0.1:{port}/", subprotocols=["foxglove.websocket.v1"],
+    ws = await websockets.connect(f"ws://127.0.0.1:{port}/?token={token}", subprotocols=["foxglove.websocket.v1"],
                                   max_queue=1, read_limit=4096, max_size=None)
     # The socket's receive buffer small, so the server's writes back up within seconds.
     ws.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
@@ -92,9 +96,22 @@ async def stalled_client(port):
     return ws
 
 
-async def run_client(src, url, min_rates, topics, seconds):
+async def refused(port, query, subprotocols):
+    """The HTTP status of an upgrade the server refuses (None: it accepted)."""
+    try:
+        ws = await websockets.connect(f"ws://127.0.0.1:{port}/{query}", subprotocols=subprotocols,
+                                      open_timeout=5)
+    except websockets.exceptions.InvalidStatusCode as e:
+        return e.status_code
+    await ws.close()
+    return None
+
+
+async def run_client(src, url, min_rates, topics, seconds, token=None):
     cmd = [sys.executable, os.path.join(src, "tests/live/foxglove_client.py"), "--url", url,
            "--seconds", str(seconds), "--expect-topics", ",".join(topics)]
+    if token:
+        cmd += ["--token", token]
     for t, r in min_rates.items():
         cmd += ["--min-rate", f"{t}={r}"]
     p = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
@@ -106,7 +123,7 @@ def topics_of(side):
     return [f"/rtms/{side}/{c}" for c in ("cycle", "cycle_50hz", "events", "status")]
 
 
-async def page_check(chromium, profile, port, out):
+async def page_check(chromium, profile, port, token, out):
     probs = []
     browser = None
     try:
@@ -117,7 +134,7 @@ async def page_check(chromium, profile, port, out):
             await dt.call("Page.enable")
             await dt.call("Emulation.setDeviceMetricsOverride", width=1366, height=768,
                           deviceScaleFactor=1, mobile=False)
-            await dt.call("Page.navigate", url=f"http://127.0.0.1:{port}/")
+            await dt.call("Page.navigate", url=f"http://127.0.0.1:{port}/?token={token}")
             await dt.wait_for("window.rtms && rtms.conn.phase === 'live'", 20,
                               "the page connected to the slave's live server")
             state = await dt.wait_for(
@@ -126,6 +143,9 @@ async def page_check(chromium, profile, port, out):
                 "#state shows the slave's supervisor state")
             await dt.wait_for("document.querySelector('#t-cyc-s').textContent !== '—'", 15,
                               "the slave's status figures")
+            # The page joined seconds after the start: the latched events bring the log.
+            await dt.wait_for("document.querySelector('#log-body').textContent.includes('RUNNING')", 10,
+                              "the transitions from before the page joined, in its log")
             before = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
             await asyncio.sleep(1.0)  # the measured interval
             after = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
@@ -150,11 +170,16 @@ async def session(src, bindir, out, node, check_script, work):
     probs = []
     key = os.path.join(work, "rtms.key")
     subprocess.run([os.path.join(bindir, "rtms-keygen"), key], check=True, stdout=subprocess.DEVNULL)
+    token_file = os.path.join(work, "live.token")
+    subprocess.run([os.path.join(bindir, "rtms-keygen"), "--token", token_file], check=True,
+                   stdout=subprocess.DEVNULL)
+    token = open(token_file).read().strip()
     rec = os.path.join(work, "slave.mcap")
     slave_log, master_log = os.path.join(work, "slave.log"), os.path.join(work, "master.log")
     slave = start([os.path.join(bindir, "rtms-slave"), "--config", os.path.join(src, "config/sim.yaml"),
                    "--set", f"net.key_file={key}", "--set", "telemetry.live.port=0",
                    "--set", "telemetry.format=mcap", "--set", f"telemetry.path={rec}",
+                   "--set", f"telemetry.live.token_file={token_file}",
                    "--duration-s", str(SESSION_S)], work, slave_log)
     master = start([os.path.join(bindir, "rtms-master"), "--config", os.path.join(src, "config/sim-master.yaml"),
                     "--set", f"net.key_file={key}", "--set", "telemetry.live.port=0",
@@ -167,9 +192,18 @@ async def session(src, bindir, out, node, check_script, work):
         print(f"slave live view on {sport}, master on {mport}")
         wait_for_line(slave_log, r"RUNNING", slave, 20, "the slave following the master")
 
-        stalled = await stalled_client(sport)
+        fox = ["foxglove.websocket.v1"]
+        for query, protocols, want, what in (("", fox, 401, "no token"),
+                                             ("?token=0000", fox, 401, "a wrong token"),
+                                             (f"?token={token}", ["json"], 400, "another subprotocol")):
+            got = await refused(sport, query, protocols)
+            print(f"upgrade with {what}: {got}")
+            if got != want:
+                probs.append(f"an upgrade with {what} got {got}, not {want}")
+        stalled = await stalled_client(sport, token)
         results = await asyncio.gather(
-            run_client(src, f"ws://127.0.0.1:{sport}/", {"/rtms/slave/cycle": MIN_RATE}, topics_of("slave"), CLIENT_S),
+            run_client(src, f"ws://127.0.0.1:{sport}/", {"/rtms/slave/cycle": MIN_RATE}, topics_of("slave"),
+                       CLIENT_S, token),
             run_client(src, f"ws://127.0.0.1:{mport}/", {"/rtms/master/cycle": MIN_RATE}, topics_of("master"), CLIENT_S))
         for side, (rc, stdout, stderr) in zip(("slave", "master"), results):
             print(f"{side} client (exit {rc}):\n{stdout.strip()}\n{stderr.strip()}")
@@ -180,7 +214,7 @@ async def session(src, bindir, out, node, check_script, work):
         chromium = page_test.find_chromium()
         profile = os.path.join(work, "profile")
         os.makedirs(profile)
-        probs += await page_check(chromium, profile, sport, out)
+        probs += await page_check(chromium, profile, sport, token, out)
     finally:
         for p in (master, slave):
             try:
@@ -202,6 +236,9 @@ async def session(src, bindir, out, node, check_script, work):
         probs.append(f"the client that never read was not disconnected: {live}")
     if live.get("connections_accepted", 0) < 3:
         probs.append(f"the slave accepted {live.get('connections_accepted')} connections (3 made)")
+    if live.get("refused_token", 0) < 2 or live.get("refused_subprotocol", 0) < 1:
+        probs.append(f"the refusals are not counted: refused_token {live.get('refused_token')} (2 made), "
+                     f"refused_subprotocol {live.get('refused_subprotocol')} (1 made)")
 
     rows = s["telemetry_rows"]
     chk = subprocess.run([node, check_script, rec, "--expect-topics", ",".join(topics_of("slave")),

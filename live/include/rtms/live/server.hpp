@@ -26,6 +26,10 @@ struct ChannelSpec {
   std::string topic;        // "/rtms/slave/cycle"
   std::string schema_name;  // "rtms.SlaveCycle"
   std::string schema;       // JSON Schema text (schemaEncoding "jsonschema"); messages are "json"
+  /// Latched: the last `latched` messages published on this channel go to each new
+  /// subscriber as soon as it subscribes (a transition log, the last status), so a client
+  /// that joins late sees them. 0: only what is published after it subscribed.
+  std::size_t latched = 0;
 };
 
 struct ServerConfig {
