@@ -440,6 +440,8 @@ void visit_live(Visitor& v, LiveOutput& l) {
           {"", "connections at once; more are refused (503)"});
   integer(v, "client_queue_messages", l.client_queue_messages, kLiveClientQueueMin,
           kLiveClientQueueMax, {"", "per client; a client that falls behind loses messages"});
+  integer(v, "cpu", l.cpu, -1, net::kThreadCpuMax,
+          {"", "CPU the live view's threads are pinned to, not loop.cpu; -1 = no pinning"});
   if (v.reading()) {
     if (!is_ipv4(l.bind_address))
       v.invalid("telemetry.live.bind_address: '" + l.bind_address +

@@ -58,6 +58,9 @@ struct LiveOutput {
   std::string token_file;
   std::int64_t max_clients = 8;
   std::int64_t client_queue_messages = 2048;
+  /// CPU for the live view's threads (the pump and the server's io thread), away from
+  /// loop.cpu on a rig; −1 leaves them anywhere.
+  int cpu = -1;
 };
 
 struct TelemetryOutput {
