@@ -4,11 +4,14 @@
 // message's schema fits the messages written.
 
 #include <gtest/gtest.h>
+#include <pthread.h>
+#include <sched.h>
 
 #include <cmath>
 #include <filesystem>
 #include <map>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "rtms/executive/json.hpp"
@@ -101,12 +104,11 @@ TEST(TelemetryOutputs, AnMcapRecordingHoldsEveryRowOfTheCsvOfTheSameRun) {
   const Recording rec = read_recording(file);
   const auto& cycle = rec.by_topic.at("/rtms/slave/cycle");
   ASSERT_EQ(cycle.size(), rows);
-  EXPECT_EQ(rec.summary.channel_message_counts.at(
-                [&] {
-                  for (const auto& [id, c] : rec.summary.channels)
-                    if (c.topic == "/rtms/slave/cycle") return id;
-                  return std::uint16_t{999};
-                }()),
+  EXPECT_EQ(rec.summary.channel_message_counts.at([&] {
+    for (const auto& [id, c] : rec.summary.channels)
+      if (c.topic == "/rtms/slave/cycle") return id;
+    return std::uint16_t{999};
+  }()),
             rows);
 
   std::size_t compared = 0;
@@ -131,8 +133,8 @@ TEST(TelemetryOutputs, AnMcapRecordingHoldsEveryRowOfTheCsvOfTheSameRun) {
   std::vector<Json> expected;
   std::int64_t slot = -1;
   for (const Json& m : cycle) {
-    const auto s = static_cast<std::int64_t>(
-        std::llround(m["t_s"].get<double>() * 1e9) / kCycle50HzPeriodNs);
+    const auto s =
+        static_cast<std::int64_t>(std::llround(m["t_s"].get<double>() * 1e9) / kCycle50HzPeriodNs);
     if (s != slot) expected.push_back(m);
     slot = s;
   }
@@ -148,8 +150,7 @@ TEST(TelemetryOutputs, AnMcapRecordingHoldsEveryRowOfTheCsvOfTheSameRun) {
     EXPECT_EQ(events[i], summary["transitions"][i]) << i;
   EXPECT_GE(rec.by_topic.at("/rtms/slave/status").size(), 1u);
   EXPECT_EQ(summary["telemetry_format"], "mcap");
-  EXPECT_EQ(summary["telemetry_mcap_messages"].get<std::uint64_t>(),
-            rec.summary.message_count);
+  EXPECT_EQ(summary["telemetry_mcap_messages"].get<std::uint64_t>(), rec.summary.message_count);
 
   // Times: wall clock (after 2020), increasing, and t_s apart.
   const auto& t = rec.times.at("/rtms/slave/cycle");
@@ -228,7 +229,9 @@ TEST(TelemetryOutputs, ARecordingPlaysBackAsTheMasterItRecorded) {
     const double t = std::stod(cols.at("t_s")[i]);
     const JointVec q = track.sample(t);
     for (int j = 0; j < 6; ++j)
-      ASSERT_NEAR(q[j] / kDeg, std::stod(cols.at(indexed_name("m", static_cast<std::size_t>(j) + 1, "_deg"))[i]), 1e-6)
+      ASSERT_NEAR(q[j] / kDeg,
+                  std::stod(cols.at(indexed_name("m", static_cast<std::size_t>(j) + 1, "_deg"))[i]),
+                  1e-6)
           << "row " << i << " joint " << j + 1;
     ASSERT_EQ(track.buttons_at(t), std::stoul(cols.at("buttons")[i])) << "row " << i;
     pressed += track.buttons_at(t) != 0;
@@ -272,6 +275,56 @@ TEST(TelemetryOutputs, ACsvPathWithTheMcapFormatIsRefusedBeforeAnythingRuns) {
               std::string::npos)
         << e.what();
   }
+}
+
+TEST(TelemetryOutputs, ATokenFileIsReadTrimmedAndRefusedWhenOthersCanReadIt) {
+  const std::string path = temp_path("live.token");
+  std::filesystem::remove(path);
+  try {
+    (void)read_token_file(path);
+    FAIL() << "a missing token file was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("rtms-keygen --token " + path), std::string::npos)
+        << e.what();
+  }
+  std::ofstream(path) << "  0123abcd \nsecond line ignored\n";
+  std::filesystem::permissions(
+      path, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  EXPECT_EQ(read_token_file(path), "0123abcd");
+  std::filesystem::permissions(path, std::filesystem::perms::others_read,
+                               std::filesystem::perm_options::add);
+  try {
+    (void)read_token_file(path);
+    FAIL() << "a world-readable token file was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("world-readable"), std::string::npos) << e.what();
+  }
+  std::ofstream(path, std::ios::trunc) << "\n";
+  std::filesystem::permissions(
+      path, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
+  EXPECT_THROW((void)read_token_file(path), std::runtime_error);
+}
+
+TEST(TelemetryOutputs, ThreadsStartedOnAPinnedLauncherInheritItsCpu) {
+  std::vector<int> seen;
+  const std::string problem = on_cpu(0, [&] {
+    std::thread child([&] {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      ASSERT_EQ(pthread_getaffinity_np(pthread_self(), sizeof set, &set), 0);
+      for (std::size_t c = 0; c < CPU_SETSIZE; ++c)
+        if (CPU_ISSET(c, &set)) seen.push_back(static_cast<int>(c));
+    });
+    child.join();
+  });
+  EXPECT_EQ(problem, "");
+  EXPECT_EQ(seen, std::vector<int>{0});
+  // A CPU the machine does not have: said, and the work still runs.
+  bool ran = false;
+  const std::string refused = on_cpu(1000, [&] { ran = true; });
+  EXPECT_TRUE(ran);
+  EXPECT_NE(refused.find("CPU 1000 refused"), std::string::npos) << refused;
+  EXPECT_THROW(on_cpu(-1, [] { throw std::runtime_error("bind failed"); }), std::runtime_error);
 }
 
 }  // namespace

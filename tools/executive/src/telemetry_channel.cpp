@@ -1,5 +1,7 @@
 #include "rtms/executive/telemetry_channel.hpp"
 
+#include <pthread.h>
+#include <sched.h>
 #include <sys/stat.h>
 
 #include <cctype>
@@ -7,6 +9,7 @@
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
+#include <thread>
 
 #include "rtms/live/server.hpp"
 #include "rtms/mcap/writer.hpp"
@@ -87,6 +90,28 @@ Json schema_of(const Json& example, const std::string& title, const std::string&
   return out;
 }
 
+std::string on_cpu(int cpu, const std::function<void()>& f) {
+  std::string problem;
+  std::exception_ptr failure;
+  std::thread launcher([&] {
+    if (cpu >= 0) {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      CPU_SET(static_cast<std::size_t>(cpu), &set);
+      if (const int rc = pthread_setaffinity_np(pthread_self(), sizeof set, &set); rc != 0)
+        problem = "CPU " + std::to_string(cpu) + " refused: " + std::strerror(rc);
+    }
+    try {
+      f();
+    } catch (...) {
+      failure = std::current_exception();
+    }
+  });
+  launcher.join();
+  if (failure) std::rethrow_exception(failure);
+  return problem;
+}
+
 std::string read_token_file(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0)
@@ -104,7 +129,8 @@ std::string read_token_file(const std::string& path) {
   std::size_t start = 0;
   while (start < token.size() && (token[start] == ' ' || token[start] == '\t')) ++start;
   token.erase(0, start);
-  if (!in && !in.eof()) throw std::runtime_error("telemetry.live.token_file '" + path + "': read error");
+  if (!in && !in.eof())
+    throw std::runtime_error("telemetry.live.token_file '" + path + "': read error");
   if (token.empty())
     throw std::runtime_error("telemetry.live.token_file '" + path + "' holds no token");
   return token;
@@ -207,13 +233,19 @@ LiveServer::LiveServer(const config::LiveOutput& o, const std::string& program)
 
 LiveServer::~LiveServer() { stop(); }
 
+namespace {
+/// Transitions a late client is sent (the page's log shows fewer).
+constexpr std::size_t kLatchedEvents = 100;
+}  // namespace
+
 std::string LiveServer::start(std::int64_t wall_origin_ns, const ChannelSchemas& s) {
   wall_origin_ns_ = wall_origin_ns;
   std::vector<live::ChannelSpec> channels{
       {s.names.cycle, s.cycle_name, s.cycle.dump()},
       {s.names.cycle_50hz, s.cycle_name, s.cycle.dump()},
-      {s.names.events, s.event.value("title", "rtms.Event"), s.event.dump()},
-      {s.names.status, s.status.value("title", "rtms.Status"), s.status.dump()}};
+      // A client that joins late still gets the transition log and the last status.
+      {s.names.events, s.event.value("title", "rtms.Event"), s.event.dump(), kLatchedEvents},
+      {s.names.status, s.status.value("title", "rtms.Status"), s.status.dump(), 1}};
   try {
     server_ = std::make_unique<live::Server>(*config_, std::move(channels));
     server_->start();

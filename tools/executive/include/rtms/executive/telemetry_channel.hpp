@@ -19,6 +19,7 @@
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -33,7 +34,7 @@
 namespace rtms::live {
 class Server;
 struct ServerConfig;
-}
+}  // namespace rtms::live
 namespace rtms::mcap {
 class Writer;
 }
@@ -57,6 +58,11 @@ Json event_schema(const std::string& side);
 /// keys (all required, no others), each of the type the executive writes there (a status
 /// message's fields are fixed by the code that writes them; integers stay integers).
 Json schema_of(const Json& example, const std::string& title, const std::string& description);
+
+/// Runs `f` on a new thread pinned to `cpu` (−1: not pinned) and joins it; threads `f`
+/// starts inherit the pin. Returns why the pin failed ("" if it held or was not asked);
+/// `f` runs either way. Rethrows what `f` threw. Set-up code.
+std::string on_cpu(int cpu, const std::function<void()>& f);
 
 /// The live view's token from `path`: the first line, trimmed. Throws
 /// std::runtime_error naming the file when it cannot be read, is empty, or can be read by
@@ -89,8 +95,7 @@ class McapRecording {
   [[nodiscard]] std::uint64_t messages() const noexcept;
 
  private:
-  void write(std::uint16_t channel, std::uint32_t& seq, std::int64_t t_ns,
-             const std::string& json);
+  void write(std::uint16_t channel, std::uint32_t& seq, std::int64_t t_ns, const std::string& json);
   std::mutex mutex_;
   std::unique_ptr<mcap::Writer> writer_;
   std::int64_t wall_origin_ns_;
@@ -143,36 +148,87 @@ std::int64_t record_t_ns(const Record& r) noexcept {
   return static_cast<std::int64_t>(r.t_s * 1e9 + (r.t_s >= 0 ? 0.5 : -0.5));
 }
 
-/// The file's writer thread: CSV rows, or MCAP messages.
-template <typename Record>
-class McapSink final : public rt::TelemetrySink<Record> {
- public:
-  explicit McapSink(McapRecording& out) : out_(out) {}
-  void write(const Record& r) override { out_.cycle(record_t_ns(r), record_json(r).dump()); }
-  void finish() override { out_.close(); }
-
- private:
-  McapRecording& out_;
+/// The one writer thread's sink: the file (CSV rows or MCAP messages, every
+/// `decimation`-th record) and the live view (every record, as JSON only while a client
+/// wants it). One ring for both keeps the rt thread's work the same whether or not live
+/// clients watch. A file that fails is closed off and said (error()); the live view goes
+/// on.
+/// What the file's side of the sink reports; it outlives the sink (the channel owns it).
+struct FileState {
+  std::atomic<std::uint64_t> rows{0};
+  std::atomic<bool> failed{false};
+  std::string error;  ///< written by the writer thread before `failed`
+  [[nodiscard]] bool ok() const noexcept { return !failed.load(std::memory_order_acquire); }
 };
 
-/// The live pump: builds a record's JSON only when a client wants it.
 template <typename Record>
-class LivePump final : public rt::TelemetrySink<Record> {
+class FanoutSink final : public rt::TelemetrySink<Record> {
  public:
-  explicit LivePump(LiveServer& server) : server_(server) {}
+  FanoutSink(std::unique_ptr<rt::TelemetrySink<Record>> csv, McapRecording* mcap,
+             std::uint32_t decimation, LiveServer* live, FileState& state)
+      : csv_(std::move(csv)), mcap_(mcap), decimation_(decimation), live_(live), state_(state) {
+    since_kept_ = decimation_ - 1;  // the first record is kept, as the ring's decimation does
+  }
+
+  void begin() override {
+    if (csv_) csv_->begin();
+  }
   void write(const Record& r) override {
     const std::int64_t t_ns = record_t_ns(r);
-    const std::int64_t slot = t_ns / kCycle50HzPeriodNs;
-    const bool decimated = slot != last_slot_;
-    last_slot_ = slot;
-    const bool full = server_.wants(false);
-    if (!full && !(decimated && server_.wants(true))) return;
-    server_.cycle(t_ns, record_json(r).dump(), full, decimated);
+    std::string json;  // built once, for whichever output wants it
+    const auto text = [&]() -> const std::string& {
+      if (json.empty()) json = record_json(r).dump();
+      return json;
+    };
+    if (file_ok() && ++since_kept_ >= decimation_) {
+      since_kept_ = 0;
+      guarded([&] {
+        if (csv_) csv_->write(r);
+        if (mcap_) mcap_->cycle(t_ns, text());
+      });
+      if (file_ok())
+        state_.rows.store(state_.rows.load(std::memory_order_relaxed) + 1,
+                          std::memory_order_relaxed);
+    }
+    if (live_ != nullptr) {
+      const std::int64_t slot = t_ns / kCycle50HzPeriodNs;
+      const bool decimated = slot != last_slot_;
+      last_slot_ = slot;
+      const bool full = live_->wants(false);
+      if (full || (decimated && live_->wants(true))) live_->cycle(t_ns, text(), full, decimated);
+    }
+  }
+  void flush() override {
+    if (file_ok() && csv_) guarded([&] { csv_->flush(); });
+  }
+  void finish() override {
+    if (!file_ok()) return;
+    guarded([&] {
+      if (csv_) csv_->finish();
+      if (mcap_) mcap_->close();
+    });
   }
 
  private:
-  LiveServer& server_;
+  [[nodiscard]] bool file_ok() const noexcept { return state_.ok(); }
+
+  template <typename F>
+  void guarded(F&& f) {
+    try {
+      f();
+    } catch (const std::exception& e) {
+      state_.error = e.what();
+      state_.failed.store(true, std::memory_order_release);
+    }
+  }
+
+  std::unique_ptr<rt::TelemetrySink<Record>> csv_;
+  McapRecording* mcap_;
+  std::uint32_t decimation_;
+  std::uint32_t since_kept_ = 0;
+  LiveServer* live_;
   std::int64_t last_slot_ = -1;
+  FileState& state_;
 };
 
 }  // namespace detail
@@ -190,73 +246,85 @@ class TelemetryChannel {
                  Record::json_schema(), event_schema(side), Json::object()} {
     if (std::string why = config::telemetry_path_problem(output.format, path_); !why.empty())
       throw std::invalid_argument("telemetry: " + why);
-    if (output.enabled) file_ = std::make_unique<rt::Telemetry<Record>>(output.writer);
-    if (output.live.enabled) {
-      live_ = std::make_unique<LiveServer>(output.live, program);
-      rt::TelemetryConfig pump;
-      pump.writer_poll_ns = 2 * rt::kNsPerMs;  // the live view's latency, not the disk's
-      live_ring_ = std::make_unique<rt::Telemetry<Record, kLiveRingCapacity>>(pump);
+    if (output.live.enabled) live_ = std::make_unique<LiveServer>(output.live, program);
+    if (!output.enabled && !live_) return;
+    rt::TelemetryConfig ring = output.writer;
+    if (live_) {
+      // The live view takes every record: the file's decimation moves into the sink.
+      ring.decimation = 1;
+      ring.writer_poll_ns = 2 * rt::kNsPerMs;  // the live view's latency, not the disk's
     }
+    ring_ = std::make_unique<rt::Telemetry<Record>>(ring);
   }
   ~TelemetryChannel() { stop(); }
   TelemetryChannel(const TelemetryChannel&) = delete;
   TelemetryChannel& operator=(const TelemetryChannel&) = delete;
 
-  /// Creates the file's folder, opens it and starts the writer, then the live view (main
+  /// Creates the file's folder and opens it, starts the live view, then the writer (main
   /// thread). `status_example` is one status message: its shape is the status channel's
   /// schema. Throws naming the file. Returns the lines to print (the live view's address,
   /// or why it is off).
   std::vector<std::string> start(const Json& status_example, std::int64_t wall_origin_ns) {
     std::vector<std::string> lines;
+    if (!ring_) return lines;
     schemas_.status =
         schema_of(status_example, type_name(schemas_.names.side, "Status"),
                   "the " + schemas_.names.side + "'s status line, once per status interval");
-    if (file_) {
+    std::unique_ptr<rt::TelemetrySink<Record>> csv;
+    if (output_.enabled) {
       const std::filesystem::path dir = std::filesystem::path(path_).parent_path();
       if (!dir.empty()) std::filesystem::create_directories(dir);
-      if (output_.format == config::TelemetryFormat::kMcap) {
+      if (output_.format == config::TelemetryFormat::kMcap)
         mcap_ = std::make_unique<McapRecording>(path_, output_.mcap_compression, schemas_,
                                                 wall_origin_ns);
-        file_->start(std::make_unique<detail::McapSink<Record>>(*mcap_));
-      } else {
-        file_->start(path_);
-      }
+      else
+        csv = std::make_unique<rt::CsvSink<Record>>(path_);
     }
-    if (live_) {
-      lines.push_back(live_->start(wall_origin_ns, schemas_));
-      if (live_->serving()) live_ring_->start(std::make_unique<detail::LivePump<Record>>(*live_));
-    }
+    // The writer (also the live view's pump) and the server's io thread are born on a
+    // thread pinned to live.cpu: they inherit its CPU and keep off the rt loop's.
+    std::string line;
+    const std::string pinned = on_cpu(live_ ? output_.live.cpu : -1, [&] {
+      if (live_) line = live_->start(wall_origin_ns, schemas_);
+      LiveServer* live = live_ && live_->serving() ? live_.get() : nullptr;
+      const std::uint32_t decimation = live_ ? output_.writer.decimation : 1;
+      ring_->start(std::make_unique<detail::FanoutSink<Record>>(std::move(csv), mcap_.get(),
+                                                                decimation, live, file_));
+    });
+    if (!line.empty()) lines.push_back(line);
+    if (!pinned.empty()) lines.push_back("warning: live view threads: " + pinned);
     return lines;
   }
   /// Flushes and closes the file, stops the live view (main thread, after the rt thread).
   void stop() {
-    if (file_) file_->stop();
-    if (live_ring_) live_ring_->stop();
+    if (ring_) ring_->stop();
     if (live_) live_->stop();
   }
 
   /// rt thread: a full ring drops and counts. With `wait` (virtual time only: replay and
-  /// tests, where the loop runs as fast as it can) it waits for the file's writer
-  /// instead, so the file is complete and deterministic. rt-safe otherwise.
+  /// tests, where the loop runs as fast as it can) it waits for the writer instead, so the
+  /// file is complete and deterministic. rt-safe otherwise. Without a file, a record goes
+  /// into the ring only while a live client watches a cycle channel.
   void offer(const Record& r, bool wait) noexcept {
-    if (file_) {
-      if (wait)
-        while (file_->pending() + 1 >= file_->capacity()) std::this_thread::yield();
-      (void)file_->offer(r);
-    }
-    if (live_ && live_->wants_cycles()) (void)live_ring_->offer(r);
+    if (!ring_ || (!output_.enabled && !live_->wants_cycles())) return;
+    if (wait)
+      while (ring_->pending() + 1 >= ring_->capacity()) std::this_thread::yield();
+    (void)ring_->offer(r);
   }
 
   /// Main thread: a transition, a status message (session time t_ns).
   void event(std::int64_t t_ns, const Json& e) { note(false, t_ns, e); }
   void status(std::int64_t t_ns, const Json& s) { note(true, t_ns, s); }
 
-  [[nodiscard]] bool enabled() const noexcept { return file_ != nullptr; }
+  [[nodiscard]] bool enabled() const noexcept { return output_.enabled; }
   [[nodiscard]] const std::string& path() const noexcept { return path_; }
-  [[nodiscard]] std::uint64_t rows() const noexcept { return file_ ? file_->rows_written() : 0; }
-  [[nodiscard]] std::uint64_t dropped() const noexcept { return file_ ? file_->dropped() : 0; }
-  /// Why the file stopped being written ("" while it is fine). After stop().
-  [[nodiscard]] std::string error() const { return file_ ? file_->error() : std::string(); }
+  /// Rows (records) in the file.
+  [[nodiscard]] std::uint64_t rows() const noexcept {
+    return file_.rows.load(std::memory_order_relaxed);
+  }
+  /// Records the ring had no room for (neither the file nor the live view has them).
+  [[nodiscard]] std::uint64_t dropped() const noexcept { return ring_ ? ring_->dropped() : 0; }
+  /// Why the file stopped being written ("" while it is fine).
+  [[nodiscard]] std::string error() const { return file_.ok() ? std::string() : file_.error; }
   [[nodiscard]] const LiveServer* live() const noexcept { return live_.get(); }
   /// The summary's telemetry fields: rows, drops, format, MCAP messages, the live view.
   void add_summary(Json& j) const {
@@ -264,27 +332,27 @@ class TelemetryChannel {
     j["telemetry_dropped"] = dropped();
     j["telemetry_format"] = output_.format == config::TelemetryFormat::kMcap ? "mcap" : "csv";
     if (mcap_) j["telemetry_mcap_messages"] = mcap_->messages();
-    if (file_ && file_->failed()) j["telemetry_error"] = file_->error();
-    if (live_) j["live"] = live_->summary(live_ring_->dropped());
+    if (const std::string e = error(); !e.empty()) j["telemetry_error"] = e;
+    if (live_) j["live"] = live_->summary(dropped());
   }
 
  private:
-  static constexpr std::size_t kLiveRingCapacity = 2048;  // 2 s at 1 kHz
-
   void note(bool is_status, std::int64_t t_ns, const Json& j) {
-    if (!mcap_ && !(live_ && live_->serving())) return;
+    const bool file = mcap_ && file_.ok();
+    const bool live = live_ && live_->serving();
+    if (!file && !live) return;
     const std::string text = j.dump();
-    if (mcap_ && file_ && !file_->failed()) mcap_->note(is_status, t_ns, text);
-    if (live_ && live_->serving()) live_->note(is_status, t_ns, text);
+    if (file) mcap_->note(is_status, t_ns, text);
+    if (live) live_->note(is_status, t_ns, text);
   }
 
   config::TelemetryOutput output_;
   std::string path_;
   ChannelSchemas schemas_;
-  std::unique_ptr<McapRecording> mcap_;  // before file_: its sink refers to it
-  std::unique_ptr<rt::Telemetry<Record>> file_;
-  std::unique_ptr<LiveServer> live_;  // before live_ring_: the pump refers to it
-  std::unique_ptr<rt::Telemetry<Record, kLiveRingCapacity>> live_ring_;
+  std::unique_ptr<McapRecording> mcap_;  // before ring_: the sink refers to it
+  std::unique_ptr<LiveServer> live_;     // before ring_: the sink refers to it
+  detail::FileState file_;               // before ring_: the sink reports into it
+  std::unique_ptr<rt::Telemetry<Record>> ring_;
 };
 
 }  // namespace rtms::executive
