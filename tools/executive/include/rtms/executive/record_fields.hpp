@@ -13,6 +13,7 @@
 // differently. Writer threads only (the CSV writer, the live pump): they may allocate.
 
 #include <cinttypes>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <string>
@@ -58,7 +59,17 @@ struct CsvRow {
 
 struct ToJson {
   Json& j;
-  void real(const char* n, double v, int) { j[n] = v; }  // NaN and ±Inf are written as null
+  // To the CSV's decimals: the same figure in both, and short text (a double's 17 digits
+  // would triple a recording's size for digits below the sensors' resolution). NaN and
+  // ±Inf are written as null.
+  void real(const char* n, double v, int decimals) {
+    j[n] = std::isfinite(v) ? rounded(v, decimals) : v;
+  }
+  static double rounded(double v, int decimals) {
+    const double scale = std::pow(10.0, decimals);
+    const double r = std::round(v * scale) / scale;
+    return std::isfinite(r) ? r : v;  // beyond what scaling can hold: as it is
+  }
   void count(const char* n, std::uint64_t v) { j[n] = v; }
   void text(const char* n, const char* v) { j[n] = v; }
   void real(const std::string& n, double v, int d) { real(n.c_str(), v, d); }
