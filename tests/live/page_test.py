@@ -228,6 +228,25 @@ async def check_layout(dt, width, height, out, shot):
     return [f"{width}×{height}: {p}" for p in probs]
 
 
+async def one_second_live(dt):
+    """One measured second of the page: ≥ 20 messages received, ≥ 20 frames drawn, the
+    slave's t_s on screen moving. Prints the figures, returns the problems."""
+    probe = "({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})"
+    before = await dt.eval(probe)
+    await asyncio.sleep(1.0)  # the measured interval
+    after = await dt.eval(probe)
+    print(f"in 1 s: {after['m'] - before['m']} messages, {after['f'] - before['f']} frames; "
+          f"t_s {before['t']} → {after['t']}")
+    probs = []
+    if after["m"] - before["m"] < 20:
+        probs.append(f"only {after['m'] - before['m']} messages received in 1 s (≥ 20 wanted)")
+    if after["f"] - before["f"] < 20:
+        probs.append(f"only {after['f'] - before['f']} frames drawn in 1 s (≥ 20 wanted)")
+    if before["t"] == after["t"] or after["t"] == "—":
+        probs.append(f"the slave's t_s on screen did not move: {before['t']} → {after['t']}")
+    return probs
+
+
 async def launch_chromium(chromium, profile):
     """Debian's chromium, headless at 1366×768 with a DevTools port; returns the process
     and the DevTools WebSocket URL of its page. The caller ends it with end_chromium()."""
@@ -294,17 +313,7 @@ async def session(src, out, chromium, profile):
             if topics != want:
                 probs.append(f"the page subscribed to {topics}, not {want}")
 
-            before = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
-            await asyncio.sleep(1.0)  # the measured interval
-            after = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
-            print(f"in 1 s: {after['m'] - before['m']} messages, {after['f'] - before['f']} frames; "
-                  f"t_s {before['t']} → {after['t']}")
-            if after["m"] - before["m"] < 20:
-                probs.append(f"only {after['m'] - before['m']} messages received in 1 s (≥ 20 wanted)")
-            if after["f"] - before["f"] < 20:
-                probs.append(f"only {after['f'] - before['f']} frames drawn in 1 s (≥ 20 wanted)")
-            if before["t"] == after["t"] or after["t"] == "—":
-                probs.append(f"the slave's t_s on screen did not move: {before['t']} → {after['t']}")
+            probs += await one_second_live(dt)
 
             await dt.wait_for("!['—', ''].includes(document.querySelector('#l-succ-s').textContent) && "
                               "document.querySelector('#t-cyc-m').textContent !== '—'", 15,

@@ -146,17 +146,8 @@ async def page_check(chromium, profile, port, token, out):
             # The page joined seconds after the start: the latched events bring the log.
             await dt.wait_for("document.querySelector('#log-body').textContent.includes('RUNNING')", 10,
                               "the transitions from before the page joined, in its log")
-            before = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
-            await asyncio.sleep(1.0)  # the measured interval
-            after = await dt.eval("({m: rtms.messages, f: rtms.frames, t: document.querySelector('#slave-t').textContent})")
-            print(f"page: state {state}; in 1 s {after['m'] - before['m']} messages, "
-                  f"{after['f'] - before['f']} frames; t_s {before['t']} → {after['t']}")
-            if after["f"] - before["f"] < 20:
-                probs.append(f"the page drew {after['f'] - before['f']} frames in 1 s (≥ 20 wanted)")
-            if after["m"] - before["m"] < 20:
-                probs.append(f"the page received {after['m'] - before['m']} messages in 1 s (≥ 20 wanted)")
-            if before["t"] == after["t"] or after["t"] == "—":
-                probs.append(f"the slave's t_s on the page did not move: {before['t']} → {after['t']}")
+            print(f"page: state {state}")
+            probs += await page_test.one_second_live(dt)
             await dt.screenshot(os.path.join(out, "live-page-session.png"))
             probs += [f"exception in the page: {e}" for e in dt.exceptions]
             probs += [f"console error: {e}" for e in dt.console_errors]
