@@ -35,3 +35,9 @@ rtms_set_warnings(rtms_live)
 if(RTMS_SANITIZE STREQUAL "thread")
   target_compile_options(rtms_live PUBLIC -Wno-tsan)
 endif()
+# Under ASan GCC 12 sees Beast's boost::optional<std::size_t> content length (returned as
+# boost::none) as maybe uninitialized, inside Boost's own headers: a known false positive
+# of that pairing. It is silenced only where Beast is compiled, and only then.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND RTMS_SANITIZE MATCHES "address")
+  target_compile_options(rtms_live PRIVATE -Wno-maybe-uninitialized)
+endif()

@@ -10,6 +10,10 @@ rtms_add_test(live_tests
   LABELS threaded)
 target_compile_definitions(live_tests PRIVATE
   RTMS_LIVE_PAGE_PATH="${PROJECT_SOURCE_DIR}/live/page/index.html")
+# The test client is Beast too: the same false positive as live/CMakeLists.txt's.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND RTMS_SANITIZE MATCHES "address")
+  target_compile_options(live_tests PRIVATE -Wno-maybe-uninitialized)
+endif()
 
 # A Foxglove-like client in Python (foxglove_client.py, pointable at the real slave or
 # master) against the real server code publishing at 1 kHz (live_demo_server); the test
