@@ -560,6 +560,12 @@ Server::Impl::Impl(ServerConfig config, std::vector<ChannelSpec> channels)
 
 Server::Impl::~Impl() {
   stop();
+  // The ring does not destroy what it still holds: a publish racing stop() (or one no
+  // drain took before the io thread ended) leaves messages there. The io thread is
+  // joined and the producer done, so this thread may consume them.
+  Published left;
+  while (ring_.pop(left)) {
+  }
   sessions_.clear();
   work_.reset();
   accept_retry_.reset();
