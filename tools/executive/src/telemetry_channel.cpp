@@ -283,8 +283,6 @@ void LiveServer::note(bool status, std::int64_t t_ns, const std::string& json) {
   server_->publish(status ? 3 : 2, wall_ns(wall_origin_ns_, t_ns), json);
 }
 
-std::uint16_t LiveServer::port() const { return server_ ? server_->port() : 0; }
-
 Json LiveServer::summary(std::uint64_t ring_dropped) const {
   Json j;
   j["serving"] = server_ != nullptr;

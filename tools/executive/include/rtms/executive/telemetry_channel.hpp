@@ -128,7 +128,6 @@ class LiveServer {
   void note(bool status, std::int64_t t_ns, const std::string& json);
   /// The summary's `live` object.
   [[nodiscard]] Json summary(std::uint64_t ring_dropped) const;
-  [[nodiscard]] std::uint16_t port() const;
 
  private:
   std::unique_ptr<live::ServerConfig> config_;
@@ -315,7 +314,6 @@ class TelemetryChannel {
   void event(std::int64_t t_ns, const Json& e) { note(false, t_ns, e); }
   void status(std::int64_t t_ns, const Json& s) { note(true, t_ns, s); }
 
-  [[nodiscard]] bool enabled() const noexcept { return output_.enabled; }
   [[nodiscard]] const std::string& path() const noexcept { return path_; }
   /// Rows (records) in the file.
   [[nodiscard]] std::uint64_t rows() const noexcept {
@@ -325,7 +323,6 @@ class TelemetryChannel {
   [[nodiscard]] std::uint64_t dropped() const noexcept { return ring_ ? ring_->dropped() : 0; }
   /// Why the file stopped being written ("" while it is fine).
   [[nodiscard]] std::string error() const { return file_.ok() ? std::string() : file_.error; }
-  [[nodiscard]] const LiveServer* live() const noexcept { return live_.get(); }
   /// The summary's telemetry fields: rows, drops, format, MCAP messages, the live view.
   void add_summary(Json& j) const {
     j["telemetry_rows"] = rows();
