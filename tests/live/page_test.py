@@ -365,6 +365,14 @@ async def session(src, out, chromium, profile):
         await stop(mock)
 
 
+def report(probs):
+    """Prints each problem and the verdict; the exit code."""
+    for p in probs:
+        print(f"FAIL: {p}")
+    print("PASS" if not probs else f"{len(probs)} problems")
+    return 1 if probs else 0
+
+
 def main(argv):
     if len(argv) != 3:
         print("usage: page_test.py SOURCE_DIR OUT_DIR", file=sys.stderr)
@@ -380,10 +388,7 @@ def main(argv):
     except Failure as e:
         print(f"FAIL: {e}")
         return 1
-    for p in probs:
-        print(f"FAIL: {p}")
-    print("PASS" if not probs else f"{len(probs)} problems")
-    return 1 if probs else 0
+    return report(probs)
 
 
 if __name__ == "__main__":

@@ -51,8 +51,7 @@ MIN_RATE = 950
 CLIENT_S = 8
 
 
-class Failure(Exception):
-    pass
+Failure = page_test.Failure
 
 
 def start(cmd, cwd, log):
@@ -251,13 +250,10 @@ def main(argv):
     try:
         with tempfile.TemporaryDirectory(prefix="rtms-live-session-") as work:
             probs = asyncio.run(session(src, bindir, out, node, check_script, work))
-    except (Failure, page_test.Failure) as e:
+    except Failure as e:
         print(f"FAIL: {e}")
         return 1
-    for p in probs:
-        print(f"FAIL: {p}")
-    print("PASS" if not probs else f"{len(probs)} problems")
-    return 1 if probs else 0
+    return page_test.report(probs)
 
 
 if __name__ == "__main__":
