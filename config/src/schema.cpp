@@ -143,6 +143,11 @@ void visit_loop(Visitor& v, LoopSettings& c, bool slave) {
                  "samples arrive; off: free-run"});
     ns_as(v, "phase_guard_us", c.phase.guard_ns, rt::kNsPerUs, 0, 100'000,
           {"µs", "locked, the time from a master sample's typical arrival to the deadline"});
+    ns_as(v, "phase_lock_wait_ms", c.phase.wait_ns, rt::kNsPerMs, 0,
+          rt::kPhaseLockWaitMaxNs / rt::kNsPerMs,
+          {"ms",
+           "with the lock on, the slave follows the master once locked, or unlocked after "
+           "this long with fresh input; 0: at once"});
   }
   if (v.reading()) {
     report_throwing(v, [&] { c.loop.validate(); });

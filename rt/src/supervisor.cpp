@@ -50,6 +50,10 @@ const char* to_string(Reason reason) noexcept {
       return "overrun storm, overruns per second";
     case Reason::kOverrunsQuiet:
       return "overruns quiet";
+    case Reason::kAwaitingPhaseLock:
+      return "fresh master input, waiting for the phase lock";
+    case Reason::kPhaseLockWaitOver:
+      return "phase lock not reached in time: following unlocked";
     case Reason::kNonFinite:
       return "non-finite value";
     case Reason::kLimitViolation:
@@ -104,6 +108,11 @@ void SupervisorConfig::validate() const {
         "supervisor: overrun_quiet_ns must be in " + std::to_string(kOverrunQuietMinNs) + ".." +
         std::to_string(kOverrunQuietMaxNs) + ", got " + std::to_string(overrun_quiet_ns));
   }
+  if (phase_lock_wait_ns < 0 || phase_lock_wait_ns > kPhaseLockWaitMaxNs) {
+    throw std::invalid_argument("supervisor: phase_lock_wait_ns must be in 0.." +
+                                std::to_string(kPhaseLockWaitMaxNs) + ", got " +
+                                std::to_string(phase_lock_wait_ns));
+  }
 }
 
 Supervisor::Supervisor(const SupervisorConfig& config) : config_(config) { config_.validate(); }
@@ -132,6 +141,7 @@ void Supervisor::go(std::int64_t now_ns, SupervisorState to, Reason reason,
     overrun_hold_done_ns_ += now_ns - overrun_hold_start_ns_;
     overrun_hold_ns_.store(overrun_hold_done_ns_, std::memory_order_relaxed);
   }
+  if (to != SupervisorState::kHold) fresh_since_ns_ = kNotFresh;
   state_.store(to, std::memory_order_release);
   // A full log drops (and counts) the record; the transition itself still happens.
   (void)log_.try_push(Transition{now_ns, from, to, reason, detail});
@@ -145,8 +155,11 @@ bool Supervisor::mark_ready(std::int64_t now_ns) noexcept {
 
 bool Supervisor::start(std::int64_t now_ns) noexcept {
   if (state() != SupervisorState::kReady) return false;
-  if (input_fresh(now_ns)) {
+  if (input_fresh(now_ns) && (config_.phase_lock_wait_ns == 0 || phase_locked_)) {
     go(now_ns, SupervisorState::kRunning, Reason::kStartRequested, 0);
+  } else if (input_fresh(now_ns)) {
+    go(now_ns, SupervisorState::kHold, Reason::kAwaitingPhaseLock, 0);
+    fresh_since_ns_ = now_ns;  // the wait runs from the start
   } else {
     go(now_ns, SupervisorState::kHold, Reason::kNoInputYet, 0);
   }
@@ -245,11 +258,28 @@ void Supervisor::update(std::int64_t now_ns) noexcept {
     // Fresh input alone does not resume: the host must have been quiet too.
     if (now_ns - last_overrun_ns_ >= config_.overrun_quiet_ns && input_fresh(now_ns)) {
       const std::int64_t held_ms = held_ns / kNsPerMs;
-      go(now_ns, SupervisorState::kRunning, Reason::kOverrunsQuiet,
-         static_cast<std::int32_t>(held_ms > INT32_MAX ? INT32_MAX : held_ms));
+      run_when_locked(now_ns, Reason::kOverrunsQuiet,
+                      static_cast<std::int32_t>(held_ms > INT32_MAX ? INT32_MAX : held_ms));
+    } else if (!input_fresh(now_ns)) {
+      fresh_since_ns_ = kNotFresh;
     }
   } else if (s == SupervisorState::kHold && input_fresh(now_ns)) {
-    go(now_ns, SupervisorState::kRunning, Reason::kInputFresh, 0);
+    run_when_locked(now_ns, Reason::kInputFresh, -1);
+  } else if (s == SupervisorState::kHold) {
+    fresh_since_ns_ = kNotFresh;  // the wait for the lock restarts with the input
+  }
+}
+
+void Supervisor::run_when_locked(std::int64_t now_ns, Reason reason, std::int32_t detail) noexcept {
+  if (fresh_since_ns_ == kNotFresh) fresh_since_ns_ = now_ns;
+  const std::int64_t waited_ms = (now_ns - fresh_since_ns_) / kNsPerMs;
+  const auto waited = static_cast<std::int32_t>(waited_ms > INT32_MAX ? INT32_MAX : waited_ms);
+  if (config_.phase_lock_wait_ns == 0 || phase_locked_) {
+    go(now_ns, SupervisorState::kRunning, reason, detail < 0 ? waited : detail);
+  } else if (now_ns - fresh_since_ns_ >= config_.phase_lock_wait_ns) {
+    phase_lock_waits_over_.store(phase_lock_waits_over_.load(std::memory_order_relaxed) + 1,
+                                 std::memory_order_relaxed);
+    go(now_ns, SupervisorState::kRunning, Reason::kPhaseLockWaitOver, waited);
   }
 }
 

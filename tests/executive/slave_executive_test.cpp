@@ -580,8 +580,15 @@ TEST(LoadOrCheck, IgnoreBusBudgetLetsNoOtherErrorThrough) {
 /// step: the test's sample is in the slave's socket (counted) before each cycle runs.
 struct LinkedSlave {
   /// `telemetry_path` not empty: the slave writes its telemetry there.
-  explicit LinkedSlave(const std::string& telemetry_path = {}) {
+  ///
+  /// Each cycle here is a run(1) of its own, which starts a new grid: there is no phase
+  /// for the lock to hold, so it never locks, and the slave waits phase_lock_wait_ns (the
+  /// shipped config's 2 s) before it follows. The tests of the cycle do not wait (0); the
+  /// wait's own test gives one.
+  explicit LinkedSlave(const std::string& telemetry_path = {},
+                       std::int64_t phase_lock_wait_ns = 0) {
     auto cfg = sim_config();
+    cfg.loop.phase.wait_ns = phase_lock_wait_ns;
     cfg.telemetry.enabled = !telemetry_path.empty();
     cfg.net.auth = net::AuthMode::kNone;
     cfg.net.key_file.clear();
@@ -670,6 +677,32 @@ TEST(SlaveExecutive, TheLinksSuccessRateAndLongestMissRunCountTheRunningCyclesWi
     ASSERT_EQ(now, skipped(k) ? before : before + 1) << "cycle " << k;
   }
   std::filesystem::remove(path);
+}
+
+TEST(SlaveExecutive, WithThePhaseLockOnTheArmFollowsOnlyOnceLockedOrAfterTheWait) {
+  // This fixture gives the lock no phase to hold (see LinkedSlave), so it never locks:
+  // the slave holds with fresh input for the whole wait, then follows unlocked, counted.
+  constexpr std::int64_t kWaitMs = 300;
+  LinkedSlave l({}, kWaitMs * rt::kNsPerMs);
+  const JointVec pose = start_pose();
+  int cycles = 0;
+  while (l.slave->exec->supervisor().state() != SupervisorState::kRunning) {
+    l.cycle(pose);
+    ASSERT_FALSE(l.slave->exec->phase_lock().locked());
+    ASSERT_LT(++cycles, 1000) << "never RUNNING";
+  }
+  // HOLD from the first fresh sample on, for the wait (1 ms cycles), not a cycle less.
+  EXPECT_GE(cycles, kWaitMs);
+  EXPECT_LE(cycles, kWaitMs + 20);
+  l.slave->exec->finish();
+  (void)l.slave->exec->drain_log(l.slave->clock.now_ns());
+  const std::string json = l.slave->exec->summary_json();
+  const std::string ran =
+      transition(json, "RUNNING", "phase lock not reached in time: following unlocked");
+  ASSERT_FALSE(ran.empty()) << json;
+  EXPECT_NEAR(number(ran, "detail"), static_cast<double>(kWaitMs), 1.0) << ran;
+  EXPECT_EQ(number(json, "waits_over"), 1.0) << json;
+  EXPECT_EQ(number(json, "wait_ms"), static_cast<double>(kWaitMs)) << json;
 }
 
 TEST(SlaveExecutive, SamplesOfAMasterWhoseDeviceFaultedAreNotFollowedAndTheArmHolds) {

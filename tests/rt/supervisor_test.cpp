@@ -478,6 +478,128 @@ TEST(Supervisor, RejectsBadConfig) {
   EXPECT_NO_THROW(Supervisor{c});
   c.overrun_action = static_cast<OverrunAction>(7);
   EXPECT_THROW(Supervisor{c}, std::invalid_argument);
+  c = config();
+  c.phase_lock_wait_ns = -1;
+  EXPECT_THROW(Supervisor{c}, std::invalid_argument);
+  c.phase_lock_wait_ns = kPhaseLockWaitMaxNs + 1;
+  EXPECT_THROW(Supervisor{c}, std::invalid_argument);
+  c.phase_lock_wait_ns = kPhaseLockWaitMaxNs;
+  EXPECT_NO_THROW(Supervisor{c});
+}
+
+// ---- the wait for the phase lock (phase_lock_wait_ns > 0) ----------------------------
+
+SupervisorConfig lock_config(std::int64_t wait_ms = 500) {
+  SupervisorConfig c = config();
+  c.phase_lock_wait_ns = wait_ms * kMs;
+  return c;
+}
+
+/// One 1 ms cycle at t ms: fresh input, the lock's state, the update.
+void lock_cycle(Supervisor& s, std::int64_t t_ms, bool locked) {
+  s.note_input(t_ms * kMs);
+  s.note_phase_lock(locked);
+  s.update(t_ms * kMs);
+}
+
+TEST(Supervisor, PhaseLockWaitAStartWithFreshInputHoldsUntilTheLockThenRuns) {
+  Supervisor s(lock_config());
+  s.mark_ready(0);
+  s.note_input(1 * kMs);
+  s.note_phase_lock(false);
+  EXPECT_TRUE(s.start(1 * kMs));
+  EXPECT_EQ(s.state(), S::kHold);
+  for (std::int64_t t = 2; t < 300; ++t) {
+    lock_cycle(s, t, false);
+    ASSERT_EQ(s.state(), S::kHold) << "followed unlocked at " << t << " ms";
+  }
+  lock_cycle(s, 300, true);
+  EXPECT_EQ(s.state(), S::kRunning);
+  EXPECT_EQ(s.phase_lock_waits_over(), 0u);
+  const auto log = drain(s);
+  ASSERT_EQ(log.size(), 3u);
+  expect_transition(log[1], 1 * kMs, S::kReady, S::kHold, Reason::kAwaitingPhaseLock);
+  expect_transition(log[2], 300 * kMs, S::kHold, S::kRunning, Reason::kInputFresh, 299);
+}
+
+TEST(Supervisor, PhaseLockWaitIsBoundedThenItFollowsUnlockedAndCountsIt) {
+  Supervisor s(lock_config(500));
+  s.mark_ready(0);
+  s.start(0);  // no input yet
+  for (std::int64_t t = 10; t < 510; ++t) {
+    lock_cycle(s, t, false);  // fresh from 10 ms on
+    ASSERT_EQ(s.state(), S::kHold) << t;
+  }
+  lock_cycle(s, 510, false);
+  EXPECT_EQ(s.state(), S::kRunning);
+  EXPECT_EQ(s.phase_lock_waits_over(), 1u);
+  // Running, losing the lock changes nothing: only entries into RUNNING wait.
+  for (std::int64_t t = 511; t < 600; ++t) lock_cycle(s, t, t % 2 == 0);
+  EXPECT_EQ(s.state(), S::kRunning);
+  const auto log = drain(s);
+  ASSERT_EQ(log.size(), 3u);
+  expect_transition(log[1], 0, S::kReady, S::kHold, Reason::kNoInputYet);
+  expect_transition(log[2], 510 * kMs, S::kHold, S::kRunning, Reason::kPhaseLockWaitOver, 500);
+}
+
+TEST(Supervisor, PhaseLockWaitRestartsWhenTheInputGoesStale) {
+  Supervisor s(lock_config(500));
+  s.mark_ready(0);
+  s.start(0);
+  for (std::int64_t t = 1; t <= 400; ++t) lock_cycle(s, t, false);
+  // 150 ms without input: stale at 501 ms, the wait starts again with the next sample.
+  s.update(550 * kMs);
+  ASSERT_EQ(s.state(), S::kHold);
+  for (std::int64_t t = 551; t < 1051; ++t) {
+    lock_cycle(s, t, false);
+    ASSERT_EQ(s.state(), S::kHold) << t;
+  }
+  lock_cycle(s, 1051, false);
+  EXPECT_EQ(s.state(), S::kRunning);
+  EXPECT_EQ(s.phase_lock_waits_over(), 1u);
+}
+
+TEST(Supervisor, PhaseLockWaitAlsoGatesTheReturnsFromStaleInputAndFromAnOverrunHold) {
+  SupervisorConfig c = lock_config(500);
+  c.overrun_action = OverrunAction::kHold;
+  c.overrun_fault_consecutive = 3;
+  c.overrun_quiet_ns = 100 * kMs;
+  Supervisor s(c);
+  s.mark_ready(0);
+  lock_cycle(s, 0, true);
+  s.start(0);
+  ASSERT_EQ(s.state(), S::kRunning);
+  // Stale input: HOLD; the master returns, the lock is lost with it and comes back.
+  s.update(101 * kMs + 1);
+  ASSERT_EQ(s.state(), S::kHold);
+  for (std::int64_t t = 200; t < 260; ++t) lock_cycle(s, t, false);
+  EXPECT_EQ(s.state(), S::kHold);
+  lock_cycle(s, 260, true);
+  EXPECT_EQ(s.state(), S::kRunning);
+  // An overrun storm: quiet after 100 ms, then it waits for the lock too.
+  for (std::int64_t t = 261; t <= 263; ++t) {
+    lock_cycle(s, t, true);
+    s.note_cycle(t * kMs, 1);
+  }
+  ASSERT_EQ(s.state(), S::kHold);
+  for (std::int64_t t = 264; t < 400; ++t) lock_cycle(s, t, false);
+  EXPECT_EQ(s.state(), S::kHold);
+  lock_cycle(s, 400, true);
+  EXPECT_EQ(s.state(), S::kRunning);
+  const auto log = drain(s);
+  ASSERT_GE(log.size(), 2u);
+  EXPECT_EQ(log[log.size() - 3].reason, Reason::kInputFresh);
+  EXPECT_EQ(log[log.size() - 3].detail, 60);  // waited 200 → 260 ms for the lock
+  EXPECT_EQ(log.back().reason, Reason::kOverrunsQuiet);
+}
+
+TEST(Supervisor, WithoutTheWaitTheLockIsIgnored) {
+  Supervisor s(config());
+  s.mark_ready(0);
+  s.note_input(0);
+  s.note_phase_lock(false);
+  s.start(0);
+  EXPECT_EQ(s.state(), S::kRunning);
 }
 
 }  // namespace

@@ -267,6 +267,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       stopping_ = true;
     }
     operator_reset(sup);
+    sup.note_phase_lock(e_.phase_.locked());
     sup.update(now_ns_);
 
     act_ = sup.actions();
@@ -445,13 +446,25 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   std::int64_t stop_started_ns_ = -1;
 };
 
+namespace {
+/// The supervisor's config, with the wait for the phase lock when the lock is on and
+/// samples come over the link (a replayed track has no arrivals to lock to).
+rt::SupervisorConfig supervisor_config(const config::SlaveConfig& config,
+                                       const SlaveOptions& options) {
+  rt::SupervisorConfig s = config.supervisor;
+  const bool lock = config.loop.phase.mode != rt::PhaseLockMode::kOff && options.track == nullptr;
+  s.phase_lock_wait_ns = lock ? config.loop.phase.wait_ns : 0;
+  return s;
+}
+}  // namespace
+
 SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clock,
                                SlaveOptions options)
     : config_(config),
       options_(std::move(options)),
       core_("rtms-slave", config.loop, config.config_dir, clock, options_),
       control_(config.control),
-      supervisor_(config.supervisor),
+      supervisor_(supervisor_config(config, options_)),
       phase_(config.loop.phase, config.loop.loop.period_ns),
       telemetry_(config.telemetry, options_.telemetry_path, "rtms-slave", "slave") {
   // The log file first: a path that cannot be written fails before any bus opens.
@@ -879,6 +892,8 @@ std::string SlaveExecutive::summary_json() const {
     p["shift_total_us"] = rt::ns_to_us(core_.loop().grid_shift_ns());
     p["shift_abs_us"] = rt::ns_to_us(phase_.shift_abs_ns());
     p["max_step_us"] = rt::ns_to_us(phase_.max_step_ns());
+    p["wait_ms"] = rt::ns_to_ms(supervisor_.config().phase_lock_wait_ns);
+    p["waits_over"] = supervisor_.phase_lock_waits_over();
     j["phase_lock"] = p;
   }
   telemetry_.add_summary(j);

@@ -55,6 +55,10 @@ struct PhaseLockConfig {
   std::int64_t max_step_ns = 0;
   /// No sample for this long: unlocked, the grid free-runs.
   std::int64_t lose_after_ns = 100 * kNsPerMs;
+  /// How long the slave waits for the lock before it follows the master, unlocked
+  /// (loop.phase_lock_wait_ms; SupervisorConfig::phase_lock_wait_ns). Acquisition from
+  /// the worst phase takes about 600 cycles (the header): 2 s covers it at 1 kHz with margin.
+  std::int64_t wait_ns = 2 * kNsPerS;
 
   /// Throws std::invalid_argument naming the bad field; guard within [0, period).
   void validate(std::int64_t period_ns) const;

@@ -10,7 +10,12 @@
 //
 // FAULT latches: nothing but an explicit reset() leaves it (or stop()). A HOLD for an
 // overrun storm ends only once no cycle overran for overrun_quiet_ns and the master input
-// is fresh: fresh input alone does not end it. Every transition
+// is fresh: fresh input alone does not end it. With phase_lock_wait_ns > 0 (the slave's
+// phase lock on) every entry into RUNNING also waits for the lock (note_phase_lock), as
+// an EtherCAT master waits for distributed-clock sync before OP: the arm follows only at
+// the constant sample age the lock gives. The wait is bounded: once the input has been
+// fresh for phase_lock_wait_ns without a lock, RUNNING follows unlocked (its own reason,
+// counted), so a host where the lock cannot hold still runs. Every transition
 // is recorded with its time, its reason and a detail number into a ring that a non-rt
 // thread drains to log it (pop_transition), so the rt thread never formats or writes.
 //
@@ -38,7 +43,7 @@ enum class Reason : std::uint8_t {
   kStartRequested,      ///< READY → RUNNING
   kNoInputYet,          ///< READY → HOLD: started before any fresh master sample
   kInputStale,          ///< RUNNING → HOLD; detail: input age in ms (−1: never had one)
-  kInputFresh,          ///< HOLD → RUNNING
+  kInputFresh,          ///< HOLD → RUNNING; detail: ms waited for the phase lock (0: none)
   kDriverFault,         ///< → FAULT; detail: the caller's driver or axis number
   kOverrunConsecutive,  ///< → FAULT; detail: consecutive overrunning cycles
   kOverrunRate,         ///< → FAULT; detail: overrunning cycles within one second
@@ -50,6 +55,12 @@ enum class Reason : std::uint8_t {
   kOverrunStormRate,
   /// HOLD → RUNNING after an overrun storm; detail: how long the hold lasted, in ms
   kOverrunsQuiet,
+  /// READY → HOLD: started with fresh master input, but the phase lock has not locked
+  /// yet (phase_lock_wait_ns > 0)
+  kAwaitingPhaseLock,
+  /// HOLD → RUNNING unlocked: fresh input for phase_lock_wait_ns and still no lock;
+  /// detail: the ms waited
+  kPhaseLockWaitOver,
   kNonFinite,       ///< → FAULT; detail: the caller's channel (e.g. joint) number
   kLimitViolation,  ///< → FAULT; detail: the caller's channel number
   kResetRequested,  ///< FAULT → READY
@@ -86,6 +97,9 @@ inline constexpr std::int64_t kInputTimeoutMaxNs = 10 * kNsPerS;
 /// a host that stalls less often than that is not what this rule is for.
 inline constexpr std::int64_t kOverrunQuietMinNs = 100 * kNsPerMs;
 inline constexpr std::int64_t kOverrunQuietMaxNs = 60 * kNsPerS;
+/// Upper bound of phase_lock_wait_ns: a lock from the worst phase takes under a second
+/// (phase_lock.hpp); one that has not come in 10 s will not.
+inline constexpr std::int64_t kPhaseLockWaitMaxNs = 10 * kNsPerS;
 
 /// What an overrun storm does (supervisor.overrun_action).
 enum class OverrunAction : std::uint8_t {
@@ -107,6 +121,9 @@ struct SupervisorConfig {
   /// 2 s: the per-second window has emptied, and a second more lets a host's burst of
   /// stalls (a build's link step, a hypervisor's steal) end before the arm follows again.
   std::int64_t overrun_quiet_ns = 2 * kNsPerS;
+  /// > 0: entering RUNNING also waits for the phase lock, at most this long after the
+  /// input became fresh (0…kPhaseLockWaitMaxNs; 0: no wait, the lock off).
+  std::int64_t phase_lock_wait_ns = 0;
 
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
@@ -143,6 +160,8 @@ class Supervisor {
   /// overrun_action kHold holds from RUNNING or HOLD (in BOOT and READY, with the servos
   /// off, there is nothing to hold: it is only counted).
   void note_cycle(std::int64_t end_ns, std::uint32_t missed_cycles) noexcept;
+  /// Whether the phase lock holds this cycle (only read with phase_lock_wait_ns > 0).
+  void note_phase_lock(bool locked) noexcept { phase_locked_ = locked; }
   /// Applies requests from other threads, then the input timeout. Call once per cycle.
   void update(std::int64_t now_ns) noexcept;
 
@@ -178,12 +197,19 @@ class Supervisor {
   [[nodiscard]] std::int64_t overrun_hold_ns() const noexcept {
     return overrun_hold_ns_.load(std::memory_order_relaxed);
   }
+  /// Entries into RUNNING that stopped waiting for the phase lock (kPhaseLockWaitOver).
+  [[nodiscard]] std::uint64_t phase_lock_waits_over() const noexcept {
+    return phase_lock_waits_over_.load(std::memory_order_relaxed);
+  }
   /// In HOLD for an overrun storm (rt thread, or a test's).
   [[nodiscard]] bool held_for_overruns() const noexcept { return overrun_held_; }
   [[nodiscard]] const SupervisorConfig& config() const noexcept { return config_; }
 
  private:
   void go(std::int64_t now_ns, SupervisorState to, Reason reason, std::int32_t detail) noexcept;
+  /// HOLD → RUNNING with `reason` once the phase lock allows it (at once without the
+  /// wait); the input is fresh.
+  void run_when_locked(std::int64_t now_ns, Reason reason, std::int32_t detail) noexcept;
   /// A storm: FAULT, or HOLD with overrun_action kHold.
   void on_storm(std::int64_t now_ns, Reason fault_reason, Reason hold_reason,
                 std::int32_t detail) noexcept;
@@ -192,6 +218,10 @@ class Supervisor {
   std::atomic<SupervisorState> state_{SupervisorState::kBoot};
   bool has_input_ = false;
   std::int64_t last_input_ns_ = 0;
+  bool phase_locked_ = false;
+  static constexpr std::int64_t kNotFresh = -1;
+  std::int64_t fresh_since_ns_ = kNotFresh;  ///< HOLD: since when the input is fresh
+  std::atomic<std::uint64_t> phase_lock_waits_over_{0};
   std::uint32_t consecutive_overruns_ = 0;
   // Sliding one-second window: the end times of the last M overrunning cycles.
   std::array<std::int64_t, kMaxOverrunsPerSecond> overrun_times_ns_{};
