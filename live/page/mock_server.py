@@ -74,7 +74,7 @@ MASTER_COLUMNS = (
     ["t_s"]
     + [f"m{i}_deg" for i in range(1, 7)]
     + ["Fs_x", "Fs_y", "Fs_z", "Fd_x", "Fd_y", "Fd_z", "fb_age_ms", "rtt_ms", "slave_state"]
-    + ["wake_us", "compute_us", "fb_seq", "buttons"]
+    + ["wake_us", "compute_us", "fb_seq", "tx_seq", "buttons"]
 )
 
 # (seconds in the state, state, reason of the transition into it, detail): repeats.
@@ -348,7 +348,7 @@ class Model:
                        "Fd_x": r2(self.fd[0]), "Fd_y": r2(self.fd[1]), "Fd_z": r2(self.fd[2]),
                        "fb_age_ms": round(self.rng.uniform(0.2, 0.7), 3), "rtt_ms": round(self.rng.uniform(0.3, 0.9), 3),
                        "slave_state": st, "wake_us": round(wake_m, 1), "compute_us": round(comp_m, 2),
-                       "fb_seq": self.cycle, "buttons": buttons})
+                       "fb_seq": self.cycle, "tx_seq": self.cycle + 1, "buttons": buttons})
         return ev, slave, master
 
     def status(self, side):

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -188,17 +189,26 @@ TEST(MasterExecutive, TheFeedbacksSuccessRateAndLongestMissRunCountTheCyclesWith
   std::ifstream in(path);
   std::string line;
   std::getline(in, line);
-  std::size_t col = 0;
-  for (std::size_t at = 0; line.compare(at, 6, "fb_seq") != 0; at = line.find(',', at) + 1) {
-    ASSERT_NE(line.find(',', at), std::string::npos) << "no fb_seq column: " << line;
-    ++col;
+  std::vector<std::string> header;
+  {
+    std::stringstream hs(line);
+    for (std::string c; std::getline(hs, c, ',');) header.push_back(c);
   }
-  std::vector<std::uint64_t> seq;
+  auto column = [&header](const std::string& name) {
+    const auto at = std::find(header.begin(), header.end(), name);
+    EXPECT_NE(at, header.end()) << "no " << name << " column";
+    return static_cast<std::size_t>(at - header.begin());
+  };
+  const std::size_t fb_col = column("fb_seq");
+  const std::size_t tx_col = column("tx_seq");
+  std::vector<std::uint64_t> seq, tx;
   while (std::getline(in, line)) {
     std::stringstream ls(line);
-    std::string c;
-    for (std::size_t i = 0; i <= col; ++i) std::getline(ls, c, ',');
-    seq.push_back(std::stoull(c));
+    std::vector<std::string> cells;
+    for (std::string c; std::getline(ls, c, ',');) cells.push_back(c);
+    ASSERT_GT(cells.size(), std::max(fb_col, tx_col)) << line;
+    seq.push_back(std::stoull(cells[fb_col]));
+    tx.push_back(std::stoull(cells[tx_col]));
   }
   ASSERT_EQ(seq.size(), 201u);
   EXPECT_EQ(seq[0], 0u);
@@ -207,6 +217,8 @@ TEST(MasterExecutive, TheFeedbacksSuccessRateAndLongestMissRunCountTheCyclesWith
     const bool missed = k > 0 && skipped(k - 1);
     ASSERT_EQ(seq[row], missed ? seq[row - 1] : seq[row - 1] + 1) << "cycle " << k;
   }
+  // tx_seq: every cycle sent one sample, numbered from 1 on.
+  for (std::size_t row = 0; row < tx.size(); ++row) ASSERT_EQ(tx[row], row + 1) << "row " << row;
   std::filesystem::remove(path);
 }
 

@@ -75,7 +75,7 @@ TEST(RecordFields, TheSlaveRecordsCsvJsonAndSchemaNameTheSameColumnsInOrder) {
 TEST(RecordFields, TheMasterRecordsCsvJsonAndSchemaNameTheSameColumnsInOrder) {
   MasterRecord r;
   r.buttons = 3;
-  check(r, 20);
+  check(r, 21);
   EXPECT_EQ(r.to_json()["slave_state"], "UNKNOWN");
   EXPECT_EQ(MasterRecord::json_schema()["title"], "rtms.MasterCycle");
 }

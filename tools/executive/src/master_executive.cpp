@@ -22,6 +22,7 @@ void MasterRecord::visit(V& v) const {
   v.real("wake_us", wake_us, 3);
   v.real("compute_us", compute_us, 3);
   v.count("fb_seq", fb_seq);
+  v.count("tx_seq", tx_seq);
   v.count("buttons", buttons);
 }
 
@@ -70,7 +71,7 @@ class MasterExecutive::Task final : public rt::CycleTask {
     for (int i = 0; i < 6; ++i) s.joint_rad[static_cast<std::size_t>(i)] = reading_.angles_rad[i];
     s.buttons = static_cast<std::uint8_t>(reading_.buttons & 0xffu);
     s.state = device_ok_ ? net::PeerState::kRunning : net::PeerState::kFault;
-    if (!stopping_ && !not_ready) (void)e_.link_->send(s);
+    sent_seq_ = !stopping_ && !not_ready && e_.link_->send(s) ? e_.link_->last_tx_seq() : 0;
 
     fb_new_ = e_.link_->poll_newest(fb_);
     if (fb_new_) {
@@ -124,6 +125,7 @@ class MasterExecutive::Task final : public rt::CycleTask {
     rec_.rtt_ms = rtt.count() ? rt::ns_to_ms(rtt.last_ns()) : -1.0;
     rec_.slave_state = static_cast<std::uint8_t>(fb_.message.state);
     rec_.fb_seq = fb_.meta.seq;
+    rec_.tx_seq = sent_seq_;
     rec_.buttons = reading_.buttons;
     // The feedback's quality over the cycles in which the slave says it follows.
     if (have_fb_ && fb_.message.state == net::PeerState::kRunning) e_.rx_quality_.note(fb_new_);
@@ -143,6 +145,7 @@ class MasterExecutive::Task final : public rt::CycleTask {
   net::Received<net::SlaveFeedback> fb_{};
   bool fb_new_ = false;  ///< this cycle consumed a new feedback datagram
   bool have_fb_ = false;
+  std::uint64_t sent_seq_ = 0;  ///< the sequence number of this cycle's sample (0: none sent)
   bool stopping_ = false;
   std::int64_t last_fb_ns_ = 0;
   const bool joint_torque_ = e_.haptic_->wants_joint_torque();

@@ -131,6 +131,9 @@ class BasicLink {
     return tx_ring_->try_push(item);
   }
 
+  /// The sequence number the last send() stamped (0 before any), pushed or not. rt thread.
+  [[nodiscard]] std::uint64_t last_tx_seq() const noexcept { return tx_seq_; }
+
   /// Drains the rx ring. If anything arrived since the last call, copies the newest into
   /// out, records its age (now − rx_ns) and, on the master, the round trip of a new echo,
   /// and returns true; otherwise leaves out alone and returns false. rt-safe: noexcept,

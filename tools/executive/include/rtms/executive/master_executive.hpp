@@ -45,6 +45,7 @@ struct MasterRecord {
   double fb_age_ms = 0, rtt_ms = 0, wake_us = 0, compute_us = 0;
   std::uint8_t slave_state = 0;
   std::uint64_t fb_seq = 0;   ///< the slave's sequence number of the newest feedback (0: none)
+  std::uint64_t tx_seq = 0;   ///< the sequence number of the sample sent this cycle (0: none)
   std::uint32_t buttons = 0;  ///< the device's buttons this cycle (bit i: button i)
   static void csv_header(std::FILE* f);
   void csv_row(std::FILE* f) const;
