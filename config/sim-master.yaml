@@ -14,6 +14,8 @@ net:
   codec: binary
   auth: key_file
   key_file: out/rtms-sim.key    # the slave's (config/sim.yaml): build/bin/rtms-keygen out/rtms-sim.key
+  thread:                       # the link thread, which sends each sample as it is made:
+    priority: 60                # SCHED_FIFO below the loop's 70 (config/sim.yaml says why)
 
 drivers:
   haptic:

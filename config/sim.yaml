@@ -9,7 +9,8 @@ loop:
   lock_memory: true
   require_rt: false     # a development machine: warn, do not refuse
   phase_lock: master    # wake phase_guard_us after the master's samples arrive: one fresh
-  phase_guard_us: 150   # sample a cycle at a constant age (docs/realtime-core.md)
+  phase_guard_us: 150   # sample a cycle at a constant age (docs/realtime-core.md); the arm
+  phase_lock_wait_ms: 2000  # follows once locked (under a second), unlocked after this
 
 shaping:
   T_s: 1.0              # the seed's ≈2 s lag is 2T
@@ -40,6 +41,9 @@ net:
   auth: key_file
   key_file: out/rtms-sim.key   # make it once, from the repo root: build/bin/rtms-keygen out/rtms-sim.key
                                # (32 random bytes, mode 600; tools/demo makes it too)
+  thread:                      # the link thread, which hands every sample to the loop:
+    priority: 70               # SCHED_FIFO below the loop's 80, so the build or the browser
+                               # on the same machine cannot delay a sample past the guard
 
 drivers:
   encoder:
