@@ -608,8 +608,10 @@ struct LinkedSlave {
   }
 
   /// Sends `angles` from the master, waits until the slave's link thread has judged it,
-  /// runs one slave cycle, and waits until the master has the slave's reply.
-  void cycle(const JointVec& angles, net::PeerState state = net::PeerState::kRunning) {
+  /// runs one slave cycle, and waits until the master has the slave's reply. `age_ns`:
+  /// the slave's clock moves this much more between the arrival and the cycle.
+  void cycle(const JointVec& angles, net::PeerState state = net::PeerState::kRunning,
+             std::int64_t age_ns = 0) {
     net::MasterSample s;
     for (int i = 0; i < 6; ++i) s.joint_rad[static_cast<std::size_t>(i)] = angles[i];
     s.state = state;
@@ -618,6 +620,7 @@ struct LinkedSlave {
     ASSERT_TRUE(wait_for([&] {
       return slave->exec->link()->stats().datagrams_received > at_slave;
     })) << "the sample never reached the slave";
+    if (age_ns > 0) slave->clock.advance_ns(age_ns);
     skip();
   }
 
@@ -686,14 +689,16 @@ TEST(SlaveExecutive, WithThePhaseLockOnTheArmFollowsOnlyOnceLockedOrAfterTheWait
   LinkedSlave l({}, kWaitMs * rt::kNsPerMs);
   const JointVec pose = start_pose();
   int cycles = 0;
+  // While it waits, each sample is 5 ms old when its cycle takes it: the link's rx age
+  // counts those, the counted cycles' age (RUNNING only) does not.
   while (l.slave->exec->supervisor().state() != SupervisorState::kRunning) {
-    l.cycle(pose);
+    l.cycle(pose, net::PeerState::kRunning, 5 * rt::kNsPerMs);
     ASSERT_FALSE(l.slave->exec->phase_lock().locked());
     ASSERT_LT(++cycles, 1000) << "never RUNNING";
   }
-  // HOLD from the first fresh sample on, for the wait (1 ms cycles), not a cycle less.
-  EXPECT_GE(cycles, kWaitMs);
-  EXPECT_LE(cycles, kWaitMs + 20);
+  for (int k = 0; k < 200; ++k) l.cycle(pose);
+  // HOLD from the first fresh sample on for the wait: 6 ms of the slave's time a cycle.
+  EXPECT_NEAR(cycles, kWaitMs / 6, 2);
   l.slave->exec->finish();
   (void)l.slave->exec->drain_log(l.slave->clock.now_ns());
   const std::string json = l.slave->exec->summary_json();
@@ -702,6 +707,11 @@ TEST(SlaveExecutive, WithThePhaseLockOnTheArmFollowsOnlyOnceLockedOrAfterTheWait
   ASSERT_FALSE(ran.empty()) << json;
   EXPECT_NEAR(number(ran, "detail"), static_cast<double>(kWaitMs), 1.0) << ran;
   EXPECT_EQ(number(json, "waits_over"), 1.0) << json;
+  // 50 samples 6 ms old while it waits, then 200 a cycle old: the counted cycles'
+  // p99 is the RUNNING cycles' (the first of them took one of the old samples).
+  EXPECT_GE(number(json, "rx_age_p99_ms"), 5.0) << json;
+  EXPECT_LT(number(json, "rx_counted_age_p99_ms"), 2.0) << json;
+  EXPECT_GT(number(json, "rx_counted_age_p50_ms"), 0.0) << json;
   EXPECT_EQ(number(json, "wait_ms"), static_cast<double>(kWaitMs)) << json;
 }
 
@@ -728,7 +738,7 @@ TEST(SlaveExecutive, SamplesOfAMasterWhoseDeviceFaultedAreNotFollowedAndTheArmHo
     moved = std::max(moved, std::fabs(commands[k][0] - before));
   EXPECT_LT(moved, 0.2) << "N·m: a faulted master's angles were followed";
   // The device is well again: followed from the next sample.
-  for (int k = 0; k < 50; ++k) l.cycle(pose);
+  for (int k = 0; k < 200; ++k) l.cycle(pose);
   EXPECT_EQ(l.slave->exec->supervisor().state(), SupervisorState::kRunning);
   l.slave->exec->finish();
   EXPECT_EQ(number(l.slave->exec->summary_json(), "rx_master_fault_samples"), 300.0);

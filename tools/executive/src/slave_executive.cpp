@@ -359,7 +359,10 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     fill_record(o);
     publish_operator(o);
     // The link's quality over the cycles that follow the master.
-    if (e_.link_ && act_.follow_master) e_.rx_quality_.note(rx_new_);
+    if (e_.link_ && act_.follow_master) {
+      e_.rx_quality_.note(rx_new_);
+      if (rx_new_) e_.counted_age_.record_ns(now_ns_ - in_.rx_ns);
+    }
     for (std::size_t i = 0; i < control::kControlFlagCount; ++i)
       if (o.flags & (1u << i))
         e_.flag_cycles_[i].store(e_.flag_cycles_[i].load(std::memory_order_relaxed) + 1,
@@ -466,7 +469,8 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
       control_(config.control),
       supervisor_(supervisor_config(config, options_)),
       phase_(config.loop.phase, config.loop.loop.period_ns),
-      telemetry_(config.telemetry, options_.telemetry_path, "rtms-slave", "slave") {
+      telemetry_(config.telemetry, options_.telemetry_path, "rtms-slave", "slave"),
+      counted_age_(config.net.rx_age_histogram_max_ns, config.net.histogram_bin_ns) {
   // The log file first: a path that cannot be written fails before any bus opens.
   if (!options_.record_can_path.empty()) {
     can_recorder_ = std::make_unique<CanRecorder>(options_.record_can_path);
@@ -844,6 +848,9 @@ std::string SlaveExecutive::summary_json() const {
     j["rx_age_max_ms"] = rt::ns_to_ms(link_->rx_age_histogram().max_ns());
     j["tx_sent"] = s.sent;
     add_rx_quality(j, rx_quality_);
+    j["rx_counted_age_p50_ms"] = rt::ns_to_ms(counted_age_.percentile_ns(0.5));
+    j["rx_counted_age_p99_ms"] = rt::ns_to_ms(counted_age_.percentile_ns(0.99));
+    j["rx_counted_age_max_ms"] = rt::ns_to_ms(counted_age_.max_ns());
     j["rx_master_fault_samples"] = master_fault_samples_.load(std::memory_order_relaxed);
   } else {
     for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j[k] = std::uint64_t{0};

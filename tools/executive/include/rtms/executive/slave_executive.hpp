@@ -40,6 +40,7 @@
 #include "rtms/rt/phase_lock.hpp"
 #include "rtms/rt/supervisor.hpp"
 #include "rtms/rt/telemetry.hpp"
+#include "rtms/rt/timing_histogram.hpp"
 
 namespace rtms::executive {
 
@@ -172,6 +173,7 @@ class SlaveExecutive {
   /// The link's quality: of the cycles that followed the master (RUNNING), those that
   /// consumed a new master sample. Nothing is counted without a link (a track).
   [[nodiscard]] const net::RxQuality& rx_quality() const noexcept { return rx_quality_; }
+  [[nodiscard]] const rt::TimingHistogram& counted_rx_age() const noexcept { return counted_age_; }
 
  private:
   class Task;
@@ -204,6 +206,9 @@ class SlaveExecutive {
   std::vector<rt::Transition> transitions_;  ///< main thread's copy, for the summary
   std::array<std::atomic<std::uint64_t>, control::kControlFlagCount> flag_cycles_{};
   net::RxQuality rx_quality_;
+  /// The age of each new sample a counted (RUNNING) cycle consumed, at the cycle's wake:
+  /// the link's rx age histogram restricted to the cycles rx_quality_ counts.
+  rt::TimingHistogram counted_age_;
   std::atomic<bool> operational_{false};
   /// Samples whose master reported its device in FAULT (not followed).
   std::atomic<std::uint64_t> master_fault_samples_{0};
