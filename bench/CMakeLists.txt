@@ -29,3 +29,9 @@ rtms_set_warnings(rtms-netbench)
 # live: publish() with no subscriber and with one reading client on 127.0.0.1.
 target_sources(rtms-bench PRIVATE live_bench.cpp)
 target_link_libraries(rtms-bench PRIVATE rtms::live)
+
+# rtms-phase-control: bench/phase-lock's control, an exactly phase-locked pair of threads
+# with nothing of rtms between them.
+add_executable(rtms-phase-control phase_control.cpp)
+target_link_libraries(rtms-phase-control PRIVATE CLI11::CLI11 Threads::Threads)
+rtms_set_warnings(rtms-phase-control)
