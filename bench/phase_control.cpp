@@ -101,8 +101,9 @@ double percentile_us(std::vector<std::int64_t> v, double q) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"rtms-phase-control: an exactly phase-locked sender and receiver with nothing "
-               "between them, the control for bench/phase-lock"};
+  CLI::App app{
+      "rtms-phase-control: an exactly phase-locked sender and receiver with nothing "
+      "between them, the control for bench/phase-lock"};
   int seconds = 20, guard_us = 150, sender_priority = 70, receiver_priority = 80;
   double warmup_s = 1.0;
   app.add_option("--seconds", seconds, "measured time")->check(CLI::Range(1, 3600));
@@ -112,7 +113,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 99));
   app.add_option("--receiver-priority", receiver_priority, "SCHED_FIFO priority (0: normal)")
       ->check(CLI::Range(0, 99));
-  app.add_option("--warmup-s", warmup_s, "time to measure the lead in")->check(CLI::Range(0.1, 60.0));
+  app.add_option("--warmup-s", warmup_s, "time to measure the lead in")
+      ->check(CLI::Range(0.1, 60.0));
   CLI11_PARSE(app, argc, argv);
 
   const bool locked = ::mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
@@ -170,22 +172,21 @@ int main(int argc, char** argv) {
   ::close(tx);
   ::close(rx);
 
-  std::vector<std::int64_t> wake_sorted(sender_wake.begin() + static_cast<std::ptrdiff_t>(warmup_cycles),
-                                        sender_wake.end());
+  std::vector<std::int64_t> wake_sorted(
+      sender_wake.begin() + static_cast<std::ptrdiff_t>(warmup_cycles), sender_wake.end());
   std::sort(wake_sorted.begin(), wake_sorted.end());
   const std::int64_t median_wake = wake_sorted[wake_sorted.size() / 2];
   std::uint64_t late = 0;
   for (std::size_t i = warmup_cycles; i < sender_wake.size(); ++i)
     if (sender_wake[i] - median_wake > guard_us * kNsPerUs) ++late;
-  std::printf(
-      "{\"cycles\":%" PRIu64 ",\"misses\":%" PRIu64
-      ",\"success\":%.6f,\"guard_us\":%d,\"lead_us\":%.1f,\"sender_wake_p99_us\":%.1f,"
-      "\"receiver_wake_p99_us\":%.1f,\"sender_late_share\":%.6f,\"rt\":%s}\n",
-      cycles, misses, 1.0 - static_cast<double>(misses) / static_cast<double>(cycles), guard_us,
-      static_cast<double>(lead_ns) / kNsPerUs, percentile_us(sender_wake, 0.99),
-      percentile_us(receiver_wake, 0.99),
-      static_cast<double>(late) / static_cast<double>(wake_sorted.size()),
-      rt_ok && locked ? "true" : "false");
+  std::printf("{\"cycles\":%" PRIu64 ",\"misses\":%" PRIu64
+              ",\"success\":%.6f,\"guard_us\":%d,\"lead_us\":%.1f,\"sender_wake_p99_us\":%.1f,"
+              "\"receiver_wake_p99_us\":%.1f,\"sender_late_share\":%.6f,\"rt\":%s}\n",
+              cycles, misses, 1.0 - static_cast<double>(misses) / static_cast<double>(cycles),
+              guard_us, static_cast<double>(lead_ns) / kNsPerUs, percentile_us(sender_wake, 0.99),
+              percentile_us(receiver_wake, 0.99),
+              static_cast<double>(late) / static_cast<double>(wake_sorted.size()),
+              rt_ok && locked ? "true" : "false");
   if (!rt_ok || !locked)
     std::fprintf(stderr,
                  "rtms-phase-control: warning: SCHED_FIFO or mlockall refused (run as root); "
