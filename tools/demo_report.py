@@ -461,20 +461,25 @@ def link_lines(sessions):
     lines = ["## The link, both sides (every session)", "",
              "Each side's count of the cycles in which it should have consumed a new datagram from the other (the",
              "slave: its RUNNING cycles; the master: its cycles while the slave says RUNNING): the success rate is",
-             "the share that did. The misses are the other process's late wakes on this shared host; a slave still",
+             "the share that did, and the slave's the age of the new samples those cycles consumed (the phase lock",
+             "keeps it near its guard). The misses are this shared host's stalls (`sudo bench/phase-trace` shows",
+             "each one); a slave still",
              "RUNNING when its master stops counts misses until its input timeout holds it (100 ms: 99 cycles at",
              "1 kHz, 39 at the rig's 400 Hz). On the virtual rig the slave sends feedback at 400 Hz to a 1 kHz",
              "master, which can find a new one in 40 % of its cycles at most. Reported, not checked: a busy host",
              "lowers them without a defect.", "",
              "| session | slave: success rate | slave: longest miss run (cycles) | slave: missed / counted cycles | "
+             "slave: sample age p99 (ms) | "
              "master: success rate | master: longest miss run (cycles) | master: missed / counted cycles |",
-             "|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|"]
     for name, s, m in sessions:
         cells = []
         for x in (s, m):
             rate = x.get("rx_success_rate")
             cells += [_num(rate, "%.4f"), _num(x.get("rx_consecutive_misses_max")),
                       f"{_num(x.get('rx_missed_cycles'))} / {_num(x.get('rx_counted_cycles'))}"]
+            if x is s:
+                cells.append(_num(x.get("rx_counted_age_p99_ms"), "%.3f"))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines + [""]
 

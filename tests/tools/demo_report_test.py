@@ -314,12 +314,12 @@ class OperatorControls(unittest.TestCase):
 class LinkTable(unittest.TestCase):
     def test_both_sides_of_every_session_and_a_missing_summary(self):
         slave = {"rx_success_rate": 0.981943, "rx_consecutive_misses_max": 99, "rx_missed_cycles": 866,
-                 "rx_counted_cycles": 47960}
+                 "rx_counted_cycles": 47960, "rx_counted_age_p99_ms": 0.1894}
         master = {"rx_success_rate": 0.99029, "rx_consecutive_misses_max": 19, "rx_missed_cycles": 466,
                   "rx_counted_cycles": 47992}
         link = report.link_lines([("1 rtms", slave, master), ("3 rig", dict(slave, rx_success_rate=None), {})])
-        self.assertIn("| 1 rtms | 0.9819 | 99 | 866 / 47960 | 0.9903 | 19 | 466 / 47992 |", link)
-        self.assertIn("| 3 rig | — | 99 | 866 / 47960 | — | — | — / — |", link)
+        self.assertIn("| 1 rtms | 0.9819 | 99 | 866 / 47960 | 0.189 | 0.9903 | 19 | 466 / 47992 |", link)
+        self.assertIn("| 3 rig | — | 99 | 866 / 47960 | 0.189 | — | — | — / — |", link)
         self.assertIn("Reported, not checked", "\n".join(link))
 
 
