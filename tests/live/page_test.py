@@ -159,9 +159,10 @@ class DevTools:
             if v:
                 return v
             if time.monotonic() > end:
-                info = await self.eval("JSON.stringify({conn: rtms.conn.phase, why: rtms.conn.why, "
+                info = await self.eval("window.rtms ? JSON.stringify({conn: rtms.conn.phase, why: rtms.conn.why, "
                                        "messages: rtms.messages, frames: rtms.frames, "
-                                       "state: document.querySelector('#state').textContent})")
+                                       "state: document.querySelector('#state').textContent})"
+                                       " : 'no page script: ' + location.href + ' ' + document.title")
                 raise Failure(f"{what}: not within {deadline_s} s (page: {info})")
             await asyncio.sleep(0.1)
 

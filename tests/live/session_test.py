@@ -31,6 +31,7 @@ import asyncio
 import json
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -46,7 +47,11 @@ except ImportError:
     print(f"FAIL: {sys.executable} has no websockets module; run with Debian's /usr/bin/python3")
     sys.exit(1)
 
-SESSION_S = 26
+# The programs run until the checks are done and then get SIGTERM (their clean stop: the
+# summary, the recording closed); the duration only bounds a session whose test hangs.
+# A fixed length would race a slow host: under ASan, with the start, the wait for the
+# phase lock and Chromium's own start, the page could come after the slave had ended.
+SESSION_S = 120
 MIN_RATE = 950
 CLIENT_S = 8
 
@@ -206,12 +211,16 @@ async def session(src, bindir, out, node, check_script, work):
         os.makedirs(profile)
         probs += await page_check(chromium, profile, sport, token, out)
     finally:
-        for p in (master, slave):
+        # The slave first: a master that stopped first would leave it counting misses
+        # until its input timeout.
+        for p in (slave, master):
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
             try:
-                p.wait(SESSION_S + 30)
+                p.wait(30)
             except subprocess.TimeoutExpired:
                 p.kill()
-                probs.append(f"{p.args[0]} did not end by itself")
+                probs.append(f"{p.args[0]} did not stop within 30 s of SIGTERM")
 
     for name, p, log in (("rtms-slave", slave, slave_log), ("rtms-master", master, master_log)):
         if p.returncode != 0:
