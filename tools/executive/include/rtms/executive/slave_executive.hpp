@@ -173,7 +173,6 @@ class SlaveExecutive {
   /// The link's quality: of the cycles that followed the master (RUNNING), those that
   /// consumed a new master sample. Nothing is counted without a link (a track).
   [[nodiscard]] const net::RxQuality& rx_quality() const noexcept { return rx_quality_; }
-  [[nodiscard]] const rt::TimingHistogram& counted_rx_age() const noexcept { return counted_age_; }
 
  private:
   class Task;
