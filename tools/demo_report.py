@@ -473,13 +473,10 @@ def link_lines(sessions):
              "master: success rate | master: longest miss run (cycles) | master: missed / counted cycles |",
              "|---|---|---|---|---|---|---|---|"]
     for name, s, m in sessions:
-        cells = []
-        for x in (s, m):
-            rate = x.get("rx_success_rate")
-            cells += [_num(rate, "%.4f"), _num(x.get("rx_consecutive_misses_max")),
-                      f"{_num(x.get('rx_missed_cycles'))} / {_num(x.get('rx_counted_cycles'))}"]
-            if x is s:
-                cells.append(_num(x.get("rx_counted_age_p99_ms"), "%.3f"))
+        def side(x):
+            return [_num(x.get("rx_success_rate"), "%.4f"), _num(x.get("rx_consecutive_misses_max")),
+                    f"{_num(x.get('rx_missed_cycles'))} / {_num(x.get('rx_counted_cycles'))}"]
+        cells = side(s) + [_num(s.get("rx_counted_age_p99_ms"), "%.3f")] + side(m)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines + [""]
 
