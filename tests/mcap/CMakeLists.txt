@@ -24,13 +24,16 @@ if(RTMS_MCAP_CORE_CHECK)
 
   set(npm_dir ${CMAKE_CURRENT_BINARY_DIR}/npm)
   set(npm_stamp ${npm_dir}/npm-ci.stamp)
+  # npm runs in npm_dir through `cmake -E chdir`, not WORKING_DIRECTORY: Unix Makefiles cd
+  # into the WORKING_DIRECTORY before the first command runs, so in a fresh build directory
+  # they failed before make_directory could create it (Ninja makes an output's folder first,
+  # which hid it). .ci/run builds this target with Unix Makefiles.
   add_custom_command(OUTPUT ${npm_stamp}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${npm_dir}
     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/npm/package.json
             ${CMAKE_CURRENT_SOURCE_DIR}/npm/package-lock.json ${npm_dir}
-    COMMAND ${RTMS_NPM} ci --no-audit --no-fund
+    COMMAND ${CMAKE_COMMAND} -E chdir ${npm_dir} ${RTMS_NPM} ci --no-audit --no-fund
     COMMAND ${CMAKE_COMMAND} -E touch ${npm_stamp}
-    WORKING_DIRECTORY ${npm_dir}
     DEPENDS npm/package.json npm/package-lock.json
     COMMENT "npm ci: @mcap/core and its decompressors into ${npm_dir}"
     VERBATIM)
