@@ -4,17 +4,20 @@
 # program refuses to start (exit 3) naming the step, as for the loop's own steps. A
 # priority the host allows takes effect on the running rtms-net thread.
 #   link_thread_rt_test.sh BIN_DIR SOURCE_DIR WORK_DIR
+# Exit 77 (ctest: skipped; SKIP_RETURN_CODE) when a check could not run here (no SCHED_FIFO,
+# no locked memory) and none failed: a check that did not run is not a pass.
 set -uo pipefail
 bin=$1 src=$2 work=$3
 rm -rf "$work" && mkdir -p "$work/out"
-pass=0 fail=0
+pass=0 fail=0 skipped=0
 ok() { echo "ok: $*"; pass=$((pass + 1)); }
 bad() { echo "FAIL: $*"; fail=$((fail + 1)); }
+skip() { echo "SKIP: $*"; skipped=$((skipped + 1)); }
 cd "$work" || exit 1
 "$bin/rtms-keygen" out/rtms-sim.key >/dev/null || { echo "FAIL: rtms-keygen"; exit 1; }
 # The kernel picks the ports: the shipped ones may be in use by a test running beside this one.
 port=(--set net.bind_port=0)
-[ "$(nproc --all)" -lt 1024 ] || { echo "this machine has CPU 1023: cannot make the step fail"; exit 77; }
+[ "$(nproc --all)" -lt 1024 ] || { echo "SKIP: this machine has CPU 1023: cannot make the step fail"; exit 77; }
 
 for prog in slave master; do
   case $prog in
@@ -33,7 +36,7 @@ for prog in slave master; do
   rc=$?
   if grep -q "refusing to start (require_rt)" "$work/$prog-strict.err" && ! grep -q "link thread" "$work/$prog-strict.err"; then
     # The loop's own steps (memory lock, SCHED_FIFO) refused first: not this machine's privilege.
-    echo "skip: rtms-$prog: the loop's RT set-up refuses here before the link starts: $(head -3 "$work/$prog-strict.err")"
+    skip "rtms-$prog: the loop's RT set-up refuses here before the link starts: $(head -3 "$work/$prog-strict.err")"
     continue
   fi
   [ $rc -eq 3 ] && grep -q "rtms-$prog: refusing to start (require_rt)" "$work/$prog-strict.err" \
@@ -60,12 +63,14 @@ done
 wait $pid
 rc=$?
 if grep -q "warning: link thread scheduler: SCHED_FIFO 5 refused" "$work/prio.out"; then
-  echo "skip: SCHED_FIFO is not allowed here: $(grep 'link thread scheduler' "$work/prio.out")"
+  skip "SCHED_FIFO is not allowed here: $(grep 'link thread scheduler' "$work/prio.out")"
 else
   # /proc/PID/task/TID/stat field 41 is the policy (1 = SCHED_FIFO), 40 the rt priority.
   [ $rc -eq 0 ] && [ "$policy" = "1 5" ] && ok "net.thread.priority 5: the slave's rtms-net thread runs SCHED_FIFO 5" \
     || bad "priority: rc=$rc policy/priority '$policy' $(head -3 "$work/prio.out")"
 fi
 
-echo "$pass passed, $fail failed"
-[ $fail -eq 0 ]
+echo "$pass passed, $fail failed, $skipped skipped"
+[ $fail -eq 0 ] || exit 1
+[ $skipped -eq 0 ] || exit 77
+[ $pass -gt 0 ] || { echo "FAIL: no check ran"; exit 1; }
