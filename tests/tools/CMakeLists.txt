@@ -63,3 +63,8 @@ if(RTMS_BUILD_BENCH)
   list(APPEND RTMS_PROGRAM_TESTS rtms_leak_goals rtms_jitter_control_no_alloc)
 endif()
 set_tests_properties(${RTMS_PROGRAM_TESTS} PROPERTIES SKIP_RETURN_CODE 77)
+
+# tools/rt-privileges (tools/test's and .ci/run's first step) on made-up capabilities and limits.
+add_test(NAME rtms_rt_privileges
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/rt_privileges_test.sh ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/rt_privileges_work)
