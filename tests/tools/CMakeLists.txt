@@ -68,3 +68,7 @@ set_tests_properties(${RTMS_PROGRAM_TESTS} PROPERTIES SKIP_RETURN_CODE 77)
 add_test(NAME rtms_rt_privileges
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/rt_privileges_test.sh ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/rt_privileges_work)
+# tools/skip-check, which lists every run's skipped tests and fails on one that
+# tests/allowed-skips.txt does not allow, on made-up ctest JUnit files.
+add_test(NAME rtms_skip_check
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/skip_check_test.py ${PROJECT_SOURCE_DIR})
