@@ -213,7 +213,9 @@ def checks(sessions, lags=None, reaction=None, lag_stretch_s=None, operator=None
     sessions  name → the slave's summary, for every session that ran (a missing one is a
               failed check); the masters' under "master <name>"
     lags      session 1's (lag_s, rms_deg) per axis, or None when it could not be measured
-              (RUNNING for less than LAG_MIN_STRETCH_S in a row: lag_stretch_s says how long)
+              (RUNNING for less than LAG_MIN_STRETCH_S in a row: lag_stretch_s says how long):
+              a failed check, as is every check that has no data to judge — the demo did not
+              show what it is for
     reaction  {"rtms": (max_force_n, max_q2_deg, leak), "seed": (...)} of the sweeps
     operator  session 1's (operator_figures(), the summary's operator object), or None
     """
@@ -232,10 +234,12 @@ def checks(sessions, lags=None, reaction=None, lag_stretch_s=None, operator=None
                     f"{name}: no heap call on the rt thread ({_num(s.get('heap_calls', s.get('allocations')))})"))
     if operator is not None:
         out += operator_checks(*operator)
-    if lags is None and lag_stretch_s is not None:
-        out.append((True, f"tracking lag not judged: session 1 followed, settled, {lag_stretch_s:.1f} s in a row at most "
-                          f"while the axes moved (its operator's clutch and deadman, or a busy host's HOLD, broke it "
-                          f"up), under the {LAG_MIN_STRETCH_S:g} s the lag needs"))
+    if lags is None:
+        out.append((False, "tracking lag not judged: " + (
+            "no stretch of session 1 measured" if lag_stretch_s is None else
+            f"session 1 followed, settled, {lag_stretch_s:.1f} s in a row at most while the axes moved (its "
+            f"operator's clutch and deadman, or a busy host's HOLD, broke it up), under the {LAG_MIN_STRETCH_S:g} s "
+            f"the lag needs")))
     if lags is not None:
         for i, (lag, rms) in enumerate(lags, start=1):
             out.append((LAG_RANGE_S[0] <= lag <= LAG_RANGE_S[1],
@@ -335,7 +339,8 @@ def operator_figures(d, op):
                     excess = max(excess, step - (scale[a] * abs(m[a][k] - m[a][k - 1]) + rate * dt))
                     if step > best[0]:
                         best = (step, a + 1, t[k])
-            f.update(step_max_deg=best[0], step_axis=best[1], step_t=best[2], step_excess_deg=excess)
+            if best[1] is not None:  # no row there: nothing judged, the fields stay None
+                f.update(step_max_deg=best[0], step_axis=best[1], step_t=best[2], step_excess_deg=excess)
         out.append(f)
     return out
 
@@ -379,14 +384,20 @@ def operator_checks(figs, op):
         out.append((f["thd_held_deg"] <= HELD_TOL_DEG + 1e-9 and f["th_held_deg"] <= HELD_TOL_DEG + 1e-9,
                     f"session 1: θ_d and θ held during {what}: largest change {f['thd_held_deg']:.6f}° and "
                     f"{f['th_held_deg']:.6f}° ≤ {HELD_TOL_DEG:g}°"))
-        if f["step_excess_deg"] is not None:
+        if f["step_excess_deg"] is None:
+            out.append((False, f"session 1: no jump of θ re-engaging after {what}: not judged, the telemetry has "
+                               "no row of the slave following again"))
+        else:
             out.append((f["step_excess_deg"] <= JUMP_TOL_DEG,
                         f"session 1: no jump of θ re-engaging after {what}: largest |Δθ| of a cycle "
                         f"{f['step_max_deg']:.4f}° (axis {f['step_axis']}, t = {f['step_t']:.3f} s); every cycle's "
                         f"within the master's own motion + the approach's {_num(op.get('approach_deg_per_s'))} °/s × dt "
                         f"(over it by {max(f['step_excess_deg'], 0.0):.6f}° at most; {JUMP_TOL_DEG:g}° allowed: the "
                         f"CSV's rounding)"))
-        if kind == "clutch" and f["recapture_err_deg"] is not None:
+        if kind == "clutch" and f["recapture_err_deg"] is None:
+            out.append((False, f"session 1: the clutch's re-capture of the offsets: not judged, the telemetry ends "
+                               "before its release"))
+        elif kind == "clutch":
             out.append((f["recapture_err_deg"] <= RECAPTURE_TOL_DEG,
                         f"session 1: the clutch re-captured the offsets so θ continues from where it was held: "
                         f"|offset − (θ_held − m)| {f['recapture_err_deg']:.6f}° ≤ {RECAPTURE_TOL_DEG:g}° at its release"))

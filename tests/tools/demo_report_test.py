@@ -180,9 +180,12 @@ class Checks(unittest.TestCase):
         self.assertEqual(self.failed({"s": never}), ["s: reached RUNNING"])
         self.assertEqual(len(self.failed({"s": dict(GOOD, heap_calls=3)})), 1)
 
-    def test_a_lag_that_could_not_be_measured_is_said_not_failed(self):
+    def test_a_lag_that_could_not_be_measured_fails_and_says_why(self):
+        # A check with no data to judge is a failed check: the demo did not show the lag.
+        self.assertEqual(self.failed({}, lags=None),
+                         ["tracking lag not judged: no stretch of session 1 measured"])
         r = report.checks({}, None, REACTION, lag_stretch_s=3.2)
-        self.assertTrue(all(ok for ok, _ in r))
+        self.assertEqual([what for ok, what in r if not ok], [r[0][1]])
         self.assertIn("tracking lag not judged: session 1 followed, settled, 3.2 s in a row at most", r[0][1])
 
     def test_wrong_results_fail(self):
@@ -286,6 +289,16 @@ class OperatorControls(unittest.TestCase):
         self.assertIn("session 1: the clutch (button 2) in the telemetry once: 2 times", self.failed(twice))
         self.assertEqual(self.failed(operator_session(), dict(OP, clutches=2)),
                          ["session 1: summary operator.clutches 2 = 1"])
+
+    def test_a_check_with_no_data_fails(self):
+        # The clutch held to the end of the telemetry: its re-capture and the step re-engaging
+        # cannot be judged, and each is a failed check, not a silent pass.
+        d = operator_session(schedule=((0.0, 1), (1.0, 3)), n=2000)
+        f = self.failed(d)
+        self.assertIn("session 1: the clutch's re-capture of the offsets: not judged, the telemetry ends before "
+                      "its release", f)
+        self.assertIn("session 1: no jump of θ re-engaging after the clutch (button 2): not judged, the telemetry "
+                      "has no row of the slave following again", f)
 
     def test_checks_include_them(self):
         d = operator_session(defect="jump")
