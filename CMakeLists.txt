@@ -24,14 +24,14 @@ include(cmake/sanitizers.cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 
-# Dependency direction (DESIGN.md §4): kinematics <- control; rt <- net, drivers;
-# config uses the Config structs of all; mcap (the recording format) and live (the live
-# server) stand alone; tools, bench and tests use everything.
-# A module folder becomes its library target once it has sources (a CMakeLists.txt).
-foreach(module kinematics control rt net drivers config mcap live)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
-    add_subdirectory(${module})
-  endif()
+# Dependency direction (docs/architecture.md): kinematics <- control; rt <- net, drivers;
+# drivers <- sim (the simulators build on the real drivers' interfaces); drivers, sim <-
+# registry (the only room that uses both); config uses the Config structs of all; mcap
+# (the recording format) and live (the live server) stand alone; executive (the cycle of
+# both programs) and check (the host checklist) use them; tools, bench and tests use
+# everything.
+foreach(module kinematics control rt net drivers sim registry config mcap live executive check)
+  add_subdirectory(${module})
 endforeach()
 
 add_subdirectory(tools)

@@ -12,7 +12,7 @@
 # measured on this config, SYNC jitter and latency: bench/sync-placement (set one with
 # --set drivers.servo.params.sync_placement=cycle_start --set
 # drivers.encoder.params.sync_placement=cycle_start).
-# What the virtual rig models and leaves out: drivers/include/rtms/drivers/can/virtual_bus.hpp.
+# What the virtual rig models and leaves out: drivers/include/rtms/sim/virtual_bus.hpp.
 
 extends: hp3j-canopen.yaml
 

@@ -1,17 +1,32 @@
-find_package(mujoco REQUIRED)
+# drivers: what talks to real devices — the driver interfaces and their parameters, CAN
+# (frames, bit timing, error frames, SocketCAN, candump logs and their replay), the
+# CANopen master (NMT, SDO, PDO, the start-up, the CiA 402 servo and CiA 406 encoder
+# drivers, the bus budget) and the Touch through OpenHaptics. No simulator lives here
+# (sim/), and nothing here includes one; the registry (registry/) wires the two together.
 add_library(rtms_drivers
+  src/context.cpp
   src/driver_log.cpp
   src/params.cpp
-  src/registry.cpp
-  src/sim_arm.cpp
-  src/master_csv.cpp
-  src/touch_drivers.cpp)
+  src/can/frame.cpp
+  src/can/bit_timing.cpp
+  src/can/error_frame.cpp
+  src/can/candump.cpp
+  src/can/socketcan.cpp
+  src/can/replay.cpp
+  src/canopen/canopen.cpp
+  src/canopen/sdo.cpp
+  src/canopen/pdo.cpp
+  src/canopen/device_setup.cpp
+  src/canopen/bus.cpp
+  src/canopen/startup.cpp
+  src/canopen/cia402.cpp
+  src/canopen/cia406.cpp
+  src/canopen/bus_budget.cpp)
 add_library(rtms::drivers ALIAS rtms_drivers)
 target_include_directories(rtms_drivers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_include_directories(rtms_drivers PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(rtms_drivers PUBLIC rtms::rt rtms::kinematics PRIVATE mujoco::mujoco)
+target_link_libraries(rtms_drivers PUBLIC rtms::rt rtms::kinematics)
 rtms_set_warnings(rtms_drivers)
 
 # OpenHaptics is not packaged for Debian: the driver is built when its HD API is found
@@ -21,36 +36,10 @@ find_path(OPENHAPTICS_INCLUDE_DIR HD/hd.h HINTS $ENV{OPENHAPTICS_ROOT}/include $
 find_library(OPENHAPTICS_HD_LIBRARY HD HINTS $ENV{OPENHAPTICS_ROOT}/lib ${OPENHAPTICS_ROOT}/lib)
 if(OPENHAPTICS_INCLUDE_DIR AND OPENHAPTICS_HD_LIBRARY)
   message(STATUS "OpenHaptics found: ${OPENHAPTICS_HD_LIBRARY}; building the openhaptics driver")
-  target_sources(rtms_drivers PRIVATE src/openhaptics.cpp)
+  target_sources(rtms_drivers PRIVATE src/touch/openhaptics.cpp)
   target_include_directories(rtms_drivers SYSTEM PRIVATE ${OPENHAPTICS_INCLUDE_DIR})
   target_link_libraries(rtms_drivers PRIVATE ${OPENHAPTICS_HD_LIBRARY})
-  target_compile_definitions(rtms_drivers PRIVATE RTMS_HAVE_OPENHAPTICS=1)
+  target_compile_definitions(rtms_drivers PUBLIC RTMS_HAVE_OPENHAPTICS=1)
 else()
   message(STATUS "OpenHaptics not found: the openhaptics driver is built for its tests only")
 endif()
-
-# CAN transports (SocketCAN, in-process bus, candump logs), the CANopen master with the
-# CiA 402 servo and CiA 406 encoder drivers, and the virtual rig's simulated devices.
-target_sources(rtms_drivers PRIVATE
-  src/can/frame.cpp
-  src/can/bit_timing.cpp
-  src/can/error_frame.cpp
-  src/can/inproc_bus.cpp
-  src/can/candump.cpp
-  src/can/socketcan.cpp
-  src/can/replay.cpp
-  src/can/canopen.cpp
-  src/can/sdo.cpp
-  src/can/pdo.cpp
-  src/can/device_setup.cpp
-  src/can/bus.cpp
-  src/can/startup.cpp
-  src/can/cia402.cpp
-  src/can/cia406.cpp
-  src/can/bus_budget.cpp
-  src/can/sim_node.cpp
-  src/can/sim_cia402.cpp
-  src/can/sim_cia406.cpp
-  src/can/virtual_bus.cpp
-  src/can/virtual_rig.cpp
-  src/can/factories.cpp)

@@ -38,7 +38,7 @@
 #include <sstream>
 
 #include "rtms/drivers/params.hpp"
-#include "rtms/drivers/registry.hpp"
+#include "rtms/registry/registry.hpp"
 #include "schema_visit.hpp"
 
 namespace rtms::config {

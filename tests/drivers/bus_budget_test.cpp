@@ -9,13 +9,13 @@
 //   dlc 4 (RPDO)            79 / 95
 //   dlc 8 (TPDO)           111 / 135
 
-#include "rtms/drivers/can/bus_budget.hpp"
+#include "rtms/drivers/canopen/bus_budget.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
-#include "rtms/drivers/registry.hpp"
+#include "rtms/registry/registry.hpp"
 
 namespace rtms::drivers::can {
 namespace {

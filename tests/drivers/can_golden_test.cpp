@@ -22,7 +22,7 @@
 #include "can_rig.hpp"
 #include "rtms/drivers/can/candump.hpp"
 #include "rtms/drivers/can/replay.hpp"
-#include "rtms/drivers/registry.hpp"
+#include "rtms/registry/registry.hpp"
 
 namespace rtms::drivers::testing {
 namespace {

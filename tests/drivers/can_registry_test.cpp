@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "can_rig.hpp"
-#include "rtms/drivers/registry.hpp"
+#include "rtms/registry/registry.hpp"
 
 namespace rtms::drivers::testing {
 namespace {

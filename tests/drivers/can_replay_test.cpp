@@ -6,9 +6,9 @@
 
 #include <sstream>
 
-#include "rtms/drivers/can/canopen.hpp"
-#include "rtms/drivers/can/inproc_bus.hpp"
+#include "rtms/drivers/canopen/canopen.hpp"
 #include "rtms/rt/alloc_guard.hpp"
+#include "rtms/sim/inproc_bus.hpp"
 
 namespace rtms::drivers::can {
 namespace {

@@ -18,16 +18,16 @@
 #include <ostream>
 #include <string>
 
-#include "rtms/drivers/can/bus.hpp"
 #include "rtms/drivers/can/candump.hpp"
-#include "rtms/drivers/can/cia402.hpp"
-#include "rtms/drivers/can/cia406.hpp"
-#include "rtms/drivers/can/inproc_bus.hpp"
 #include "rtms/drivers/can/replay.hpp"
-#include "rtms/drivers/can/sim_cia402.hpp"
-#include "rtms/drivers/can/sim_cia406.hpp"
+#include "rtms/drivers/canopen/bus.hpp"
+#include "rtms/drivers/canopen/cia402.hpp"
+#include "rtms/drivers/canopen/cia406.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 #include "rtms/rt/clock.hpp"
+#include "rtms/sim/inproc_bus.hpp"
+#include "rtms/sim/sim_cia402.hpp"
+#include "rtms/sim/sim_cia406.hpp"
 
 namespace rtms::drivers::testing {
 

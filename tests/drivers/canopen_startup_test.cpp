@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "can_rig.hpp"
-#include "rtms/drivers/can/device_setup.hpp"
+#include "rtms/drivers/canopen/device_setup.hpp"
 #include "rtms/drivers/driver_log.hpp"
 
 namespace rtms::drivers::testing {

@@ -2,18 +2,18 @@
 // transfers (segmented ones: sdo_test.cpp), PDO packing, the shared bus, and one node's
 // start-up against a fake node.
 
-#include "rtms/drivers/can/canopen.hpp"
+#include "rtms/drivers/canopen/canopen.hpp"
 
 #include <gtest/gtest.h>
 
 #include <vector>
 
 #include "can_rig.hpp"
-#include "rtms/drivers/can/bus.hpp"
-#include "rtms/drivers/can/inproc_bus.hpp"
-#include "rtms/drivers/can/pdo.hpp"
-#include "rtms/drivers/can/sdo.hpp"
-#include "rtms/drivers/can/startup.hpp"
+#include "rtms/drivers/canopen/bus.hpp"
+#include "rtms/drivers/canopen/pdo.hpp"
+#include "rtms/drivers/canopen/sdo.hpp"
+#include "rtms/drivers/canopen/startup.hpp"
+#include "rtms/sim/inproc_bus.hpp"
 
 namespace rtms::drivers::canopen {
 namespace {

@@ -2,7 +2,7 @@
 // the enable walk, scaling, and every fault rule of issue 6. All time is virtual: a
 // timeout is a number of cycles, never a wall-clock wait.
 
-#include "rtms/drivers/can/cia402.hpp"
+#include "rtms/drivers/canopen/cia402.hpp"
 
 #include <gtest/gtest.h>
 

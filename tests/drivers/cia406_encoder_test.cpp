@@ -1,6 +1,6 @@
 // The CiA 406 encoder driver against six fake encoders on the in-process bus.
 
-#include "rtms/drivers/can/cia406.hpp"
+#include "rtms/drivers/canopen/cia406.hpp"
 
 #include <gtest/gtest.h>
 

@@ -2,7 +2,7 @@
 // untimed bus and on the bit-timed one — and the timed bus's arbitration, frame timing,
 // transmit queue bound, saturation and load windows.
 
-#include "rtms/drivers/can/inproc_bus.hpp"
+#include "rtms/sim/inproc_bus.hpp"
 
 #include <gtest/gtest.h>
 

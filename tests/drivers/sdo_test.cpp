@@ -2,7 +2,7 @@
 // hand-built answers, the abort codes' names, and the client against SimCanopenNode's
 // segmented server over the in-process bus on a virtual clock.
 
-#include "rtms/drivers/can/sdo.hpp"
+#include "rtms/drivers/canopen/sdo.hpp"
 
 #include <gtest/gtest.h>
 
@@ -16,10 +16,10 @@
 #include <utility>
 #include <vector>
 
-#include "rtms/drivers/can/inproc_bus.hpp"
-#include "rtms/drivers/can/sim_node.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 #include "rtms/rt/clock.hpp"
+#include "rtms/sim/inproc_bus.hpp"
+#include "rtms/sim/sim_node.hpp"
 
 namespace rtms::drivers::canopen {
 namespace {

@@ -1,6 +1,6 @@
 // The MuJoCo arm against rtms's kinematics, its load errors, and allocation-free steps.
 
-#include "rtms/drivers/sim_arm.hpp"
+#include "rtms/sim/sim_arm.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,8 +9,8 @@
 #include <fstream>
 
 #include "random_poses.hpp"
-#include "rtms/drivers/registry.hpp"
 #include "rtms/kinematics/hp3j.hpp"
+#include "rtms/registry/registry.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 
 namespace rtms::drivers {

@@ -12,12 +12,12 @@
 #include <thread>
 
 #include "fake_hd_control.hpp"
-#include "openhaptics.hpp"
 #include "rtms/drivers/driver_log.hpp"
-#include "rtms/drivers/master_csv.hpp"
-#include "rtms/drivers/registry.hpp"
-#include "rtms/drivers/scripted_touch.hpp"
+#include "rtms/drivers/touch/openhaptics.hpp"
+#include "rtms/registry/registry.hpp"
 #include "rtms/rt/alloc_guard.hpp"
+#include "rtms/sim/master_csv.hpp"
+#include "rtms/sim/scripted_touch.hpp"
 
 namespace rtms::drivers {
 namespace {

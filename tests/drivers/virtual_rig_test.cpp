@@ -16,14 +16,14 @@
 #include <vector>
 
 #include "rtms/drivers/can/bit_timing.hpp"
-#include "rtms/drivers/can/bus.hpp"
-#include "rtms/drivers/can/bus_budget.hpp"
-#include "rtms/drivers/can/cia402.hpp"
 #include "rtms/drivers/can/monitor.hpp"
-#include "rtms/drivers/can/virtual_bus.hpp"
+#include "rtms/drivers/canopen/bus.hpp"
+#include "rtms/drivers/canopen/bus_budget.hpp"
+#include "rtms/drivers/canopen/cia402.hpp"
 #include "rtms/drivers/params.hpp"
-#include "rtms/drivers/registry.hpp"
+#include "rtms/registry/registry.hpp"
 #include "rtms/rt/alloc_guard.hpp"
+#include "rtms/sim/virtual_bus.hpp"
 
 #ifndef RTMS_SOURCE_DIR
 #error "RTMS_SOURCE_DIR must name the source tree (for config/hp3j.xml)"

@@ -25,7 +25,7 @@
 
 #include "rtms/drivers/can/monitor.hpp"
 #include "rtms/drivers/interfaces.hpp"
-#include "rtms/drivers/registry.hpp"
+#include "rtms/registry/registry.hpp"
 #include "rtms/rt/clock.hpp"
 
 namespace rtms::executive::testing {

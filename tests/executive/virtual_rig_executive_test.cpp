@@ -15,9 +15,9 @@
 #include "rtms/config/programs.hpp"
 #include "rtms/control/limits.hpp"
 #include "rtms/drivers/can/candump.hpp"
-#include "rtms/drivers/can/canopen.hpp"
-#include "rtms/drivers/master_csv.hpp"
+#include "rtms/drivers/canopen/canopen.hpp"
 #include "rtms/executive/slave_executive.hpp"
+#include "rtms/sim/master_csv.hpp"
 
 namespace rtms::executive {
 namespace {

@@ -578,7 +578,7 @@ CAN_ERR_BUSOFF, CAN_ERR_RESTARTED = 0x20000040, 0x20000100  # linux/can/error.h,
 
 def servo_fault_detail(axis):
     """The transition's detail for a servo fault on `axis` (1…6): kFaultDetailServoAxisBase
-    + axis (tools/executive/include/rtms/executive/fault_codes.hpp)."""
+    + axis (executive/include/rtms/executive/fault_codes.hpp)."""
     return 100 + axis
 
 

@@ -5,9 +5,9 @@
 #include <optional>
 
 #include "rtms/config/programs.hpp"
-#include "rtms/drivers/registry.hpp"
 #include "rtms/executive/master_executive.hpp"
 #include "rtms/executive/program.hpp"
+#include "rtms/registry/registry.hpp"
 #include "rtms/rt/rt_setup.hpp"
 
 using namespace rtms;

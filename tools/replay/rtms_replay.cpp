@@ -8,10 +8,10 @@
 #include <filesystem>
 
 #include "rtms/config/programs.hpp"
-#include "rtms/drivers/master_csv.hpp"
 #include "rtms/executive/mcap_track.hpp"
 #include "rtms/executive/program.hpp"
 #include "rtms/executive/slave_executive.hpp"
+#include "rtms/sim/master_csv.hpp"
 
 using namespace rtms;
 

@@ -8,7 +8,7 @@
 
 #include "rtms/control/control_step.hpp"
 #include "rtms/control/hard_stop.hpp"
-#include "rtms/drivers/can/bus_budget.hpp"
+#include "rtms/drivers/canopen/bus_budget.hpp"
 #include "rtms/drivers/params.hpp"
 #include "rtms/net/link_config.hpp"
 #include "rtms/rt/cyclic_loop.hpp"

@@ -1,0 +1,377 @@
+#pragma once
+// CiA 402 servo driver: six drives, one CANopen node each, in cyclic synchronous torque
+// mode (mode 10).
+//
+// Start-up, per drive, stepped from the cycle calls (startup.hpp, device_setup.hpp):
+// NMT reset communication, boot-up, then SDO:
+// 1. identity: 0x1000 must say CiA 402; 0x1018 against the config's expected values;
+//    0x1008/0x1009/0x100A read (segmented) and logged; 0x6076 read: it must agree with
+//    rated_torque_nm within the tolerance, or, when the config leaves it out, it is used;
+// 2. RPDO1 = {controlword 0x6040, target torque 0x6071}, TPDO1 = {statusword 0x6041,
+//    position actual 0x6064, torque actual 0x6077} on every SYNC, COB-IDs by
+//    read-modify-write (bit 30 as the drive reports it); a drive that refuses the remap
+//    runs on its own mapping when it carries what is needed (a fixed RPDO may also carry
+//    0x6060, which gets mode 10), otherwise the start-up fails naming the object;
+//    the RPDO deadline (0x1400:05);
+// 3. max torque 0x6072, target torque 0, mode 0x6060 = 10 and its confirmation in
+//    0x6061, cycle 0x1006 and 0x60C2 (a drive without 0x60C2 skips it), fault reactions
+//    0x605A, 0x605E, 0x6087, 0x6080, the config's extra SDO writes (each read back),
+//    heartbeat producer 0x1017 and consumer of the master's heartbeat 0x1016;
+// — then NMT start. Each refusal is logged (DriverLog) with the node, the object, what
+// was expected and what the drive has.
+//
+// Each command(): drain the bus, account for the TPDOs that answered the SYNC due
+// (CanopenBus::syncs_due()), run the state machine, send RPDO1 to every drive. Where the
+// SYNC goes, which the drives act on, is the bus's sync_placement (bus.hpp):
+// - after_rpdo: command() sends it after the six RPDOs; the drives apply this cycle's
+//   torques at it, and the TPDOs it releases are read the next cycle;
+// - cycle_start: cycle_start() sends it, first thing in the cycle, before the encoder
+//   read and the compute; the drives apply at it the RPDOs of the previous cycle. The
+//   TPDOs it releases arrive during this cycle; one that comes before this command()'s
+//   poll is taken (its values, sample_ns = this SYNC) but counted the next cycle.
+// enable() walks every drive through 0x06 → 0x07 → 0x0F (shutdown, switch on, enable
+// operation), each step with a timeout.
+//
+// Fault rules:
+// - an EMCY classified an error (classify_emcy, canopen.hpp: the generic bit of its
+//   error register set and its code not in emcy_warnings), or the fault bit in the
+//   statusword: the axis latches a fault; every axis gets torque 0 and quick stop (a
+//   drive in fault gets controlword 0, so the reset edge can follow);
+// - an EMCY classified a warning (a code in emcy_warnings, or the generic bit clear) is
+//   counted (emcy_warnings, last_warning_code) and logged, never latched: the arm keeps
+//   running. The log takes an EMCY when its code differs from the last one logged for
+//   the axis (a drive repeating a warning every cycle gives one line), warnings at most
+//   one line per kEmcyLogGapNs per axis (a drive alternating two warnings cannot fill
+//   the 512-line ring); an error EMCY is logged at once;
+// - in operation enabled, statusword bit 12 ("drive follows the command value" in
+//   mode 10) clear in follow_fault_cycles fresh statuswords in a row: the axis latches
+//   kNotFollowing (the drive reports operation enabled but ignores the target torque);
+// - a latched fault is reset only by reset_fault() (the supervisor): a rising edge of
+//   controlword bit 7 (one cycle 0x00, then 0x80 until the drive leaves fault or the
+//   step times out); a drive that stays in fault keeps the axis latched;
+// - a TPDO missing for one or two cycles: the last value is held (kStale); for
+//   tpdo_fault_cycles (3) cycles in a row: the axis faults;
+// - heartbeat loss, an unexpected boot-up or another NMT state mid-run: the axis is lost;
+//   its reset re-runs the start-up;
+// - bus-off (or the interface down): every axis is lost and faulted; the drives stop on
+//   their own RPDO-deadline and heartbeat monitoring; the cycle goes on without
+//   blocking and reports kDown.
+//
+// Counts ↔ rad and N·m ↔ per-mille of rated torque come from AxisScale.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "rtms/drivers/canopen/bus.hpp"
+#include "rtms/drivers/canopen/device_setup.hpp"
+#include "rtms/drivers/canopen/pdo.hpp"
+#include "rtms/drivers/canopen/startup.hpp"
+#include "rtms/drivers/interfaces.hpp"
+
+namespace rtms::drivers::canopen {
+
+inline constexpr std::size_t kAxes = 6;
+
+// --- The CiA 402 device profile ----------------------------------------------------------
+
+namespace od402 {
+inline constexpr std::uint16_t kControlword = 0x6040;
+inline constexpr std::uint16_t kStatusword = 0x6041;
+inline constexpr std::uint16_t kModesOfOperation = 0x6060;
+inline constexpr std::uint16_t kModesOfOperationDisplay = 0x6061;
+inline constexpr std::uint16_t kPositionActual = 0x6064;
+inline constexpr std::uint16_t kTargetTorque = 0x6071;
+inline constexpr std::uint16_t kMaxTorque = 0x6072;
+inline constexpr std::uint16_t kRatedTorque = 0x6076;  ///< mN·m
+inline constexpr std::uint16_t kTorqueActual = 0x6077;
+inline constexpr std::uint16_t kQuickStopOption = 0x605A;      ///< i16
+inline constexpr std::uint16_t kFaultReactionOption = 0x605E;  ///< i16
+inline constexpr std::uint16_t kMaxMotorSpeed = 0x6080;        ///< u32, rpm
+inline constexpr std::uint16_t kTorqueSlope = 0x6087;          ///< u32, per mille of rated / s
+/// Interpolation time period: sub 1 the value (u8), sub 2 the index (i8): value · 10^index s.
+inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
+inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
+}  // namespace od402
+
+namespace cw {
+inline constexpr std::uint16_t kDisableVoltage = 0x0000;
+inline constexpr std::uint16_t kQuickStop = 0x0002;
+inline constexpr std::uint16_t kShutdown = 0x0006;
+inline constexpr std::uint16_t kSwitchOn = 0x0007;
+inline constexpr std::uint16_t kEnableOperation = 0x000F;
+inline constexpr std::uint16_t kFaultReset = 0x0080;  ///< acts on its rising edge
+}  // namespace cw
+
+namespace sw {
+inline constexpr std::uint16_t kReadyToSwitchOn = 0x0001;
+inline constexpr std::uint16_t kSwitchedOn = 0x0002;
+inline constexpr std::uint16_t kOperationEnabled = 0x0004;
+inline constexpr std::uint16_t kFault = 0x0008;
+inline constexpr std::uint16_t kVoltageEnabled = 0x0010;
+inline constexpr std::uint16_t kQuickStop = 0x0020;  ///< 0 = quick stop active
+inline constexpr std::uint16_t kSwitchOnDisabled = 0x0040;
+inline constexpr std::uint16_t kWarning = 0x0080;
+inline constexpr std::uint16_t kRemote = 0x0200;
+inline constexpr std::uint16_t kTargetReached = 0x0400;
+inline constexpr std::uint16_t kInternalLimit = 0x0800;
+/// Bit 12 in the cyclic synchronous modes: the drive follows the command value (CST:
+/// the target torque); clear, the target torque is ignored.
+inline constexpr std::uint16_t kFollowsCommand = 0x1000;
+}  // namespace sw
+
+enum class DriveState : std::uint8_t {
+  kNotReadyToSwitchOn,
+  kSwitchOnDisabled,
+  kReadyToSwitchOn,
+  kSwitchedOn,
+  kOperationEnabled,
+  kQuickStopActive,
+  kFaultReactionActive,
+  kFault,
+  kUnknown,
+};
+/// The drive state a statusword shows (CiA 402 Table 30). rt-safe.
+[[nodiscard]] DriveState decode_statusword(std::uint16_t statusword) noexcept;
+std::string_view to_string(DriveState s) noexcept;
+
+/// The layouts rtms maps (one classic frame each).
+const PdoLayout& cia402_rpdo_layout();  ///< controlword u16, target torque i16
+const PdoLayout& cia402_tpdo_layout();  ///< statusword u16, position i32, torque i16
+
+// --- Units ---------------------------------------------------------------------------------
+
+/// One axis's conversions. Joint angle = direction · (counts − offset) · 2π /
+/// (counts_per_rev · gear_ratio); motor torque in per-mille of the rated torque =
+/// direction · joint torque / (gear_ratio · rated_torque_nm) · 1000 (gear losses ignored).
+struct AxisScale {
+  double counts_per_rev = 131072.0;  ///< motor encoder counts per motor revolution
+  double gear_ratio = 1.0;           ///< motor revolutions per joint revolution
+  double rated_torque_nm = 1.0;      ///< motor rated torque (the drive's 0x6076)
+  double direction = 1.0;            ///< +1 or −1: joint sign relative to the drive's
+  std::int64_t offset_counts = 0;    ///< counts at joint angle 0
+
+  [[nodiscard]] double q_rad(std::int64_t counts) const noexcept;
+  [[nodiscard]] std::int64_t counts(double q_rad) const noexcept;
+  /// Unclamped per-mille for a joint torque (non-finite: 0).
+  [[nodiscard]] double permille(double joint_torque_nm) const noexcept;
+  [[nodiscard]] double joint_torque_nm(double permille) const noexcept;
+};
+
+// --- The driver ----------------------------------------------------------------------------
+
+/// 0x60C2 for a cycle: value · 10^index s, the value within 1…255, the coarsest index
+/// that represents the period exactly; nothing when none does (e.g. 1234 µs).
+struct InterpolationPeriod {
+  std::uint8_t value = 1;
+  std::int8_t index = -3;
+};
+[[nodiscard]] std::optional<InterpolationPeriod> interpolation_period(
+    std::uint32_t period_us) noexcept;
+
+/// A vendor object the start-up writes and then reads back (the config's sdo_writes).
+struct ExtraSdoWrite {
+  std::uint16_t index = 0;
+  std::uint8_t sub = 0;
+  std::uint8_t size = 4;  ///< 1, 2 or 4 bytes
+  std::uint32_t value = 0;
+  std::uint32_t axes = 0x3F;  ///< bit i: axis i+1 gets it
+};
+
+struct Cia402Config {
+  std::array<std::uint8_t, kAxes> node_ids{1, 2, 3, 4, 5, 6};
+  std::array<AxisScale, kAxes> scale{};
+  /// The drives' identity (0x1018) the config expects; absent values are not checked.
+  ExpectedIdentity identity{};
+  /// Axis i takes its rated torque from the drive's 0x6076 (the config left it out);
+  /// otherwise 0x6076 is read and must agree with scale[i].rated_torque_nm within
+  /// rated_torque_tolerance (relative).
+  std::array<bool, kAxes> rated_torque_from_drive{};
+  double rated_torque_tolerance = 0.02;
+  /// Fault reactions written at start-up (CiA 402): 0x605A, 0x605E, 0x6087, 0x6080 (0:
+  /// not written: the drive's own). The defaults stop a gravity-loaded arm under control
+  /// rather than let it fall onto its brakes: docs/can-canopen.md, "Fault reactions".
+  std::int16_t quick_stop_option = 2;      ///< slow down on the quick-stop ramp, then disabled
+  std::int16_t fault_reaction_option = 2;  ///< slow down on the quick-stop ramp
+  std::uint32_t torque_slope_permille_s = 10000;
+  std::array<std::uint32_t, kAxes> max_motor_speed_rpm{6000, 6000, 6000, 6000, 6000, 6000};
+  std::vector<ExtraSdoWrite> sdo_writes;
+  /// Clamp of the commanded torque, and the drives' own limit (0x6072), per-mille.
+  std::uint16_t max_torque_permille = 1000;
+  std::int64_t sdo_timeout_ns = 100 * rt::kNsPerMs;
+  std::int64_t boot_timeout_ns = 2 * rt::kNsPerS;
+  /// Each enable step, each reset step, and the mode-10 confirmation.
+  std::int64_t state_timeout_ns = 100 * rt::kNsPerMs;
+  std::uint16_t heartbeat_period_ms = 100;                 ///< the drives' heartbeat (0x1017)
+  std::int64_t heartbeat_timeout_ns = 350 * rt::kNsPerMs;  ///< our consumer's timeout
+  std::uint16_t drive_master_timeout_ms = 300;  ///< the drives watch our heartbeat (0 off)
+  std::uint16_t rpdo_deadline_ms = 10;          ///< the drives' RPDO deadline (0 off)
+  std::uint32_t tpdo_fault_cycles = 3;          ///< missing TPDOs in a row that fault
+  /// Fresh statuswords in a row in operation enabled with bit 12 (follows the command
+  /// value) clear that fault the axis (0: not checked, for a drive without bit 12). 5 at
+  /// 1 kHz: a drive may take a cycle or two after enable operation to start following
+  /// (the sim's set_follow_delay_syncs); an axis that ignores its torque for 5 ms has not
+  /// yet moved far under gravity. A drive that holds bit 12 clear while its brake opens
+  /// needs the brake-release time in cycles here.
+  std::uint32_t follow_fault_cycles = 5;
+  /// EMCY codes that are warnings whatever their error register says (classify_emcy).
+  /// Empty by default: which codes a drive means as warnings is the drive's own choice
+  /// (Kollmorgen's AKD reports 0x3210 and 0x4210 as faults and has separate warning
+  /// codes, 0x3283 and 0x4390…), so they come from its manual into the rig's config.
+  std::vector<std::uint16_t> emcy_warnings;
+  std::uint32_t cycle_period_us = 1000;  ///< 0x1006, the loop period
+  /// Throws std::invalid_argument naming the bad field.
+  void validate() const;
+};
+
+enum class AxisPhase : std::uint8_t { kStartup, kReady, kEnabling, kEnabled, kResetting };
+enum class AxisFault : std::uint8_t {
+  kNone,
+  kEmcy,           ///< the drive sent an EMCY (code in fault_code)
+  kDriveFault,     ///< the statusword shows fault without an EMCY first
+  kLeftOperation,  ///< the drive left operation enabled by itself
+  kTpdoMissing,    ///< no TPDO for tpdo_fault_cycles cycles
+  kHeartbeatLost,
+  kUnexpectedBootUp,
+  kNmtStateChanged,  ///< the heartbeat reports stopped or pre-operational
+  kBusOff,
+  kStartupFailed,  ///< see startup_error
+  kEnableTimeout,
+  kNotFollowing,  ///< operation enabled, statusword bit 12 clear (code kMasterNotFollowing)
+};
+std::string_view to_string(AxisPhase p) noexcept;
+std::string_view to_string(AxisFault f) noexcept;
+
+/// One axis as the driver sees it: loggable, compared field by field in the golden test.
+struct AxisStatus {
+  AxisPhase phase = AxisPhase::kStartup;
+  DriveState drive_state = DriveState::kUnknown;
+  std::uint16_t statusword = 0;
+  std::int32_t position_counts = 0;
+  std::int16_t torque_actual_permille = 0;
+  double q_rad = 0.0;
+  double torque_actual_nm = 0.0;
+  std::uint16_t controlword = 0;     ///< sent this cycle
+  std::int16_t target_permille = 0;  ///< sent this cycle
+  bool have_tpdo = false;            ///< a TPDO arrived since the start-up
+  bool fresh = false;                ///< a TPDO answered the last SYNC
+  std::uint32_t missed_cycles = 0;   ///< TPDOs missing in a row
+  std::int64_t sample_ns = 0;        ///< the SYNC the held values answer
+  AxisFault fault = AxisFault::kNone;
+  std::uint32_t fault_code = 0;
+  bool lost = false;          ///< communication lost: a reset re-runs the start-up
+  bool reset_failed = false;  ///< the last reset left the fault in place
+  std::uint16_t last_emcy_code = 0;
+  std::uint8_t last_error_register = 0;
+  StartupError startup_error = StartupError::kNone;
+  std::uint32_t startup_abort_code = 0;
+  std::uint16_t startup_failed_index = 0;
+  std::uint8_t startup_failed_sub = 0;
+  /// The mappings the drive took (kFixed: its own, refusing rtms's).
+  PdoMapping rpdo_mapping = PdoMapping::kWanted;
+  PdoMapping tpdo_mapping = PdoMapping::kWanted;
+  std::uint32_t rated_torque_mnm = 0;  ///< 0x6076 as read (0: not readable)
+  std::uint64_t tpdos = 0;
+  std::uint64_t late_tpdos = 0;  ///< TPDOs superseded by a newer one in the same cycle
+  std::uint64_t bad_tpdos = 0;   ///< TPDOs of the wrong length (treated as missing)
+  std::uint64_t emcys = 0;
+  std::uint64_t emcy_warnings = 0;      ///< EMCYs classified warnings (none latched)
+  std::uint16_t last_warning_code = 0;  ///< the last of them
+  std::uint8_t last_warning_register = 0;
+  std::uint32_t not_following_cycles = 0;  ///< bit 12 clear in operation enabled, in a row
+  std::uint64_t faults = 0;                ///< times the axis latched a fault
+};
+
+class Cia402Servo final : public Servo {
+ public:
+  /// A warning EMCY of a new code is logged at most this often per axis.
+  static constexpr std::int64_t kEmcyLogGapNs = 100 * rt::kNsPerMs;
+
+  /// Attaches the six nodes to `bus` and takes over its SYNC. Throws
+  /// std::invalid_argument for a bad config or a node id already in use. Set-up.
+  Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config);
+  ~Cia402Servo() override;
+  Cia402Servo(const Cia402Servo&) = delete;
+  Cia402Servo& operator=(const Cia402Servo&) = delete;
+
+  void enable() noexcept override;
+  void disable() noexcept override;
+  void reset_fault() noexcept override;
+  /// Sends the SYNC in cycle_start placement (nothing else: the poll is command()'s).
+  void cycle_start() noexcept override;
+  IoStatus command(const JointVec& torque_nm) noexcept override;
+  [[nodiscard]] ServoStatus status() const noexcept override;
+  [[nodiscard]] std::string_view name() const noexcept override { return "cia402"; }
+
+  /// Joint positions from the drives' TPDOs (held while stale). rt-safe.
+  IoStatus feedback(JointReading& out) const noexcept;
+  [[nodiscard]] const AxisStatus& axis(std::size_t i) const noexcept { return axes_[i].s; }
+  /// Every drive has finished its start-up.
+  [[nodiscard]] bool started() const noexcept;
+  [[nodiscard]] const Cia402Config& config() const noexcept { return config_; }
+  [[nodiscard]] const CanopenBus& bus() const noexcept { return *bus_; }
+  /// Where start-up lines go (identity, refusals); none by default. Set-up.
+  void set_log(std::shared_ptr<DriverLog> log) noexcept { log_ = std::move(log); }
+  /// The axis's start-up (its steps, what it read). For tests and diagnostics.
+  [[nodiscard]] const NodeStartup& startup(std::size_t i) const noexcept {
+    return axes_[i].startup;
+  }
+
+ private:
+  enum class ResetStep : std::uint8_t { kLow, kHigh, kWait };
+  static constexpr std::size_t kAbsent = PdoLayout::kMaxEntries;  // an object not mapped
+  struct Axis final : NodeSink, StartupHooks {
+    Cia402Servo* owner = nullptr;
+    std::size_t index = 0;
+    std::uint8_t node = 0;
+    NodeStartup startup;
+    PdoSteps rpdo_steps;
+    PdoSteps tpdo_steps;
+    PdoLayout rpdo;  // what the drive takes and sends, after its start-up
+    PdoLayout tpdo;
+    std::size_t rpdo_cw = 0, rpdo_torque = 1, rpdo_mode = kAbsent;
+    std::size_t tpdo_sw = 0, tpdo_pos = 1, tpdo_torque = 2;
+    CheckResult check(NodeStartup& st, std::uint8_t tag) noexcept override;
+    HeartbeatConsumer heartbeat;
+    AxisStatus s;
+    bool tpdo_new = false;
+    bool tpdo_next = false;  ///< a TPDO answered this cycle's SYNC (cycle_start): counts next
+    TpdoAccount tpdo_account;
+    ResetStep reset_step = ResetStep::kLow;
+    DriveState enable_seen = DriveState::kUnknown;
+    std::int64_t step_start_ns = 0;
+    std::uint16_t emcy_logged = 0;  ///< the code of the last EMCY line (0: none since a reset)
+    std::int64_t warning_logged_ns = 0;
+    bool warning_logged = false;
+    void on_frame(const can::TimedFrame& f) noexcept override;
+  };
+
+  void on_axis_frame(Axis& a, const can::TimedFrame& f) noexcept;
+  void on_emcy(Axis& a, const Emcy& e, std::int64_t t_ns) noexcept;
+  CheckResult check_axis(Axis& a, std::uint8_t tag) noexcept;
+  void on_started(Axis& a) noexcept;
+  void log_axis(const Axis& a, bool warning, LogLine& line) noexcept;
+  [[nodiscard]] LogLine axis_line(const Axis& a) const noexcept;
+  void latch(Axis& a, AxisFault why, std::uint32_t code, bool lost) noexcept;
+  void clear(Axis& a) noexcept;
+  void step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool reset) noexcept;
+  void step_enable(std::int64_t now) noexcept;
+  void compute_outputs(const JointVec& torque_nm) noexcept;
+  [[nodiscard]] bool any_fault() const noexcept;
+
+  std::shared_ptr<CanopenBus> bus_;
+  Cia402Config config_;
+  std::shared_ptr<DriverLog> log_;
+  std::array<Axis, kAxes> axes_{};
+  bool enable_requested_ = false;
+  bool reset_requested_ = false;
+  std::uint64_t sync_checked_ = 0;
+  std::uint64_t bus_off_seen_ = 0;
+  std::uint32_t first_fault_code_ = 0;
+  bool bus_off_now_ = false;
+};
+
+}  // namespace rtms::drivers::canopen

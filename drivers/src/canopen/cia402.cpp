@@ -1,0 +1,857 @@
+#include "rtms/drivers/canopen/cia402.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+
+namespace rtms::drivers::canopen {
+
+DriveState decode_statusword(std::uint16_t v) noexcept {
+  // CiA 402 Table 30: the state is in bits 0–3, 5 and 6; "x" bits are masked out.
+  if ((v & 0x4F) == 0x00) return DriveState::kNotReadyToSwitchOn;
+  if ((v & 0x4F) == 0x40) return DriveState::kSwitchOnDisabled;
+  if ((v & 0x6F) == 0x21) return DriveState::kReadyToSwitchOn;
+  if ((v & 0x6F) == 0x23) return DriveState::kSwitchedOn;
+  if ((v & 0x6F) == 0x27) return DriveState::kOperationEnabled;
+  if ((v & 0x6F) == 0x07) return DriveState::kQuickStopActive;
+  if ((v & 0x4F) == 0x0F) return DriveState::kFaultReactionActive;
+  if ((v & 0x4F) == 0x08) return DriveState::kFault;
+  return DriveState::kUnknown;
+}
+
+std::string_view to_string(DriveState s) noexcept {
+  switch (s) {
+    case DriveState::kNotReadyToSwitchOn:
+      return "not ready to switch on";
+    case DriveState::kSwitchOnDisabled:
+      return "switch on disabled";
+    case DriveState::kReadyToSwitchOn:
+      return "ready to switch on";
+    case DriveState::kSwitchedOn:
+      return "switched on";
+    case DriveState::kOperationEnabled:
+      return "operation enabled";
+    case DriveState::kQuickStopActive:
+      return "quick stop active";
+    case DriveState::kFaultReactionActive:
+      return "fault reaction active";
+    case DriveState::kFault:
+      return "fault";
+    case DriveState::kUnknown:
+      return "unknown";
+  }
+  return "?";
+}
+
+std::string_view to_string(AxisPhase p) noexcept {
+  switch (p) {
+    case AxisPhase::kStartup:
+      return "startup";
+    case AxisPhase::kReady:
+      return "ready";
+    case AxisPhase::kEnabling:
+      return "enabling";
+    case AxisPhase::kEnabled:
+      return "enabled";
+    case AxisPhase::kResetting:
+      return "resetting";
+  }
+  return "?";
+}
+
+std::string_view to_string(AxisFault f) noexcept {
+  switch (f) {
+    case AxisFault::kNone:
+      return "none";
+    case AxisFault::kEmcy:
+      return "emcy";
+    case AxisFault::kDriveFault:
+      return "drive-fault";
+    case AxisFault::kLeftOperation:
+      return "left-operation";
+    case AxisFault::kTpdoMissing:
+      return "tpdo-missing";
+    case AxisFault::kHeartbeatLost:
+      return "heartbeat-lost";
+    case AxisFault::kUnexpectedBootUp:
+      return "unexpected-boot-up";
+    case AxisFault::kNmtStateChanged:
+      return "nmt-state-changed";
+    case AxisFault::kBusOff:
+      return "bus-off";
+    case AxisFault::kStartupFailed:
+      return "startup-failed";
+    case AxisFault::kEnableTimeout:
+      return "enable-timeout";
+    case AxisFault::kNotFollowing:
+      return "not-following";
+  }
+  return "?";
+}
+
+const PdoLayout& cia402_rpdo_layout() {
+  static const PdoLayout layout{{od402::kControlword, 0, 16}, {od402::kTargetTorque, 0, 16}};
+  return layout;
+}
+
+const PdoLayout& cia402_tpdo_layout() {
+  static const PdoLayout layout{
+      {od402::kStatusword, 0, 16}, {od402::kPositionActual, 0, 32}, {od402::kTorqueActual, 0, 16}};
+  return layout;
+}
+
+double AxisScale::q_rad(std::int64_t c) const noexcept {
+  return direction * static_cast<double>(c - offset_counts) * 2.0 * std::numbers::pi /
+         (counts_per_rev * gear_ratio);
+}
+
+std::int64_t AxisScale::counts(double q) const noexcept {
+  return offset_counts +
+         std::llround(direction * q * counts_per_rev * gear_ratio / (2.0 * std::numbers::pi));
+}
+
+double AxisScale::permille(double joint_torque_nm) const noexcept {
+  if (!std::isfinite(joint_torque_nm)) return 0.0;
+  return direction * joint_torque_nm / (gear_ratio * rated_torque_nm) * 1000.0;
+}
+
+double AxisScale::joint_torque_nm(double pm) const noexcept {
+  return direction * pm / 1000.0 * rated_torque_nm * gear_ratio;
+}
+
+void Cia402Config::validate() const {
+  const auto bad = [](const std::string& m) { throw std::invalid_argument("cia402: " + m); };
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    const std::string axis = "axis " + std::to_string(i + 1) + ": ";
+    if (node_ids[i] < 1 || node_ids[i] > kMaxNodeId) bad(axis + "node id outside 1…127");
+    for (std::size_t j = 0; j < i; ++j)
+      if (node_ids[j] == node_ids[i])
+        bad(axis + "node id " + std::to_string(node_ids[i]) + " is also axis " +
+            std::to_string(j + 1) + "'s");
+    const AxisScale& s = scale[i];
+    if (!(s.counts_per_rev > 0)) bad(axis + "counts_per_rev must be > 0");
+    if (!(s.gear_ratio > 0)) bad(axis + "gear_ratio must be > 0");
+    if (!(s.rated_torque_nm > 0)) bad(axis + "rated_torque_nm must be > 0");
+    if (s.direction != 1.0 && s.direction != -1.0) bad(axis + "direction must be +1 or -1");
+  }
+  if (max_torque_permille < 1 || max_torque_permille > 32767)
+    bad("max_torque_permille must be within 1…32767");
+  if (sdo_timeout_ns <= 0 || boot_timeout_ns <= 0 || state_timeout_ns <= 0)
+    bad("the SDO, boot and state timeouts must be > 0");
+  if (heartbeat_period_ms == 0)
+    bad("heartbeat_period_ms must be > 0 (the axis-lost rule needs it)");
+  if (heartbeat_timeout_ns <= static_cast<std::int64_t>(heartbeat_period_ms) * rt::kNsPerMs)
+    bad("heartbeat_timeout_ms must be longer than heartbeat_period_ms");
+  if (tpdo_fault_cycles < 2) bad("tpdo_fault_cycles must be at least 2 (one missing TPDO holds)");
+  if (cycle_period_us == 0) bad("cycle_period_us must be > 0");
+  if (!interpolation_period(cycle_period_us))
+    bad("the loop period " + std::to_string(cycle_period_us) +
+        " us cannot be written to 0x60C2 (value 1…255 × 10^index s): use a period such as " +
+        "1000, 2000, 2500 or 250 us");
+  if (!(rated_torque_tolerance >= 0 && rated_torque_tolerance < 1))
+    bad("rated_torque_tolerance must be within 0 … 1 (a fraction)");
+  for (const std::uint16_t code : emcy_warnings)
+    if (code == emcy::kNoError) bad("emcy_warnings: 0x0000 is the error reset, not a warning");
+  for (const ExtraSdoWrite& w : sdo_writes) {
+    if (w.size != 1 && w.size != 2 && w.size != 4) bad("sdo_writes: size must be 1, 2 or 4");
+    if (w.size < 4 && w.value >= (1U << (8U * w.size)))
+      bad("sdo_writes: value " + std::to_string(w.value) + " does not fit " +
+          std::to_string(w.size) + " bytes");
+    if (w.axes == 0 || w.axes > 0x3F) bad("sdo_writes: axes must name axes 1…6");
+  }
+}
+
+std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us) noexcept {
+  // period = value · 10^index s = period_us · 10^-6 s: the first index from 0 down to −6
+  // at which value is a whole number 1…255.
+  std::uint64_t scale = 1'000'000;  // 10^-index µs per unit of value
+  for (int index = 0; index >= -6; --index, scale /= 10) {
+    if (period_us % scale != 0) continue;
+    const std::uint64_t value = period_us / scale;
+    if (value >= 1 && value <= 255)
+      return InterpolationPeriod{static_cast<std::uint8_t>(value), static_cast<std::int8_t>(index)};
+  }
+  return std::nullopt;
+}
+
+namespace {
+constexpr std::uint8_t kCheckIdentity = 1;
+constexpr std::uint8_t kCheckRpdo = 2;
+constexpr std::uint8_t kCheckTpdo = 3;
+constexpr std::uint8_t kSlotRatedTorque = slot::kFirstFree;
+constexpr std::uint8_t kSlotRpdoMapping = kSlotRatedTorque + 1;
+constexpr std::uint8_t kSlotTpdoMapping = kSlotRpdoMapping + slot::kMappingSlots;
+static_assert(kSlotTpdoMapping + slot::kMappingSlots <= NodeStartup::kSlots);
+
+PdoSetup rpdo_setup(std::uint8_t node, std::uint16_t deadline_ms = 0) {
+  PdoSetup p;
+  p.communication = od301::kRpdo1Communication;
+  p.mapping = od301::kRpdo1Mapping;
+  p.cob_id = cob::kRpdo1 + node;
+  p.layout = &cia402_rpdo_layout();
+  p.deadline_ms = deadline_ms;
+  p.slot_base = kSlotRpdoMapping;
+  p.check_tag = kCheckRpdo;
+  return p;
+}
+
+PdoSetup tpdo_setup(std::uint8_t node) {
+  PdoSetup p;
+  p.communication = od301::kTpdo1Communication;
+  p.mapping = od301::kTpdo1Mapping;
+  p.cob_id = cob::kTpdo1 + node;
+  p.layout = &cia402_tpdo_layout();
+  p.slot_base = kSlotTpdoMapping;
+  p.check_tag = kCheckTpdo;
+  return p;
+}
+
+bool same_object(const PdoEntry& a, std::uint16_t index) noexcept {
+  return a.index == index && a.sub == 0;
+}
+}  // namespace
+
+Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config)
+    : bus_(std::move(bus)), config_(config) {
+  if (!bus_) throw std::invalid_argument("cia402: no CANopen bus");
+  config_.validate();
+  const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
+                                 config_.state_timeout_ns};
+  const PdoLayout& rpdo = cia402_rpdo_layout();
+  const PdoLayout& tpdo = cia402_tpdo_layout();
+  const InterpolationPeriod ip = *interpolation_period(config_.cycle_period_us);
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    Axis& a = axes_[i];
+    a.owner = this;
+    a.index = i;
+    a.node = config_.node_ids[i];
+    a.startup = NodeStartup(a.node, timeouts);
+    a.startup.set_hooks(&a);
+    a.rpdo = rpdo;
+    a.tpdo = tpdo;
+    NodeStartup& st = a.startup;
+    add_identity_reads(st);
+    st.add_read(od402::kRatedTorque, 0, kSlotRatedTorque, true);
+    st.add_check(kCheckIdentity);
+    a.rpdo_steps = add_pdo_setup(st, rpdo_setup(a.node, config_.rpdo_deadline_ms));
+    a.tpdo_steps = add_pdo_setup(st, tpdo_setup(a.node));
+    st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2);
+    st.add_write(od402::kTargetTorque, 0, 0, 2);
+    st.add_write(od402::kModesOfOperation, 0,
+                 static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque), 1);
+    st.add_verify(od402::kModesOfOperationDisplay, 0,
+                  static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque), 1);
+    st.add_write(od301::kCyclePeriod, 0, config_.cycle_period_us, 4);
+    // Many drives take the cycle of the cyclic synchronous modes from 0x60C2 rather
+    // than 0x1006; a drive without the object (it is optional) skips it.
+    st.add_write(od402::kInterpolationTimePeriod, 1, ip.value, 1, true);
+    st.add_write(od402::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(ip.index), 1, true);
+    st.add_write(od402::kQuickStopOption, 0, static_cast<std::uint16_t>(config_.quick_stop_option),
+                 2);
+    st.add_write(od402::kFaultReactionOption, 0,
+                 static_cast<std::uint16_t>(config_.fault_reaction_option), 2);
+    if (config_.torque_slope_permille_s > 0)
+      st.add_write(od402::kTorqueSlope, 0, config_.torque_slope_permille_s, 4);
+    if (config_.max_motor_speed_rpm[i] > 0)
+      st.add_write(od402::kMaxMotorSpeed, 0, config_.max_motor_speed_rpm[i], 4);
+    for (const ExtraSdoWrite& w : config_.sdo_writes) {
+      if ((w.axes & (1U << i)) == 0) continue;
+      st.add_write(w.index, w.sub, w.value, w.size);
+      st.add_verify(w.index, w.sub, w.value, w.size);
+    }
+    st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
+    if (config_.drive_master_timeout_ms > 0)
+      st.add_write(od301::kConsumerHeartbeat, 1,
+                   (static_cast<std::uint32_t>(bus_->config().master_node_id) << 16) |
+                       config_.drive_master_timeout_ms,
+                   4);
+  }
+  std::size_t attached = 0;
+  try {
+    for (; attached < kAxes; ++attached)
+      bus_->attach(axes_[attached].node, axes_[attached],
+                   "cia402 axis " + std::to_string(attached + 1));
+    bus_->claim_sync("cia402");
+  } catch (...) {
+    for (std::size_t i = 0; i < attached; ++i) bus_->detach(axes_[i].node);
+    throw;
+  }
+  sync_checked_ = bus_->sync_cycles();
+  bus_off_seen_ = bus_->health().bus_off_events;
+  for (Axis& a : axes_) a.startup.begin();
+}
+
+Cia402Servo::~Cia402Servo() {
+  for (const Axis& a : axes_) bus_->detach(a.node);
+  bus_->release_sync();
+}
+
+void Cia402Servo::Axis::on_frame(const can::TimedFrame& f) noexcept {
+  owner->on_axis_frame(*this, f);
+}
+
+CheckResult Cia402Servo::Axis::check(NodeStartup&, std::uint8_t tag) noexcept {
+  return owner->check_axis(*this, tag);
+}
+
+CheckResult Cia402Servo::check_axis(Axis& a, std::uint8_t tag) noexcept {
+  const NodeStartup& st = a.startup;
+  switch (tag) {
+    case kCheckIdentity: {
+      const CheckResult id = check_identity(st, od301::kProfileDrive, config_.identity);
+      if (!id.ok) return id;
+      const std::uint32_t found = st.slot(kSlotRatedTorque).value_or(0);
+      a.s.rated_torque_mnm = found;
+      AxisScale& scale = config_.scale[a.index];
+      if (config_.rated_torque_from_drive[a.index]) {
+        // Nothing to scale torques with: refuse rather than guess.
+        if (found == 0)
+          return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, 0, found);
+        scale.rated_torque_nm = found / 1000.0;
+        return CheckResult::pass();
+      }
+      const auto configured = static_cast<std::uint32_t>(std::lround(scale.rated_torque_nm * 1000));
+      // A drive without a readable 0x6076 keeps the config's value (logged).
+      if (st.slot(kSlotRatedTorque) &&
+          std::fabs(scale.rated_torque_nm * 1000.0 - found) >
+              config_.rated_torque_tolerance * std::max<double>(found, 1.0))
+        return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, configured,
+                                 found);
+      return CheckResult::pass();
+    }
+    case kCheckRpdo: {
+      const PdoSetup p = rpdo_setup(a.node);
+      const auto l = read_back_mapping(st, p.slot_base);
+      if (!l) return mapping_lacks(st, p, p.layout->entry(0));
+      // rtms fills the controlword, the target torque and (with mode 10) the mode.
+      for (std::size_t k = 0; k < l->size(); ++k) {
+        const PdoEntry& e = l->entry(k);
+        if (!same_object(e, od402::kControlword) && !same_object(e, od402::kTargetTorque) &&
+            !same_object(e, od402::kModesOfOperation)) {
+          CheckResult r = mapping_lacks(st, p, e);
+          r.carries = true;
+          return r;
+        }
+      }
+      for (std::size_t k = 0; k < p.layout->size(); ++k)
+        if (!l->find(p.layout->entry(k).index)) return mapping_lacks(st, p, p.layout->entry(k));
+      return CheckResult::pass();
+    }
+    case kCheckTpdo: {
+      const PdoSetup p = tpdo_setup(a.node);
+      const auto l = read_back_mapping(st, p.slot_base);
+      // The statusword and the position are needed; the torque actual value is shown
+      // when it is there.
+      if (!l) return mapping_lacks(st, p, p.layout->entry(0));
+      for (std::size_t k = 0; k < 2; ++k)
+        if (!l->find(p.layout->entry(k).index)) return mapping_lacks(st, p, p.layout->entry(k));
+      return CheckResult::pass();
+    }
+    default:
+      return CheckResult::pass();
+  }
+}
+
+LogLine Cia402Servo::axis_line(const Axis& a) const noexcept {
+  LogLine line;
+  line.t_ns = bus_->clock().now_ns();
+  line.add("cia402 axis ").dec(a.index + 1).add(" (node ").dec(a.node).add("): ");
+  return line;
+}
+
+void Cia402Servo::log_axis(const Axis&, bool warning, LogLine& line) noexcept {
+  line.warning = warning;
+  if (log_) log_->push(line);
+}
+
+void Cia402Servo::on_started(Axis& a) noexcept {
+  const NodeStartup& st = a.startup;
+  AxisStatus& s = a.s;
+  s.rpdo_mapping = mapping_in_use(st, a.rpdo_steps);
+  s.tpdo_mapping = mapping_in_use(st, a.tpdo_steps);
+  a.rpdo = cia402_rpdo_layout();
+  a.tpdo = cia402_tpdo_layout();
+  if (s.rpdo_mapping == PdoMapping::kFixed)
+    a.rpdo = read_back_mapping(st, kSlotRpdoMapping).value_or(a.rpdo);
+  if (s.tpdo_mapping == PdoMapping::kFixed)
+    a.tpdo = read_back_mapping(st, kSlotTpdoMapping).value_or(a.tpdo);
+  a.rpdo_cw = a.rpdo.find(od402::kControlword).value_or(kAbsent);
+  a.rpdo_torque = a.rpdo.find(od402::kTargetTorque).value_or(kAbsent);
+  a.rpdo_mode = a.rpdo.find(od402::kModesOfOperation).value_or(kAbsent);
+  a.tpdo_sw = a.tpdo.find(od402::kStatusword).value_or(kAbsent);
+  a.tpdo_pos = a.tpdo.find(od402::kPositionActual).value_or(kAbsent);
+  a.tpdo_torque = a.tpdo.find(od402::kTorqueActual).value_or(kAbsent);
+
+  LogLine line = axis_line(a);
+  describe_identity(line, st);
+  line.add(", rated torque ");
+  if (config_.rated_torque_from_drive[a.index])
+    line.fixed(config_.scale[a.index].rated_torque_nm, 3).add(" N·m from 0x6076");
+  else if (st.slot(kSlotRatedTorque))
+    line.dec(s.rated_torque_mnm).add(" mN·m (0x6076) agrees with the config");
+  else
+    line.fixed(config_.scale[a.index].rated_torque_nm, 3)
+        .add(" N·m from the config (0x6076 not readable)");
+  for (const auto& [m, name, n] : {std::tuple{s.rpdo_mapping, "RPDO1", a.rpdo.size()},
+                                   std::tuple{s.tpdo_mapping, "TPDO1", a.tpdo.size()}})
+    if (m == PdoMapping::kFixed)
+      line.add(", ").add(name).add(" mapping fixed by the drive (").dec(n).add(" objects)");
+  log_axis(a, false, line);
+}
+
+void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
+  const can::CanFrame& f = tf.frame;
+  AxisStatus& s = a.s;
+  switch (function_of(f.id)) {
+    case cob::kHeartbeat: {
+      const auto state = decode_heartbeat(f);
+      if (!state) return;
+      if (s.phase == AxisPhase::kStartup) {
+        a.startup.on_frame(tf);
+        return;
+      }
+      a.heartbeat.on_heartbeat(*state, tf.t_ns);
+      if (*state == NmtState::kBootUp)
+        latch(a, AxisFault::kUnexpectedBootUp, emcy::kHeartbeat, true);
+      else if (*state != NmtState::kOperational)
+        latch(a, AxisFault::kNmtStateChanged, emcy::kHeartbeat, true);
+      return;
+    }
+    case cob::kSdoTx:
+      if (s.phase == AxisPhase::kStartup) a.startup.on_frame(tf);
+      return;
+    case cob::kEmcy: {
+      const auto e = decode_emcy(f);
+      if (e) on_emcy(a, *e, tf.t_ns);
+      return;
+    }
+    case cob::kTpdo1: {
+      if (s.phase == AxisPhase::kStartup) return;
+      const PdoLayout& layout = a.tpdo;
+      if (f.len != layout.bytes()) {
+        ++s.bad_tpdos;
+        return;
+      }
+      // At the cycle's start, a TPDO that answers this cycle's SYNC came before its SYNC
+      // was due: it counts in the next cycle's accounting (step_axis).
+      if (bus_->answers_current_sync(tf.t_ns)) {
+        if (a.tpdo_next) ++s.late_tpdos;
+        a.tpdo_next = true;
+      } else {
+        if (a.tpdo_new) ++s.late_tpdos;
+        a.tpdo_new = true;
+        a.tpdo_account.on_tpdo();
+      }
+      ++s.tpdos;
+      s.statusword = static_cast<std::uint16_t>(layout.get(f, a.tpdo_sw));
+      s.position_counts = layout.get_signed(f, a.tpdo_pos);
+      s.torque_actual_permille =
+          a.tpdo_torque == kAbsent ? std::int16_t{0}
+                                   : static_cast<std::int16_t>(layout.get_signed(f, a.tpdo_torque));
+      const AxisScale& scale = config_.scale[a.index];
+      s.q_rad = scale.q_rad(s.position_counts);
+      s.torque_actual_nm = scale.joint_torque_nm(s.torque_actual_permille);
+      s.drive_state = decode_statusword(s.statusword);
+      s.have_tpdo = true;
+      s.sample_ns = bus_->sync_before_ns(tf.t_ns);
+      return;
+    }
+    default:
+      return;
+  }
+}
+
+void Cia402Servo::on_emcy(Axis& a, const Emcy& e, std::int64_t t_ns) noexcept {
+  AxisStatus& s = a.s;
+  ++s.emcys;
+  s.last_emcy_code = e.error_code;
+  s.last_error_register = e.error_register;
+  const EmcyClass c = classify_emcy(e, config_.emcy_warnings);
+  // One line per change of code: a drive that repeats an EMCY (some do, every cycle)
+  // does not fill the log; warnings of changing codes at most every kEmcyLogGapNs.
+  bool log = false;
+  switch (c) {
+    case EmcyClass::kReset:
+      log = a.emcy_logged != emcy::kNoError;
+      break;
+    case EmcyClass::kWarning:
+      ++s.emcy_warnings;
+      s.last_warning_code = e.error_code;
+      s.last_warning_register = e.error_register;
+      log = e.error_code != a.emcy_logged &&
+            (!a.warning_logged || t_ns - a.warning_logged_ns >= kEmcyLogGapNs);
+      if (log) {
+        a.warning_logged = true;
+        a.warning_logged_ns = t_ns;
+      }
+      break;
+    case EmcyClass::kError:
+      log = e.error_code != a.emcy_logged;
+      break;
+  }
+  // During start-up a drive reports what it stored before the reset; the fault bit of
+  // its first statusword is what counts then.
+  const bool latches = c == EmcyClass::kError && s.phase != AxisPhase::kStartup;
+  if (log) {
+    a.emcy_logged = e.error_code;
+    LogLine line = axis_line(a);
+    describe_emcy(line, e, c);
+    if (c == EmcyClass::kWarning)
+      line.add(": counted, not latched");
+    else if (latches)
+      line.add(": the axis faults");
+    else if (c == EmcyClass::kError)
+      line.add(": during the start-up, not latched");
+    log_axis(a, c != EmcyClass::kReset, line);
+  }
+  if (latches) latch(a, AxisFault::kEmcy, e.error_code, false);
+}
+
+bool Cia402Servo::any_fault() const noexcept {
+  for (const Axis& a : axes_)
+    if (a.s.fault != AxisFault::kNone) return true;
+  return false;
+}
+
+void Cia402Servo::latch(Axis& a, AxisFault why, std::uint32_t code, bool lost) noexcept {
+  AxisStatus& s = a.s;
+  if (s.fault == AxisFault::kNone) {
+    if (!any_fault()) first_fault_code_ = code;
+    s.fault = why;
+    s.fault_code = code;
+    ++s.faults;
+  }
+  if (lost) {
+    s.lost = true;
+    // A lost node's start-up cannot go on; its reset starts it again.
+    if (s.phase == AxisPhase::kStartup) a.startup.abort();
+  }
+  // Any fault stops the arm, not only the axis: torque goes to zero everywhere and a
+  // new enable() is needed after the reset.
+  enable_requested_ = false;
+  for (Axis& b : axes_)
+    if (b.s.phase == AxisPhase::kEnabling || b.s.phase == AxisPhase::kEnabled)
+      b.s.phase = AxisPhase::kReady;
+}
+
+void Cia402Servo::clear(Axis& a) noexcept {
+  a.s.fault = AxisFault::kNone;
+  a.s.fault_code = 0;
+  a.s.lost = false;
+  a.s.reset_failed = false;
+  a.emcy_logged = emcy::kNoError;  // the same error again after a reset is news
+  if (!any_fault()) first_fault_code_ = 0;
+}
+
+void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool reset) noexcept {
+  AxisStatus& s = a.s;
+  bool reset_started = false;
+  if (reset && s.fault != AxisFault::kNone) {
+    s.reset_failed = false;
+    if (s.lost) {
+      if (bus_off_now_) {
+        s.reset_failed = true;  // nothing can be started on a bus that is off
+      } else {
+        s.phase = AxisPhase::kStartup;
+        a.startup.begin();
+        a.heartbeat.stop();
+        a.tpdo_new = false;
+        a.tpdo_next = false;
+        s.have_tpdo = false;
+        s.fresh = false;
+      }
+    } else if (s.phase != AxisPhase::kStartup) {
+      s.phase = AxisPhase::kResetting;
+      a.reset_step = ResetStep::kLow;
+      reset_started = true;
+    }
+  }
+
+  if (s.phase == AxisPhase::kStartup) {
+    a.startup.step(*bus_, now);
+    if (a.startup.done()) {
+      on_started(a);
+      s.phase = AxisPhase::kReady;
+      s.missed_cycles = 0;
+      s.fresh = false;
+      a.tpdo_new = false;
+      a.tpdo_next = false;
+      a.tpdo_account.restart();
+      a.heartbeat.start(now, config_.heartbeat_timeout_ns);
+      // latch() aborts a start-up, so a faulted axis that gets here was restarted by
+      // its reset. Communication is back; the reset goes on with the bit-7 edge, since
+      // a drive cut off from its master has most likely faulted on its own.
+      if (s.fault != AxisFault::kNone) {
+        s.lost = false;
+        s.phase = AxisPhase::kResetting;
+        a.reset_step = ResetStep::kLow;
+      }
+    } else if (a.startup.failed()) {
+      s.startup_error = a.startup.error();
+      s.startup_abort_code = a.startup.abort_code();
+      s.startup_failed_index = a.startup.current_step().index;
+      s.startup_failed_sub = a.startup.current_step().sub;
+      if (a.startup.error() == StartupError::kWrongDevice ||
+          a.startup.error() == StartupError::kWrongScaling ||
+          a.startup.error() == StartupError::kMappingUnusable) {
+        s.startup_failed_index = a.startup.check_result().index;
+        s.startup_failed_sub = a.startup.check_result().sub;
+      }
+      LogLine line = axis_line(a);
+      describe_startup_failure(line, a.startup);
+      log_axis(a, true, line);
+      if (s.fault == AxisFault::kNone)
+        latch(a, AxisFault::kStartupFailed, emcy::kMasterStartupFailed, true);
+      else
+        s.reset_failed = true;
+      a.startup.abort();
+    }
+    return;
+  }
+
+  if (sync_was_due) {
+    s.fresh = a.tpdo_new;
+    s.missed_cycles = a.tpdo_new ? 0 : s.missed_cycles + 1;
+    if (!a.tpdo_new) bus_->note_tpdo_late();
+    if (a.tpdo_account.on_sync_due()) bus_->note_tpdo_missing();
+    if (s.missed_cycles >= config_.tpdo_fault_cycles)
+      latch(a, AxisFault::kTpdoMissing, emcy::kRpdoTimeout, false);
+  }
+  // What answered this cycle's SYNC (cycle_start) is the next accounting's news.
+  a.tpdo_new = a.tpdo_next;
+  if (a.tpdo_next) a.tpdo_account.on_tpdo();
+  a.tpdo_next = false;
+  if (a.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired)
+    latch(a, AxisFault::kHeartbeatLost, emcy::kHeartbeat, true);
+  if (s.have_tpdo && (s.statusword & sw::kFault) != 0)
+    latch(a, AxisFault::kDriveFault, s.last_emcy_code != 0 ? s.last_emcy_code : emcy::kGeneric,
+          false);
+  if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state != DriveState::kOperationEnabled)
+    latch(a, AxisFault::kLeftOperation, emcy::kMasterLeftOperation, false);
+  // Operation enabled but bit 12 clear: the drive ignores the target torque (CiA 402,
+  // cyclic synchronous modes). Only fresh statuswords count; a held one says nothing new.
+  if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state == DriveState::kOperationEnabled &&
+      config_.follow_fault_cycles > 0) {
+    s.not_following_cycles =
+        (s.statusword & sw::kFollowsCommand) != 0 ? 0 : s.not_following_cycles + 1;
+    if (s.not_following_cycles >= config_.follow_fault_cycles) {
+      LogLine line = axis_line(a);
+      line.add("operation enabled but statusword ")
+          .hex(s.statusword, 4)
+          .add(" has bit 12 clear (the target torque is ignored) for ")
+          .dec(s.not_following_cycles)
+          .add(" cycles: the axis faults (")
+          .hex(emcy::kMasterNotFollowing, 4)
+          .add(')');
+      log_axis(a, true, line);
+      latch(a, AxisFault::kNotFollowing, emcy::kMasterNotFollowing, false);
+    }
+  }
+
+  if (s.phase == AxisPhase::kResetting && !reset_started) {
+    if (s.lost) {
+      s.phase = AxisPhase::kReady;
+      s.reset_failed = true;
+      return;
+    }
+    switch (a.reset_step) {
+      case ResetStep::kLow:
+        // Bit 7 was low for a cycle; now the rising edge.
+        a.reset_step = ResetStep::kHigh;
+        a.step_start_ns = now;
+        break;
+      case ResetStep::kHigh:
+      case ResetStep::kWait:
+        a.reset_step = ResetStep::kWait;
+        if (s.fresh && s.missed_cycles == 0 && (s.statusword & sw::kFault) == 0) {
+          clear(a);
+          s.phase = AxisPhase::kReady;
+        } else if (now - a.step_start_ns > config_.state_timeout_ns) {
+          s.reset_failed = true;
+          s.phase = AxisPhase::kReady;
+        }
+        break;
+    }
+  }
+}
+
+void Cia402Servo::step_enable(std::int64_t now) noexcept {
+  if (!enable_requested_ || any_fault()) return;
+  for (const Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kStartup || a.s.phase == AxisPhase::kResetting) return;
+  for (Axis& a : axes_) {
+    AxisStatus& s = a.s;
+    if (s.phase == AxisPhase::kReady) {
+      s.phase = AxisPhase::kEnabling;
+      a.enable_seen = DriveState::kUnknown;
+      a.step_start_ns = now;
+    }
+    if (s.phase != AxisPhase::kEnabling) continue;
+    const DriveState ds = s.have_tpdo ? s.drive_state : DriveState::kUnknown;
+    if (ds != a.enable_seen) {
+      // Progress: each state of the walk gets its own timeout.
+      a.enable_seen = ds;
+      a.step_start_ns = now;
+    }
+    if (ds == DriveState::kOperationEnabled) {
+      s.phase = AxisPhase::kEnabled;
+      s.not_following_cycles = 0;
+    } else if (now - a.step_start_ns > config_.state_timeout_ns) {
+      latch(a, AxisFault::kEnableTimeout, emcy::kMasterEnableTimeout, false);
+      return;
+    }
+  }
+}
+
+void Cia402Servo::compute_outputs(const JointVec& torque_nm) noexcept {
+  const bool fault = any_fault();
+  bool all_enabled = !fault;
+  for (const Axis& a : axes_) all_enabled = all_enabled && a.s.phase == AxisPhase::kEnabled;
+  const double max_pm = config_.max_torque_permille;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    Axis& a = axes_[i];
+    AxisStatus& s = a.s;
+    std::uint16_t c = cw::kDisableVoltage;
+    if (s.phase == AxisPhase::kStartup) {
+      c = cw::kDisableVoltage;
+    } else if (s.fault != AxisFault::kNone) {
+      if (s.phase == AxisPhase::kResetting)
+        c = a.reset_step == ResetStep::kLow ? cw::kDisableVoltage : cw::kFaultReset;
+      else
+        // A drive in fault waits with bit 7 low for a reset edge; any other drive of a
+        // faulted axis is brought to a stop by its own quick-stop ramp.
+        c = (s.have_tpdo && (s.statusword & sw::kFault) != 0) ? cw::kDisableVoltage
+                                                              : cw::kQuickStop;
+    } else if (fault) {
+      c = cw::kQuickStop;
+    } else {
+      switch (s.phase) {
+        case AxisPhase::kEnabling:
+          switch (a.enable_seen) {
+            case DriveState::kSwitchOnDisabled:
+              c = cw::kShutdown;
+              break;
+            case DriveState::kReadyToSwitchOn:
+              c = cw::kSwitchOn;
+              break;
+            case DriveState::kSwitchedOn:
+            case DriveState::kOperationEnabled:
+              c = cw::kEnableOperation;
+              break;
+            default:
+              c = cw::kDisableVoltage;
+              break;
+          }
+          break;
+        case AxisPhase::kEnabled:
+          c = cw::kEnableOperation;
+          break;
+        default:
+          c = cw::kDisableVoltage;
+          break;
+      }
+    }
+    s.controlword = c;
+    double pm = 0.0;
+    if (all_enabled)
+      pm = std::clamp(config_.scale[i].permille(torque_nm[static_cast<Eigen::Index>(i)]), -max_pm,
+                      max_pm);
+    s.target_permille = static_cast<std::int16_t>(std::lround(pm));
+  }
+}
+
+void Cia402Servo::cycle_start() noexcept {
+  // The SYNC first, before anything whose duration varies (the poll, the encoder read,
+  // the compute): its timing is the wake-up's alone.
+  if (bus_->sync_placement() == SyncPlacement::kCycleStart) bus_->send_sync();
+}
+
+IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
+  bus_->poll();
+  const std::int64_t now = bus_->clock().now_ns();
+  const BusHealth& h = bus_->health();
+  bus_off_now_ = h.off();
+  // A bus-off that began and ended between two cycles still stopped the drives' PDOs.
+  if (bus_off_now_ || h.bus_off_events != bus_off_seen_) {
+    bus_off_seen_ = h.bus_off_events;
+    for (Axis& a : axes_) latch(a, AxisFault::kBusOff, emcy::kBusOffRecovered, true);
+  }
+  const bool sync_due = bus_->syncs_due() != sync_checked_;
+  sync_checked_ = bus_->syncs_due();
+  const bool reset = reset_requested_;
+  reset_requested_ = false;
+  for (Axis& a : axes_) step_axis(a, now, sync_due, reset);
+  step_enable(now);
+  compute_outputs(torque_nm);
+
+  for (const Axis& a : axes_) {
+    if (a.s.phase == AxisPhase::kStartup) continue;  // its PDOs are not configured
+    can::CanFrame f = a.rpdo.frame(cob::kRpdo1 + a.node);
+    a.rpdo.put(f, a.rpdo_cw, a.s.controlword);
+    a.rpdo.put(f, a.rpdo_torque, static_cast<std::uint16_t>(a.s.target_permille));
+    if (a.rpdo_mode != kAbsent)
+      a.rpdo.put(f, a.rpdo_mode, static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque));
+    bus_->send(f);
+  }
+  if (bus_->sync_placement() == SyncPlacement::kAfterRpdo) bus_->send_sync();
+
+  if (bus_off_now_) return IoStatus::kDown;
+  if (any_fault()) return IoStatus::kFault;
+  for (const Axis& a : axes_)
+    if (!a.s.fresh) return IoStatus::kStale;
+  return IoStatus::kOk;
+}
+
+void Cia402Servo::enable() noexcept {
+  if (!any_fault()) enable_requested_ = true;
+}
+
+void Cia402Servo::disable() noexcept {
+  enable_requested_ = false;
+  for (Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kEnabling || a.s.phase == AxisPhase::kEnabled)
+      a.s.phase = AxisPhase::kReady;
+}
+
+void Cia402Servo::reset_fault() noexcept { reset_requested_ = true; }
+
+ServoStatus Cia402Servo::status() const noexcept {
+  ServoStatus st;
+  bool all_enabled = true;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    if (axes_[i].s.fault != AxisFault::kNone) st.fault_axes |= 1U << i;
+    all_enabled = all_enabled && axes_[i].s.phase == AxisPhase::kEnabled;
+  }
+  st.fault = st.fault_axes != 0;
+  st.fault_code = st.fault ? first_fault_code_ : 0;
+  st.enabled = !st.fault && all_enabled;
+  st.enabling = !st.fault && enable_requested_ && !st.enabled;
+  return st;
+}
+
+IoStatus Cia402Servo::feedback(JointReading& out) const noexcept {
+  out.qdot_valid = false;
+  out.qdot_rad_s = JointVec::Zero();
+  std::int64_t t = 0;
+  bool stale = false;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    out.q_rad[static_cast<Eigen::Index>(i)] = axes_[i].s.q_rad;
+    t = std::max(t, axes_[i].s.sample_ns);
+    stale = stale || !axes_[i].s.fresh;
+  }
+  out.t_ns = static_cast<std::uint64_t>(t < 0 ? 0 : t);
+  if (bus_off_now_) return IoStatus::kDown;
+  if (any_fault()) return IoStatus::kFault;
+  return stale ? IoStatus::kStale : IoStatus::kOk;
+}
+
+bool Cia402Servo::started() const noexcept {
+  for (const Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kStartup) return false;
+  return true;
+}
+
+}  // namespace rtms::drivers::canopen

@@ -1,0 +1,478 @@
+#include "rtms/drivers/canopen/cia406.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+#include "rtms/drivers/canopen/cia402.hpp"
+
+namespace rtms::drivers::canopen {
+
+const PdoLayout& cia406_tpdo_layout(bool with_alarms) {
+  static const PdoLayout full{
+      {od406::kPositionValue, 0, 32}, {od406::kAlarms, 0, 16}, {od406::kWarnings, 0, 16}};
+  static const PdoLayout position_only{{od406::kPositionValue, 0, 32}};
+  return with_alarms ? full : position_only;
+}
+
+namespace {
+constexpr double kTwoPow32 = 4294967296.0;
+}  // namespace
+
+double EncoderScale::q_rad(std::uint32_t raw_value) const noexcept {
+  const double range = range_counts == 0 ? kTwoPow32 : static_cast<double>(range_counts);
+  double d = std::fmod(static_cast<double>(raw_value) - static_cast<double>(offset_counts), range);
+  if (d < 0) d += range;
+  if (d >= range / 2) d -= range;
+  return direction * d * 2.0 * std::numbers::pi / (counts_per_rev * gear_ratio);
+}
+
+std::uint32_t EncoderScale::raw(double q) const noexcept {
+  const double range = range_counts == 0 ? kTwoPow32 : static_cast<double>(range_counts);
+  double c = std::round(direction * q * counts_per_rev * gear_ratio / (2.0 * std::numbers::pi)) +
+             static_cast<double>(offset_counts);
+  c = std::fmod(c, range);
+  if (c < 0) c += range;
+  return static_cast<std::uint32_t>(c);
+}
+
+void Cia406Config::validate() const {
+  const auto bad = [](const std::string& m) { throw std::invalid_argument("cia406: " + m); };
+  for (std::size_t i = 0; i < kEncoders; ++i) {
+    const std::string unit = "encoder " + std::to_string(i + 1) + ": ";
+    if (node_ids[i] < 1 || node_ids[i] > kMaxNodeId) bad(unit + "node id outside 1…127");
+    for (std::size_t j = 0; j < i; ++j)
+      if (node_ids[j] == node_ids[i])
+        bad(unit + "node id " + std::to_string(node_ids[i]) + " is also encoder " +
+            std::to_string(j + 1) + "'s");
+    const EncoderScale& s = scale[i];
+    if (!(s.counts_per_rev > 0)) bad(unit + "counts_per_rev must be > 0");
+    if (!(s.gear_ratio > 0)) bad(unit + "gear_ratio must be > 0");
+    if (s.direction != 1.0 && s.direction != -1.0) bad(unit + "direction must be +1 or -1");
+    if (s.range_counts > (std::uint64_t{1} << 32)) bad(unit + "range_counts is at most 2^32");
+  }
+  if (sdo_timeout_ns <= 0 || boot_timeout_ns <= 0) bad("the SDO and boot timeouts must be > 0");
+  if (heartbeat_period_ms == 0) bad("heartbeat_period_ms must be > 0");
+  if (heartbeat_timeout_ns <= static_cast<std::int64_t>(heartbeat_period_ms) * rt::kNsPerMs)
+    bad("heartbeat_timeout_ms must be longer than heartbeat_period_ms");
+  if (tpdo_fault_cycles < 2) bad("tpdo_fault_cycles must be at least 2");
+  if (alarm_poll_ns <= 0) bad("alarm_poll_ms must be > 0");
+  for (const std::uint16_t code : emcy_warnings)
+    if (code == emcy::kNoError) bad("emcy_warnings: 0x0000 is the error reset, not a warning");
+  if (retry_initial_ns <= 0 || retry_max_ns < retry_initial_ns)
+    bad("retry_initial_ms must be > 0 and retry_max_ms at least as long");
+}
+
+namespace {
+constexpr std::uint8_t kCheckIdentity = 1;
+constexpr std::uint8_t kCheckTpdo = 2;
+constexpr std::uint8_t kSlotUnitsPerRev = slot::kFirstFree;
+constexpr std::uint8_t kSlotRange = kSlotUnitsPerRev + 1;
+constexpr std::uint8_t kSlotTpdoMapping = kSlotRange + 1;
+static_assert(kSlotTpdoMapping + slot::kMappingSlots <= NodeStartup::kSlots);
+constexpr double kTwoPow32Range = 4294967296.0;
+
+PdoSetup tpdo_setup(std::uint8_t node, bool map_alarms) {
+  PdoSetup p;
+  p.communication = od301::kTpdo1Communication;
+  p.mapping = od301::kTpdo1Mapping;
+  p.cob_id = cob::kTpdo1 + node;
+  p.layout = &cia406_tpdo_layout(map_alarms);
+  // An encoder that cannot map its alarms still gives its position.
+  p.fallback = map_alarms ? &cia406_tpdo_layout(false) : nullptr;
+  p.slot_base = kSlotTpdoMapping;
+  p.check_tag = kCheckTpdo;
+  return p;
+}
+
+/// 0x6002 as a range: 0 stands for the full 32 bits.
+double device_range(std::uint32_t v) noexcept { return v == 0 ? kTwoPow32Range : v; }
+}  // namespace
+
+Cia406Encoder::Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config& config)
+    : bus_(std::move(bus)), config_(config), layout_(cia406_tpdo_layout(config.map_alarms)) {
+  if (!bus_) throw std::invalid_argument("cia406: no CANopen bus");
+  config_.validate();
+  const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
+                                 config_.sdo_timeout_ns};
+  for (std::size_t i = 0; i < kEncoders; ++i) {
+    Unit& u = units_[i];
+    u.owner = this;
+    u.index = i;
+    u.node = config_.node_ids[i];
+    u.startup = NodeStartup(u.node, timeouts);
+    u.startup.set_hooks(&u);
+    u.poll_sdo = SdoClient(u.node, config_.sdo_timeout_ns);
+    u.tpdo = layout_;
+    NodeStartup& st = u.startup;
+    add_identity_reads(st);
+    st.add_read(od406::kMeasuringUnitsPerRevolution, 0, kSlotUnitsPerRev, true);
+    st.add_read(od406::kTotalMeasuringRange, 0, kSlotRange, true);
+    st.add_check(kCheckIdentity);
+    u.tpdo_steps = add_pdo_setup(st, tpdo_setup(u.node, config_.map_alarms));
+    st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
+  }
+  std::size_t attached = 0;
+  try {
+    for (; attached < kEncoders; ++attached)
+      bus_->attach(units_[attached].node, units_[attached],
+                   "cia406 encoder " + std::to_string(attached + 1));
+  } catch (...) {
+    for (std::size_t i = 0; i < attached; ++i) bus_->detach(units_[i].node);
+    throw;
+  }
+  sync_checked_ = bus_->sync_cycles();
+  poll_origin_ns_ = bus_->clock().now_ns();
+  for (Unit& u : units_) restart(u);
+}
+
+Cia406Encoder::~Cia406Encoder() {
+  for (const Unit& u : units_) bus_->detach(u.node);
+}
+
+void Cia406Encoder::Unit::on_frame(const can::TimedFrame& f) noexcept {
+  owner->on_unit_frame(*this, f);
+}
+
+CheckResult Cia406Encoder::Unit::check(NodeStartup&, std::uint8_t tag) noexcept {
+  return owner->check_unit(*this, tag);
+}
+
+CheckResult Cia406Encoder::check_unit(Unit& u, std::uint8_t tag) noexcept {
+  const NodeStartup& st = u.startup;
+  if (tag == kCheckTpdo) {
+    const PdoSetup p = tpdo_setup(u.node, config_.map_alarms);
+    const auto l = read_back_mapping(st, p.slot_base);
+    if (!l || !l->find(od406::kPositionValue)) return mapping_lacks(st, p, p.layout->entry(0));
+    return CheckResult::pass();
+  }
+  const CheckResult id = check_identity(st, od301::kProfileEncoder, config_.identity);
+  if (!id.ok) return id;
+  EncoderScale& scale = config_.scale[u.index];
+  const auto per_rev = st.slot(kSlotUnitsPerRev);
+  const auto range = st.slot(kSlotRange);
+  if (config_.counts_per_rev_from_device[u.index]) {
+    if (!per_rev || *per_rev == 0)
+      return CheckResult::fail(StartupError::kWrongScaling, od406::kMeasuringUnitsPerRevolution, 0,
+                               0, per_rev.value_or(0));
+    scale.counts_per_rev = *per_rev;
+  } else if (per_rev && static_cast<double>(*per_rev) != scale.counts_per_rev) {
+    return CheckResult::fail(StartupError::kWrongScaling, od406::kMeasuringUnitsPerRevolution, 0,
+                             static_cast<std::uint32_t>(scale.counts_per_rev), *per_rev);
+  }
+  if (config_.range_from_device[u.index]) {
+    // An encoder without 0x6002 counts over its whole 32 bits.
+    scale.range_counts = static_cast<std::uint64_t>(device_range(range.value_or(0)));
+  } else if (range) {
+    const double configured =
+        scale.range_counts == 0 ? kTwoPow32Range : static_cast<double>(scale.range_counts);
+    if (device_range(*range) != configured)
+      return CheckResult::fail(StartupError::kWrongScaling, od406::kTotalMeasuringRange, 0,
+                               static_cast<std::uint32_t>(scale.range_counts), *range);
+  }
+  return CheckResult::pass();
+}
+
+LogLine Cia406Encoder::unit_line(const Unit& u) const noexcept {
+  LogLine line;
+  line.t_ns = bus_->clock().now_ns();
+  line.add("cia406 encoder ").dec(u.index + 1).add(" (node ").dec(u.node).add("): ");
+  return line;
+}
+
+void Cia406Encoder::on_started(Unit& u, std::int64_t now) noexcept {
+  EncoderStatus& s = u.s;
+  s.tpdo_mapping = mapping_in_use(u.startup, u.tpdo_steps);
+  switch (s.tpdo_mapping) {
+    case PdoMapping::kWanted:
+      u.tpdo = layout_;
+      break;
+    case PdoMapping::kFallback:
+      u.tpdo = cia406_tpdo_layout(false);
+      break;
+    case PdoMapping::kFixed:
+      u.tpdo = read_back_mapping(u.startup, kSlotTpdoMapping).value_or(layout_);
+      break;
+  }
+  u.pos_at = u.tpdo.find(od406::kPositionValue).value_or(0);
+  u.alarms_at = u.tpdo.find(od406::kAlarms).value_or(kAbsent);
+  u.warnings_at = u.tpdo.find(od406::kWarnings).value_or(kAbsent);
+  s.alarms_in_tpdo = u.alarms_at != kAbsent && u.warnings_at != kAbsent;
+  u.poll_out = false;
+  u.poll_missing = 0;
+  u.poll_sdo.reset();
+  // The encoders' reads keep to one grid, each its own slot of it, so no two are on
+  // the bus in one cycle however the start-ups fell.
+  const std::int64_t every = config_.alarm_poll_ns / 2;
+  const std::int64_t phase = poll_origin_ns_ + every * static_cast<std::int64_t>(u.index) /
+                                                   static_cast<std::int64_t>(kEncoders);
+  u.next_poll_ns = phase + (now > phase ? (now - phase + every - 1) / every * every : 0);
+  s.startup_failures = 0;
+  s.retry_at_ns = 0;
+  if (!log_) return;
+  LogLine line = unit_line(u);
+  describe_identity(line, u.startup);
+  const EncoderScale& scale = config_.scale[u.index];
+  line.add(", ").fixed(scale.counts_per_rev, 0).add(" counts/rev, range ");
+  line.fixed(scale.range_counts == 0 ? kTwoPow32Range : static_cast<double>(scale.range_counts), 0);
+  if (s.tpdo_mapping == PdoMapping::kFixed)
+    line.add(", TPDO1 mapping fixed by the encoder (").dec(u.tpdo.size()).add(" objects)");
+  if (!s.alarms_in_tpdo) line.add(", alarms and warnings read by SDO");
+  log_->push(line);
+}
+
+void Cia406Encoder::on_failed(Unit& u, std::int64_t now) noexcept {
+  EncoderStatus& s = u.s;
+  s.startup_error = u.startup.error();
+  s.startup_abort_code = u.startup.abort_code();
+  ++s.startup_failures;
+  // No one resets an encoder: try again from the NMT reset, after a back-off that
+  // doubles (a miswired or refused encoder does not flood the bus with resets).
+  std::int64_t wait = config_.retry_initial_ns;
+  for (std::uint64_t k = 1; k < s.startup_failures && wait < config_.retry_max_ns; ++k) wait *= 2;
+  wait = std::min(wait, config_.retry_max_ns);
+  s.retry_at_ns = now + wait;
+  u.startup.abort();
+  if (!log_) return;
+  LogLine line = unit_line(u);
+  line.warning = true;
+  describe_startup_failure(line, u.startup);
+  line.add("; try ")
+      .dec(s.startup_failures + 1)
+      .add(" in ")
+      .dec(static_cast<std::uint64_t>(wait / rt::kNsPerMs))
+      .add(" ms");
+  log_->push(line);
+}
+
+void Cia406Encoder::poll_alarms(Unit& u, std::int64_t now) noexcept {
+  EncoderStatus& s = u.s;
+  if (s.alarms_in_tpdo || u.poll_missing == 0x3) return;
+  if (u.poll_out) {
+    if (const auto abort = u.poll_sdo.poll(now)) bus_->send(*abort);
+    switch (u.poll_sdo.status()) {
+      case SdoStatus::kBusy:
+        return;
+      case SdoStatus::kDone: {
+        const auto v = static_cast<std::uint16_t>(u.poll_sdo.value());
+        ++s.alarm_polls;
+        if (u.poll_sdo.index() == od406::kAlarms) {
+          s.alarms = v;
+        } else {
+          s.warnings = v;
+          if (v != 0) ++s.warning_reports;
+        }
+        break;
+      }
+      case SdoStatus::kAborted:
+        // An encoder without the object: stop asking for it.
+        u.poll_missing = static_cast<std::uint8_t>(
+            u.poll_missing | (u.poll_sdo.index() == od406::kAlarms ? 0x1 : 0x2));
+        break;
+      default:
+        break;  // a timeout or a garbled answer: ask again next time
+    }
+    u.poll_sdo.reset();
+    u.poll_out = false;
+    u.poll_warnings_next = !u.poll_warnings_next;
+    const std::int64_t every = config_.alarm_poll_ns / 2;
+    while (u.next_poll_ns <= now) u.next_poll_ns += every;
+    return;
+  }
+  if (now < u.next_poll_ns) return;
+  if (u.poll_warnings_next && (u.poll_missing & 0x2) != 0) u.poll_warnings_next = false;
+  if (!u.poll_warnings_next && (u.poll_missing & 0x1) != 0) u.poll_warnings_next = true;
+  const std::uint16_t index = u.poll_warnings_next ? od406::kWarnings : od406::kAlarms;
+  if (bus_->send(u.poll_sdo.start_upload(index, 0, now)) == can::SendResult::kOk) {
+    u.poll_out = true;
+    return;
+  }
+  // Refused (queue full, bus off): the next slot, not the next cycle.
+  u.poll_sdo.reset();
+  while (u.next_poll_ns <= now) u.next_poll_ns += config_.alarm_poll_ns / 2;
+}
+
+void Cia406Encoder::restart(Unit& u) noexcept {
+  u.s.running = false;
+  u.s.have_tpdo = false;
+  u.s.fresh = false;
+  u.tpdo_new = false;
+  u.tpdo_next = false;
+  u.lost = false;
+  u.heartbeat.stop();
+  u.startup.begin();
+  ++u.s.startups;
+}
+
+void Cia406Encoder::on_emcy(Unit& u, const Emcy& e, std::int64_t t_ns) noexcept {
+  EncoderStatus& s = u.s;
+  ++s.emcys;
+  s.last_emcy_code = e.error_code;
+  const EmcyClass c = classify_emcy(e, config_.emcy_warnings);
+  bool log = false;
+  switch (c) {
+    case EmcyClass::kReset:
+      // CiA 301: the reset's error register shows the errors still active.
+      s.emcy_active = (e.error_register & error_register::kGeneric) != 0;
+      log = u.emcy_logged != emcy::kNoError;
+      break;
+    case EmcyClass::kWarning:
+      // Neither raises nor clears an error.
+      ++s.emcy_warnings;
+      s.last_warning_code = e.error_code;
+      log = e.error_code != u.emcy_logged &&
+            (!u.warning_logged || t_ns - u.warning_logged_ns >= kEmcyLogGapNs);
+      if (log) {
+        u.warning_logged = true;
+        u.warning_logged_ns = t_ns;
+      }
+      break;
+    case EmcyClass::kError:
+      s.emcy_active = true;
+      log = e.error_code != u.emcy_logged;
+      break;
+  }
+  if (!log) return;
+  u.emcy_logged = e.error_code;
+  if (!log_) return;
+  LogLine line = unit_line(u);
+  line.warning = c != EmcyClass::kReset;
+  describe_emcy(line, e, c);
+  if (c == EmcyClass::kWarning)
+    line.add(": counted, the reading stays good");
+  else if (c == EmcyClass::kError)
+    line.add(": the reading is a fault until the error reset");
+  else if (s.emcy_active)
+    line.add(": other errors still active");
+  log_->push(line);
+}
+
+void Cia406Encoder::on_unit_frame(Unit& u, const can::TimedFrame& tf) noexcept {
+  const can::CanFrame& f = tf.frame;
+  EncoderStatus& s = u.s;
+  switch (function_of(f.id)) {
+    case cob::kHeartbeat: {
+      const auto state = decode_heartbeat(f);
+      if (!state) return;
+      if (!s.running) {
+        u.startup.on_frame(tf);
+        return;
+      }
+      u.heartbeat.on_heartbeat(*state, tf.t_ns);
+      if (*state != NmtState::kOperational) u.lost = true;
+      return;
+    }
+    case cob::kSdoTx:
+      if (!s.running)
+        u.startup.on_frame(tf);
+      else if (u.poll_out)
+        (void)u.poll_sdo.on_frame(f);
+      return;
+    case cob::kEmcy: {
+      const auto e = decode_emcy(f);
+      if (e) on_emcy(u, *e, tf.t_ns);
+      return;
+    }
+    case cob::kTpdo1: {
+      if (!s.running) return;
+      if (f.len != u.tpdo.bytes()) {
+        ++s.bad_tpdos;
+        return;
+      }
+      // At the cycle's start, a TPDO that answers this cycle's SYNC counts the next
+      // cycle (read()).
+      if (bus_->answers_current_sync(tf.t_ns)) {
+        u.tpdo_next = true;
+      } else {
+        u.tpdo_new = true;
+        u.tpdo_account.on_tpdo();
+      }
+      ++s.tpdos;
+      s.raw = u.tpdo.get(f, u.pos_at);
+      if (u.alarms_at != kAbsent) s.alarms = static_cast<std::uint16_t>(u.tpdo.get(f, u.alarms_at));
+      if (u.warnings_at != kAbsent) {
+        s.warnings = static_cast<std::uint16_t>(u.tpdo.get(f, u.warnings_at));
+        if (s.warnings != 0) ++s.warning_reports;
+      }
+      s.q_rad = config_.scale[u.index].q_rad(s.raw);
+      s.have_tpdo = true;
+      s.sample_ns = bus_->sync_before_ns(tf.t_ns);
+      return;
+    }
+    default:
+      return;
+  }
+}
+
+IoStatus Cia406Encoder::read(JointReading& out) noexcept {
+  bus_->poll();
+  const std::int64_t now = bus_->clock().now_ns();
+  const bool bus_off = bus_->health().off();
+  const bool sync_due = bus_->syncs_due() != sync_checked_;
+  sync_checked_ = bus_->syncs_due();
+  IoStatus worst = IoStatus::kOk;
+  std::int64_t t = 0;
+  for (Unit& u : units_) {
+    EncoderStatus& s = u.s;
+    if (!s.running) {
+      if (s.retry_at_ns != 0 && now >= s.retry_at_ns) {
+        s.retry_at_ns = 0;
+        restart(u);
+      }
+      u.startup.step(*bus_, now);
+      if (u.startup.done()) {
+        s.running = true;
+        s.missed_cycles = 0;
+        u.tpdo_account.restart();
+        s.startup_error = StartupError::kNone;
+        u.heartbeat.start(now, config_.heartbeat_timeout_ns);
+        on_started(u, now);
+      } else if (u.startup.failed()) {
+        on_failed(u, now);
+      }
+    } else {
+      poll_alarms(u, now);
+      if (sync_due) {
+        s.fresh = u.tpdo_new;
+        s.missed_cycles = u.tpdo_new ? 0 : s.missed_cycles + 1;
+        if (!u.tpdo_new) bus_->note_tpdo_late();
+        if (u.tpdo_account.on_sync_due()) bus_->note_tpdo_missing();
+      }
+      // What answered this cycle's SYNC (cycle_start) is the next accounting's news.
+      u.tpdo_new = u.tpdo_next;
+      if (u.tpdo_next) u.tpdo_account.on_tpdo();
+      u.tpdo_next = false;
+      if (u.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired) u.lost = true;
+      if (u.lost) {
+        ++s.losses;
+        restart(u);
+      }
+    }
+    IoStatus h = IoStatus::kOk;
+    if (bus_off || !s.running || !s.have_tpdo)
+      h = IoStatus::kDown;
+    else if (s.missed_cycles >= config_.tpdo_fault_cycles || s.alarms != 0 || s.emcy_active)
+      h = IoStatus::kFault;
+    else if (!s.fresh)
+      h = IoStatus::kStale;
+    s.health = h;
+    if (static_cast<int>(h) > static_cast<int>(worst)) worst = h;
+    out.q_rad[static_cast<Eigen::Index>(u.index)] = s.q_rad;
+    t = std::max(t, s.sample_ns);
+  }
+  out.qdot_valid = false;
+  out.qdot_rad_s = JointVec::Zero();
+  out.t_ns = static_cast<std::uint64_t>(t < 0 ? 0 : t);
+  if (!bus_->sync_claimed() && bus_->sync_placement() == SyncPlacement::kAfterRpdo)
+    bus_->send_sync();
+  return worst;
+}
+
+void Cia406Encoder::cycle_start() noexcept {
+  if (!bus_->sync_claimed() && bus_->sync_placement() == SyncPlacement::kCycleStart)
+    bus_->send_sync();
+}
+
+}  // namespace rtms::drivers::canopen

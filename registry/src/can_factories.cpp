@@ -1,0 +1,497 @@
+// The registry's `cia402` servo and `cia406` encoder: parameters → configs, and the
+// CANopen bus they share. One parse per driver serves its check (the bus traffic it would
+// put on its interface, nothing opened) and its open.
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "factories.hpp"
+#include "rtms/drivers/can/monitor.hpp"
+#include "rtms/drivers/can/replay.hpp"
+#include "rtms/drivers/can/socketcan.hpp"
+#include "rtms/drivers/canopen/bus.hpp"
+#include "rtms/drivers/canopen/bus_budget.hpp"
+#include "rtms/drivers/canopen/cia402.hpp"
+#include "rtms/drivers/canopen/cia406.hpp"
+#include "rtms/drivers/driver_log.hpp"
+#include "rtms/rt/clock.hpp"
+#include "rtms/sim/factories.hpp"
+#include "rtms/sim/virtual_bus.hpp"
+#include "rtms/sim/virtual_rig.hpp"
+
+namespace rtms::drivers::detail {
+
+namespace {
+
+using canopen::CanopenBus;
+
+std::vector<long> integers(const Params& p, const std::string& key, std::size_t count,
+                           const std::vector<long>& fallback, long lo, long hi) {
+  std::vector<double> fb(fallback.begin(), fallback.end());
+  const std::vector<double> v =
+      p.numbers(key, count, fb, static_cast<double>(lo), static_cast<double>(hi));
+  std::vector<long> out;
+  for (const double d : v) {
+    if (d != std::floor(d))
+      throw ParamError(p.describe(key) + ": expected " + std::to_string(count) + " integers");
+    out.push_back(static_cast<long>(d));
+  }
+  return out;
+}
+
+// The replay's filter of the master's own frames. The master's node id travels in the
+// context pointer's value: the transport outlives every parameter the factory read.
+bool own_frame(const can::CanFrame& f, const void* ctx) {
+  return canopen::sent_by_master(f,
+                                 static_cast<std::uint8_t>(reinterpret_cast<std::uintptr_t>(ctx)));
+}
+
+std::shared_ptr<DriverLog> driver_log(DriverContext& ctx) {
+  return ctx.shared<DriverLog>(kDriverLogKey, [] { return std::make_shared<DriverLog>(); });
+}
+
+std::shared_ptr<rt::Clock> shared_clock(DriverContext& ctx) {
+  return ctx.shared<rt::Clock>(canopen::kClockContextKey,
+                               [] { return std::make_shared<rt::RealClock>(); });
+}
+
+// The bus parameters, read by both drivers: one parse for the check and the open.
+struct BusParams {
+  can::BusSettings settings;
+  std::string transport;
+  std::string replay_log;
+  std::uint8_t master = 127;
+  std::uint8_t sync_counter = 0;
+  canopen::SyncPlacement sync_placement = canopen::SyncPlacement::kAfterRpdo;
+  bool fd = false;
+  // transport: sim (the virtual rig) only.
+  std::int64_t sim_response_ns = 50 * rt::kNsPerUs;
+  std::size_t sim_tx_queue_frames = can::InProcessBusConfig::kDefaultTxQueueFrames;
+  std::int64_t sim_bus_off_after_ns = 0;
+  std::int64_t sim_bus_restart_ns = 100 * rt::kNsPerMs;
+};
+
+BusParams bus_params(const Params& p, const DriverContext& ctx) {
+  BusParams b;
+  b.settings.interface = p.text("interface", "can0");
+  b.transport = p.choice("transport", "socketcan", {"socketcan", "replay", "sim"});
+  b.master = static_cast<std::uint8_t>(p.integer("master_node_id", 127, 1, 127));
+  b.settings.master_heartbeat_ms = p.number("master_heartbeat_ms", 100, 0, 65535);
+  const long sync_counter = p.integer("sync_counter_overflow", 0, 0, 240);
+  // Where the SYNC goes in the cycle (bus.hpp; docs/can-canopen.md "The cycle").
+  b.sync_placement =
+      p.choice("sync_placement", "after_rpdo", {"after_rpdo", "cycle_start"}) == "cycle_start"
+          ? canopen::SyncPlacement::kCycleStart
+          : canopen::SyncPlacement::kAfterRpdo;
+  b.fd = p.flag("fd", false);
+  // Classic CAN's arbitration phase runs at 1 Mbit/s at most (ISO 11898-2); the kernel
+  // sets the interface's bitrate (ip link), this one is what the budget counts with.
+  b.settings.bitrate_bps = static_cast<std::uint32_t>(
+      p.integer("bitrate", can::kDefaultBitrateBps, 10'000, can::kDefaultBitrateBps));
+  b.settings.max_bus_load = p.number("max_bus_load", can::kDefaultMaxBusLoad, 0.01, 1.0);
+  b.replay_log = b.transport == "replay" ? ctx.resolve(p.required_text("replay_log")) : "";
+  if (b.transport == "sim") {
+    b.sim_response_ns = rt::s_to_ns(p.number("sim_response_us", 50, 1, 10000) * 1e-6);
+    b.sim_tx_queue_frames = static_cast<std::size_t>(
+        p.integer("sim_tx_queue_frames", can::InProcessBusConfig::kDefaultTxQueueFrames, 1,
+                  can::InProcessEndpoint::kMaxTxQueueFrames));
+    // Fault injection: bus-off this long after the first SYNC (≈ the arm's time, as the
+    // sim servo's fault_at_s), restarted after sim_bus_restart_ms (0: stays off).
+    b.sim_bus_off_after_ns = rt::s_to_ns(p.number("sim_bus_off_at_s", 0, 0, 1e6));
+    b.sim_bus_restart_ns = rt::ms_to_ns(p.number("sim_bus_restart_ms", 100, 0, 60000));
+  }
+  if (sync_counter == 1)
+    throw ParamError(p.describe("sync_counter_overflow") + ": expected 0 (no counter) or 2…240");
+  b.sync_counter = static_cast<std::uint8_t>(sync_counter);
+  b.settings.sync_counter = sync_counter != 0;
+  return b;
+}
+
+// What the executive learns about one interface (can/monitor.hpp): the master's counts
+// from the CanopenBus, the load from the virtual rig's wire, and the recording.
+class Monitor final : public can::BusMonitor {
+ public:
+  Monitor(std::shared_ptr<CanopenBus> bus, std::shared_ptr<can::VirtualBus> rig,
+          can::RecordingTransport* recorder, std::string interface, std::uint32_t bitrate)
+      : bus_(std::move(bus)),
+        rig_(std::move(rig)),
+        recorder_(recorder),
+        interface_(std::move(interface)),
+        bitrate_(bitrate) {}
+  [[nodiscard]] can::BusReport report() const override {
+    can::BusReport r;
+    r.interface = interface_;
+    r.bitrate_bps = bitrate_;
+    const canopen::BusHealth& h = bus_->health();
+    r.tpdo_missing = h.tpdo_missing;
+    r.tpdo_late = h.tpdo_late;
+    r.rpdo_deadline_faults = h.rpdo_timeout_emcys;
+    const rt::TimingHistogram& lat = bus_->tpdo_after_sync();
+    r.tpdo_after_sync_count = lat.count();
+    r.tpdo_after_sync_p50_us = rt::ns_to_us(lat.percentile_ns(0.5));
+    r.tpdo_after_sync_p99_us = rt::ns_to_us(lat.percentile_ns(0.99));
+    r.tpdo_after_sync_max_us = rt::ns_to_us(lat.max_ns());
+    if (rig_) {
+      const can::VirtualLoad l = rig_->load();
+      r.timed = true;
+      r.load_mean = l.mean;
+      r.load_max = l.max;
+      r.rpdo_gap_max_ms = static_cast<double>(l.rpdo_gap_max_ns) / 1e6;
+      r.cycles = l.cycles;
+      r.frames = l.frames;
+      r.tx_queue_full = l.tx_queue_full;
+      r.recording_dropped = l.recording_dropped;
+    } else {
+      const can::TransportCounters c = bus_->transport().counters();
+      r.cycles = bus_->sync_cycles();
+      r.frames = c.tx_frames + c.rx_frames;
+      r.tx_queue_full = c.tx_no_buffers + c.tx_would_block;
+      r.recording_dropped = recorder_ != nullptr ? recorder_->dropped() : 0;
+    }
+    return r;
+  }
+  [[nodiscard]] bool recording() const noexcept override {
+    return recorder_ != nullptr || (rig_ && rig_->config().record);
+  }
+  bool pop_recorded(can::RecordedFrame& out) noexcept override {
+    if (rig_) return rig_->pop_recorded(out);
+    return recorder_ != nullptr && recorder_->pop(out);
+  }
+  [[nodiscard]] const std::string& interface() const noexcept override { return interface_; }
+
+ private:
+  std::shared_ptr<CanopenBus> bus_;
+  std::shared_ptr<can::VirtualBus> rig_;
+  can::RecordingTransport* recorder_;
+  std::string interface_;
+  std::uint32_t bitrate_;
+};
+
+// A transport and the recorder that copies its traffic (--record-can on a real bus or
+// a replay): the recorder borrows the transport, this keeps both.
+class RecordedTransport final : public can::Transport {
+ public:
+  RecordedTransport(std::unique_ptr<can::Transport> inner, const rt::Clock& clock)
+      : inner_(std::move(inner)), rec_(*inner_, clock) {}
+  can::SendResult send(const can::CanFrame& f) noexcept override { return rec_.send(f); }
+  bool receive(can::TimedFrame& out) noexcept override { return rec_.receive(out); }
+  void set_filters(std::span<const can::CanFilter> f) override { rec_.set_filters(f); }
+  [[nodiscard]] can::TransportCounters counters() const noexcept override {
+    return rec_.counters();
+  }
+  [[nodiscard]] bool fd_capable() const noexcept override { return rec_.fd_capable(); }
+  [[nodiscard]] std::string_view name() const noexcept override { return rec_.name(); }
+  can::RecordingTransport& recorder() noexcept { return rec_; }
+
+ private:
+  std::unique_ptr<can::Transport> inner_;
+  can::RecordingTransport rec_;
+};
+
+std::string virtual_bus_key(const std::string& interface) { return "virtual-bus:" + interface; }
+
+// The first driver to open makes the bus (and registers its monitor), the second must
+// agree with it.
+std::shared_ptr<CanopenBus> shared_bus(const BusParams& b, const Params& p, DriverContext& ctx) {
+  const std::string& interface = b.settings.interface;
+  const std::uint8_t master = b.master;
+  std::shared_ptr<rt::Clock> clock = shared_clock(ctx);
+  auto bus = ctx.shared<CanopenBus>(canopen::bus_context_key(interface), [&] {
+    std::unique_ptr<can::Transport> t;
+    std::shared_ptr<can::VirtualBus> rig;
+    can::RecordingTransport* recorder = nullptr;
+    if (b.transport == "sim") {
+      can::VirtualBusConfig vc;
+      vc.interface = interface;
+      vc.bitrate_bps = b.settings.bitrate_bps;
+      vc.tx_queue_frames = b.sim_tx_queue_frames;
+      vc.cycle_ns = rt::s_to_ns(ctx.period_s);
+      vc.response_ns = b.sim_response_ns;
+      vc.record = ctx.record_can;
+      vc.bus_off_after_ns = b.sim_bus_off_after_ns;
+      vc.bus_restart_ns = b.sim_bus_restart_ns;
+      rig = ctx.shared<can::VirtualBus>(virtual_bus_key(interface), [&] {
+        return std::make_shared<can::VirtualBus>(*clock, vc);
+      });
+      t = can::VirtualBus::master_transport(rig);
+    } else if (b.transport == "replay") {
+      auto records = can::read_candump_file(b.replay_log);
+      // The log's first frame plays at open; the rest keep their spacing.
+      const std::int64_t offset = records.empty() ? 0 : clock->now_ns() - records.front().t_ns;
+      t = std::make_unique<can::ReplayTransport>(
+          std::move(records), *clock, offset,
+          can::OwnFrames{own_frame, reinterpret_cast<const void*>(std::uintptr_t{master})},
+          interface);
+    } else {
+      can::SocketCanConfig sc;
+      sc.interface = interface;
+      sc.fd = b.fd;
+      t = std::make_unique<can::SocketCanTransport>(sc);
+    }
+    if (ctx.record_can && !rig) {
+      auto rt = std::make_unique<RecordedTransport>(std::move(t), *clock);
+      recorder = &rt->recorder();
+      t = std::move(rt);
+    }
+    canopen::BusConfig bc;
+    bc.master_node_id = master;
+    bc.master_heartbeat_ns = rt::ms_to_ns(b.settings.master_heartbeat_ms);
+    bc.sync_counter_overflow = b.sync_counter;
+    bc.sync_placement = b.sync_placement;
+    auto made = std::make_shared<CanopenBus>(std::move(t), *clock, bc, clock);
+    auto monitors = ctx.shared<can::BusMonitors>(
+        can::kBusMonitorsKey, [] { return std::make_shared<can::BusMonitors>(); });
+    monitors->list.push_back(
+        std::make_shared<Monitor>(made, rig, recorder, interface, b.settings.bitrate_bps));
+    return made;
+  });
+  if (bus->config().master_node_id != master)
+    throw ParamError(p.describe("master_node_id") + ": " + std::to_string(master) + ", but " +
+                     interface + " is already open with master node id " +
+                     std::to_string(bus->config().master_node_id));
+  if (bus->config().sync_placement != b.sync_placement)
+    throw ParamError(p.describe("sync_placement") + ": " +
+                     std::string(canopen::to_string(b.sync_placement)) + ", but " + interface +
+                     " is already open with sync_placement " +
+                     std::string(canopen::to_string(bus->config().sync_placement)));
+  const bool rig_open = ctx.find<can::VirtualBus>(virtual_bus_key(interface)) != nullptr;
+  if (rig_open != (b.transport == "sim"))
+    throw ParamError(p.describe("transport") + ": " + b.transport + ", but " + interface +
+                     " is already open with another transport");
+  return bus;
+}
+
+// The drivers check their configs as a whole (node ids against each other and the bus);
+// their messages name the field, the params path says where.
+template <typename Fn>
+auto rethrow_as_param_error(const Params& p, Fn&& fn) {
+  try {
+    return fn();
+  } catch (const std::invalid_argument& e) {
+    throw ParamError((p.path().empty() ? std::string() : p.path() + ": ") + e.what());
+  }
+}
+
+canopen::ExpectedIdentity expected_identity(const Params& p) {
+  canopen::ExpectedIdentity id;
+  const auto read = [&](const char* key, std::optional<std::uint32_t>& out) {
+    if (p.has(key)) out = static_cast<std::uint32_t>(p.integer(key, 0, 0, 4294967295L));
+  };
+  read("vendor_id", id.vendor_id);
+  read("product_code", id.product_code);
+  read("revision", id.revision);
+  return id;
+}
+
+// sdo_writes: [{index: 0x2100, subindex: 1, size: 2, value: 5, axes: [2, 3]}, ...]; the
+// config layer makes item i's fields "sdo_writes.i.field".
+std::vector<canopen::ExtraSdoWrite> sdo_writes(const Params& p) {
+  std::vector<canopen::ExtraSdoWrite> out;
+  const std::size_t items = p.records("sdo_writes");
+  for (std::size_t i = 0; i < items; ++i) {
+    const std::string k = "sdo_writes." + std::to_string(i) + ".";
+    if (!p.has(k + "index") || !p.has(k + "size") || !p.has(k + "value"))
+      throw ParamError(p.describe(k + "index") +
+                       ": each sdo_writes item needs index, size and value (subindex and axes "
+                       "are optional)");
+    canopen::ExtraSdoWrite w;
+    w.index = static_cast<std::uint16_t>(p.integer(k + "index", 0, 0x1000, 0xFFFF));
+    w.sub = static_cast<std::uint8_t>(p.integer(k + "subindex", 0, 0, 255));
+    const long size = p.integer(k + "size", 4, 1, 4);
+    if (size == 3) throw ParamError(p.describe(k + "size") + ": expected 1, 2 or 4 bytes");
+    w.size = static_cast<std::uint8_t>(size);
+    const long max = size == 4 ? 4294967295L : (1L << (8 * size)) - 1;
+    w.value = static_cast<std::uint32_t>(p.integer(k + "value", 0, 0, max));
+    if (p.has(k + "axes")) {
+      w.axes = 0;
+      for (const double a : p.number_list(k + "axes", 1, 6)) {
+        if (a != std::floor(a)) throw ParamError(p.describe(k + "axes") + ": axes are 1…6");
+        w.axes |= 1U << (static_cast<unsigned>(a) - 1);
+      }
+    }
+    out.push_back(w);
+  }
+  return out;
+}
+
+// EMCY codes the rig's devices send as warnings (from their manuals): 0x0001…0xFFFF.
+std::vector<std::uint16_t> emcy_warnings(const Params& p) {
+  std::vector<std::uint16_t> out;
+  for (const long code : p.integer_list("emcy_warnings", 1, 0xFFFF))
+    out.push_back(static_cast<std::uint16_t>(code));
+  return out;
+}
+
+canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
+  canopen::Cia402Config c;
+  const auto nodes = integers(p, "node_ids", 6, {1, 2, 3, 4, 5, 6}, 1, 127);
+  const auto counts = p.numbers("counts_per_rev", 6, std::vector<double>(6, 131072.0), 1, 1e12);
+  const auto gear = p.numbers("gear_ratio", 6, std::vector<double>(6, 1.0), 1e-6, 1e6);
+  // Left out: each drive's own 0x6076 is used (and logged). Given: 0x6076 must agree.
+  const bool rated_from_drive = !p.has("rated_torque_nm");
+  const auto rated = p.numbers("rated_torque_nm", 6, std::vector<double>(6, 1.0), 1e-6, 1e6);
+  const auto dir = integers(p, "direction", 6, {1, 1, 1, 1, 1, 1}, -1, 1);
+  const auto offset = p.numbers("offset_counts", 6, std::vector<double>(6, 0.0), -9.0e15, 9.0e15);
+  for (std::size_t i = 0; i < 6; ++i) {
+    c.node_ids[i] = static_cast<std::uint8_t>(nodes[i]);
+    c.scale[i].counts_per_rev = counts[i];
+    c.scale[i].gear_ratio = gear[i];
+    c.scale[i].rated_torque_nm = rated[i];
+    if (dir[i] == 0)
+      throw ParamError(p.describe("direction") + ": expected +1 or -1 for each axis");
+    c.scale[i].direction = static_cast<double>(dir[i]);
+    c.scale[i].offset_counts = std::llround(offset[i]);
+    c.rated_torque_from_drive[i] = rated_from_drive;
+  }
+  c.identity = expected_identity(p);
+  c.rated_torque_tolerance = p.number("rated_torque_tolerance", 0.02, 0, 0.5);
+  c.quick_stop_option = static_cast<std::int16_t>(p.integer("quick_stop_option", 2, -32768, 32767));
+  c.fault_reaction_option =
+      static_cast<std::int16_t>(p.integer("fault_reaction_option", 2, -32768, 32767));
+  c.torque_slope_permille_s =
+      static_cast<std::uint32_t>(p.integer("torque_slope_permille_s", 10000, 0, 4294967295L));
+  const auto speed =
+      integers(p, "max_motor_speed_rpm", 6, {6000, 6000, 6000, 6000, 6000, 6000}, 0, 1000000);
+  for (std::size_t i = 0; i < 6; ++i)
+    c.max_motor_speed_rpm[i] = static_cast<std::uint32_t>(speed[i]);
+  c.sdo_writes = sdo_writes(p);
+  c.max_torque_permille =
+      static_cast<std::uint16_t>(p.integer("max_torque_permille", 1000, 1, 32767));
+  c.sdo_timeout_ns = rt::ms_to_ns(p.number("sdo_timeout_ms", 100, 1, 60000));
+  c.boot_timeout_ns = rt::ms_to_ns(p.number("boot_timeout_ms", 2000, 1, 600000));
+  c.state_timeout_ns = rt::ms_to_ns(p.number("state_timeout_ms", 100, 1, 60000));
+  c.heartbeat_period_ms =
+      static_cast<std::uint16_t>(p.integer("heartbeat_period_ms", 100, 1, 65535));
+  c.heartbeat_timeout_ns = rt::ms_to_ns(p.number("heartbeat_timeout_ms", 350, 1, 600000));
+  c.drive_master_timeout_ms =
+      static_cast<std::uint16_t>(p.integer("drive_master_timeout_ms", 300, 0, 65535));
+  c.rpdo_deadline_ms = static_cast<std::uint16_t>(p.integer("rpdo_deadline_ms", 10, 0, 65535));
+  c.tpdo_fault_cycles = static_cast<std::uint32_t>(p.integer("tpdo_fault_cycles", 3, 2, 1000));
+  c.follow_fault_cycles = static_cast<std::uint32_t>(p.integer("follow_fault_cycles", 5, 0, 1000));
+  c.emcy_warnings = emcy_warnings(p);
+  c.cycle_period_us = static_cast<std::uint32_t>(std::llround(ctx.period_s * 1e6));
+  rethrow_as_param_error(p, [&] { c.validate(); });
+  return c;
+}
+
+canopen::Cia406Config cia406_config(const Params& p) {
+  canopen::Cia406Config c;
+  const auto nodes = integers(p, "node_ids", 6, {11, 12, 13, 14, 15, 16}, 1, 127);
+  // counts_per_rev and range_counts left out: each encoder's 0x6001/0x6002 are used.
+  const bool counts_from_device = !p.has("counts_per_rev");
+  const bool range_from_device = !p.has("range_counts");
+  const auto counts = p.numbers("counts_per_rev", 6, std::vector<double>(6, 262144.0), 1, 1e12);
+  const auto gear = p.numbers("gear_ratio", 6, std::vector<double>(6, 1.0), 1e-6, 1e6);
+  const auto dir = integers(p, "direction", 6, {1, 1, 1, 1, 1, 1}, -1, 1);
+  const auto offset = p.numbers("offset_counts", 6, std::vector<double>(6, 0.0), 0, 4294967295.0);
+  const auto range = p.numbers("range_counts", 6, std::vector<double>(6, 0.0), 0, 4294967296.0);
+  for (std::size_t i = 0; i < 6; ++i) {
+    c.node_ids[i] = static_cast<std::uint8_t>(nodes[i]);
+    c.scale[i].counts_per_rev = counts[i];
+    c.scale[i].gear_ratio = gear[i];
+    if (dir[i] == 0)
+      throw ParamError(p.describe("direction") + ": expected +1 or -1 for each encoder");
+    c.scale[i].direction = static_cast<double>(dir[i]);
+    c.scale[i].offset_counts = std::llround(offset[i]);
+    c.scale[i].range_counts = static_cast<std::uint64_t>(std::llround(range[i]));
+    c.counts_per_rev_from_device[i] = counts_from_device;
+    c.range_from_device[i] = range_from_device;
+  }
+  c.identity = expected_identity(p);
+  c.map_alarms = p.flag("map_alarms", false);
+  c.alarm_poll_ns = rt::ms_to_ns(p.number("alarm_poll_ms", 100, 10, 60000));
+  c.retry_initial_ns = rt::ms_to_ns(p.number("retry_initial_ms", 100, 1, 60000));
+  c.retry_max_ns = rt::ms_to_ns(p.number("retry_max_ms", 5000, 1, 600000));
+  c.sdo_timeout_ns = rt::ms_to_ns(p.number("sdo_timeout_ms", 100, 1, 60000));
+  c.boot_timeout_ns = rt::ms_to_ns(p.number("boot_timeout_ms", 2000, 1, 600000));
+  c.heartbeat_period_ms =
+      static_cast<std::uint16_t>(p.integer("heartbeat_period_ms", 100, 1, 65535));
+  c.heartbeat_timeout_ns = rt::ms_to_ns(p.number("heartbeat_timeout_ms", 350, 1, 600000));
+  c.tpdo_fault_cycles = static_cast<std::uint32_t>(p.integer("tpdo_fault_cycles", 3, 2, 1000));
+  c.emcy_warnings = emcy_warnings(p);
+  rethrow_as_param_error(p, [&] { c.validate(); });
+  return c;
+}
+
+template <std::size_t N>
+std::vector<std::uint8_t> node_list(const std::array<std::uint8_t, N>& ids) {
+  return {ids.begin(), ids.end()};
+}
+
+can::BusUse bus_use(const BusParams& b, const Params& p, can::NodeGroup nodes) {
+  nodes.owner = p.path();
+  return {b.settings, p.path(), std::move(nodes)};
+}
+
+}  // namespace
+
+DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
+  const canopen::Cia402Config c = cia402_config(p, ctx);
+  const BusParams b = bus_params(p, ctx);
+  if (b.transport == "sim") {
+    (void)sim_arm_config(p, ctx, "sim_");
+    (void)drive_fault_params(p, "sim_");
+  }
+  can::NodeGroup g;
+  g.kind = "drive";
+  g.node_ids = node_list(c.node_ids);
+  g.rpdo_bytes = canopen::cia402_rpdo_layout().bytes();
+  g.tpdo_bytes = canopen::cia402_tpdo_layout().bytes();
+  g.heartbeat_period_ms = c.heartbeat_period_ms;
+  return {bus_use(b, p, std::move(g))};
+}
+
+DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
+  const canopen::Cia406Config c = cia406_config(p);
+  const BusParams b = bus_params(p, ctx);
+  if (b.transport == "sim") (void)sim_arm_config(p, ctx, "sim_");
+  can::NodeGroup g;
+  g.kind = "encoder";
+  g.node_ids = node_list(c.node_ids);
+  g.tpdo_bytes = canopen::cia406_tpdo_layout(c.map_alarms).bytes();
+  if (c.map_alarms) {
+    g.tpdo_bytes_reduced = canopen::cia406_tpdo_layout(false).bytes();
+    g.reduce_with = "map_alarms: false";
+  }
+  g.heartbeat_period_ms = c.heartbeat_period_ms;
+  // Alarms not in the TPDO are read by SDO: one object every alarm_poll_ms / 2.
+  if (!c.map_alarms) g.sdo_read_period_ms = rt::ns_to_ms(c.alarm_poll_ns) / 2.0;
+  return {bus_use(b, p, std::move(g))};
+}
+
+std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
+  const canopen::Cia402Config c = cia402_config(p, ctx);
+  const BusParams b = bus_params(p, ctx);
+  auto bus = shared_bus(b, p, ctx);
+  if (b.transport == "sim") {
+    auto rig = ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface));
+    const DriveFaultInjection faults = drive_fault_params(p, "sim_");
+    rig->keep_alive(add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), c, faults));
+  }
+  auto servo = rethrow_as_param_error(p, [&]() -> std::unique_ptr<canopen::Cia402Servo> {
+    return std::make_unique<canopen::Cia402Servo>(bus, c);
+  });
+  servo->set_log(driver_log(ctx));
+  return servo;
+}
+
+std::unique_ptr<Encoder> make_cia406_encoder(const Params& p, DriverContext& ctx) {
+  const canopen::Cia406Config c = cia406_config(p);
+  const BusParams b = bus_params(p, ctx);
+  auto bus = shared_bus(b, p, ctx);
+  if (b.transport == "sim")
+    add_virtual_encoders(*ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface)),
+                         shared_sim_arm(p, ctx, "sim_"), c);
+  auto encoder = rethrow_as_param_error(p, [&]() -> std::unique_ptr<canopen::Cia406Encoder> {
+    return std::make_unique<canopen::Cia406Encoder>(bus, c);
+  });
+  encoder->set_log(driver_log(ctx));
+  return encoder;
+}
+
+}  // namespace rtms::drivers::detail

@@ -1,0 +1,144 @@
+#pragma once
+// A simulated CiA 402 drive (sim_node.hpp): the drive state machine on the controlwords
+// CiA 402 Table 28 defines, cyclic synchronous torque (mode 10) into a load — a one-mass
+// plant of its own (the tests), or a DriveLoad (the virtual rig: one joint of the MuJoCo
+// arm) — and fault injection (faults with and without EMCY, a drive that stays in fault
+// or clears itself, a refused mode, an ignored controlword, warnings by EMCY, a drive in
+// operation enabled that ignores the command value or starts following late).
+//
+// Statusword bit 12 ("drive follows the command value") is set while the drive applies
+// the target torque: operation enabled in mode 10.
+//
+// Its identity (0x1000, 0x1018, 0x1008–0x100A) and rated torque (0x6076) can be set to
+// another device's, and it can refuse what real drives refuse: RTR on its TPDO (bit 30,
+// 0x06090030), remapping (a fixed mapping, 0x06010002), 0x60C2 or any object
+// (abort_sdo_on).
+//
+// What a real drive does that this one does not: the current loop and its bandwidth
+// (the torque it is told is the torque it makes, up to 0x6072), the quick-stop and
+// fault-reaction ramps (both are immediate: 0x605A, 0x605E, 0x6087 and 0x6080 are stored,
+// not acted on), following-error and motor-temperature
+// monitoring, STO wiring, the other modes of operation, and the position it reports is
+// the load's exact angle quantised to counts (no encoder noise, no interpolation delay).
+
+#include <initializer_list>
+#include <vector>
+
+#include "rtms/drivers/canopen/cia402.hpp"
+#include "rtms/sim/sim_node.hpp"
+
+namespace rtms::drivers::canopen {
+
+/// What a drive's power stage moves when it is not the drive's own one-mass plant.
+class DriveLoad {
+ public:
+  /// At each SYNC: the motor torque (N·m) from now until the next SYNC, and whether the
+  /// power stage is on (operation enabled; off: the holding brake holds). rt-safe.
+  virtual void command(double motor_torque_nm, bool powered) noexcept = 0;
+  /// The motor angle now (rad, motor side). rt-safe.
+  [[nodiscard]] virtual double motor_angle_rad() const noexcept = 0;
+
+ protected:
+  ~DriveLoad() = default;
+};
+
+/// A CiA 402 drive in cyclic synchronous torque mode.
+class SimCia402Drive final : public SimCanopenNode {
+ public:
+  struct Plant {
+    double inertia_kgm2 = 2e-4;  ///< motor side
+    double damping_nms = 1e-3;   ///< viscous, motor side
+    double rated_torque_nm = 0.64;
+    double counts_per_rev = 131072.0;
+  };
+  SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
+
+  [[nodiscard]] canopen::DriveState drive_state() const noexcept { return state_; }
+  [[nodiscard]] std::int16_t applied_permille() const noexcept { return applied_permille_; }
+  /// Drives `load` instead of the one-mass plant (set-up; the load outlives the drive).
+  void attach_load(DriveLoad* load) noexcept { load_ = load; }
+  [[nodiscard]] double motor_angle_rad() const noexcept {
+    return load_ != nullptr ? load_->motor_angle_rad() : theta_rad_;
+  }
+  /// Puts the one-mass plant at `theta` (no effect on an attached load).
+  void set_motor_angle_rad(double theta) noexcept { theta_rad_ = theta; }
+  [[nodiscard]] std::uint16_t controlword() const;
+  /// Every controlword the drive acted on, in order, without repeats.
+  [[nodiscard]] const std::vector<std::uint16_t>& controlword_history() const {
+    return cw_history_;
+  }
+
+  /// A fault: fault reaction, then fault; with `emcy`, an EMCY with `code` first.
+  void inject_fault(std::uint16_t code, bool emcy = true);
+  /// A reset edge does not clear the fault.
+  void set_stay_in_fault(bool on) noexcept { stay_in_fault_ = on; }
+  /// The drive leaves fault by itself after `syncs` SYNCs (0: never).
+  void set_auto_clear_fault(int syncs) noexcept { auto_clear_after_ = syncs; }
+  /// 0x6061 never shows mode 10.
+  void set_refuse_mode(bool on) noexcept { refuse_mode_ = on; }
+  /// 0x6061 shows the new mode only after this many reads.
+  void set_mode_delay_reads(int n) noexcept { mode_delay_reads_ = n; }
+  /// The drive ignores controlwords (stuck in its state).
+  void set_ignore_controlword(bool on) noexcept { ignore_cw_ = on; }
+  /// The drive refuses remapping (its mapping objects are read-only, writes abort with
+  /// 0x06010002) and sends and takes these mappings instead.
+  void set_fixed_mapping(std::initializer_list<std::uint32_t> rpdo_words,
+                         std::initializer_list<std::uint32_t> tpdo_words);
+  /// 0x1000, e.g. another profile (0x00020196 is an encoder's).
+  void set_device_type(std::uint32_t v) { define(0x1000, 0, v, 4, false); }
+  /// An EMCY that reports a warning: the drive goes on as it is (register 0, or only
+  /// non-generic bits, e.g. 0x08 temperature; the generic bit set for a drive that sets
+  /// it for warnings too).
+  void send_warning_emcy(std::uint16_t code, std::uint8_t error_register = 0) {
+    send_emcy(code, error_register);
+  }
+  /// An EMCY that reports an error (the generic bit set) without the drive changing its
+  /// state: what the master makes of the EMCY alone (inject_fault also faults the drive).
+  void send_error_emcy(std::uint16_t code, std::uint8_t error_register = 0x01) {
+    send_emcy(code, error_register);
+  }
+  /// Reports operation enabled but ignores the command value: bit 12 clear, no torque.
+  void set_ignore_command_value(bool on) noexcept { ignore_command_value_ = on; }
+  /// Follows the command value (bit 12, torque) only from the (n+1)-th SYNC in operation
+  /// enabled: a drive that takes n cycles to start following.
+  void set_follow_delay_syncs(int n) noexcept { follow_delay_syncs_ = n; }
+  [[nodiscard]] bool following() const noexcept { return following_; }
+  /// Leaves operation enabled by itself (e.g. safe torque off), without a fault.
+  void drop_out_of_operation() noexcept { state_ = canopen::DriveState::kSwitchOnDisabled; }
+
+ protected:
+  void on_sync(std::int64_t now_ns) override;
+  void on_written(std::uint16_t index, std::uint8_t sub, std::uint32_t value) override;
+  void on_read(std::uint16_t index, std::uint8_t sub) override;
+  void on_master_lost() override;
+  void on_rpdo_deadline() override;
+  void on_step(std::int64_t now_ns) override;
+  [[nodiscard]] std::int64_t wake_hint_ns() const noexcept override;
+
+ private:
+  void run_state_machine(std::uint16_t cw);
+  void publish();
+
+  Plant plant_;
+  DriveLoad* load_ = nullptr;
+  canopen::DriveState state_ = canopen::DriveState::kSwitchOnDisabled;
+  std::uint16_t prev_cw_ = 0;
+  std::vector<std::uint16_t> cw_history_;
+  bool stay_in_fault_ = false;
+  int auto_clear_after_ = 0;
+  int syncs_in_fault_ = 0;
+  bool refuse_mode_ = false;
+  int mode_delay_reads_ = 0;
+  int mode_reads_ = 0;
+  bool ignore_cw_ = false;
+  bool ignore_command_value_ = false;
+  int follow_delay_syncs_ = 0;
+  int syncs_enabled_ = 0;  // SYNCs in operation enabled, in a row
+  bool following_ = false;
+  std::int16_t applied_permille_ = 0;
+  double theta_rad_ = 0.0;
+  double omega_rad_s_ = 0.0;
+  std::int64_t last_sync_ns_ = -1;
+};
+
+}  // namespace rtms::drivers::canopen

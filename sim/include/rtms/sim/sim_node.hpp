@@ -1,0 +1,236 @@
+#pragma once
+// A simulated CANopen device (CiA 301) on a Transport, usually an endpoint of the
+// in-process bus: NMT, an SDO server (expedited and segmented), the heartbeat producer and
+// consumer, RPDO deadline monitoring, and PDOs laid out from its own object dictionary.
+// The CiA 402 drive and the CiA 406 encoder (sim_cia402.hpp, sim_cia406.hpp) build on it;
+// they play the rig's side of the bus in the tests (as libfranka's mock server plays the
+// robot's) and in the virtual rig (virtual_rig.hpp), where the executive runs against them.
+//
+// It is strict where the standard is: mapping changes only while a PDO is invalid and
+// its count is 0, COB-IDs change only while invalid, PDOs only in operational, segments
+// only with the toggle bit alternated. A driver that takes a shortcut fails against it.
+//
+// The SDO server: numeric objects (define(), 1…4 bytes) go expedited, as on most devices.
+// Byte objects (define_bytes(): VISIBLE_STRING, OCTET_STRING, DOMAIN, up to kMaxBytes) are
+// uploaded expedited when 1…4 bytes long and segmented otherwise (the size indicated),
+// and take downloads either way. A segmented download to a numeric object is refused by
+// its length (0x06070012/13) as a real device refuses it; a toggle bit not alternated
+// ends the transfer with 0x05030000. One transfer at a time: a new initiate, an abort from
+// the client or a reset ends the one in progress. set_expedited_only() plays a device that
+// has no segmented transfer at all.
+//
+// What a real device does that this one does not, so a run against it proves nothing
+// about these: block SDO (answered 0x05040001), the server's own SDO timeout (a transfer
+// the client leaves open stays open until the next initiate or abort), more than one
+// RPDO and one TPDO, event-driven and RTR-triggered TPDOs, the inhibit and event timers,
+// the SYNC window (0x1007), LSS, node guarding, the error history (0x1003), boot times
+// varying from one boot to the next, and storing parameters (0x1010).
+//
+// Threading and memory: one thread steps the node (the bus's). The dictionary is built
+// at construction (define, define_bytes: each byte object gets its kMaxBytes of storage
+// there); after that step() and the injections allocate nothing: the records of what the
+// master did are bounded (kMaxRecords) and stop when full, and a segmented transfer runs
+// in a fixed buffer.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "rtms/drivers/can/transport.hpp"
+#include "rtms/drivers/canopen/canopen.hpp"
+#include "rtms/rt/clock.hpp"
+
+namespace rtms::drivers::canopen {
+
+using can::CanFrame;
+
+/// The vendor id the simulated devices report in 0x1018:01 ("RTM").
+inline constexpr std::uint32_t kSimVendorId = 0x0052'544D;
+
+class SimCanopenNode {
+ public:
+  /// Most SDO writes (and, in the drive, controlwords) a node records for inspection.
+  static constexpr std::size_t kMaxRecords = 512;
+  /// The longest byte object (define_bytes).
+  static constexpr std::size_t kMaxBytes = 256;
+  SimCanopenNode(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node);
+  virtual ~SimCanopenNode() = default;
+
+  /// Takes everything the bus delivered and reacts; produces heartbeats and runs the
+  /// monitors. Call once per cycle (or more often), after the master's cycle call; the
+  /// virtual rig calls it after every frame. Allocation-free.
+  void step();
+  /// When the node next needs a step() even if no frame comes (its heartbeat, or the
+  /// monitors' next check); INT64_MAX if never.
+  [[nodiscard]] std::int64_t next_wake_ns() const noexcept;
+
+  // The object dictionary: (index, sub) → value of `size` bytes.
+  void define(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
+              bool writable = true);
+  /// A byte object (VISIBLE_STRING, OCTET_STRING, DOMAIN) of up to kMaxBytes, read-only
+  /// unless `writable`; its storage is made here (set-up). Throws std::invalid_argument
+  /// when longer. get() of it is 0.
+  void define_bytes(std::uint16_t index, std::uint8_t sub, std::string_view bytes,
+                    bool writable = false);
+  /// The bytes of a byte object (empty if (index, sub) is none).
+  [[nodiscard]] std::span<const std::uint8_t> bytes(std::uint16_t index, std::uint8_t sub) const;
+  [[nodiscard]] std::uint32_t get(std::uint16_t index, std::uint8_t sub) const;
+  void set(std::uint16_t index, std::uint8_t sub, std::uint32_t value);
+  [[nodiscard]] NmtState nmt_state() const noexcept { return state_; }
+  [[nodiscard]] std::uint8_t node() const noexcept { return node_; }
+
+  // Fault injection.
+  /// A silent node sends nothing and hears nothing (unplugged, or dead).
+  void set_silent(bool silent) noexcept { silent_ = silent; }
+  /// Power cycle: the dictionary goes back to its defaults; the boot-up message goes out.
+  void reboot();
+  /// How long a reset (NMT reset node / communication, reboot) takes before the boot-up
+  /// message; the node hears nothing meanwhile. 0 (the default): at once.
+  void set_boot_delay_ns(std::int64_t d) noexcept { boot_delay_ns_ = d; }
+  /// A device without segmented SDO: it answers a segmented download initiate, and the
+  /// upload of a byte object that would go segmented, with 0x05040001 (command specifier
+  /// not valid).
+  void set_expedited_only(bool only) noexcept { expedited_only_ = only; }
+  /// The node answers an SDO initiate to (index, sub) with this abort code.
+  void abort_sdo_on(std::uint16_t index, std::uint8_t sub, std::uint32_t code) {
+    sdo_aborts_[{index, sub}] = code;
+  }
+  /// The identity object 0x1018 (read-only; the defaults are rtms's simulated vendor,
+  /// product = the profile, revision 1.0, serial = the node id).
+  void set_identity(std::uint32_t vendor, std::uint32_t product, std::uint32_t revision,
+                    std::uint32_t serial);
+  /// The device's kind: 0x1000 (profile `profile`, additional info 2), 0x1018:2 = the
+  /// profile, and its name (0x1008) and versions (0x1009/0x100A) as byte objects. Set-up.
+  void define_device(std::uint16_t profile, std::string_view name);
+  /// A device without RTR: its TPDO COB-ID reports bit 30 set and a write that clears it
+  /// is refused with 0x06090030 (as CANopenNode-based devices do).
+  void set_no_rtr(bool on);
+  /// The device cannot map objects of `index` into a PDO (a remap with one aborts with
+  /// 0x06040041, as an encoder without mappable alarms does). 0: every object can be.
+  void set_unmappable(std::uint16_t index) noexcept { unmappable_ = index; }
+  /// Switches to `state` on its own (e.g. pre-operational mid-run).
+  void force_nmt_state(NmtState state);
+  /// Heartbeats stop (everything else goes on).
+  void set_heartbeat_muted(bool muted) noexcept { heartbeat_muted_ = muted; }
+  /// The next `count` TPDOs are not sent.
+  void drop_tpdos(int count) noexcept { drop_tpdos_ = count; }
+
+  // What the master did, for the tests to check.
+  /// The first kMaxRecords SDO writes: (index << 8 | sub, value); for a byte object, the
+  /// value is the number of bytes written (its bytes: bytes()).
+  [[nodiscard]] const std::vector<std::pair<std::uint32_t, std::uint32_t>>& sdo_writes() const {
+    return sdo_writes_;
+  }
+  [[nodiscard]] int resets_received() const noexcept { return resets_; }
+  [[nodiscard]] std::uint64_t syncs_seen() const noexcept { return syncs_; }
+  [[nodiscard]] std::uint64_t tpdos_sent() const noexcept { return tpdos_sent_; }
+  [[nodiscard]] std::uint64_t emcys_sent() const noexcept { return emcys_sent_; }
+
+ protected:
+  /// Called on each SYNC while operational, after the RPDO received since the last
+  /// SYNC was applied to the dictionary.
+  virtual void on_sync(std::int64_t now_ns) = 0;
+  /// After an SDO download has been written (a byte object's: `value` is its length).
+  virtual void on_written(std::uint16_t index, std::uint8_t sub, std::uint32_t value);
+  /// An SDO upload is about to read (index, sub): a chance to refresh the value.
+  virtual void on_read(std::uint16_t index, std::uint8_t sub);
+  /// Each step, with the time (monitoring).
+  virtual void on_step(std::int64_t now_ns);
+  /// The heartbeat of the master stopped for longer than 0x1016 says.
+  virtual void on_master_lost();
+  /// No RPDO within the deadline of 0x1400:05.
+  virtual void on_rpdo_deadline();
+  /// When the device itself next needs a step (e.g. a fault reaction that ends on its
+  /// own time); INT64_MAX if never.
+  [[nodiscard]] virtual std::int64_t wake_hint_ns() const noexcept;
+
+  void send(const CanFrame& f);
+  void send_emcy(std::uint16_t code, std::uint8_t error_register);
+  /// The TPDO1 payload as 0x1A00 maps it.
+  [[nodiscard]] CanFrame build_tpdo1() const;
+  [[nodiscard]] bool tpdo1_valid() const;
+  [[nodiscard]] const rt::Clock& clock() const noexcept { return clock_; }
+
+ private:
+  struct ByteObject {
+    std::array<std::uint8_t, kMaxBytes> data{};
+    std::array<std::uint8_t, kMaxBytes> initial{};
+    std::size_t len = 0;
+    std::size_t initial_len = 0;
+  };
+  struct Entry {
+    std::uint32_t value = 0;
+    std::uint8_t size = 4;  ///< numeric objects; 0 for a byte object
+    bool writable = true;
+    std::uint32_t initial = 0;
+    std::unique_ptr<ByteObject> bytes;  ///< a byte object's storage (define_bytes)
+  };
+  /// The segmented SDO transfer in progress (one at a time, as CiA 301 has it per server).
+  struct SdoTransfer {
+    enum class Kind : std::uint8_t { kNone, kUpload, kDownload };
+    Kind kind = Kind::kNone;
+    std::uint16_t index = 0;
+    std::uint8_t sub = 0;
+    bool toggle = false;          ///< of the next segment expected
+    bool size_indicated = false;  ///< download: the client said how long
+    std::size_t size = 0;         ///< upload: the object's length; download: the size said
+    std::size_t capacity = 0;     ///< download: most bytes the object takes
+    std::size_t pos = 0;          ///< bytes sent or received so far
+    std::array<std::uint8_t, kMaxBytes> buf{};
+  };
+  void handle(const can::TimedFrame& f);
+  void handle_sdo(const CanFrame& f);
+  void sdo_download_initiate(const CanFrame& f, std::uint16_t index, std::uint8_t sub);
+  void sdo_download_segment(const CanFrame& f);
+  void sdo_upload_initiate(std::uint16_t index, std::uint8_t sub);
+  void sdo_upload_segment(const CanFrame& f);
+  /// Writes a download's bytes into (index, sub); the abort code if refused.
+  std::optional<std::uint32_t> sdo_commit(std::uint16_t index, std::uint8_t sub,
+                                          std::span<const std::uint8_t> bytes);
+  std::optional<std::uint32_t> check_object(std::uint16_t index, std::uint8_t sub) const;
+  void sdo_send_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t code);
+  void handle_nmt(const CanFrame& f);
+  void reset_communication();
+  void finish_boot();
+  void enter(NmtState s);
+  std::optional<std::uint32_t> check_write(std::uint16_t index, std::uint8_t sub,
+                                           std::uint32_t value, std::uint8_t size) const;
+  void apply_rpdo1(const CanFrame& f);
+
+  can::Transport& ep_;
+  const rt::Clock& clock_;
+  std::uint8_t node_;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, Entry> od_;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> sdo_aborts_;
+  NmtState state_ = NmtState::kPreOperational;
+  SdoTransfer sdo_transfer_;
+  bool expedited_only_ = false;
+  bool silent_ = false;
+  bool no_rtr_ = false;
+  std::uint16_t unmappable_ = 0;
+  bool booting_ = false;
+  std::int64_t boot_delay_ns_ = 0;
+  std::int64_t boot_at_ns_ = 0;
+  bool heartbeat_muted_ = false;
+  int drop_tpdos_ = 0;
+  std::optional<CanFrame> pending_rpdo_;
+  std::int64_t next_heartbeat_ns_ = 0;
+  std::int64_t last_master_hb_ns_ = -1;
+  bool master_lost_ = false;
+  std::int64_t last_rpdo_ns_ = -1;
+  bool rpdo_deadline_hit_ = false;
+  int resets_ = 0;
+  std::uint64_t syncs_ = 0;
+  std::uint64_t tpdos_sent_ = 0;
+  std::uint64_t emcys_sent_ = 0;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> sdo_writes_;
+};
+
+}  // namespace rtms::drivers::canopen

@@ -1,0 +1,79 @@
+#pragma once
+// The virtual rig's devices on the MuJoCo arm (transport: sim of the cia402 and cia406
+// drivers; used by the registry's CANopen factories). The rig is built from the drivers' own
+// parameters — node ids, counts per revolution, gear ratios, directions, offsets, rated torques —
+// so it is the rig the config describes; it therefore cannot find a wrong gear ratio or sign in
+// that config, only what the bus and the CANopen start-up do with it.
+//
+//   drive i (SimCia402Drive) ── JointLoad ──┐
+//                                            ├─ ArmStepper: after every SYNC the drives
+//   encoder i (SimCia406Encoder) ← arm q ────┘  handled, one mj_step with their torques
+//                                               (joint i braked unless drive i is in
+//                                               operation enabled)
+//
+// Joint torque = direction · gear_ratio · motor torque (the drive's ‰ of 0x6076);
+// motor angle = direction · gear_ratio · q + offset (in rad of motor), reported by the
+// drive in counts; the encoder reports EncoderScale::raw(q).
+
+#include <array>
+#include <cstdint>
+#include <memory>
+
+#include "rtms/drivers/canopen/cia402.hpp"
+#include "rtms/drivers/canopen/cia406.hpp"
+#include "rtms/sim/factories.hpp"
+#include "rtms/sim/sim_arm.hpp"
+#include "rtms/sim/sim_cia402.hpp"
+#include "rtms/sim/virtual_bus.hpp"
+
+namespace rtms::drivers::detail {
+
+class ArmStepper;
+
+/// One drive's load: one joint of the arm.
+class JointLoad final : public canopen::DriveLoad {
+ public:
+  JointLoad() = default;
+  JointLoad(ArmStepper* stepper, std::size_t joint, const canopen::AxisScale& scale) noexcept
+      : stepper_(stepper), joint_(joint), scale_(scale) {}
+  void command(double motor_torque_nm, bool powered) noexcept override;
+  [[nodiscard]] double motor_angle_rad() const noexcept override;
+
+ private:
+  ArmStepper* stepper_ = nullptr;
+  std::size_t joint_ = 0;
+  canopen::AxisScale scale_{};
+};
+
+/// Steps the arm after each SYNC with the six drives' torques, and injects the drive
+/// fault (the bus-off is the bus's own: VirtualBusConfig).
+class ArmStepper final : public can::SyncListener {
+ public:
+  ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c,
+             DriveFaultInjection faults);
+  void after_sync() noexcept override;
+  void set_torque(std::size_t joint, double nm, bool powered) noexcept;
+  [[nodiscard]] const SimArm& arm() const noexcept { return *arm_; }
+  void set_drive(std::size_t axis, canopen::SimCia402Drive* d) noexcept { drives_[axis] = d; }
+  JointLoad& load(std::size_t axis) noexcept { return loads_[axis]; }
+
+ private:
+  std::shared_ptr<SimArm> arm_;
+  DriveFaultInjection faults_;
+  std::array<JointLoad, canopen::kAxes> loads_{};
+  std::array<canopen::SimCia402Drive*, canopen::kAxes> drives_{};
+  JointVec torque_nm_ = JointVec::Zero();
+  std::uint32_t braked_ = 0x3F;
+  bool fault_injected_ = false;
+};
+
+/// Puts six drives on `bus` acting on `arm`; the stepper is kept alive by the bus's
+/// owner (returned). Set-up.
+std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
+                                               const canopen::Cia402Config& c,
+                                               const DriveFaultInjection& faults);
+/// Puts six encoders on `bus` reading `arm`. Set-up.
+void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
+                          const canopen::Cia406Config& c);
+
+}  // namespace rtms::drivers::detail

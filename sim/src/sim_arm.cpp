@@ -1,0 +1,245 @@
+#include "rtms/sim/sim_arm.hpp"
+
+#include <mujoco/mujoco.h>
+
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+#include <stdexcept>
+
+#include "rtms/rt/clock.hpp"
+#include "rtms/sim/factories.hpp"
+
+namespace rtms::drivers {
+
+namespace {
+constexpr std::uint32_t kAllJoints = 0x3F;
+}  // namespace
+
+SimArm::SimArm(const SimArmConfig& config) : config_(config) {
+  if (!std::filesystem::exists(config.model_path))
+    throw std::runtime_error("sim: MJCF model '" + config.model_path + "' does not exist");
+  char error[1024] = {0};
+  model_ = mj_loadXML(config.model_path.c_str(), nullptr, error, sizeof error);
+  if (model_ == nullptr)
+    throw std::runtime_error("sim: MuJoCo could not load '" + config.model_path + "': " + error);
+  if (model_->nq != 6 || model_->nv != 6 || model_->nu != 6) {
+    mj_deleteModel(model_);
+    throw std::runtime_error("sim: '" + config.model_path +
+                             "' must have 6 hinge joints and 6 motors");
+  }
+  tool_site_ = mj_name2id(model_, mjOBJ_SITE, "tool");
+  if (tool_site_ < 0) {
+    mj_deleteModel(model_);
+    throw std::runtime_error("sim: '" + config.model_path + "' has no site named 'tool'");
+  }
+  model_->opt.timestep = config.timestep_s;
+  data_ = mj_makeData(model_);
+  set_state(config.initial_q_rad);
+}
+
+SimArm::~SimArm() {
+  if (data_ != nullptr) mj_deleteData(data_);
+  if (model_ != nullptr) mj_deleteModel(model_);
+}
+
+void SimArm::step(const JointVec& torque_nm) noexcept { step(torque_nm, 0); }
+
+void SimArm::step_braked() noexcept { step(JointVec::Zero(), kAllJoints); }
+
+void SimArm::step(const JointVec& torque_nm, std::uint32_t braked) noexcept {
+  for (int i = 0; i < 6; ++i) {
+    const std::uint32_t bit = 1U << i;
+    if ((braked & bit) != 0 && (braked_ & bit) == 0) brake_q_rad_[i] = data_->qpos[i];
+    const bool held = (braked & bit) != 0;
+    data_->ctrl[i] = held || !std::isfinite(torque_nm[i]) ? 0.0 : torque_nm[i];
+    if (held) {
+      data_->qpos[i] = brake_q_rad_[i];
+      data_->qvel[i] = 0.0;
+    }
+  }
+  braked_ = braked;
+  mj_step(model_, data_);
+  for (int i = 0; i < 6; ++i)
+    if ((braked & (1U << i)) != 0) {
+      data_->qpos[i] = brake_q_rad_[i];
+      data_->qvel[i] = 0.0;
+    }
+}
+
+JointVec SimArm::q_rad() const noexcept {
+  JointVec q;
+  const double counts = config_.encoder_counts_per_rev;
+  for (int i = 0; i < 6; ++i) {
+    q[i] = data_->qpos[i];
+    if (counts > 0.0) {
+      const double per_count = 2.0 * std::numbers::pi / counts;
+      q[i] = std::floor(q[i] / per_count + 0.5) * per_count;
+    }
+  }
+  return q;
+}
+
+JointVec SimArm::qdot_rad_s() const noexcept {
+  JointVec v;
+  for (int i = 0; i < 6; ++i) v[i] = data_->qvel[i];
+  return v;
+}
+
+double SimArm::time_s() const noexcept { return data_->time; }
+
+void SimArm::set_state(const JointVec& q_rad) noexcept {
+  mj_resetData(model_, data_);
+  for (int i = 0; i < 6; ++i) data_->qpos[i] = q_rad[i];
+  mj_forward(model_, data_);
+}
+
+void SimArm::tool_pose(kinematics::Vec3& p_m, kinematics::Mat3& R) const noexcept {
+  mj_kinematics(model_, data_);
+  const mjtNum* xp = data_->site_xpos + 3 * tool_site_;
+  const mjtNum* xm = data_->site_xmat + 9 * tool_site_;
+  p_m = kinematics::Vec3(xp[0], xp[1], xp[2]);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R(r, c) = xm[3 * r + c];
+}
+
+SimArmConfig detail::sim_arm_config(const Params& p, DriverContext& ctx,
+                                    const std::string& prefix) {
+  SimArmConfig c;
+  c.model_path = ctx.resolve(p.text(prefix + "model", "hp3j.xml"));
+  c.timestep_s = ctx.period_s;
+  c.encoder_counts_per_rev = p.number(prefix + "encoder_counts_per_rev", 0.0, 0.0, 1e9);
+  const auto q0 = p.numbers(prefix + "initial_q_deg", 6, {0, 0, 0, 0, 0, 0}, -360.0, 360.0);
+  for (int i = 0; i < 6; ++i)
+    c.initial_q_rad[i] = q0[static_cast<std::size_t>(i)] * std::numbers::pi / 180.0;
+  return c;
+}
+
+namespace {
+
+std::shared_ptr<SimArm> shared_arm(const Params& p, DriverContext& ctx) {
+  return detail::shared_sim_arm(p, ctx, "");
+}
+
+class SimEncoder final : public Encoder {
+ public:
+  SimEncoder(std::shared_ptr<SimArm> arm, bool rates) : arm_(std::move(arm)), rates_(rates) {}
+  IoStatus read(JointReading& out) noexcept override {
+    out.q_rad = arm_->q_rad();
+    out.qdot_valid = rates_;
+    out.qdot_rad_s = rates_ ? arm_->qdot_rad_s() : JointVec::Zero();
+    out.t_ns = static_cast<std::uint64_t>(rt::s_to_ns(arm_->time_s()));
+    return IoStatus::kOk;
+  }
+  std::string_view name() const noexcept override { return "sim"; }
+
+ private:
+  std::shared_ptr<SimArm> arm_;
+  bool rates_;
+};
+
+class SimServo final : public Servo {
+ public:
+  SimServo(std::shared_ptr<SimArm> arm, detail::DriveFaultInjection fault)
+      : arm_(std::move(arm)), inject_(fault) {}
+  void enable() noexcept override {
+    if (!fault_) enabled_ = true;
+  }
+  void disable() noexcept override { enabled_ = false; }
+  void reset_fault() noexcept override {
+    if (fault_ && !inject_.persists) fault_ = false;
+  }
+  IoStatus command(const JointVec& torque_nm) noexcept override {
+    if (inject_.at_s > 0.0 && !injected_ && arm_->time_s() >= inject_.at_s) {
+      injected_ = true;
+      fault_ = true;
+    }
+    if (fault_) enabled_ = false;
+    // A disabled or faulted drive delivers no torque and its holding brake is closed.
+    if (enabled_)
+      arm_->step(torque_nm);
+    else
+      arm_->step_braked();
+    return fault_ ? IoStatus::kFault : IoStatus::kOk;
+  }
+  ServoStatus status() const noexcept override {
+    ServoStatus s;
+    s.enabled = enabled_;
+    s.fault = fault_;
+    if (fault_) {
+      s.fault_axes = 1u << (inject_.axis - 1);
+      s.fault_code = inject_.code;
+    }
+    return s;
+  }
+  std::string_view name() const noexcept override { return "sim"; }
+
+ private:
+  std::shared_ptr<SimArm> arm_;
+  detail::DriveFaultInjection inject_;
+  bool enabled_ = false;
+  bool fault_ = false;
+  bool injected_ = false;
+};
+
+}  // namespace
+
+namespace detail {
+
+std::shared_ptr<SimArm> shared_sim_arm(const Params& p, DriverContext& ctx,
+                                       const std::string& prefix) {
+  const SimArmConfig c = sim_arm_config(p, ctx, prefix);
+  auto arm = ctx.shared<SimArm>("sim-arm", [&c] { return std::make_shared<SimArm>(c); });
+  // The first driver to open makes the arm; a later one that states other values would
+  // silently not get them.
+  const SimArmConfig& have = arm->config();
+  for (const char* key : {"model", "initial_q_deg", "encoder_counts_per_rev"})
+    if (p.has(prefix + key) &&
+        (have.model_path != c.model_path || have.initial_q_rad != c.initial_q_rad ||
+         have.encoder_counts_per_rev != c.encoder_counts_per_rev))
+      throw ParamError(p.describe(prefix + key) +
+                       ": the simulated arm is already open with other values (the driver "
+                       "that opens first, the encoder, makes it; state them there only)");
+  return arm;
+}
+
+// The sim drivers' checks: every parameter read as the open reads it. The model file is
+// not looked for here (like a replay's log, it is named when the driver opens): a config's
+// relative paths hold in its own folder, and --check-config may read a copy elsewhere.
+namespace {
+void check_model(const Params& p, DriverContext& ctx) { (void)sim_arm_config(p, ctx, ""); }
+}  // namespace
+
+DriveFaultInjection drive_fault_params(const Params& p, const std::string& prefix) {
+  DriveFaultInjection f;
+  f.at_s = p.number(prefix + "fault_at_s", 0.0, 0.0, 1e6);
+  f.axis = static_cast<int>(p.integer(prefix + "fault_axis", 2, 1, 6));
+  f.code = static_cast<std::uint16_t>(p.integer(prefix + "fault_code", 0x2310, 1, 0xffff));
+  f.persists = p.flag(prefix + "fault_persists", false);
+  return f;
+}
+
+DriverCheck check_sim_encoder(const Params& p, DriverContext& ctx) {
+  check_model(p, ctx);
+  (void)p.flag("measure_rates", false);
+  return {};
+}
+
+DriverCheck check_sim_servo(const Params& p, DriverContext& ctx) {
+  check_model(p, ctx);
+  (void)drive_fault_params(p, "");
+  return {};
+}
+
+std::unique_ptr<Encoder> make_sim_encoder(const Params& p, DriverContext& ctx) {
+  const bool rates = p.flag("measure_rates", false);
+  return std::make_unique<SimEncoder>(shared_arm(p, ctx), rates);
+}
+
+std::unique_ptr<Servo> make_sim_servo(const Params& p, DriverContext& ctx) {
+  const DriveFaultInjection f = drive_fault_params(p, "");
+  return std::make_unique<SimServo>(shared_arm(p, ctx), f);
+}
+
+}  // namespace detail
+}  // namespace rtms::drivers

@@ -1,0 +1,239 @@
+#include "rtms/sim/sim_cia402.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+#include "rtms/rt/clock.hpp"
+
+namespace rtms::drivers::canopen {
+
+using namespace canopen;
+
+SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node,
+                               Plant plant)
+    : SimCanopenNode(endpoint, clock, node), plant_(plant) {
+  cw_history_.reserve(kMaxRecords);
+  define_device(402, "rtms simulated CiA 402 servo drive");
+  define(0x603F, 0, 0, 2, false);
+  define(od402::kControlword, 0, 0, 2);
+  define(od402::kStatusword, 0, 0x0240, 2, false);
+  define(od402::kModesOfOperation, 0, 0, 1);
+  define(od402::kModesOfOperationDisplay, 0, 0, 1, false);
+  define(od402::kPositionActual, 0, 0, 4, false);
+  define(od402::kTargetTorque, 0, 0, 2);
+  define(od402::kMaxTorque, 0, 3000, 2);
+  define(od402::kRatedTorque, 0,
+         static_cast<std::uint32_t>(std::lround(plant.rated_torque_nm * 1000)), 4, false);
+  define(od402::kTorqueActual, 0, 0, 2, false);
+  // Fault reactions and the cycle, as a drive ships them: coast on fault and quick stop
+  // (0), no torque slope, the motor's own speed limit, 0x60C2 at 1 ms.
+  define(od402::kQuickStopOption, 0, 0, 2);
+  define(od402::kFaultReactionOption, 0, 0, 2);
+  define(od402::kTorqueSlope, 0, 0, 4);
+  define(od402::kMaxMotorSpeed, 0, 6000, 4);
+  define(od402::kInterpolationTimePeriod, 0, 2, 1, false);
+  define(od402::kInterpolationTimePeriod, 1, 1, 1);
+  define(od402::kInterpolationTimePeriod, 2, 0xFD, 1);
+  // The factory default mapping: TPDO1 = statusword only, valid — the master must
+  // invalidate it before remapping.
+  define(0x1A00, 0, 1, 1);
+  define(0x1A00, 1, 0x6041'0010, 4);
+}
+
+void SimCia402Drive::set_fixed_mapping(std::initializer_list<std::uint32_t> rpdo_words,
+                                       std::initializer_list<std::uint32_t> tpdo_words) {
+  for (const auto& [index, words] : {std::pair{std::uint16_t{0x1600}, rpdo_words},
+                                     std::pair{std::uint16_t{0x1A00}, tpdo_words}}) {
+    define(index, 0, static_cast<std::uint32_t>(words.size()), 1, false);
+    std::uint8_t sub = 1;
+    for (const std::uint32_t w : words) define(index, sub++, w, 4, false);
+    for (; sub <= 8; ++sub) define(index, sub, 0, 4, false);
+  }
+}
+
+std::uint16_t SimCia402Drive::controlword() const {
+  return static_cast<std::uint16_t>(get(od402::kControlword, 0));
+}
+
+void SimCia402Drive::inject_fault(std::uint16_t code, bool emcy) {
+  if (state_ == DriveState::kFault || state_ == DriveState::kFaultReactionActive) return;
+  set(0x603F, 0, code);
+  if (emcy)
+    send_emcy(code, 0x01);
+  else
+    set(0x1001, 0, 0x01);
+  state_ = DriveState::kFaultReactionActive;
+  syncs_in_fault_ = 0;
+  applied_permille_ = 0;  // the fault reaction takes the torque off at once
+  publish();
+}
+
+void SimCia402Drive::on_master_lost() { inject_fault(emcy::kHeartbeat); }
+void SimCia402Drive::on_rpdo_deadline() { inject_fault(emcy::kRpdoTimeout); }
+
+void SimCia402Drive::on_step(std::int64_t) {
+  // The fault reaction ends on the drive's own time, SYNC or not (a drive cut off from
+  // the bus still stops).
+  if (state_ == DriveState::kFaultReactionActive) {
+    state_ = DriveState::kFault;
+    publish();
+  }
+}
+
+std::int64_t SimCia402Drive::wake_hint_ns() const noexcept {
+  // The fault reaction ends at the next step, whenever that is.
+  return state_ == DriveState::kFaultReactionActive ? 0 : std::numeric_limits<std::int64_t>::max();
+}
+
+void SimCia402Drive::on_written(std::uint16_t index, std::uint8_t, std::uint32_t) {
+  if (index == od402::kModesOfOperation) mode_reads_ = 0;
+}
+
+void SimCia402Drive::on_read(std::uint16_t index, std::uint8_t) {
+  if (index != od402::kModesOfOperationDisplay) return;
+  if (refuse_mode_) return;
+  if (mode_reads_ < mode_delay_reads_) {
+    ++mode_reads_;
+    return;
+  }
+  set(od402::kModesOfOperationDisplay, 0, get(od402::kModesOfOperation, 0));
+}
+
+void SimCia402Drive::run_state_machine(std::uint16_t c) {
+  if ((cw_history_.empty() || cw_history_.back() != c) && cw_history_.size() < kMaxRecords)
+    cw_history_.push_back(c);
+  const bool reset_edge = (c & 0x80) != 0 && (prev_cw_ & 0x80) == 0;
+  prev_cw_ = c;
+  if (ignore_cw_) return;
+  // CiA 402 Table 28: the commands, by the bits that define them.
+  const bool shutdown = (c & 0x87) == 0x06;
+  const bool switch_on = (c & 0x8F) == 0x07;
+  const bool enable_op = (c & 0x8F) == 0x0F;
+  const bool disable_voltage = (c & 0x82) == 0x00;
+  const bool quick_stop = (c & 0x86) == 0x02;
+  switch (state_) {
+    case DriveState::kNotReadyToSwitchOn:
+      state_ = DriveState::kSwitchOnDisabled;
+      break;
+    case DriveState::kSwitchOnDisabled:
+      if (shutdown) state_ = DriveState::kReadyToSwitchOn;
+      break;
+    case DriveState::kReadyToSwitchOn:
+      if (switch_on)
+        state_ = DriveState::kSwitchedOn;
+      else if (disable_voltage || quick_stop)
+        state_ = DriveState::kSwitchOnDisabled;
+      break;
+    case DriveState::kSwitchedOn:
+      if (enable_op)
+        state_ = DriveState::kOperationEnabled;
+      else if (shutdown)
+        state_ = DriveState::kReadyToSwitchOn;
+      else if (disable_voltage || quick_stop)
+        state_ = DriveState::kSwitchOnDisabled;
+      break;
+    case DriveState::kOperationEnabled:
+      if (switch_on)
+        state_ = DriveState::kSwitchedOn;
+      else if (shutdown)
+        state_ = DriveState::kReadyToSwitchOn;
+      else if (disable_voltage)
+        state_ = DriveState::kSwitchOnDisabled;
+      else if (quick_stop)
+        state_ = DriveState::kQuickStopActive;
+      break;
+    case DriveState::kQuickStopActive:
+      // The quick-stop ramp of a torque-mode drive is immediate here.
+      state_ = DriveState::kSwitchOnDisabled;
+      break;
+    case DriveState::kFaultReactionActive:
+      state_ = DriveState::kFault;
+      break;
+    case DriveState::kFault:
+      if (reset_edge && !stay_in_fault_) {
+        state_ = DriveState::kSwitchOnDisabled;
+        set(0x603F, 0, 0);
+        send_emcy(emcy::kNoError, 0);
+      }
+      break;
+    case DriveState::kUnknown:
+      break;
+  }
+}
+
+void SimCia402Drive::publish() {
+  std::uint16_t s = 0;
+  switch (state_) {
+    case DriveState::kNotReadyToSwitchOn:
+      s = 0x0000;
+      break;
+    case DriveState::kSwitchOnDisabled:
+      s = 0x0040;
+      break;
+    case DriveState::kReadyToSwitchOn:
+      s = 0x0031;
+      break;
+    case DriveState::kSwitchedOn:
+      s = 0x0033;
+      break;
+    case DriveState::kOperationEnabled:
+      s = 0x0037;
+      break;
+    case DriveState::kQuickStopActive:
+      s = 0x0017;
+      break;
+    case DriveState::kFaultReactionActive:
+      s = 0x001F;
+      break;
+    case DriveState::kFault:
+      s = 0x0018;
+      break;
+    case DriveState::kUnknown:
+      break;
+  }
+  if (nmt_state() == NmtState::kOperational) s |= sw::kRemote;
+  if (state_ == DriveState::kOperationEnabled && following_) s |= sw::kFollowsCommand;
+  set(od402::kStatusword, 0, s);
+  const double counts = motor_angle_rad() * plant_.counts_per_rev / (2.0 * std::numbers::pi);
+  set(od402::kPositionActual, 0,
+      static_cast<std::uint32_t>(static_cast<std::int32_t>(std::llround(counts))));
+  set(od402::kTorqueActual, 0, static_cast<std::uint16_t>(applied_permille_));
+}
+
+void SimCia402Drive::on_sync(std::int64_t now_ns) {
+  double dt = last_sync_ns_ < 0 ? 0.001 : rt::ns_to_s(now_ns - last_sync_ns_);
+  last_sync_ns_ = now_ns;
+  dt = std::clamp(dt, 0.0, 0.1);
+  run_state_machine(controlword());
+  if (state_ == DriveState::kFault && auto_clear_after_ > 0 &&
+      ++syncs_in_fault_ >= auto_clear_after_) {
+    state_ = DriveState::kSwitchOnDisabled;
+    set(0x603F, 0, 0);
+    send_emcy(emcy::kNoError, 0);
+  }
+  std::int16_t pm = 0;
+  syncs_enabled_ = state_ == DriveState::kOperationEnabled ? syncs_enabled_ + 1 : 0;
+  following_ =
+      state_ == DriveState::kOperationEnabled &&
+      static_cast<std::int8_t>(get(od402::kModesOfOperation, 0)) == od402::kModeCyclicSyncTorque &&
+      !ignore_command_value_ && syncs_enabled_ > follow_delay_syncs_;
+  if (following_) {
+    const auto limit = static_cast<int>(get(od402::kMaxTorque, 0));
+    pm = static_cast<std::int16_t>(std::clamp(
+        static_cast<int>(static_cast<std::int16_t>(get(od402::kTargetTorque, 0))), -limit, limit));
+  }
+  applied_permille_ = pm;
+  const double tau = pm / 1000.0 * plant_.rated_torque_nm;
+  if (load_ != nullptr) {
+    load_->command(tau, state_ == DriveState::kOperationEnabled);
+    publish();
+    return;
+  }
+  omega_rad_s_ += (tau - plant_.damping_nms * omega_rad_s_) / plant_.inertia_kgm2 * dt;
+  theta_rad_ += omega_rad_s_ * dt;
+  publish();
+}
+
+}  // namespace rtms::drivers::canopen

@@ -1,0 +1,41 @@
+#include "rtms/sim/sim_cia406.hpp"
+
+namespace rtms::drivers::canopen {
+
+using namespace canopen;
+
+SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& clock,
+                                   std::uint8_t node, std::function<std::uint32_t()> source)
+    : SimCanopenNode(endpoint, clock, node), source_(std::move(source)) {
+  define_device(406, "rtms simulated CiA 406 absolute encoder");
+  define(od406::kMeasuringUnitsPerRevolution, 0, 262144, 4);
+  // 0 stands for the full 32 bits (the value cannot hold 2^32).
+  define(od406::kTotalMeasuringRange, 0, 0, 4);
+  define(od406::kPositionValue, 0, 0, 4, false);
+  define(od406::kAlarms, 0, 0, 2, false);
+  define(od406::kWarnings, 0, 0, 2, false);
+  define(0x1A00, 0, 1, 1);
+  define(0x1A00, 1, 0x6004'0020, 4);
+}
+
+void SimCia406Encoder::set_fixed_mapping(std::initializer_list<std::uint32_t> tpdo_words) {
+  define(0x1A00, 0, static_cast<std::uint32_t>(tpdo_words.size()), 1, false);
+  std::uint8_t sub = 1;
+  for (const std::uint32_t w : tpdo_words) define(0x1A00, sub++, w, 4, false);
+  for (; sub <= 8; ++sub) define(0x1A00, sub, 0, 4, false);
+}
+
+void SimCia406Encoder::set_alarms(std::uint16_t bits, bool emcy) {
+  set(od406::kAlarms, 0, bits);
+  if (emcy) send_emcy(bits != 0 ? 0x5000 : emcy::kNoError, bits != 0 ? 0x01 : 0x00);
+}
+
+void SimCia406Encoder::on_sync(std::int64_t) {
+  if (!source_) return;
+  // The encoder's counter wraps at its total measuring range.
+  const std::uint32_t range = get(od406::kTotalMeasuringRange, 0);
+  const std::uint32_t v = source_();
+  set(od406::kPositionValue, 0, range == 0 ? v : v % range);
+}
+
+}  // namespace rtms::drivers::canopen

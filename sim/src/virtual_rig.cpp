@@ -1,0 +1,89 @@
+#include "rtms/sim/virtual_rig.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "rtms/sim/sim_cia406.hpp"
+
+namespace rtms::drivers::detail {
+
+namespace {
+
+// Real devices take a while to boot, each its own; spreading the boot-ups spreads the
+// start-ups and so the heartbeats, which otherwise all fall into one cycle.
+constexpr std::int64_t kBootBaseNs = 20 * rt::kNsPerMs;
+constexpr std::int64_t kBootStepNs = 7 * rt::kNsPerMs;
+
+}  // namespace
+
+void JointLoad::command(double motor_torque_nm, bool powered) noexcept {
+  stepper_->set_torque(joint_, scale_.direction * scale_.gear_ratio * motor_torque_nm, powered);
+}
+
+double JointLoad::motor_angle_rad() const noexcept {
+  const double q = stepper_->arm().q_rad()[static_cast<Eigen::Index>(joint_)];
+  return static_cast<double>(scale_.offset_counts) * 2.0 * std::numbers::pi /
+             scale_.counts_per_rev +
+         scale_.direction * scale_.gear_ratio * q;
+}
+
+ArmStepper::ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c,
+                       DriveFaultInjection faults)
+    : arm_(std::move(arm)), faults_(faults) {
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) loads_[i] = JointLoad(this, i, c.scale[i]);
+}
+
+void ArmStepper::set_torque(std::size_t joint, double nm, bool powered) noexcept {
+  const auto j = static_cast<Eigen::Index>(joint);
+  torque_nm_[j] = powered ? nm : 0.0;
+  const std::uint32_t bit = 1U << joint;
+  braked_ = powered ? (braked_ & ~bit) : (braked_ | bit);
+}
+
+void ArmStepper::after_sync() noexcept {
+  arm_->step(torque_nm_, braked_);
+  const double t = arm_->time_s();
+  if (faults_.at_s > 0.0 && !fault_injected_ && t >= faults_.at_s) {
+    fault_injected_ = true;
+    canopen::SimCia402Drive* d = drives_[static_cast<std::size_t>(faults_.axis - 1)];
+    if (d != nullptr) {
+      d->set_stay_in_fault(faults_.persists);
+      d->inject_fault(faults_.code, true);
+    }
+  }
+}
+
+std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
+                                               const canopen::Cia402Config& c,
+                                               const DriveFaultInjection& faults) {
+  auto stepper = std::make_shared<ArmStepper>(std::move(arm), c, faults);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    canopen::SimCia402Drive::Plant plant;
+    plant.rated_torque_nm = c.scale[i].rated_torque_nm;
+    plant.counts_per_rev = c.scale[i].counts_per_rev;
+    auto& d = bus.add_device<canopen::SimCia402Drive>("drive" + std::to_string(i + 1),
+                                                      c.node_ids[i], plant);
+    d.attach_load(&stepper->load(i));
+    d.set_boot_delay_ns(kBootBaseNs + static_cast<std::int64_t>(i) * kBootStepNs);
+    stepper->set_drive(i, &d);
+  }
+  bus.set_sync_listener(stepper.get());
+  return stepper;
+}
+
+void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
+                          const canopen::Cia406Config& c) {
+  for (std::size_t i = 0; i < canopen::kEncoders; ++i) {
+    const canopen::EncoderScale scale = c.scale[i];
+    const auto joint = static_cast<Eigen::Index>(i);
+    auto& e = bus.add_device<canopen::SimCia406Encoder>(
+        "encoder" + std::to_string(i + 1), c.node_ids[i],
+        [arm, scale, joint] { return scale.raw(arm->q_rad()[joint]); });
+    // After the drives' (add_virtual_drives), so no two nodes boot together.
+    e.set_boot_delay_ns(kBootBaseNs + static_cast<std::int64_t>(6 + i) * kBootStepNs +
+                        3 * rt::kNsPerMs);
+  }
+}
+
+}  // namespace rtms::drivers::detail
