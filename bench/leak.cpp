@@ -1,5 +1,5 @@
 // rtms-leak: how much of the rendered limit force the operator feels off the limited
-// joint (DESIGN.md §2, the control issue's scenario).
+// joint (docs/control-chain.md).
 //
 // The slave sweeps q2 from 60° to 84.5° at a constant speed, at q1 ∈ {−60, −30, 0, 30,
 // 60}° and q3 ∈ {0, 30, 60}°, wrist at 0, the master at the matching pose. Each cycle

@@ -1,4 +1,4 @@
-# rtms_set_warnings(<target>): the project's warning set (STYLE.md habit 11).
+# rtms_set_warnings(<target>): the project's warning set.
 function(rtms_set_warnings target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow

@@ -1,7 +1,7 @@
 <!--
   MOTOMAN-HP3J for rtms's simulated arm (drivers "sim").
 
-  Geometry: exactly the seed's frames Σ0…Σ7 (DESIGN.md §1, Table 1). Each body's frame
+  Geometry: exactly the seed's frames Σ0…Σ7 (docs/study.md, Table 1). Each body's frame
   is Σi: its pos/xyaxes are the constant part [Aᵢ, ⁱ⁻¹pᵢ] of ⁱ⁻¹Tᵢ and its hinge turns
   about its own z axis, so ⁰T₇ here equals rtms's forward kinematics (checked to 1e-9 m
   by tests/drivers/sim_arm_test.cpp). Lengths in m, angles in rad.

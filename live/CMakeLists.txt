@@ -1,5 +1,5 @@
 # live: the live server (a read-only Foxglove WebSocket server and the operator page) for
-# the executive's non-rt threads. It stands alone (DESIGN.md §4). Boost.Beast/Asio and
+# the executive's non-rt threads. It stands alone (docs/architecture.md). Boost.Beast/Asio and
 # nlohmann_json stay PRIVATE: the public header uses only the standard library.
 find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)

@@ -1,4 +1,4 @@
-# net: wire codecs, the UDP link thread, authentication and link statistics (DESIGN.md §4:
+# net: wire codecs, the UDP link thread, authentication and link statistics (docs/architecture.md:
 # uses rt only). libsodium provides the MAC; it stays PRIVATE, the public headers do not
 # include it.
 find_package(PkgConfig REQUIRED)

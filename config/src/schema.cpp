@@ -17,7 +17,7 @@ namespace {
 // The tree's one degree constant (control/limits.hpp), short for the helpers below.
 constexpr double kD = control::kRadToDeg;
 
-// Degrees at the edge, radians inside (STYLE.md habit 3).
+// Degrees at the edge, radians inside.
 void deg(Visitor& v, const char* key, double& rad, double lo, double hi, Doc d) {
   double x = rad * kD;
   if (v.number(key, x, lo, hi, d)) rad = x / kD;

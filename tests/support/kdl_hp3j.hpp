@@ -1,6 +1,6 @@
 #pragma once
 // An Orocos KDL chain of the HP3J, written straight from the seed's frame table
-// (DESIGN.md §1) without using rtms's kinematics: the independent reference that the
+// (docs/study.md) without using rtms's kinematics: the independent reference that the
 // tests and the benchmark compare rtms against. Test/benchmark dependency only.
 
 #include <kdl/chain.hpp>

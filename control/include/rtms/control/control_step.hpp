@@ -1,5 +1,5 @@
 #pragma once
-// The slave's whole control chain for one cycle (DESIGN.md §1, Fig. 4/5):
+// The slave's whole control chain for one cycle (docs/study.md, Fig. 4/5):
 //
 //   θ_m ─operator+map+limit─▶ θ ─G_S─▶ θ_d ─PID─▶ u              (6 joints)
 //   q, q̇ ─law─▶ τ_d (axes 1–3) ─mapping (+F_p)─▶ F, F_t ─saturate+slew─▶ F_d

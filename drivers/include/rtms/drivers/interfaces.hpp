@@ -1,5 +1,5 @@
 #pragma once
-// The three kinds of driver the executive talks to (DESIGN.md §5). Real hardware and
+// The three kinds of driver the executive talks to (docs/architecture.md). Real hardware and
 // simulated or replayed hardware implement the same interfaces, so the executive never
 // knows which it has.
 //

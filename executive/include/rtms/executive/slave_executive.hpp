@@ -1,6 +1,6 @@
 #pragma once
 // The slave executive: wires the drivers, the link, the control step, the supervisor and
-// telemetry into the cycle (DESIGN.md §3). rtms-slave runs it on the real clock with the
+// telemetry into the cycle (docs/architecture.md). rtms-slave runs it on the real clock with the
 // UDP link; rtms-replay and the tests run the very same cycle on a virtual clock with the
 // master's angles from a recorded track. Only the sleeping differs.
 //

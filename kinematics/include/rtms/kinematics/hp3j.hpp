@@ -1,6 +1,6 @@
 #pragma once
 // Forward kinematics and Jacobians of the Yaskawa MOTOMAN-HP3J, exactly as the seed
-// defines its frames Σ0…Σ7 (seed §2.1, eqs. 1–10, Table 1; DESIGN.md §1).
+// defines its frames Σ0…Σ7 (seed §2.1, eqs. 1–10, Table 1; docs/study.md).
 //
 // Each transform ⁱT_{i+1}(q) is a constant signed permutation Aᵢ followed by a
 // rotation Rz(q_{i+1}) about the new z axis, with a constant origin offset. Joint i

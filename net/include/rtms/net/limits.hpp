@@ -2,7 +2,7 @@
 // Physical ranges a decoded value must lie in before it may reach the rt loop, with units
 // and the reason for each bound. They are plausibility bounds for "a value this rig can
 // produce", not the control limits: the control chain clamps to the real joint ranges
-// and force limits afterwards. net may not use control (DESIGN.md §4), so the few figures
+// and force limits afterwards. net may not use control (docs/architecture.md), so the few figures
 // it shares with control are restated here with their source.
 
 #include <cstddef>
@@ -23,7 +23,7 @@ inline constexpr double kDegToRad = std::numbers::pi / 180.0;
 inline constexpr double kRadToDeg = 180.0 / std::numbers::pi;
 
 /// |θ_m| ≤ one turn, rad. No Touch joint turns that far (the widest, axis 5, spans about
-/// −150…−7°, DESIGN.md Table 2), so anything beyond is a corrupt or foreign value.
+/// −150…−7°, the study's Table 2, docs/study.md), so anything beyond is a corrupt or foreign value.
 inline constexpr double kMaxMasterJointAbsRad = 2.0 * std::numbers::pi;
 /// |q| ≤ 720° = 4π rad: the bound beyond which the control step already treats a slave
 /// measurement as invalid (docs/control-chain.md).

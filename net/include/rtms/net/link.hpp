@@ -1,6 +1,6 @@
 #pragma once
 // The UDP link: one non-rt thread owns the socket; the rt thread only touches two SPSC
-// rings (DESIGN.md §3).
+// rings (docs/architecture.md).
 //
 //   link thread:  poll(timeout) → recv → allow-list → decode → session binding → sequence
 //                 → rx ring;  tx ring → stamp the peer's session → encode (+ tag) → sendto

@@ -41,7 +41,7 @@ struct LinkConfig {
 
   /// The link thread's longest sleep in poll(): how long an item pushed into the tx ring
   /// may wait before it is sent, and how soon stop() is noticed. 100 µs keeps the send
-  /// well inside one 1 ms cycle (DESIGN.md §6).
+  /// well inside one 1 ms cycle.
   std::int64_t poll_timeout_us = 100;  ///< kPollTimeoutMinUs … kPollTimeoutMaxUs
   /// The rt side's send period (the programs set their loop period; not a config key).
   /// > 0: the link thread paces itself to the sends — after a send it sleeps until 50 µs
