@@ -4,6 +4,9 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 # rtms_add_test(<name> SOURCES ... LIBS ... [LABELS ...] [TEST_PREFIX p]): one GoogleTest
 # binary, its cases in ctest (with LABELS as ctest labels, e.g. "threaded" for the TSan run;
 # TEST_PREFIX before each case's name, so `ctest -R <module>` selects a module's cases).
+# A case that asserts a wall-clock rate or duration goes in a suite named *WallClock, with its
+# margins stated in it: those cases run RUN_SERIAL, alone on the machine, never beside the
+# other tests (tests/tools/skip_codes_test.py checks that they are).
 function(rtms_add_test name)
   cmake_parse_arguments(T "" "TEST_PREFIX" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
@@ -18,7 +21,10 @@ function(rtms_add_test name)
   if(T_TEST_PREFIX)
     set(prefix TEST_PREFIX ${T_TEST_PREFIX})
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${prefix} PROPERTIES ${properties})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${prefix} TEST_FILTER "-*WallClock.*"
+    PROPERTIES ${properties})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${prefix} TEST_FILTER "*WallClock.*"
+    PROPERTIES ${properties} RUN_SERIAL TRUE)
 endfunction()
 
 rtms_add_test(kinematics_tests

@@ -461,21 +461,40 @@ TEST_F(OpenHapticsTest, RunsOnTheLibrarysOwnServoThreadAt1kHzAndShutsDownCleanly
     EXPECT_TRUE(s.force_enabled);
     EXPECT_TRUE(s.clamping_enabled);
     EXPECT_EQ(s.scheduler_rate, 1000u);
-    // Nobody ticks: the fake's servo thread runs the callback by itself.
-    const auto t0 = std::chrono::steady_clock::now();
+    // Nobody ticks: the fake's servo thread runs the callback by itself, once a tick (its
+    // rate by the wall clock is OpenHapticsWallClock's, run alone).
     const std::uint64_t f0 = touch.stats().frames;
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    const double rate = static_cast<double>(touch.stats().frames - f0) / ms;
-    EXPECT_GT(rate, 0.5);  // ticks per ms: ≈ 1 (a loaded machine or TSan runs late)
-    EXPECT_LT(rate, 1.2);
+    const std::uint64_t t0 = snapshot().ticks;
+    ticks(100);
+    const std::uint64_t frames = touch.stats().frames - f0;
+    const std::uint64_t ticked = snapshot().ticks - t0;
+    // One frame a tick; reading the two counters apart lets one tick fall either side.
+    EXPECT_GE(frames, 99u);
+    EXPECT_LE(frames, ticked + 1) << "more callbacks than servo ticks";
   }
   const auto s = snapshot();
   ASSERT_GE(s.calls.size(), 4u);
   EXPECT_EQ(s.calls.front(), "hdInitDevice:default");
   EXPECT_EQ(s.calls.back(), "hdDisableDevice");
   EXPECT_FALSE(s.scheduler_running);
+}
+
+// The servo thread's rate by the wall clock, alone on the machine (a *WallClock suite is
+// RUN_SERIAL): 200 ms of callbacks at the 1 kHz the driver asks for, 0.5–1.2 a millisecond
+// (the lower margin for TSan's slow-down and a late wake, the upper for a short sleep).
+class OpenHapticsWallClock : public OpenHapticsTest {};
+
+TEST_F(OpenHapticsWallClock, TheServoThreadCallsTheDriverAt1kHz) {
+  OpenHapticsTouch touch(OpenHapticsConfig{}, log_);
+  ASSERT_EQ(snapshot().scheduler_rate, 1000u);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::uint64_t f0 = touch.stats().frames;
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double rate = static_cast<double>(touch.stats().frames - f0) / ms;
+  EXPECT_GT(rate, 0.5) << "callbacks per ms";
+  EXPECT_LT(rate, 1.2) << "callbacks per ms";
 }
 
 TEST_F(OpenHapticsTest, InitFailureNamesTheHdErrorAndItsString) {

@@ -429,8 +429,10 @@ TEST(LiveServer, MalformedHttpIsRefusedAndCounted) {
 
 // A client that subscribes and then never reads, with a small receive buffer, fills its TCP
 // window; it must be disconnected within the stall bound, while a second client that reads
-// keeps every message at the full rate.
-TEST(LiveServer, ClientThatStopsReadingIsDisconnectedAndOthersKeepFullRate) {
+// keeps every message at the full rate. Its rate and the disconnection's time are wall-clock
+// figures: the suite is *WallClock, so ctest runs it alone (RUN_SERIAL, tests/CMakeLists.txt),
+// and each is asserted with its margin stated.
+TEST(LiveServerWallClock, ClientThatStopsReadingIsDisconnectedAndOthersKeepFullRate) {
   auto config = local_config();
   config.stall_timeout_ms = 300;
   Running r(config);
@@ -494,14 +496,16 @@ TEST(LiveServer, ClientThatStopsReadingIsDisconnectedAndOthersKeepFullRate) {
             << received / read_s << " Hz\n";
   const auto s = r.server.stats();
   EXPECT_EQ(s.clients_disconnected_slow, 1u);
-  // Filling the socket buffers (a few MiB at 4 MiB/s) and then the 300 ms bound.
+  // Filling the socket buffers (a few MiB at 4 MiB/s: 1–2 s) and then the 300 ms bound:
+  // under 6 s, three times that (the pump's own 15 s would fail it with no disconnection).
   EXPECT_GE(disconnected_after_ms.load(), 0);
   EXPECT_LT(disconnected_after_ms.load(), 6000);
   EXPECT_EQ(s.clients_now, 1u);
   ASSERT_EQ(s.clients.size(), 1u);
   EXPECT_EQ(s.clients[0].dropped, 0u);
   EXPECT_EQ(received, published.load());
-  // Full rate: the reader kept up with a 1 kHz pump (at least 80 % of it by wall time).
+  // Full rate: the reader kept up with a 1 kHz pump, at least 800 Hz by wall time (a 20 %
+  // margin for the pump's and the reader's late wakes, alone on the machine).
   EXPECT_GT(received / read_s, 800.0) << received << " messages in " << read_s << " s";
   // Its socket was reset under it: what it still reads ends in the closed connection.
   for (int i = 0; i < 10'000 && slow.next(1s); ++i) {

@@ -197,7 +197,11 @@ double median_send_to_receive_us(MasterLink& master, SlaveLink& slave, rt::RealC
   return us.empty() ? 1e9 : us[us.size() / 2];
 }
 
-TEST_F(LinkTest, APacedLinkThreadSendsSoonAfterThePushNotOnItsPollTimeout) {
+// Wall-clock figures, so a *WallClock suite: ctest runs it alone (RUN_SERIAL,
+// tests/CMakeLists.txt).
+class LinkWallClock : public LinkTest {};
+
+TEST_F(LinkWallClock, APacedLinkThreadSendsSoonAfterThePushNotOnItsPollTimeout) {
   // A 5 ms poll timeout on the master's link thread: unpaced, an item waits for the
   // thread's next wake-up, anywhere in those 5 ms (2.5 ms in the median); paced to the
   // 10 ms send period, the thread is awake around each send and takes it within about
