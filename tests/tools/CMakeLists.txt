@@ -72,3 +72,9 @@ add_test(NAME rtms_rt_privileges
 # tests/allowed-skips.txt does not allow, on made-up ctest JUnit files.
 add_test(NAME rtms_skip_check
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/skip_check_test.py ${PROJECT_SOURCE_DIR})
+# This build's own test list: a test that can skip shows as skipped (SKIP_RETURN_CODE 77 on a
+# script that can exit 77, the gtest cases' SKIP_REGULAR_EXPRESSION), and a *WallClock case
+# (wall-clock figures) is RUN_SERIAL.
+add_test(NAME rtms_skips_show_as_skipped
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/skip_codes_test.py ${CMAKE_CTEST_COMMAND}
+          ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
