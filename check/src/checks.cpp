@@ -969,145 +969,193 @@ Result check_can(const Context& c) {
           level == Level::kOk ? std::string() : join(fixes, "; ")};
 }
 
-Result check_key_file(const Context& c) {
-  const std::string name = "key-file";
+namespace {
+
+/// The key file as the slave opens it, and the label each line about it starts with.
+struct KeyFileAt {
+  std::string path;
+  std::string label;
+};
+
+/// What the key-file steps found, in the order they look: each problem with its fix, and
+/// the facts a good file's line lists.
+struct KeyFindings {
+  std::vector<std::string> problems, fixes, facts;
+  void fault(std::string problem, std::string fix) {
+    problems.push_back(std::move(problem));
+    fixes.push_back(std::move(fix));
+  }
+};
+
+/// Whether the link uses a key file: with no valid config there is nothing to read, and
+/// the text codec or net.auth: none authenticate nothing, which is the warning then.
+std::optional<Result> key_file_not_used(const Context& c, const std::string& name) {
   if (c.config_path.empty())
-    return {name, Level::kWarn, "not checked: no --config", "rtms-check --config FILE"};
+    return Result{name, Level::kWarn, "not checked: no --config", "rtms-check --config FILE"};
   if (!c.config)
-    return {name, Level::kWarn, "not checked: the config is invalid (see config)",
-            "correct the config"};
+    return Result{name, Level::kWarn, "not checked: the config is invalid (see config)",
+                  "correct the config"};
   const net::LinkConfig& n = c.effective.net;
   const std::string create_example =
       "rtms-keygen /etc/rtms/rtms.key && chown " + c.user_name +
       ": /etc/rtms/rtms.key, then net.auth: key_file and net.key_file: "
       "/etc/rtms/rtms.key (the master needs the same key)";
   if (n.codec == net::WireCodec::kText)
-    return {name, Level::kWarn,
-            "net.codec: text has no authentication: anyone who reaches net.bind_port " +
-                std::to_string(n.bind_port) + " can command the arm",
-            "net.codec: binary; " + create_example};
+    return Result{name, Level::kWarn,
+                  "net.codec: text has no authentication: anyone who reaches net.bind_port " +
+                      std::to_string(n.bind_port) + " can command the arm",
+                  "net.codec: binary; " + create_example};
   if (n.auth == net::AuthMode::kNone)
-    return {name, Level::kWarn,
-            "net.auth: none: datagrams are not authenticated; anyone who reaches "
-            "net.bind_port " +
-                std::to_string(n.bind_port) + " can command the arm",
-            create_example};
+    return Result{name, Level::kWarn,
+                  "net.auth: none: datagrams are not authenticated; anyone who reaches "
+                  "net.bind_port " +
+                      std::to_string(n.bind_port) + " can command the arm",
+                  create_example};
+  return std::nullopt;
+}
 
-  // The slave opens a relative path against its working directory: the unit's
-  // WorkingDirectory= when it runs as the service, this shell's when run by hand.
+/// Where the slave looks for it: a relative path is opened against the working directory,
+/// the unit's WorkingDirectory= when it runs as the service, this shell's when run by hand.
+KeyFileAt key_file_location(const Context& c) {
+  const std::string& key_file = c.effective.net.key_file;
   const bool from_unit =
-      c.unit_applies && !c.unit->working_directory.empty() && fs::path(n.key_file).is_relative();
-  const std::string path = from_unit ? (fs::path(c.unit->working_directory) / n.key_file).string()
-                                     : fs::absolute(n.key_file).string();
-  const std::string label =
-      "net.key_file " + n.key_file +
-      (path != n.key_file
-           ? " (" + path + ", relative to " +
-                 (from_unit ? "the unit's WorkingDirectory=" + c.unit->working_directory
-                            : std::string("the working directory")) +
-                 ")"
-           : std::string());
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) {
-    const int err = errno;
-    return {name, Level::kFail, label + ": " + std::strerror(err) + "; the slave will not start",
-            err == ENOENT ? "rtms-keygen '" + path + "' && chown " + c.user_name + ": '" + path +
-                                "' (the master needs the same key)"
-                          : "make " + path + " readable by " + c.user_name};
-  }
-  // The rule is net's, the one the slave's loader applies (net/include/rtms/net/auth.hpp);
-  // here each fault is worded with what this machine's user and group databases say.
+      c.unit_applies && !c.unit->working_directory.empty() && fs::path(key_file).is_relative();
+  const std::string path = from_unit ? (fs::path(c.unit->working_directory) / key_file).string()
+                                     : fs::absolute(key_file).string();
+  const std::string relative_to = from_unit
+                                      ? "the unit's WorkingDirectory=" + c.unit->working_directory
+                                      : std::string("the working directory");
+  return {path, "net.key_file " + key_file +
+                    (path != key_file ? " (" + path + ", relative to " + relative_to + ")"
+                                      : std::string())};
+}
+
+/// It exists: a file the slave cannot stat stops its start, so this fails; a missing one
+/// is made with rtms-keygen, any other error is a permission on the way to it.
+std::optional<Result> key_file_missing(const Context& c, const std::string& name,
+                                       const KeyFileAt& at, struct stat& st) {
+  if (::stat(at.path.c_str(), &st) == 0) return std::nullopt;
+  const int err = errno;
+  return Result{name, Level::kFail,
+                at.label + ": " + std::strerror(err) + "; the slave will not start",
+                err == ENOENT ? "rtms-keygen '" + at.path + "' && chown " + c.user_name + ": '" +
+                                    at.path + "' (the master needs the same key)"
+                              : "make " + at.path + " readable by " + c.user_name};
+}
+
+/// Its faults by net's rule, the one the slave's loader applies
+/// (net/include/rtms/net/auth.hpp), for the service user when it exists; the steps below
+/// word each one with what this machine's user and group databases say.
+unsigned key_file_faults_for(const Context& c, const struct stat& st) {
   const std::optional<net::KeyReader> reader =
       c.user ? std::optional(net::KeyReader::of(c.user->uid, c.user->gid, c.user->name))
              : std::nullopt;
-  const unsigned faults =
-      net::key_file_faults({st.st_mode, st.st_uid, st.st_gid}, reader ? &*reader : nullptr);
-  if ((faults & net::kKeyNotRegular) != 0)
-    return {name, Level::kFail, label + " is not a regular file", "point net.key_file at the key"};
+  return net::key_file_faults({st.st_mode, st.st_uid, st.st_gid}, reader ? &*reader : nullptr);
+}
 
-  std::vector<std::string> problems, fixes;
-  std::vector<std::string> facts{std::to_string(st.st_size) + " bytes"};
+/// Its size and format, and the key's entropy: the slave takes 32 raw bytes or 64 hex
+/// digits and refuses an all-zero key. A raw key's length is enough to tell; a hex one must
+/// be read, which only its owner (or root) can.
+void judge_key_contents(const Context& c, const KeyFileAt& at, const struct stat& st,
+                        KeyFindings& f) {
+  const std::string bytes = std::to_string(st.st_size) + " bytes";
+  const std::string new_key =
+      "rm '" + at.path + "' && rtms-keygen '" + at.path + "' (and the same key on the master)";
+  const std::string not_a_key = bytes + ", not a 32-byte key (or 64 hex digits)";
+  f.facts.push_back(bytes);
   const auto size = static_cast<std::size_t>(st.st_size);
-  if (size == net::kKeyBytes || (size >= 2 * net::kKeyBytes && size <= net::kKeyFileMaxBytes)) {
-    const auto text = read_file(path);
-    if (!text) {
-      // A raw key's length is enough; a hex one must be read to tell.
-      if (size != net::kKeyBytes) {
-        problems.push_back(
-            std::to_string(st.st_size) +
-            " bytes, and cannot be read here to tell whether they are 64 hex digits");
-        fixes.push_back("run rtms-check as " + c.user_name + " or root");
-      }
-    } else {
-      std::array<std::uint8_t, net::kKeyBytes> key{};
-      const net::KeyText kind = net::parse_key_text(
-          std::span(reinterpret_cast<const std::uint8_t*>(text->data()), text->size()), key);
-      std::fill(key.begin(), key.end(), std::uint8_t{0});
-      if (kind == net::KeyText::kHex) facts.back() = "64 hex digits";
-      if (kind == net::KeyText::kAllZero) {
-        problems.push_back("all zeros, not a random key");
-        fixes.push_back("rm '" + path + "' && rtms-keygen '" + path +
-                        "' (and the same key on the master)");
-      } else if (kind == net::KeyText::kNotHex || kind == net::KeyText::kWrongLength) {
-        problems.push_back(std::to_string(st.st_size) +
-                           " bytes, not a 32-byte key (or 64 hex digits)");
-        fixes.push_back("rm '" + path + "' && rtms-keygen '" + path +
-                        "' (and the same key on the master)");
-      }
-    }
-  } else {
-    problems.push_back(std::to_string(st.st_size) + " bytes, not a 32-byte key (or 64 hex digits)");
-    fixes.push_back("rm '" + path + "' && rtms-keygen '" + path +
-                    "' (and the same key on the master)");
+  if (size != net::kKeyBytes && (size < 2 * net::kKeyBytes || size > net::kKeyFileMaxBytes)) {
+    f.fault(not_a_key, new_key);
+    return;
   }
-  facts.push_back("mode " + mode_octal(st.st_mode));
-  facts.push_back("owner " + user_label(st.st_uid));
+  const auto text = read_file(at.path);
+  if (!text) {
+    if (size != net::kKeyBytes)
+      f.fault(bytes + ", and cannot be read here to tell whether they are 64 hex digits",
+              "run rtms-check as " + c.user_name + " or root");
+    return;
+  }
+  std::array<std::uint8_t, net::kKeyBytes> key{};
+  const net::KeyText kind = net::parse_key_text(
+      std::span(reinterpret_cast<const std::uint8_t*>(text->data()), text->size()), key);
+  std::fill(key.begin(), key.end(), std::uint8_t{0});
+  if (kind == net::KeyText::kHex) f.facts.back() = "64 hex digits";
+  if (kind == net::KeyText::kAllZero)
+    f.fault("all zeros, not a random key", new_key);
+  else if (kind == net::KeyText::kNotHex || kind == net::KeyText::kWrongLength)
+    f.fault(not_a_key, new_key);
+}
+
+/// Its mode: every user who can read the key can forge commands, and a group that can
+/// write it can replace it.
+void judge_key_mode(const KeyFileAt& at, const struct stat& st, unsigned faults,
+                    const std::string& group_name, KeyFindings& f) {
+  const std::string mode = "mode " + mode_octal(st.st_mode);
+  f.facts.push_back(mode);
+  if ((faults & net::kKeyOpenToOthers) != 0)
+    f.fault(mode + ": " + ((st.st_mode & S_IROTH) != 0 ? "readable" : "open") +
+                " to every user, who could then forge commands",
+            "chmod o= '" + at.path + "'");
+  if ((faults & net::kKeyGroupWritable) != 0)
+    f.fault(mode + ": writable by group " + group_name + ", whose members could replace it",
+            "chmod g-w '" + at.path + "'");
+}
+
+/// Its owner and group, against the service user: another owner could replace the key, a
+/// group shared with others lets them read it, and the service user must be able to.
+void judge_key_owner(const Context& c, const KeyFileAt& at, const struct stat& st, unsigned faults,
+                     const std::optional<Group>& grp, const std::string& group_name,
+                     KeyFindings& f) {
+  f.facts.push_back("owner " + user_label(st.st_uid));
+  f.facts.push_back("group " + group_name);
+  if (!c.user) {
+    f.facts.push_back("owner not compared: no user '" + c.user_name + "' (see user)");
+    return;
+  }
+  const Account& u = *c.user;
+  const std::string owned_fix =
+      "chown " + c.user_name + ": '" + at.path + "' && chmod 600 '" + at.path + "'";
+  if ((faults & net::kKeyForeignOwner) != 0)
+    f.fault("owned by " + user_label(st.st_uid) + ", " +
+                (u.uid == 0 ? std::string("not by root, the service user")
+                            : "neither by the service user " + c.user_name + " nor by root") +
+                ": that user could replace it",
+            owned_fix);
+  if ((faults & net::kKeyGroupShared) != 0)
+    f.fault("mode " + mode_octal(st.st_mode) + ": readable by group " + group_name +
+                (st.st_gid == u.gid
+                     ? " (shared with " +
+                           join(grp ? grp->members : std::vector<std::string>{}, ", ") + ")"
+                     : std::string(", not the service user's own group")) +
+                ", who could then forge commands",
+            "chmod g= '" + at.path + "', or chgrp to " + c.user_name + "'s own group");
+  if ((faults & net::kKeyUnreadable) != 0)
+    f.fault(
+        "the service user " + c.user_name + " (uid " + std::to_string(u.uid) + ") cannot read it",
+        owned_fix);
+}
+
+}  // namespace
+
+Result check_key_file(const Context& c) {
+  const std::string name = "key-file";
+  if (auto not_used = key_file_not_used(c, name)) return *not_used;
+  const KeyFileAt at = key_file_location(c);
+  struct stat st {};
+  if (auto missing = key_file_missing(c, name, at, st)) return *missing;
+  const unsigned faults = key_file_faults_for(c, st);
+  if ((faults & net::kKeyNotRegular) != 0)
+    return {name, Level::kFail, at.label + " is not a regular file",
+            "point net.key_file at the key"};
+
+  KeyFindings f;
+  judge_key_contents(c, at, st, f);
   const auto grp = lookup_group(st.st_gid);
   const std::string group_name = grp ? grp->name : "gid " + std::to_string(st.st_gid);
-  facts.push_back("group " + group_name);
-  const std::string owned_fix =
-      "chown " + c.user_name + ": '" + path + "' && chmod 600 '" + path + "'";
-  if ((faults & net::kKeyOpenToOthers) != 0) {
-    problems.push_back("mode " + mode_octal(st.st_mode) + ": " +
-                       ((st.st_mode & S_IROTH) != 0 ? "readable" : "open") +
-                       " to every user, who could then forge commands");
-    fixes.push_back("chmod o= '" + path + "'");
-  }
-  if ((faults & net::kKeyGroupWritable) != 0) {
-    problems.push_back("mode " + mode_octal(st.st_mode) + ": writable by group " + group_name +
-                       ", whose members could replace it");
-    fixes.push_back("chmod g-w '" + path + "'");
-  }
-  if (!c.user) {
-    facts.push_back("owner not compared: no user '" + c.user_name + "' (see user)");
-  } else {
-    const Account& u = *c.user;
-    if ((faults & net::kKeyForeignOwner) != 0) {
-      problems.push_back("owned by " + user_label(st.st_uid) + ", " +
-                         (u.uid == 0
-                              ? std::string("not by root, the service user")
-                              : "neither by the service user " + c.user_name + " nor by root") +
-                         ": that user could replace it");
-      fixes.push_back(owned_fix);
-    }
-    if ((faults & net::kKeyGroupShared) != 0) {
-      problems.push_back("mode " + mode_octal(st.st_mode) + ": readable by group " + group_name +
-                         (st.st_gid == u.gid
-                              ? " (shared with " +
-                                    join(grp ? grp->members : std::vector<std::string>{}, ", ") +
-                                    ")"
-                              : std::string(", not the service user's own group")) +
-                         ", who could then forge commands");
-      fixes.push_back("chmod g= '" + path + "', or chgrp to " + c.user_name + "'s own group");
-    }
-    if ((faults & net::kKeyUnreadable) != 0) {
-      problems.push_back("the service user " + c.user_name + " (uid " + std::to_string(u.uid) +
-                         ") cannot read it");
-      fixes.push_back(owned_fix);
-    }
-  }
-  if (problems.empty()) return ok(name, label + ": " + join(facts, ", "));
-  return {name, Level::kFail, label + ": " + join(problems, "; "), join(fixes, " && ")};
+  judge_key_mode(at, st, faults, group_name, f);
+  judge_key_owner(c, at, st, faults, grp, group_name, f);
+  if (f.problems.empty()) return ok(name, at.label + ": " + join(f.facts, ", "));
+  return {name, Level::kFail, at.label + ": " + join(f.problems, "; "), join(f.fixes, " && ")};
 }
 
 std::vector<Result> run_all(const Context& c) {
