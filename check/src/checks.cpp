@@ -273,66 +273,88 @@ Result check_kernel(const Context& c) {
               "/sys/kernel/realtime reads 1"};
 }
 
-Result check_rt_core(const Context& c) {
-  const std::string name = "rt-core";
-  const auto online = online_cpus(c);
+namespace {
+
+/// A CPU set the kernel's command line asks for, as the running kernel reports it in sysfs
+/// (what it did), else as the command line asks (kernels without the file); and where it
+/// was read.
+struct KernelCpus {
+  CpuSet cpus;
+  std::string source;
+};
+
+KernelCpus kernel_cpus(const Context& c, const char* sys_name,
+                       const std::optional<std::string>& cmd,
+                       std::optional<CpuSet> (*parse)(std::string_view)) {
+  const fs::path file = c.roots.sys / "devices/system/cpu" / sys_name;
+  if (const auto s = read_line(file); s && parse_cpu_list(*s))
+    return {*parse_cpu_list(*s), shown(file)};
+  return {cmd ? parse(*cmd).value_or(CpuSet{}) : CpuSet{}, shown(c.roots.proc / "cmdline")};
+}
+
+/// The isolated CPUs, read as check_rt_core reads them.
+CpuSet isolated_cpus(const Context& c) {
+  return kernel_cpus(c, "isolated", cmdline_value(cmdline(c), "isolcpus"), parse_isolcpus).cpus;
+}
+
+/// Whether the rt thread can be pinned at all: unpinned it shares every core, and a core
+/// that is not online cannot take it (rtms-slave fails to pin it).
+std::optional<Result> rt_core_unpinnable(const Context& c, const std::string& name,
+                                         const std::optional<CpuSet>& online) {
   const std::string online_text = online ? format_cpu_list(*online) : std::string("unknown");
   if (c.cpu < 0) {
     const int suggest = online && !online->empty() ? *online->rbegin() : 1;
-    return {name, strict_level(c),
-            "the rt thread is not pinned (loop.cpu -1): it shares every core (online: " +
-                online_text + ") with the rest of the machine" + strict_note(c),
-            "set loop.cpu: " + std::to_string(suggest) + " (or --cpu " + std::to_string(suggest) +
-                " here) and isolate that core"};
+    return Result{name, strict_level(c),
+                  "the rt thread is not pinned (loop.cpu -1): it shares every core (online: " +
+                      online_text + ") with the rest of the machine" + strict_note(c),
+                  "set loop.cpu: " + std::to_string(suggest) + " (or --cpu " +
+                      std::to_string(suggest) + " here) and isolate that core"};
   }
-  const std::string cpu = std::to_string(c.cpu);
-  const std::string source = c.cpu_from_option ? "--cpu" : "loop.cpu";
   if (online && online->count(c.cpu) == 0)
-    return {name, Level::kFail,
-            "cpu " + cpu + " (" + source + ") is not online (" +
-                shown(c.roots.sys / "devices/system/cpu/online") + ": " + online_text +
-                "): the rt thread cannot be pinned to it",
-            "set loop.cpu to one of " + online_text};
+    return Result{name, Level::kFail,
+                  "cpu " + std::to_string(c.cpu) + " (" +
+                      (c.cpu_from_option ? "--cpu" : "loop.cpu") + ") is not online (" +
+                      shown(c.roots.sys / "devices/system/cpu/online") + ": " + online_text +
+                      "): the rt thread cannot be pinned to it",
+                  "set loop.cpu to one of " + online_text};
+  return std::nullopt;
+}
 
+/// How the kernel keeps work off the cores: isolcpus (no other tasks), nohz_full (no
+/// scheduler tick), rcu_nocbs (no RCU callbacks); with the command line's own values, which
+/// a fix extends rather than replaces.
+struct CoreIsolation {
+  std::optional<std::string> iso_cmd, nohz_cmd, rcu_cmd;
+  KernelCpus isolated, nohz;
+  CpuSet rcu;
+};
+
+CoreIsolation core_isolation(const Context& c) {
   const std::string line = cmdline(c);
-  // sysfs says what the running kernel did; the command line is the fallback on kernels
-  // without these files. rcu_nocbs has no sysfs file, and nohz_full CPUs are always
-  // offloaded (Documentation/timers/no_hz.rst), so nohz_full counts for rcu_nocbs.
-  const fs::path iso_file = c.roots.sys / "devices/system/cpu/isolated";
-  const fs::path nohz_file = c.roots.sys / "devices/system/cpu/nohz_full";
-  const auto iso_cmd = cmdline_value(line, "isolcpus");
-  const auto nohz_cmd = cmdline_value(line, "nohz_full");
-  const auto rcu_cmd = cmdline_value(line, "rcu_nocbs");
+  CoreIsolation k;
+  k.iso_cmd = cmdline_value(line, "isolcpus");
+  k.nohz_cmd = cmdline_value(line, "nohz_full");
+  k.rcu_cmd = cmdline_value(line, "rcu_nocbs");
+  k.isolated = kernel_cpus(c, "isolated", k.iso_cmd, parse_isolcpus);
+  k.nohz = kernel_cpus(c, "nohz_full", k.nohz_cmd, parse_cpu_list);
+  // rcu_nocbs has no sysfs file, and nohz_full CPUs are always offloaded
+  // (Documentation/timers/no_hz.rst), so nohz_full counts for rcu_nocbs.
+  if (k.rcu_cmd) k.rcu = parse_cpu_list(*k.rcu_cmd).value_or(CpuSet{});
+  k.rcu.insert(k.nohz.cpus.begin(), k.nohz.cpus.end());
+  return k;
+}
 
-  CpuSet isolated, nohz, rcu;
-  std::string iso_src = shown(c.roots.proc / "cmdline"), nohz_src = iso_src;
-  if (const auto s = read_line(iso_file); s && parse_cpu_list(*s)) {
-    isolated = *parse_cpu_list(*s);
-    iso_src = shown(iso_file);
-  } else if (iso_cmd) {
-    isolated = parse_isolcpus(*iso_cmd).value_or(CpuSet{});
-  }
-  if (const auto s = read_line(nohz_file); s && parse_cpu_list(*s)) {
-    nohz = *parse_cpu_list(*s);
-    nohz_src = shown(nohz_file);
-  } else if (nohz_cmd) {
-    nohz = parse_cpu_list(*nohz_cmd).value_or(CpuSet{});
-  }
-  if (rcu_cmd) rcu = parse_cpu_list(*rcu_cmd).value_or(CpuSet{});
-  rcu.insert(nohz.begin(), nohz.end());
+/// What the rt core lacks, each with why it matters, and the kernel command line that
+/// gives it; cpu 0 is never quiet, so there the fix is first another core.
+struct CoreShortfall {
+  std::vector<std::string> missing;
+  std::string fix;
+};
 
-  const bool is_iso = isolated.count(c.cpu) != 0;
-  const bool is_nohz = nohz.count(c.cpu) != 0;
-  const bool is_rcu = rcu.count(c.cpu) != 0;
-  const std::string found =
-      "isolated: " + (isolated.empty() ? "none" : format_cpu_list(isolated)) + " (" + iso_src +
-      "), nohz_full: " + (nohz.empty() ? "none" : format_cpu_list(nohz)) + " (" + nohz_src +
-      "), rcu_nocbs: " + (rcu.empty() ? "none" : format_cpu_list(rcu));
-  if (is_iso && is_nohz && is_rcu && c.cpu != 0)
-    return ok(name, "cpu " + cpu + " (" + source + ") is isolated, tickless and RCU-offloaded (" +
-                        found + ")");
-
-  std::vector<std::string> missing, params;
+CoreShortfall core_shortfall(const Context& c, const CoreIsolation& k,
+                             const std::optional<CpuSet>& online) {
+  CoreShortfall s;
+  std::vector<std::string> params;
   const auto add_param = [&](const char* key, const std::optional<std::string>& current, CpuSet set,
                              bool isolcpus) {
     std::string flags;
@@ -345,48 +367,55 @@ Result check_rt_core(const Context& c) {
     set.insert(c.cpu);
     params.push_back(std::string(key) + "=" + flags + format_cpu_list(set));
   };
-  if (!is_iso) {
-    missing.emplace_back("not isolated (the scheduler puts other tasks on it)");
-    add_param("isolcpus", iso_cmd, isolated, true);
+  if (k.isolated.cpus.count(c.cpu) == 0) {
+    s.missing.emplace_back("not isolated (the scheduler puts other tasks on it)");
+    add_param("isolcpus", k.iso_cmd, k.isolated.cpus, true);
   }
-  if (!is_nohz) {
-    missing.emplace_back("not nohz_full (the 1 kHz scheduler tick interrupts the loop)");
-    add_param("nohz_full", nohz_cmd, nohz, false);
+  if (k.nohz.cpus.count(c.cpu) == 0) {
+    s.missing.emplace_back("not nohz_full (the 1 kHz scheduler tick interrupts the loop)");
+    add_param("nohz_full", k.nohz_cmd, k.nohz.cpus, false);
   }
-  if (!is_rcu) {
-    missing.emplace_back("not rcu_nocbs (RCU callbacks run on it)");
-    add_param("rcu_nocbs", rcu_cmd,
-              rcu_cmd ? parse_cpu_list(*rcu_cmd).value_or(CpuSet{}) : CpuSet{}, false);
+  if (k.rcu.count(c.cpu) == 0) {
+    s.missing.emplace_back("not rcu_nocbs (RCU callbacks run on it)");
+    add_param("rcu_nocbs", k.rcu_cmd,
+              k.rcu_cmd ? parse_cpu_list(*k.rcu_cmd).value_or(CpuSet{}) : CpuSet{}, false);
   }
-  std::string fix = params.empty() ? std::string()
-                                   : "add \"" + join(params, " ") +
-                                         "\" to GRUB_CMDLINE_LINUX in /etc/default/grub, run "
-                                         "update-grub and reboot";
+  if (!params.empty())
+    s.fix = "add \"" + join(params, " ") +
+            "\" to GRUB_CMDLINE_LINUX in /etc/default/grub, run update-grub and reboot";
   if (c.cpu == 0) {
-    missing.emplace_back(
+    s.missing.emplace_back(
         "cpu 0 takes the boot-time housekeeping work and most interrupts on every kernel");
     const int other = online && online->size() > 1 ? *online->rbegin() : 1;
-    fix = "choose another core, e.g. loop.cpu: " + std::to_string(other) +
-          (fix.empty() ? std::string() : ", and " + fix);
+    s.fix = "choose another core, e.g. loop.cpu: " + std::to_string(other) +
+            (s.fix.empty() ? std::string() : ", and " + s.fix);
   }
-  return {name, is_iso ? Level::kWarn : strict_level(c),
-          "cpu " + cpu + " (" + source + ") is " + join(missing, ", ") + "; " + found +
-              (is_iso ? "" : strict_note(c)),
-          fix};
+  return s;
 }
 
-namespace {
-/// The isolated CPUs as the running kernel reports them (sysfs), else as the command line
-/// asks (as check_rt_core reads them).
-CpuSet isolated_cpus(const Context& c) {
-  if (const auto s = read_line(c.roots.sys / "devices/system/cpu/isolated");
-      s && parse_cpu_list(*s))
-    return *parse_cpu_list(*s);
-  if (const auto iso = cmdline_value(cmdline(c), "isolcpus"))
-    return parse_isolcpus(*iso).value_or(CpuSet{});
-  return {};
-}
 }  // namespace
+
+Result check_rt_core(const Context& c) {
+  const std::string name = "rt-core";
+  const auto online = online_cpus(c);
+  if (auto unpinnable = rt_core_unpinnable(c, name, online)) return *unpinnable;
+  const std::string cpu = std::to_string(c.cpu);
+  const std::string source = c.cpu_from_option ? "--cpu" : "loop.cpu";
+  const CoreIsolation k = core_isolation(c);
+  const auto listed = [](const CpuSet& s) { return s.empty() ? "none" : format_cpu_list(s); };
+  const std::string found = "isolated: " + listed(k.isolated.cpus) + " (" + k.isolated.source +
+                            "), nohz_full: " + listed(k.nohz.cpus) + " (" + k.nohz.source +
+                            "), rcu_nocbs: " + listed(k.rcu);
+  const bool is_iso = k.isolated.cpus.count(c.cpu) != 0;
+  if (is_iso && k.nohz.cpus.count(c.cpu) != 0 && k.rcu.count(c.cpu) != 0 && c.cpu != 0)
+    return ok(name, "cpu " + cpu + " (" + source + ") is isolated, tickless and RCU-offloaded (" +
+                        found + ")");
+  const CoreShortfall s = core_shortfall(c, k, online);
+  return {name, is_iso ? Level::kWarn : strict_level(c),
+          "cpu " + cpu + " (" + source + ") is " + join(s.missing, ", ") + "; " + found +
+              (is_iso ? "" : strict_note(c)),
+          s.fix};
+}
 
 Result check_link_thread(const Context& c) {
   const std::string name = "link-thread";
