@@ -873,11 +873,16 @@ Result check_nic_irqs(const Context& c) {
   return ok(name, "every network IRQ avoids cpu " + cpu + ": " + join(good, "; "));
 }
 
-Result check_can(const Context& c) {
-  const std::string name = "can";
-  // The interfaces the config's CANopen drivers open, and which driver opens each.
-  std::vector<std::pair<std::string, std::string>> used;
-  std::vector<std::string> param_problems;
+namespace {
+
+/// The CAN interfaces the config's CANopen drivers open, each with the drivers that open
+/// it ("cia402/cia406" when both share one).
+using CanUses = std::vector<std::pair<std::string, std::string>>;
+
+/// Which interfaces the config opens: a CANopen driver's, unless it replays a recording; a
+/// driver whose params cannot be read is a problem of its own on the line.
+CanUses can_interfaces_used(const Context& c, std::vector<std::string>& param_problems) {
+  CanUses used;
   for (const config::DriverChoice* d : {&c.effective.encoder, &c.effective.servo}) {
     const bool canopen = std::any_of(std::begin(kCanopenDrivers), std::end(kCanopenDrivers),
                                      [&](const char* n) { return d->name == n; });
@@ -894,35 +899,112 @@ Result check_can(const Context& c) {
       param_problems.emplace_back(e.what());
     }
   }
+  return used;
+}
+
+/// The commands that bring an interface up at the drives' bitrate, with a transmit queue
+/// long enough for a cycle's frames, and how to make that last past a reboot.
+std::string can_bring_up(const std::string& iface) {
+  return "ip link set " + iface + " type can bitrate 1000000 && ip link set " + iface +
+         " txqueuelen " + std::to_string(kMinCanTxQueueLen) +
+         " up (the drives' bitrate; at every boot: a systemd-networkd .network file with [CAN] "
+         "BitRate=)";
+}
+
+/// No CAN interface on this machine: right when the config opens none; else the slave
+/// cannot start here, and the adapter and its driver come first.
+Result no_can_interfaces(const Context& c, const std::string& name, const CanUses& used,
+                         const std::string& where) {
+  if (used.empty())
+    return ok(name, "no CAN interface (" + where + "); none needed (drivers " +
+                        c.effective.encoder.name + "/" + c.effective.servo.name + ")");
+  std::vector<std::string> names, fixes;
+  for (const auto& [iface, drv] : used) {
+    names.push_back(iface + " (" + drv + ")");
+    fixes.push_back(can_bring_up(iface));
+  }
+  return {name, Level::kWarn,
+          "no CAN interface on this machine (" + where + " has none), but the config opens " +
+              join(names, ", ") + "; rtms-slave will not start here",
+          "connect the CAN adapter and load its driver (e.g. modprobe peak_usb or gs_usb), "
+          "then " +
+              join(fixes, "; ")};
+}
+
+/// What one interface was found to be, and the commands that fix what is wrong with it.
+struct CanFindings {
+  std::vector<std::string> facts, problems;
+};
+
+/// Its bitrate, from ip -details: the CAN budget was counted with the drivers' `bitrate`,
+/// so the bus must run at it; an interface up with none set was never configured.
+void judge_can_bitrate(const Context& c, const CanInterface& i, bool up,
+                       const std::optional<std::string>& out, const std::string& err,
+                       const CanDetails& det, CanFindings& f) {
+  if (!det.bitrate_bps) {
+    const std::string why = out ? c.ip_program + " -details link show " + i.name +
+                                      " prints none: not configured, or a virtual CAN"
+                                : err;
+    f.facts.push_back("cannot read bitrate (" + why + ")");
+    if (up) f.problems.push_back("ip link set " + i.name + " down && " + can_bring_up(i.name));
+    return;
+  }
+  const long bps = *det.bitrate_bps;
+  f.facts.push_back(std::to_string(bps) + " bit/s");
+  const auto load = std::find_if(c.drivers.can.begin(), c.drivers.can.end(),
+                                 [&](const auto& l) { return l.bus.interface == i.name; });
+  if (load == c.drivers.can.end() || bps == load->bus.bitrate_bps) return;
+  const std::string want = std::to_string(load->bus.bitrate_bps);
+  f.facts.push_back("but the drivers' bitrate is " + want + " bit/s");
+  f.problems.push_back("ip link set " + i.name + " down && ip link set " + i.name +
+                       " type can bitrate " + want + " && ip link set " + i.name +
+                       " up (or the drivers' bitrate: " + std::to_string(bps) +
+                       ", and --check-config again)");
+}
+
+/// One interface: up (a virtual CAN reports operstate "unknown" while it is), its bitrate,
+/// its bus state (error-passive or bus-off is wiring, termination or a bitrate mismatch),
+/// and a transmit queue long enough for a cycle's frames.
+CanFindings can_interface_findings(const Context& c, const CanInterface& i) {
+  CanFindings f;
+  const bool up = i.admin_up && (i.operstate == "up" || i.operstate == "unknown");
+  f.facts.push_back(up ? "up" : "down (operstate " + i.operstate + ")");
+  if (!up) f.problems.push_back(can_bring_up(i.name));
+
+  std::string err;
+  const auto out = run_program({c.ip_program, "-details", "link", "show", i.name}, err);
+  const CanDetails det = out ? parse_ip_details(*out) : CanDetails{};
+  judge_can_bitrate(c, i, up, out, err, det, f);
+  if (!det.can_state.empty()) {
+    f.facts.push_back("state " + det.can_state);
+    if (det.can_state != "ERROR-ACTIVE" && det.can_state != "STOPPED")
+      f.problems.push_back(
+          "check the wiring, the 120 Ω termination at both ends and the drives' bitrate, then "
+          "ip link set " +
+          i.name + " type can restart-ms 100");
+  }
+  if (!i.tx_queue_len) {
+    f.facts.push_back("txqueuelen unknown");
+    return f;
+  }
+  f.facts.push_back("txqueuelen " + std::to_string(*i.tx_queue_len));
+  if (*i.tx_queue_len < kMinCanTxQueueLen)
+    f.problems.push_back("ip link set " + i.name + " txqueuelen " +
+                         std::to_string(kMinCanTxQueueLen) + " (" +
+                         std::to_string(kCanFramesPerCycle) +
+                         " frames per cycle: a short queue overflows with ENOBUFS)");
+  return f;
+}
+
+}  // namespace
+
+Result check_can(const Context& c) {
+  const std::string name = "can";
+  std::vector<std::string> param_problems;
+  const CanUses used = can_interfaces_used(c, param_problems);
   const auto ifaces = can_interfaces(c.roots.sys);
   const std::string where = shown(c.roots.sys / "class/net");
-  const std::string bring_up_example =
-      "ip link set IF type can bitrate 1000000 && ip link set IF txqueuelen " +
-      std::to_string(kMinCanTxQueueLen) +
-      " up (the drives' bitrate; at every boot: a "
-      "systemd-networkd .network file with [CAN] BitRate=)";
-  const auto bring_up = [&](const std::string& iface) {
-    std::string s = bring_up_example;
-    for (std::size_t at = s.find("IF"); at != std::string::npos; at = s.find("IF", at))
-      s.replace(at, 2, iface);
-    return s;
-  };
-  if (ifaces.empty()) {
-    if (used.empty())
-      return ok(name, "no CAN interface (" + where + "); none needed (drivers " +
-                          c.effective.encoder.name + "/" + c.effective.servo.name + ")");
-    std::vector<std::string> names, fixes;
-    for (const auto& [iface, drv] : used) {
-      names.push_back(iface + " (" + drv + ")");
-      fixes.push_back(bring_up(iface));
-    }
-    return {name, Level::kWarn,
-            "no CAN interface on this machine (" + where + " has none), but the config opens " +
-                join(names, ", ") + "; rtms-slave will not start here",
-            "connect the CAN adapter and load its driver (e.g. modprobe peak_usb or gs_usb), "
-            "then " +
-                join(fixes, "; ")};
-  }
+  if (ifaces.empty()) return no_can_interfaces(c, name, used, where);
 
   Level level = param_problems.empty() ? Level::kOk : Level::kWarn;
   std::vector<std::string> parts = param_problems, fixes;
@@ -930,7 +1012,7 @@ Result check_can(const Context& c) {
     if (std::none_of(ifaces.begin(), ifaces.end(),
                      [&](const CanInterface& i) { return i.name == iface; })) {
       parts.push_back(iface + " (" + drv + "): missing");
-      fixes.push_back("connect the adapter behind " + iface + ", then " + bring_up(iface));
+      fixes.push_back("connect the adapter behind " + iface + ", then " + can_bring_up(iface));
       level = Level::kWarn;
     }
   }
@@ -938,58 +1020,12 @@ Result check_can(const Context& c) {
     const auto u =
         std::find_if(used.begin(), used.end(), [&](const auto& x) { return x.first == i.name; });
     const bool needed = u != used.end();
-    std::vector<std::string> facts, problems;
-    // A virtual CAN reports operstate "unknown" while it is up.
-    const bool up = i.admin_up && (i.operstate == "up" || i.operstate == "unknown");
-    facts.push_back(up ? "up" : "down (operstate " + i.operstate + ")");
-    if (!up) problems.push_back(bring_up(i.name));
-
-    std::string err;
-    const auto out = run_program({c.ip_program, "-details", "link", "show", i.name}, err);
-    const CanDetails det = out ? parse_ip_details(*out) : CanDetails{};
-    if (det.bitrate_bps) {
-      facts.push_back(std::to_string(*det.bitrate_bps) + " bit/s");
-      // The CAN budget counted with the drivers' `bitrate`: the bus must run at it.
-      const auto load = std::find_if(c.drivers.can.begin(), c.drivers.can.end(),
-                                     [&](const auto& l) { return l.bus.interface == i.name; });
-      if (load != c.drivers.can.end() && *det.bitrate_bps != load->bus.bitrate_bps) {
-        facts.push_back("but the drivers' bitrate is " + std::to_string(load->bus.bitrate_bps) +
-                        " bit/s");
-        problems.push_back("ip link set " + i.name + " down && ip link set " + i.name +
-                           " type can bitrate " + std::to_string(load->bus.bitrate_bps) +
-                           " && ip link set " + i.name + " up (or the drivers' bitrate: " +
-                           std::to_string(*det.bitrate_bps) + ", and --check-config again)");
-      }
-    } else {
-      const std::string why = out ? c.ip_program + " -details link show " + i.name +
-                                        " prints none: not configured, or a virtual CAN"
-                                  : err;
-      facts.push_back("cannot read bitrate (" + why + ")");
-      if (up) problems.push_back("ip link set " + i.name + " down && " + bring_up(i.name));
-    }
-    if (!det.can_state.empty()) {
-      facts.push_back("state " + det.can_state);
-      if (det.can_state != "ERROR-ACTIVE" && det.can_state != "STOPPED")
-        problems.push_back(
-            "check the wiring, the 120 Ω termination at both ends and the drives' "
-            "bitrate, then ip link set " +
-            i.name + " type can restart-ms 100");
-    }
-    if (i.tx_queue_len) {
-      facts.push_back("txqueuelen " + std::to_string(*i.tx_queue_len));
-      if (*i.tx_queue_len < kMinCanTxQueueLen)
-        problems.push_back("ip link set " + i.name + " txqueuelen " +
-                           std::to_string(kMinCanTxQueueLen) + " (" +
-                           std::to_string(kCanFramesPerCycle) +
-                           " frames per cycle: a short queue overflows with ENOBUFS)");
-    } else {
-      facts.push_back("txqueuelen unknown");
-    }
+    const CanFindings f = can_interface_findings(c, i);
     parts.push_back(i.name + (needed ? " (" + u->second + ")" : std::string(" (not used)")) + ": " +
-                    join(facts, ", "));
-    if (needed && !problems.empty()) {
+                    join(f.facts, ", "));
+    if (needed && !f.problems.empty()) {
       level = Level::kWarn;
-      fixes.insert(fixes.end(), problems.begin(), problems.end());
+      fixes.insert(fixes.end(), f.problems.begin(), f.problems.end());
     }
   }
   std::sort(fixes.begin(), fixes.end());
