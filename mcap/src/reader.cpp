@@ -433,118 +433,148 @@ std::optional<Summary> Reader::summary_from_footer() const {
   return s;
 }
 
-Reader::ScanResult Reader::scan(const std::function<void(const Message&)>* f) const {
-  const Where where{path_, 0};
-  ScanResult result;
-  Summary& s = result.summary;
-  bool any_message = false;
+namespace {
 
-  const auto on_message = [&](const RecordView& r, const Where& w) {
+/// A scan's summary, tallied from the data section's records (schemas, channels and
+/// messages, in the data section or inside a chunk); each message also goes to f, if given.
+class Tally {
+ public:
+  Tally(Summary& s, const std::function<void(const Message&)>* f) : s_(s), f_(f) {}
+
+  void chunk() { ++s_.chunk_count; }
+
+  void record(const RecordView& r, const Where& w) {
+    switch (static_cast<Op>(r.op)) {
+      case Op::kSchema: {
+        Schema schema = parse_schema(r, w);
+        if (schema.id != 0) s_.schemas[schema.id] = std::move(schema);
+        break;
+      }
+      case Op::kChannel: {
+        Channel ch = parse_channel(r, w);
+        s_.channel_message_counts.try_emplace(ch.id, 0);
+        s_.channels[ch.id] = std::move(ch);
+        break;
+      }
+      case Op::kMessage:
+        message(r, w);
+        break;
+      default:
+        break;  // other records (and private ones) carry no messages
+    }
+  }
+
+ private:
+  // A message counts for its channel and widens the time range; its channel must come first.
+  void message(const RecordView& r, const Where& w) {
     Cursor c(r.content, w, r.at + wire::kRecordPrefixBytes);
     Message m;
     m.channel_id = c.u16("message channel_id");
     m.sequence = c.u32("message sequence");
     m.log_time_ns = c.u64("message log_time");
     m.publish_time_ns = c.u64("message publish_time");
-    if (s.channels.count(m.channel_id) == 0) {
+    if (s_.channels.count(m.channel_id) == 0) {
       w.fail(r.at, "message on channel " + std::to_string(m.channel_id) +
                        ", which no channel record before it defines");
     }
     m.data = c.rest();
-    ++s.message_count;
-    ++s.channel_message_counts[m.channel_id];
-    if (!any_message) {
-      s.message_start_time_ns = s.message_end_time_ns = m.log_time_ns;
-      any_message = true;
+    ++s_.message_count;
+    ++s_.channel_message_counts[m.channel_id];
+    if (!any_message_) {
+      s_.message_start_time_ns = s_.message_end_time_ns = m.log_time_ns;
+      any_message_ = true;
     } else {
-      s.message_start_time_ns = std::min(s.message_start_time_ns, m.log_time_ns);
-      s.message_end_time_ns = std::max(s.message_end_time_ns, m.log_time_ns);
+      s_.message_start_time_ns = std::min(s_.message_start_time_ns, m.log_time_ns);
+      s_.message_end_time_ns = std::max(s_.message_end_time_ns, m.log_time_ns);
     }
-    if (f != nullptr) (*f)(m);
-  };
-  // Schemas, channels and messages: in the data section or inside a chunk.
-  const auto on_content = [&](const RecordView& r, const Where& w) {
-    switch (static_cast<Op>(r.op)) {
-      case Op::kSchema: {
-        Schema schema = parse_schema(r, w);
-        if (schema.id != 0) s.schemas[schema.id] = std::move(schema);
-        break;
-      }
-      case Op::kChannel: {
-        Channel ch = parse_channel(r, w);
-        s.channel_message_counts.try_emplace(ch.id, 0);
-        s.channels[ch.id] = std::move(ch);
-        break;
-      }
-      case Op::kMessage:
-        on_message(r, w);
-        break;
-      default:
-        break;  // other records (and private ones) carry no messages
-    }
-  };
+    if (f_ != nullptr) (*f_)(m);
+  }
 
-  uLong crc = crc_of(read_at(file_, where, 0, data_start_));
-  std::uint64_t pos = data_start_;
-  std::uint64_t data_end = 0;  // offset just past the data end record, once seen
+  Summary& s_;
+  const std::function<void(const Message&)>* f_;
+  bool any_message_ = false;
+};
+
+/// A record's prefix (opcode and length) read from the file at pos, checked to be a record
+/// whose content lies inside the file.
+struct RecordPrefix {
+  std::string bytes;
+  std::uint8_t op;
+  std::uint64_t length;
+};
+
+RecordPrefix read_record_prefix(std::ifstream& file, const Where& where, std::uint64_t file_size,
+                                std::uint64_t pos) {
+  if (file_size - pos < wire::kRecordPrefixBytes) {
+    where.fail(pos, file_size == pos
+                        ? "file ends with no data end or footer (truncated?)"
+                        : "truncated record: " + std::to_string(file_size - pos) +
+                              " bytes left, need " + std::to_string(wire::kRecordPrefixBytes));
+  }
+  RecordPrefix p{read_at(file, where, pos, wire::kRecordPrefixBytes), 0, 0};
+  p.op = static_cast<std::uint8_t>(p.bytes[0]);
+  p.length = wire::load_le(p.bytes.data() + 1, 8);
+  const std::uint64_t left = file_size - pos - wire::kRecordPrefixBytes;
+  if (p.op == 0) {
+    where.fail(pos, "opcode 0 is not a record");
+  }
+  if (p.length > left) {
+    where.fail(pos, "record " + hex(p.op) + " of " + std::to_string(p.length) +
+                        " bytes runs past the end of the file (" + std::to_string(left) +
+                        " bytes left)");
+  }
+  return p;
+}
+
+/// Where the data section ended: just past its data end record, or (a file with none, as
+/// the spec's diagrams show) at the footer.
+struct DataSectionEnd {
+  std::uint64_t data_end = 0;
   std::uint64_t footer_at = 0;
-  for (;;) {
-    if (file_size_ - pos < wire::kRecordPrefixBytes) {
-      where.fail(pos, file_size_ == pos
-                          ? "file ends with no data end or footer (truncated?)"
-                          : "truncated record: " + std::to_string(file_size_ - pos) +
-                                " bytes left, need " + std::to_string(wire::kRecordPrefixBytes));
-    }
-    const std::string prefix = read_at(file_, where, pos, wire::kRecordPrefixBytes);
-    const auto op = static_cast<std::uint8_t>(prefix[0]);
-    const std::uint64_t length = wire::load_le(prefix.data() + 1, 8);
-    const std::uint64_t left = file_size_ - pos - wire::kRecordPrefixBytes;
-    if (op == 0) {
-      where.fail(pos, "opcode 0 is not a record");
-    }
-    if (length > left) {
-      where.fail(pos, "record " + hex(op) + " of " + std::to_string(length) +
-                          " bytes runs past the end of the file (" + std::to_string(left) +
-                          " bytes left)");
-    }
-    if (op == static_cast<std::uint8_t>(Op::kFooter)) {
-      footer_at = pos;  // a file with no data end record (spec's diagrams show such files)
-      break;
-    }
-    const std::string content = read_at(file_, where, pos + wire::kRecordPrefixBytes, length);
-    const RecordView r{op, pos, content};
-    if (op == static_cast<std::uint8_t>(Op::kDataEnd)) {
+};
+
+/// Walks the data section record by record from data_start, tallying each (a chunk's
+/// records decompressed), up to the data end record, whose CRC must match the bytes
+/// before it, or the footer.
+DataSectionEnd walk_data_section(std::ifstream& file, const Where& where, std::uint64_t file_size,
+                                 std::uint64_t data_start, Tally& tally) {
+  uLong crc = crc_of(read_at(file, where, 0, data_start));
+  for (std::uint64_t pos = data_start;;) {
+    const RecordPrefix p = read_record_prefix(file, where, file_size, pos);
+    if (p.op == static_cast<std::uint8_t>(Op::kFooter)) return {0, pos};
+    const std::string content = read_at(file, where, pos + wire::kRecordPrefixBytes, p.length);
+    if (p.op == static_cast<std::uint8_t>(Op::kDataEnd)) {
       Cursor c(content, where, pos + wire::kRecordPrefixBytes);
       const std::uint32_t stored = c.u32("data end data_section_crc");
       if (stored != 0 && stored != static_cast<std::uint32_t>(crc)) {
         where.fail(pos, "data section CRC mismatch: data end says " + hex(stored) + ", bytes [0, " +
                             std::to_string(pos) + ") give " + hex(crc));
       }
-      data_end = pos + wire::kRecordPrefixBytes + length;
-      break;
+      return {pos + wire::kRecordPrefixBytes + p.length, 0};
     }
-    crc = crc_of(content, crc_of(prefix, crc));
-    if (op == static_cast<std::uint8_t>(Op::kChunk)) {
-      ++s.chunk_count;
+    crc = crc_of(content, crc_of(p.bytes, crc));
+    const RecordView r{p.op, pos, content};
+    if (p.op == static_cast<std::uint8_t>(Op::kChunk)) {
+      tally.chunk();
       const std::string plain = chunk_records(r, where);
-      const Where in_chunk{path_, pos, true};
+      const Where in_chunk{where.path, pos, true};
       for_each_record(plain, in_chunk,
-                      [&](const RecordView& inner) { on_content(inner, in_chunk); });
+                      [&](const RecordView& inner) { tally.record(inner, in_chunk); });
     } else {
-      on_content(r, where);
+      tally.record(r, where);
     }
-    pos += wire::kRecordPrefixBytes + length;
+    pos += wire::kRecordPrefixBytes + p.length;
   }
+}
 
-  if (f == nullptr) {
-    return result;  // a summary needs only the data section
-  }
-
-  // The full check goes on to the end: the footer and the closing magic, the summary CRC,
-  // then every record between the data end and the footer.
-  const std::optional<Footer> footer = read_footer(file_, where, file_size_, data_start_);
-  const std::uint64_t section_start = data_end != 0 ? data_end : footer_at;
-  if (!footer || footer->at < section_start || (data_end == 0 && footer->at != footer_at)) {
+/// The rest of the file after the data section: a footer and the closing magic where the
+/// data section says, the summary CRC, then every record between the data end and the
+/// footer.
+void check_after_data_section(std::ifstream& file, const Where& where, std::uint64_t file_size,
+                              std::uint64_t data_start, const DataSectionEnd& end) {
+  const std::optional<Footer> footer = read_footer(file, where, file_size, data_start);
+  const std::uint64_t section_start = end.data_end != 0 ? end.data_end : end.footer_at;
+  if (!footer || footer->at < section_start || (end.data_end == 0 && footer->at != end.footer_at)) {
     where.fail(section_start, "no footer and closing magic at the end of the file (truncated?)");
   }
   if (footer->summary_start != 0 && footer->summary_start < section_start) {
@@ -552,12 +582,25 @@ Reader::ScanResult Reader::scan(const std::function<void(const Message&)>* f) co
                                                           std::to_string(footer->summary_start) +
                                                           " is before the data end");
   }
-  const std::string section = read_at(file_, where, section_start, footer->at - section_start);
+  const std::string section = read_at(file, where, section_start, footer->at - section_start);
   const std::uint64_t crc_from = footer->summary_start != 0 ? footer->summary_start : footer->at;
   check_summary_crc(*footer, std::string_view(section).substr(crc_from - section_start), where);
-  const Where in_summary{path_, section_start};
+  const Where in_summary{where.path, section_start};
   for_each_record(section, in_summary,
                   [&](const RecordView& r) { check_summary_record(r, in_summary); });
+}
+
+}  // namespace
+
+Reader::ScanResult Reader::scan(const std::function<void(const Message&)>* f) const {
+  const Where where{path_, 0};
+  ScanResult result;
+  Tally tally(result.summary, f);
+  const DataSectionEnd end = walk_data_section(file_, where, file_size_, data_start_, tally);
+  if (f == nullptr) {
+    return result;  // a summary needs only the data section
+  }
+  check_after_data_section(file_, where, file_size_, data_start_, end);
   return result;
 }
 
