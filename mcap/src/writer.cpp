@@ -193,28 +193,26 @@ struct Writer::Impl {
     chunk_start_ns = chunk_end_ns = 0;
   }
 
+  // The summary offsets: one record per group, where it starts and how long it is.
+  using SummaryGroups = std::vector<std::tuple<Op, std::uint64_t, std::uint64_t>>;
+
   // Writes one group of summary records and remembers where it is for the summary offsets.
-  void put_group(Op op, const std::vector<std::string>& contents,
-                 std::vector<std::tuple<Op, std::uint64_t, std::uint64_t>>& groups) {
+  void put_group(Op op, const std::vector<std::string>& contents, SummaryGroups& groups) {
     if (contents.empty()) return;
     const std::uint64_t start = offset;
     for (const auto& c : contents) put_record(op, c);
     groups.emplace_back(op, start, offset - start);
   }
 
-  void finish() {
-    flush_chunk();
-
+  // The data end closes the data section with the CRC of every byte before it.
+  void put_data_end() {
     std::string data_end;
     Encoder(data_end).u32(static_cast<std::uint32_t>(crc));
     put_record(Op::kDataEnd, data_end);
+  }
 
-    const std::uint64_t summary_start = offset;
-    crc = crc32_z(0, nullptr, 0);
-    std::vector<std::tuple<Op, std::uint64_t, std::uint64_t>> groups;
-    put_group(Op::kSchema, schema_records, groups);
-    put_group(Op::kChannel, channel_records, groups);
-
+  // The counts and time range a reader takes from the summary instead of a full scan.
+  [[nodiscard]] std::string statistics_record() const {
     std::string stats;
     Encoder se(stats);
     se.u64(message_count);
@@ -230,8 +228,11 @@ struct Writer::Impl {
       se.u16(static_cast<std::uint16_t>(id));
       se.u64(channel_message_counts[id]);
     }
-    put_group(Op::kStatistics, {stats}, groups);
+    return stats;
+  }
 
+  // One chunk index per chunk: where it and its message indexes are, so a reader can seek.
+  [[nodiscard]] std::vector<std::string> chunk_index_records() const {
     std::vector<std::string> records;
     for (const auto& c : chunk_indexes) {
       std::string r;
@@ -251,9 +252,12 @@ struct Writer::Impl {
       e.u64(c.uncompressed_size);
       records.push_back(std::move(r));
     }
-    put_group(Op::kChunkIndex, records, groups);
+    return records;
+  }
 
-    records.clear();
+  // One metadata index per metadata record: its place and name.
+  [[nodiscard]] std::vector<std::string> metadata_index_records() const {
+    std::vector<std::string> records;
     for (const auto& m : metadata_indexes) {
       std::string r;
       Encoder e(r);
@@ -262,9 +266,10 @@ struct Writer::Impl {
       e.str(m.name);
       records.push_back(std::move(r));
     }
-    put_group(Op::kMetadataIndex, records, groups);
+    return records;
+  }
 
-    const std::uint64_t summary_offset_start = offset;
+  void put_summary_offsets(const SummaryGroups& groups) {
     for (const auto& [op, start, length] : groups) {
       std::string r;
       Encoder e(r);
@@ -273,8 +278,11 @@ struct Writer::Impl {
       e.u64(length);
       put_record(Op::kSummaryOffset, r);
     }
+  }
 
-    // The summary CRC covers the footer up to and including summary_offset_start.
+  // The footer, then the closing magic. The summary CRC covers the footer up to and
+  // including summary_offset_start.
+  void put_footer(std::uint64_t summary_start, std::uint64_t summary_offset_start) {
     std::string footer;
     Encoder fe(footer);
     fe.u8(static_cast<std::uint8_t>(Op::kFooter));
@@ -286,6 +294,24 @@ struct Writer::Impl {
     Encoder(footer_crc).u32(static_cast<std::uint32_t>(crc));
     put(footer_crc);
     put(wire::magic());
+  }
+
+  // The rest of the file after the last chunk: the data end, the summary section (schemas,
+  // channels, statistics, the indexes, the summary offsets), the footer and the magic.
+  void finish() {
+    flush_chunk();
+    put_data_end();
+    const std::uint64_t summary_start = offset;
+    crc = crc32_z(0, nullptr, 0);
+    SummaryGroups groups;
+    put_group(Op::kSchema, schema_records, groups);
+    put_group(Op::kChannel, channel_records, groups);
+    put_group(Op::kStatistics, {statistics_record()}, groups);
+    put_group(Op::kChunkIndex, chunk_index_records(), groups);
+    put_group(Op::kMetadataIndex, metadata_index_records(), groups);
+    const std::uint64_t summary_offset_start = offset;
+    put_summary_offsets(groups);
+    put_footer(summary_start, summary_offset_start);
   }
 };
 
