@@ -191,120 +191,142 @@ void visit_kinematics(Visitor& v, control::ControlConfig& c) {
   v.end();
 }
 
-void visit_control(Visitor& v, control::ControlConfig& c) {
+void visit_joint_map(Visitor& v, control::JointMapConfig& m) {
   using namespace control;  // the bounds: each module's named constants
   v.begin("joint_map", "θ = clamp(sign·scale·θ_m + offset, lower, upper) per joint");
-  nums(v, "sign", c.joint_map.sign, -1, 1, {"", "+1 or -1 per joint"});
-  nums(v, "scale", c.joint_map.scale, kJointMapScaleMin, kJointMapScaleMax,
+  nums(v, "sign", m.sign, -1, 1, {"", "+1 or -1 per joint"});
+  nums(v, "scale", m.scale, kJointMapScaleMin, kJointMapScaleMax,
        {"", "motion scaling per joint (1: the seed); a change waits until disengaged"});
-  degs(v, "offset_deg", c.joint_map.offset_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
+  degs(v, "offset_deg", m.offset_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
        {"°", "offset per joint"});
-  degs(v, "lower_deg", c.joint_map.lower_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
+  degs(v, "lower_deg", m.lower_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
        {"°", "target lower limits, inside the slave's range (axis 5: −95°, the seed)"});
-  degs(v, "upper_deg", c.joint_map.upper_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
+  degs(v, "upper_deg", m.upper_rad, -kJointMapMaxAbsDeg, kJointMapMaxAbsDeg,
        {"°", "target upper limits, inside the slave's range (axis 2: +80°, the seed)"});
   v.end();
+}
 
+void visit_operator(Visitor& v, control::OperatorConfig& op) {
+  using namespace control;
   v.begin("operator", "the operator's stylus buttons: deadman, clutch, and how following begins");
   const std::vector<std::pair<const char*, OperatorButton>> buttons{
       {"none", OperatorButton::kNone}, {"1", OperatorButton::k1}, {"2", OperatorButton::k2}};
-  enumeration(v, "deadman_button", c.op.deadman_button, buttons,
+  enumeration(v, "deadman_button", op.deadman_button, buttons,
               {"", "the slave follows only while this button is held; none: always (the seed)"});
   enumeration(
-      v, "clutch_button", c.op.clutch_button, buttons,
+      v, "clutch_button", op.clutch_button, buttons,
       {"", "held: the slave holds and the master moves freely; released: offsets re-captured"});
-  enumeration(v, "engage", c.op.engage,
+  enumeration(v, "engage", op.engage,
               {{"approach", EngageMode::kApproach}, {"index", EngageMode::kIndex}},
               {"",
                "entering following: approach moves θ to the master at the rate below, then "
                "follows absolutely; index re-captures the offsets (no motion)"});
-  deg(v, "approach_deg_per_s", c.op.approach_rad_s, kApproachMinDegPerS, kApproachMaxDegPerS,
+  deg(v, "approach_deg_per_s", op.approach_rad_s, kApproachMinDegPerS, kApproachMaxDegPerS,
       {"°/s", "the approach's rate per joint"});
-  if (v.reading()) report(v, validate(c.op));
+  if (v.reading()) report(v, validate(op));
   v.end();
+}
 
+void visit_shaping(Visitor& v, control::TargetShaperConfig& s) {
   v.begin("shaping", "target shaping G_S(s) = 1/(Ts + 1)², exact ZOH");
-  v.number("T_s", c.shaper.T_s, kShapingTMinS, kShapingTMaxS,
+  v.number("T_s", s.T_s, control::kShapingTMinS, control::kShapingTMaxS,
            {"s", "time constant T; the slave lags by 2T"});
   v.end();
+}
 
+void visit_pid(Visitor& v, control::PidConfig& p) {
+  using namespace control;
   v.begin("pid", "joint PID: P, I on the error; D on q through H(s) = N s/(s + N)");
-  nums(v, "kp_nm_per_rad", c.pid.kp_nm_per_rad, 0, kPidKpMaxNmPerRad,
+  nums(v, "kp_nm_per_rad", p.kp_nm_per_rad, 0, kPidKpMaxNmPerRad,
        {"N·m/rad", "proportional gains"});
-  nums(v, "ki_nm_per_rad_s", c.pid.ki_nm_per_rad_s, 0, kPidKiMaxNmPerRadS,
+  nums(v, "ki_nm_per_rad_s", p.ki_nm_per_rad_s, 0, kPidKiMaxNmPerRadS,
        {"N·m/(rad·s)", "integral gains"});
-  nums(v, "kd_nm_s_per_rad", c.pid.kd_nm_s_per_rad, 0, kPidKdMaxNmSPerRad,
+  nums(v, "kd_nm_s_per_rad", p.kd_nm_s_per_rad, 0, kPidKdMaxNmSPerRad,
        {"N·m·s/rad", "derivative gains"});
-  nums(v, "u_max_nm", c.pid.u_max_nm, kPidUMaxMinNm, kPidUMaxMaxNm, {"N·m", "output saturation"});
-  nums(v, "i_max_nm", c.pid.i_max_nm, 0, kPidIMaxMaxNm, {"N·m", "integrator bound"});
-  v.number("pseudo_diff_n_rad_s", c.pid.pseudo_diff_n_rad_s, kPseudoDiffNMinRadS,
-           kPseudoDiffNMaxRadS, {"rad/s", "N of H(s); the seed's 6"});
+  nums(v, "u_max_nm", p.u_max_nm, kPidUMaxMinNm, kPidUMaxMaxNm, {"N·m", "output saturation"});
+  nums(v, "i_max_nm", p.i_max_nm, 0, kPidIMaxMaxNm, {"N·m", "integrator bound"});
+  v.number("pseudo_diff_n_rad_s", p.pseudo_diff_n_rad_s, kPseudoDiffNMinRadS, kPseudoDiffNMaxRadS,
+           {"rad/s", "N of H(s); the seed's 6"});
   v.end();
+}
 
+// One axis of the barrier law: reaction.axis1 … axis3.
+void visit_barrier_axis(Visitor& v, const char* key, control::BarrierAxisConfig& b) {
+  using namespace control;
+  v.begin(key, "barrier for this axis: spring–damper inside the margin, zero outside");
+  v.boolean("lower_enabled", b.lower.enabled, {"", "render the lower limit"});
+  deg(v, "lower_deg", b.lower.limit_rad, -kBarrierLimitMaxAbsDeg, kBarrierLimitMaxAbsDeg,
+      {"°", "lower limit"});
+  v.boolean("upper_enabled", b.upper.enabled, {"", "render the upper limit"});
+  deg(v, "upper_deg", b.upper.limit_rad, -kBarrierLimitMaxAbsDeg, kBarrierLimitMaxAbsDeg,
+      {"°", "upper limit"});
+  deg(v, "margin_deg", b.margin_rad, kBarrierMarginMinDeg, kBarrierMarginMaxDeg,
+      {"°", "activation margin before each limit"});
+  v.number("stiffness_nm_per_rad", b.stiffness_nm_per_rad, 0, kBarrierStiffnessMaxNmPerRad,
+           {"N·m/rad", "spring inside the margin"});
+  v.number("damping_nm_s_per_rad", b.damping_nm_s_per_rad, 0, kBarrierDampingMaxNmSPerRad,
+           {"N·m·s/rad", "damper inside the margin"});
+  v.end();
+}
+
+void visit_reaction(Visitor& v, control::ReactionLawConfig& r) {
+  using namespace control;
   v.begin("reaction", "the reaction torque law on axes 1–3");
-  enumeration(
-      v, "law", c.reaction.law,
-      {{"barrier", control::ReactionLaw::kBarrier}, {"paper", control::ReactionLaw::kPaper}},
-      {"", "barrier (zero outside a margin) or paper (the seed's 1/distance law)"});
+  enumeration(v, "law", r.law, {{"barrier", ReactionLaw::kBarrier}, {"paper", ReactionLaw::kPaper}},
+              {"", "barrier (zero outside a margin) or paper (the seed's 1/distance law)"});
   v.begin("paper", "τ = [0, −k_q2/|q2 − pole2|, −k_q3/|q3 − pole3|], angles in degrees");
-  v.number("kq2", c.reaction.kq2, 0, kPaperGainMax, {"N·m·°", "the seed's 14.5"});
-  v.number("kq3", c.reaction.kq3, 0, kPaperGainMax, {"N·m·°", "the seed's 8.0"});
-  v.number("pole_q2_deg", c.reaction.pole_q2_deg, -kPaperPoleMaxAbsDeg, kPaperPoleMaxAbsDeg,
+  v.number("kq2", r.kq2, 0, kPaperGainMax, {"N·m·°", "the seed's 14.5"});
+  v.number("kq3", r.kq3, 0, kPaperGainMax, {"N·m·°", "the seed's 8.0"});
+  v.number("pole_q2_deg", r.pole_q2_deg, -kPaperPoleMaxAbsDeg, kPaperPoleMaxAbsDeg,
            {"°", "the seed's 85"});
-  v.number("pole_q3_deg", c.reaction.pole_q3_deg, -kPaperPoleMaxAbsDeg, kPaperPoleMaxAbsDeg,
+  v.number("pole_q3_deg", r.pole_q3_deg, -kPaperPoleMaxAbsDeg, kPaperPoleMaxAbsDeg,
            {"°", "the seed's 65"});
-  v.number("min_distance_deg", c.reaction.min_distance_deg, kPaperMinDistanceMinDeg,
-           kPaperMinDistanceMaxDeg, {"°", "distance floor that bounds the law"});
+  v.number("min_distance_deg", r.min_distance_deg, kPaperMinDistanceMinDeg, kPaperMinDistanceMaxDeg,
+           {"°", "distance floor that bounds the law"});
   v.end();
   static const char* const kAxes[3] = {"axis1", "axis2", "axis3"};
-  for (std::size_t i = 0; i < 3; ++i) {
-    auto& b = c.reaction.barrier[i];
-    v.begin(kAxes[i], "barrier for this axis: spring–damper inside the margin, zero outside");
-    v.boolean("lower_enabled", b.lower.enabled, {"", "render the lower limit"});
-    deg(v, "lower_deg", b.lower.limit_rad, -kBarrierLimitMaxAbsDeg, kBarrierLimitMaxAbsDeg,
-        {"°", "lower limit"});
-    v.boolean("upper_enabled", b.upper.enabled, {"", "render the upper limit"});
-    deg(v, "upper_deg", b.upper.limit_rad, -kBarrierLimitMaxAbsDeg, kBarrierLimitMaxAbsDeg,
-        {"°", "upper limit"});
-    deg(v, "margin_deg", b.margin_rad, kBarrierMarginMinDeg, kBarrierMarginMaxDeg,
-        {"°", "activation margin before each limit"});
-    v.number("stiffness_nm_per_rad", b.stiffness_nm_per_rad, 0, kBarrierStiffnessMaxNmPerRad,
-             {"N·m/rad", "spring inside the margin"});
-    v.number("damping_nm_s_per_rad", b.damping_nm_s_per_rad, 0, kBarrierDampingMaxNmSPerRad,
-             {"N·m·s/rad", "damper inside the margin"});
-    v.end();
-  }
-  if (v.reading()) report(v, control::validate(c.reaction));
+  for (std::size_t i = 0; i < 3; ++i) visit_barrier_axis(v, kAxes[i], r.barrier[i]);
+  if (v.reading()) report(v, control::validate(r));
   v.end();
+}
 
+void visit_mapping(Visitor& v, control::ForceMappingConfig& m) {
+  using namespace control;
   v.begin("mapping", "from τ_d to the force on the Touch");
-  enumeration(v, "mode", c.mapping.mapping,
-              {{"master_joint", control::ForceMapping::kMasterJoint},
-               {"jacobian", control::ForceMapping::kJacobian}},
+  enumeration(v, "mode", m.mapping,
+              {{"master_joint", ForceMapping::kMasterJoint}, {"jacobian", ForceMapping::kJacobian}},
               {"", "master_joint (rtms) or jacobian (the seed: F = (Jᵀ)⁻¹τ_d)"});
-  nums(v, "master_torque_scale", c.mapping.master_torque_scale, 0, kMasterTorqueScaleMax,
+  nums(v, "master_torque_scale", m.master_torque_scale, 0, kMasterTorqueScaleMax,
        {"", "master torque per slave torque, axes 1–3"});
-  v.number("slave_det_threshold_m3", c.mapping.slave.det_threshold_m3, kDetThresholdMinM3,
+  v.number("slave_det_threshold_m3", m.slave.det_threshold_m3, kDetThresholdMinM3,
            kDetThresholdMaxM3, {"m³", "damp the slave solve below |det J|"});
-  v.number("slave_lambda_max_m", c.mapping.slave.lambda_max_m, kLambdaMaxMinM, kLambdaMaxMaxM,
+  v.number("slave_lambda_max_m", m.slave.lambda_max_m, kLambdaMaxMinM, kLambdaMaxMaxM,
            {"m", "damping at a singular pose"});
-  v.number("master_det_threshold_m3", c.mapping.master.det_threshold_m3, kDetThresholdMinM3,
+  v.number("master_det_threshold_m3", m.master.det_threshold_m3, kDetThresholdMinM3,
            kDetThresholdMaxM3, {"m³", "damp the Touch solve below |det J_m|"});
-  v.number("master_lambda_max_m", c.mapping.master.lambda_max_m, kLambdaMaxMinM, kLambdaMaxMaxM,
+  v.number("master_lambda_max_m", m.master.lambda_max_m, kLambdaMaxMinM, kLambdaMaxMaxM,
            {"m", "damping at a singular pose"});
   v.begin("task_box", "F_p: keeps the slave's tool point inside a box");
-  v.boolean("enabled", c.mapping.box.enabled, {"", "off by default"});
-  vec3(v, "min_m", c.mapping.box.min_m, -kTaskBoxMaxAbsM, kTaskBoxMaxAbsM,
-       {"m", "box corner in Σ0"});
-  vec3(v, "max_m", c.mapping.box.max_m, -kTaskBoxMaxAbsM, kTaskBoxMaxAbsM,
-       {"m", "box corner in Σ0"});
-  v.number("stiffness_n_per_m", c.mapping.box.stiffness_n_per_m, 0, kTaskBoxStiffnessMaxNPerM,
+  v.boolean("enabled", m.box.enabled, {"", "off by default"});
+  vec3(v, "min_m", m.box.min_m, -kTaskBoxMaxAbsM, kTaskBoxMaxAbsM, {"m", "box corner in Σ0"});
+  vec3(v, "max_m", m.box.max_m, -kTaskBoxMaxAbsM, kTaskBoxMaxAbsM, {"m", "box corner in Σ0"});
+  v.number("stiffness_n_per_m", m.box.stiffness_n_per_m, 0, kTaskBoxStiffnessMaxNPerM,
            {"N/m", "spring outside the box"});
-  v.number("damping_n_s_per_m", c.mapping.box.damping_n_s_per_m, 0, kTaskBoxDampingMaxNSPerM,
+  v.number("damping_n_s_per_m", m.box.damping_n_s_per_m, 0, kTaskBoxDampingMaxNSPerM,
            {"N·s/m", "damper outside the box"});
   v.end();
-  if (v.reading()) report(v, control::validate(c.mapping));
+  if (v.reading()) report(v, control::validate(m));
   v.end();
+}
+
+// The control law's sections, in the order the config reference lists them.
+void visit_control(Visitor& v, control::ControlConfig& c) {
+  visit_joint_map(v, c.joint_map);
+  visit_operator(v, c.op);
+  visit_shaping(v, c.shaper);
+  visit_pid(v, c.pid);
+  visit_reaction(v, c.reaction);
+  visit_mapping(v, c.mapping);
 }
 
 void visit_hard_stops(Visitor& v, control::HardStopConfig& h,
