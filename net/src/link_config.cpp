@@ -17,10 +17,9 @@ bool is_unspecified_ipv4(const std::string& s) {
   return ::inet_pton(AF_INET, s.c_str(), &a) == 1 && a.s_addr == htonl(INADDR_ANY);
 }
 
-}  // namespace
-
-std::vector<std::string> validate(const LinkConfig& c) {
-  std::vector<std::string> p;
+// Where datagrams are taken from and sent to: each address a host's IPv4 address, and a
+// fixed destination either whole (address and port) or absent (reply to the sender).
+void validate_addresses(const LinkConfig& c, std::vector<std::string>& p) {
   if (!is_ipv4(c.bind_address)) {
     p.push_back("bind_address '" + c.bind_address +
                 "' is not an IPv4 address (dotted quad, e.g. 0.0.0.0 or 192.168.1.10)");
@@ -42,7 +41,11 @@ std::vector<std::string> validate(const LinkConfig& c) {
                   "' is not a host's IPv4 address");
     }
   }
+}
 
+// The codec: text has no authentication, session or sequence, so it is taken only when
+// asked for as insecure, with a peer list, and without a tag it has no room for.
+void validate_codec(const LinkConfig& c, std::vector<std::string>& p) {
   if (c.codec == WireCodec::kText) {
     if (!c.insecure_text) {
       p.push_back(
@@ -59,7 +62,11 @@ std::vector<std::string> validate(const LinkConfig& c) {
   } else if (c.codec != WireCodec::kBinary) {
     p.push_back("codec must be binary or text");
   }
+}
 
+// The authentication: a key file named exactly when auth is key_file, so a key left out
+// is an error and not a link without authentication.
+void validate_auth(const LinkConfig& c, std::vector<std::string>& p) {
   if (c.auth == AuthMode::kKeyFile) {
     if (c.key_file.empty()) {
       p.push_back(
@@ -73,7 +80,10 @@ std::vector<std::string> validate(const LinkConfig& c) {
   } else {
     p.push_back("auth must be key_file or none");
   }
+}
 
+// The socket and the link thread: each setting within what the link can use.
+void validate_socket_and_thread(const LinkConfig& c, std::vector<std::string>& p) {
   if (c.poll_timeout_us < kPollTimeoutMinUs || c.poll_timeout_us > kPollTimeoutMaxUs) {
     p.push_back("poll_timeout_us must be in " + std::to_string(kPollTimeoutMinUs) + ".." +
                 std::to_string(kPollTimeoutMaxUs) + ", got " + std::to_string(c.poll_timeout_us));
@@ -90,20 +100,35 @@ std::vector<std::string> validate(const LinkConfig& c) {
     p.push_back("thread_cpu must be -1 (no pinning) or a CPU 0.." + std::to_string(kThreadCpuMax) +
                 ", got " + std::to_string(c.thread_cpu));
   }
+}
+
+// The link's histograms: each allocates max/bin counters once, so the bins are capped at
+// 10 million (80 MB).
+void validate_histograms(const LinkConfig& c, std::vector<std::string>& p) {
   if (c.histogram_bin_ns <= 0) {
     p.push_back("histogram_bin_ns must be > 0, got " + std::to_string(c.histogram_bin_ns));
-  } else {
-    // Each histogram allocates max/bin counters once; cap them at 10 million (80 MB).
-    constexpr std::int64_t kMaxBins = 10'000'000;
-    const auto check_max = [&](const char* name, std::int64_t max_ns) {
-      if (max_ns <= 0 || max_ns / c.histogram_bin_ns > kMaxBins) {
-        p.push_back(std::string(name) + " must be > 0 and at most 10000000 bins of " +
-                    "histogram_bin_ns, got " + std::to_string(max_ns));
-      }
-    };
-    check_max("rx_age_histogram_max_ns", c.rx_age_histogram_max_ns);
-    check_max("rtt_histogram_max_ns", c.rtt_histogram_max_ns);
+    return;
   }
+  constexpr std::int64_t kMaxBins = 10'000'000;
+  const auto check_max = [&](const char* name, std::int64_t max_ns) {
+    if (max_ns <= 0 || max_ns / c.histogram_bin_ns > kMaxBins) {
+      p.push_back(std::string(name) + " must be > 0 and at most 10000000 bins of " +
+                  "histogram_bin_ns, got " + std::to_string(max_ns));
+    }
+  };
+  check_max("rx_age_histogram_max_ns", c.rx_age_histogram_max_ns);
+  check_max("rtt_histogram_max_ns", c.rtt_histogram_max_ns);
+}
+
+}  // namespace
+
+std::vector<std::string> validate(const LinkConfig& c) {
+  std::vector<std::string> p;
+  validate_addresses(c, p);
+  validate_codec(c, p);
+  validate_auth(c, p);
+  validate_socket_and_thread(c, p);
+  validate_histograms(c, p);
   return p;
 }
 
