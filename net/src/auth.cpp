@@ -151,20 +151,25 @@ KeyText parse_key_text(std::span<const std::uint8_t> text,
   return kind;
 }
 
-Key load_key_file(const std::string& path) {
-  const std::string where = "key file '" + path + "'";
-  // The mode is checked on the opened descriptor, so the file read is the file checked.
-  const Fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY));
-  if (fd.get() < 0) {
+namespace {
+
+// It opens: a first start usually has no key yet, so a missing one says which command
+// makes it. The descriptor is returned so that the checks below examine the file read.
+int open_key_file(const std::string& path, const std::string& where) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) {
     const int err = errno;
-    // A first start usually has no key yet: say which command makes one.
     const std::string hint = err == ENOENT ? "; make one with: rtms-keygen " + path : "";
     throw std::runtime_error(where + " cannot be opened: " + std::strerror(err) + hint);
   }
-  struct stat st {};
-  if (::fstat(fd.get(), &st) != 0) {
-    throw std::runtime_error(where + " cannot be examined: " + std::strerror(errno));
-  }
+  return fd;
+}
+
+// Its type, mode and owner by key_file_faults' rule: a key others can read lets them forge
+// datagrams, one others can write lets them replace it. The first fault found is refused,
+// with the command that fixes it.
+void refuse_unsafe_key_file(const struct stat& st, const std::string& path,
+                            const std::string& where) {
   const KeyReader me = KeyReader::this_process();
   const unsigned faults = key_file_faults({st.st_mode, st.st_uid, st.st_gid}, &me);
   const std::string mode = " (mode " + mode_string(st.st_mode) + ")";
@@ -199,40 +204,64 @@ Key load_key_file(const std::string& path) {
     throw std::runtime_error(where + " is not readable by its owner" + mode + "; run chmod 600 '" +
                              path + "'");
   }
+}
 
-  // Room for the longest key file and a few bytes more to tell "too long".
-  unsigned char buf[72];
-  static_assert(sizeof buf > kKeyFileMaxBytes);
+// Its bytes, up to the buffer's size (more than the longest key file, to tell "too long");
+// the buffer is wiped if the read fails part way.
+std::size_t read_key_text(int fd, std::span<unsigned char> buf, const std::string& where) {
   std::size_t n = 0;
-  while (n < sizeof buf) {
-    const ssize_t r = ::read(fd.get(), buf + n, sizeof buf - n);
+  while (n < buf.size()) {
+    const ssize_t r = ::read(fd, buf.data() + n, buf.size() - n);
     if (r < 0 && errno == EINTR) continue;
     if (r < 0) {
-      sodium_memzero(buf, sizeof buf);
+      sodium_memzero(buf.data(), buf.size());
       throw std::runtime_error(where + " cannot be read: " + std::strerror(errno));
     }
     if (r == 0) break;
     n += static_cast<std::size_t>(r);
   }
+  return n;
+}
 
-  std::array<std::uint8_t, kKeyBytes> bytes{};
-  const KeyText kind = parse_key_text(std::span<const std::uint8_t>(buf, n), bytes);
-  sodium_memzero(buf, sizeof buf);
+// Its format and the key's entropy: 32 raw bytes or 64 hex digits, and not all zeros.
+void refuse_bad_key_text(KeyText kind, std::size_t n, bool more, const std::string& path,
+                         const std::string& where) {
   switch (kind) {
     case KeyText::kRaw:
     case KeyText::kHex:
-      break;
+      return;
     case KeyText::kNotHex:
       throw std::runtime_error(where + " has 64 characters but they are not all hex digits");
     case KeyText::kAllZero:
       throw std::runtime_error(where + " is all zeros: use a random key");
     case KeyText::kWrongLength:
-      throw std::runtime_error(
-          where + " holds " + (n >= sizeof buf ? "more than 70" : std::to_string(n)) +
-          " bytes: expected 32 raw bytes or 64 hex digits (make a new one "
-          "with: rm '" +
-          path + "' && rtms-keygen '" + path + "', then copy it to the other PC)");
+      throw std::runtime_error(where + " holds " + (more ? "more than 70" : std::to_string(n)) +
+                               " bytes: expected 32 raw bytes or 64 hex digits (make a new one "
+                               "with: rm '" +
+                               path + "' && rtms-keygen '" + path +
+                               "', then copy it to the other PC)");
   }
+}
+
+}  // namespace
+
+Key load_key_file(const std::string& path) {
+  const std::string where = "key file '" + path + "'";
+  const Fd fd(open_key_file(path, where));
+  struct stat st {};
+  if (::fstat(fd.get(), &st) != 0) {
+    throw std::runtime_error(where + " cannot be examined: " + std::strerror(errno));
+  }
+  refuse_unsafe_key_file(st, path, where);
+
+  // Room for the longest key file and a few bytes more to tell "too long".
+  unsigned char buf[72];
+  static_assert(sizeof buf > kKeyFileMaxBytes);
+  const std::size_t n = read_key_text(fd.get(), buf, where);
+  std::array<std::uint8_t, kKeyBytes> bytes{};
+  const KeyText kind = parse_key_text(std::span<const std::uint8_t>(buf, n), bytes);
+  sodium_memzero(buf, sizeof buf);
+  refuse_bad_key_text(kind, n, n >= sizeof buf, path, where);
   const Key key(bytes);
   sodium_memzero(bytes.data(), bytes.size());
   return key;
