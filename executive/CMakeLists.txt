@@ -7,6 +7,8 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_library(rtms_executive
   src/executive_core.cpp
   src/slave_executive.cpp
+  src/slave_summary.cpp
+  src/can_recorder.cpp
   src/master_executive.cpp
   src/telemetry_channel.cpp
   src/mcap_track.cpp

@@ -44,6 +44,8 @@
 
 namespace rtms::executive {
 
+class CanRecorder;  // --record-can's writer (executive/src/can_recorder.hpp)
+
 /// One telemetry row: the columns of docs/programs.md's "Telemetry CSV", in that order.
 struct SlaveRecord {
   double t_s = 0;
@@ -177,7 +179,6 @@ class SlaveExecutive {
  private:
   class Task;
   friend class Task;
-  class CanRecorder;
 
   /// The bus monitors the CAN drivers registered; empty without a CAN driver.
   [[nodiscard]] const std::vector<std::shared_ptr<drivers::can::BusMonitor>>& can_monitors()
