@@ -263,80 +263,100 @@ std::int64_t SlaveExecutive::session_now_ns() const {
 std::string SlaveExecutive::summary_json() const {
   Json j;
   core_.add_loop_summary(j);
-  if (link_) {
-    const net::LinkStats s = link_->stats();
-    j["rx_received"] = s.datagrams_received;
-    j["rx_accepted"] = s.accepted;
-    j["rx_rejected"] = s.rejected_total();
-    j["rx_lost"] = s.lost;
-    j["rx_reordered"] = s.reordered;
-    j["rx_session_changes"] = s.session_changes;
-    j["rx_kernel_drops"] = s.kernel_drops;
-    j["rx_ring_drops"] = s.rx_ring_drops;
-    Json by;
-    for (std::size_t r = 1; r < net::kRejectReasonCount; ++r)
-      by[net::to_string(static_cast<net::RejectReason>(r))] = s.rejected[r];
-    j["rx_rejected_by"] = by;
-    j["rx_age_p99_ms"] = rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99));
-    j["rx_age_max_ms"] = rt::ns_to_ms(link_->rx_age_histogram().max_ns());
-    j["tx_sent"] = s.sent;
-    add_rx_quality(j, rx_quality_);
-    j["rx_counted_age_p50_ms"] = rt::ns_to_ms(counted_age_.percentile_ns(0.5));
-    j["rx_counted_age_p99_ms"] = rt::ns_to_ms(counted_age_.percentile_ns(0.99));
-    j["rx_counted_age_max_ms"] = rt::ns_to_ms(counted_age_.max_ns());
-    j["rx_master_fault_samples"] = master_fault_samples_.load(std::memory_order_relaxed);
-  } else {
+  add_link_summary(j);
+  j["operator"] = operator_summary();
+  j["flag_cycles"] = flag_cycles_summary();
+  j["phase_lock"] = phase_lock_summary();
+  telemetry_.add_summary(j);
+  add_supervisor_summary(j);
+  Json can = Json::array();
+  for (const auto& m : can_monitors()) can.push_back(can_json(m->report()));
+  j["can"] = std::move(can);
+  return j.dump();
+}
+
+void SlaveExecutive::add_link_summary(Json& j) const {
+  if (!link_) {
     for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j[k] = std::uint64_t{0};
+    return;
   }
-  {
-    const control::OperatorConfig& oc = config_.control.op;
-    auto button = [](control::OperatorButton b) {
-      return b == control::OperatorButton::kNone ? std::string("none")
-                                                 : std::to_string(static_cast<int>(b));
-    };
-    auto list = [](const std::array<std::atomic<double>, 6>& a, double k) {
-      Json t = Json::array();
-      for (const auto& v : a) t.push_back(v.load(std::memory_order_relaxed) * k);
-      return t;
-    };
-    Json o;
-    o["deadman_button"] = button(oc.deadman_button);
-    o["clutch_button"] = button(oc.clutch_button);
-    o["engage"] = control::to_string(oc.engage);
-    o["approach_deg_per_s"] = oc.approach_rad_s * kRadToDeg;
-    o["phase"] = control::to_string(
-        static_cast<control::EngagePhase>(operator_.phase.load(std::memory_order_relaxed)));
-    o["engagements"] = operator_.engagements.load(std::memory_order_relaxed);
-    o["clutches"] = operator_.clutches.load(std::memory_order_relaxed);
-    o["deadman_releases"] = operator_.deadman_releases.load(std::memory_order_relaxed);
-    o["scale_changes"] = operator_.scale_changes.load(std::memory_order_relaxed);
-    o["scale_pending"] = operator_.scale_pending.load(std::memory_order_relaxed);
-    o["engage_step_max_deg"] =
-        operator_.engage_step_max_rad.load(std::memory_order_relaxed) * kRadToDeg;
-    o["offsets_deg"] = list(operator_.offset_rad, kRadToDeg);
-    o["scale"] = list(operator_.scale, 1.0);
-    j["operator"] = o;
-  }
+  const net::LinkStats s = link_->stats();
+  j["rx_received"] = s.datagrams_received;
+  j["rx_accepted"] = s.accepted;
+  j["rx_rejected"] = s.rejected_total();
+  j["rx_lost"] = s.lost;
+  j["rx_reordered"] = s.reordered;
+  j["rx_session_changes"] = s.session_changes;
+  j["rx_kernel_drops"] = s.kernel_drops;
+  j["rx_ring_drops"] = s.rx_ring_drops;
+  Json by;
+  for (std::size_t r = 1; r < net::kRejectReasonCount; ++r)
+    by[net::to_string(static_cast<net::RejectReason>(r))] = s.rejected[r];
+  j["rx_rejected_by"] = by;
+  j["rx_age_p99_ms"] = rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99));
+  j["rx_age_max_ms"] = rt::ns_to_ms(link_->rx_age_histogram().max_ns());
+  j["tx_sent"] = s.sent;
+  add_rx_quality(j, rx_quality_);
+  j["rx_counted_age_p50_ms"] = rt::ns_to_ms(counted_age_.percentile_ns(0.5));
+  j["rx_counted_age_p99_ms"] = rt::ns_to_ms(counted_age_.percentile_ns(0.99));
+  j["rx_counted_age_max_ms"] = rt::ns_to_ms(counted_age_.max_ns());
+  j["rx_master_fault_samples"] = master_fault_samples_.load(std::memory_order_relaxed);
+}
+
+Json SlaveExecutive::operator_summary() const {
+  const control::OperatorConfig& oc = config_.control.op;
+  auto button = [](control::OperatorButton b) {
+    return b == control::OperatorButton::kNone ? std::string("none")
+                                               : std::to_string(static_cast<int>(b));
+  };
+  auto list = [](const std::array<std::atomic<double>, 6>& a, double k) {
+    Json t = Json::array();
+    for (const auto& v : a) t.push_back(v.load(std::memory_order_relaxed) * k);
+    return t;
+  };
+  Json o;
+  o["deadman_button"] = button(oc.deadman_button);
+  o["clutch_button"] = button(oc.clutch_button);
+  o["engage"] = control::to_string(oc.engage);
+  o["approach_deg_per_s"] = oc.approach_rad_s * kRadToDeg;
+  o["phase"] = control::to_string(
+      static_cast<control::EngagePhase>(operator_.phase.load(std::memory_order_relaxed)));
+  o["engagements"] = operator_.engagements.load(std::memory_order_relaxed);
+  o["clutches"] = operator_.clutches.load(std::memory_order_relaxed);
+  o["deadman_releases"] = operator_.deadman_releases.load(std::memory_order_relaxed);
+  o["scale_changes"] = operator_.scale_changes.load(std::memory_order_relaxed);
+  o["scale_pending"] = operator_.scale_pending.load(std::memory_order_relaxed);
+  o["engage_step_max_deg"] =
+      operator_.engage_step_max_rad.load(std::memory_order_relaxed) * kRadToDeg;
+  o["offsets_deg"] = list(operator_.offset_rad, kRadToDeg);
+  o["scale"] = list(operator_.scale, 1.0);
+  return o;
+}
+
+Json SlaveExecutive::flag_cycles_summary() const {
   Json flags;
   for (std::size_t i = 0; i < control::kControlFlagCount; ++i)
     flags[control::kControlFlags[i].name] = flag_cycles(i);
-  j["flag_cycles"] = flags;
-  {
-    Json p;
-    p["mode"] = phase_.enabled() ? "master" : "off";
-    p["locked"] = phase_.locked();
-    p["locks"] = phase_.locks();
-    p["locked_cycles"] = phase_.locked_cycles();
-    p["guard_us"] = rt::ns_to_us(phase_.config().guard_ns);
-    p["error_us"] = rt::ns_to_us(phase_.error_ns());
-    p["shift_total_us"] = rt::ns_to_us(core_.loop().grid_shift_ns());
-    p["shift_abs_us"] = rt::ns_to_us(phase_.shift_abs_ns());
-    p["max_step_us"] = rt::ns_to_us(phase_.max_step_ns());
-    p["wait_ms"] = rt::ns_to_ms(supervisor_.config().phase_lock_wait_ns);
-    p["waits_over"] = supervisor_.phase_lock_waits_over();
-    j["phase_lock"] = p;
-  }
-  telemetry_.add_summary(j);
+  return flags;
+}
+
+Json SlaveExecutive::phase_lock_summary() const {
+  Json p;
+  p["mode"] = phase_.enabled() ? "master" : "off";
+  p["locked"] = phase_.locked();
+  p["locks"] = phase_.locks();
+  p["locked_cycles"] = phase_.locked_cycles();
+  p["guard_us"] = rt::ns_to_us(phase_.config().guard_ns);
+  p["error_us"] = rt::ns_to_us(phase_.error_ns());
+  p["shift_total_us"] = rt::ns_to_us(core_.loop().grid_shift_ns());
+  p["shift_abs_us"] = rt::ns_to_us(phase_.shift_abs_ns());
+  p["max_step_us"] = rt::ns_to_us(phase_.max_step_ns());
+  p["wait_ms"] = rt::ns_to_ms(supervisor_.config().phase_lock_wait_ns);
+  p["waits_over"] = supervisor_.phase_lock_waits_over();
+  return p;
+}
+
+void SlaveExecutive::add_supervisor_summary(Json& j) const {
   j["state"] = rt::to_string(supervisor_.state());
   j["overrun_action"] = rt::to_string(supervisor_.config().overrun_action);
   j["overrun_storms"] = supervisor_.overrun_storms();
@@ -344,10 +364,6 @@ std::string SlaveExecutive::summary_json() const {
   Json list = Json::array();
   for (const auto& t : transitions_) list.push_back(transition_json(t));
   j["transitions"] = std::move(list);
-  Json can = Json::array();
-  for (const auto& m : can_monitors()) can.push_back(can_json(m->report()));
-  j["can"] = std::move(can);
-  return j.dump();
 }
 
 }  // namespace rtms::executive

@@ -185,6 +185,14 @@ class SlaveExecutive {
       const noexcept;
   /// Now on the telemetry's time base (0 before the first cycle).
   [[nodiscard]] std::int64_t session_now_ns() const;
+  // The summary's parts, in its keys' order (slave_summary.cpp): the link's figures
+  // (zeros without a link), the operator's controls, the control flags' cycles, the phase
+  // lock, then the supervisor's state, overrun figures and transitions.
+  void add_link_summary(Json& j) const;
+  [[nodiscard]] Json operator_summary() const;
+  [[nodiscard]] Json flag_cycles_summary() const;
+  [[nodiscard]] Json phase_lock_summary() const;
+  void add_supervisor_summary(Json& j) const;
 
   config::SlaveConfig config_;
   SlaveOptions options_;
