@@ -196,11 +196,11 @@ std::vector<std::string> MasterExecutive::drain_log(std::int64_t now_ns) {
   std::vector<std::string> lines = std::move(pending_lines_);
   pending_lines_.clear();
   const auto event = [&](const char* from, const char* to, const char* reason) {
-    telemetry_.event(session_now_ns(), Json{{"t_s", rt::ns_to_s(session_now_ns())},
-                                            {"from", from},
-                                            {"to", to},
-                                            {"reason", reason},
-                                            {"detail", 0}});
+    telemetry_.event(core_.session_now_ns(), Json{{"t_s", rt::ns_to_s(core_.session_now_ns())},
+                                                  {"from", from},
+                                                  {"to", to},
+                                                  {"reason", reason},
+                                                  {"detail", 0}});
   };
   const bool live = feedback_live();
   if (live != reported_live_) {
@@ -259,7 +259,7 @@ Json MasterExecutive::status_json() const {
   const net::LinkStats s = link_->stats();
   const auto& w = core_.loop().wake_latency();
   Json j;
-  j["t_s"] = rt::ns_to_s(session_now_ns());
+  j["t_s"] = rt::ns_to_s(core_.session_now_ns());
   j["feedback"] = feedback_live() ? "live" : "none";
   j["device"] = device_not_ready() ? "not-ready" : "ready";
   j["cycles"] = core_.loop().cycles();
@@ -280,11 +280,7 @@ Json MasterExecutive::status_json() const {
   return j;
 }
 
-void MasterExecutive::publish_status() { telemetry_.status(session_now_ns(), status_json()); }
-
-std::int64_t MasterExecutive::session_now_ns() const {
-  return core_.origin_ns() == 0 ? 0 : core_.clock().now_ns() - core_.origin_ns();
-}
+void MasterExecutive::publish_status() { telemetry_.status(core_.session_now_ns(), status_json()); }
 
 std::string MasterExecutive::summary_json() const {
   const auto& rtt = link_->rtt_histogram();

@@ -202,7 +202,7 @@ std::string SlaveExecutive::status_line() const {
 
 Json SlaveExecutive::status_json() const {
   Json j;
-  j["t_s"] = rt::ns_to_s(session_now_ns());
+  j["t_s"] = rt::ns_to_s(core_.session_now_ns());
   j["state"] = rt::to_string(supervisor_.state());
   const auto& w = core_.loop().wake_latency();
   j["cycles"] = core_.loop().cycles();
@@ -254,11 +254,7 @@ Json SlaveExecutive::status_json() const {
   return j;
 }
 
-void SlaveExecutive::publish_status() { telemetry_.status(session_now_ns(), status_json()); }
-
-std::int64_t SlaveExecutive::session_now_ns() const {
-  return core_.origin_ns() == 0 ? 0 : core_.clock().now_ns() - core_.origin_ns();
-}
+void SlaveExecutive::publish_status() { telemetry_.status(core_.session_now_ns(), status_json()); }
 
 std::string SlaveExecutive::summary_json() const {
   Json j;

@@ -111,6 +111,10 @@ class ExecutiveCore {
   [[nodiscard]] const char* program() const noexcept { return program_; }
   /// The first cycle's deadline on the loop's clock: t = 0 of telemetry and logs.
   [[nodiscard]] std::int64_t origin_ns() const noexcept { return origin_ns_; }
+  /// Now on the telemetry's time base (0 before the first cycle).
+  [[nodiscard]] std::int64_t session_now_ns() const {
+    return origin_ns_ == 0 ? 0 : clock_.now_ns() - origin_ns_;
+  }
 
   // ---- main thread -------------------------------------------------------------------
   /// "rtms-slave: " + text.

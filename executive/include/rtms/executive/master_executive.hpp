@@ -121,8 +121,6 @@ class MasterExecutive {
   ExecutiveCore core_;
   std::unique_ptr<drivers::HapticDevice> haptic_;
   std::unique_ptr<net::MasterLink> link_;
-  /// Now on the telemetry's time base (0 before the first cycle).
-  [[nodiscard]] std::int64_t session_now_ns() const;
 
   TelemetryChannel<MasterRecord> telemetry_;
   std::vector<std::string> pending_lines_;  ///< start-up lines for the next drain_log

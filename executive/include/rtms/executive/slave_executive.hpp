@@ -183,8 +183,6 @@ class SlaveExecutive {
   /// The bus monitors the CAN drivers registered; empty without a CAN driver.
   [[nodiscard]] const std::vector<std::shared_ptr<drivers::can::BusMonitor>>& can_monitors()
       const noexcept;
-  /// Now on the telemetry's time base (0 before the first cycle).
-  [[nodiscard]] std::int64_t session_now_ns() const;
   // The summary's parts, in its keys' order (slave_summary.cpp): the link's figures
   // (zeros without a link), the operator's controls, the control flags' cycles, the phase
   // lock, then the supervisor's state, overrun figures and transitions.
