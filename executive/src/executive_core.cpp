@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "rtms/drivers/driver_log.hpp"
 #include "rtms/executive/json.hpp"
 #include "rtms/executive/record_fields.hpp"
 #include "rtms/net/rx_quality.hpp"
@@ -29,6 +30,11 @@ void add_rx_quality(Json& j, const net::RxQuality& quality) {
   // The counted cycles that consumed nothing new: each held the last value (the slave its
   // target, the master its force) — up to the timeout, after which the state changes.
   j["rx_missed_cycles"] = quality.cycles() - quality.fresh_cycles();
+}
+
+void add_rx_quality_status(Json& j, const net::RxQuality& quality) {
+  j["rx_success_rate"] = quality.cycles() > 0 ? quality.window_rate() : -1.0;
+  j["rx_consecutive_misses_max"] = quality.consecutive_misses_max();
 }
 
 Json histogram_json(const rt::TimingHistogram& h, double min_bin_us, double range_us) {
@@ -142,6 +148,23 @@ std::string ExecutiveCore::loop_status() const {
                 loop_.cycles(), loop_.overruns(), rt::ns_to_us(w.percentile_ns(0.99)),
                 rt::ns_to_us(w.max_ns()));
   return buf;
+}
+
+void ExecutiveCore::add_loop_status(Json& j) const {
+  const auto& w = loop_.wake_latency();
+  j["cycles"] = loop_.cycles();
+  j["overruns"] = loop_.overruns();
+  j["wake_p99_us"] = rt::ns_to_us(w.percentile_ns(0.99));
+  j["wake_max_us"] = rt::ns_to_us(w.max_ns());
+  j["compute_p99_us"] = rt::ns_to_us(loop_.compute().percentile_ns(0.99));
+  j["wake_histogram"] = histogram_json(w);
+}
+
+void ExecutiveCore::add_driver_lines(drivers::DriverLog* log,
+                                     std::vector<std::string>& lines) const {
+  if (log == nullptr) return;
+  drivers::LogLine l;
+  while (log->pop(l)) lines.push_back(line((l.warning ? "warning: " : "") + std::string(l.text())));
 }
 
 }  // namespace rtms::executive

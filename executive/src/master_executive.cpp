@@ -220,13 +220,8 @@ std::vector<std::string> MasterExecutive::drain_log(std::int64_t now_ns) {
     reported_not_ready_ = not_ready;
   }
   if (auto w = core_.overrun_line(now_ns)) lines.push_back(std::move(*w));
-  // The drivers' lines, as the slave prints its own (slave_executive.cpp, drain_log).
-  for (drivers::DriverLog* log : {driver_log_.get(), touch_log_.get()}) {
-    if (log == nullptr) continue;
-    drivers::LogLine l;
-    while (log->pop(l))
-      lines.push_back(core_.line((l.warning ? "warning: " : "") + std::string(l.text())));
-  }
+  for (drivers::DriverLog* log : {driver_log_.get(), touch_log_.get()})
+    core_.add_driver_lines(log, lines);
   return lines;
 }
 
@@ -257,22 +252,15 @@ std::string MasterExecutive::status_line() const {
 Json MasterExecutive::status_json() const {
   const auto& rtt = link_->rtt_histogram();
   const net::LinkStats s = link_->stats();
-  const auto& w = core_.loop().wake_latency();
   Json j;
   j["t_s"] = rt::ns_to_s(core_.session_now_ns());
   j["feedback"] = feedback_live() ? "live" : "none";
   j["device"] = device_not_ready() ? "not-ready" : "ready";
-  j["cycles"] = core_.loop().cycles();
-  j["overruns"] = core_.loop().overruns();
-  j["wake_p99_us"] = rt::ns_to_us(w.percentile_ns(0.99));
-  j["wake_max_us"] = rt::ns_to_us(w.max_ns());
-  j["compute_p99_us"] = rt::ns_to_us(core_.loop().compute().percentile_ns(0.99));
-  j["wake_histogram"] = histogram_json(w);
+  core_.add_loop_status(j);
   j["rx_accepted"] = s.accepted;
   j["rx_rejected"] = s.rejected_total();
   j["rx_lost"] = s.lost;
-  j["rx_success_rate"] = rx_quality_.cycles() > 0 ? rx_quality_.window_rate() : -1.0;
-  j["rx_consecutive_misses_max"] = rx_quality_.consecutive_misses_max();
+  add_rx_quality_status(j, rx_quality_);
   j["rtt_p50_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.5));
   j["rtt_p99_ms"] = rt::ns_to_ms(rtt.percentile_ns(0.99));
   j["fb_age_p99_ms"] = rt::ns_to_ms(link_->rx_age_histogram().percentile_ns(0.99));

@@ -137,11 +137,7 @@ std::vector<std::string> SlaveExecutive::drain_log(std::int64_t now_ns) {
     telemetry_.event(t.t_ns, transition_json(t));
   }
   if (auto w = core_.overrun_line(now_ns)) lines.push_back(std::move(*w));
-  if (driver_log_) {
-    drivers::LogLine l;
-    while (driver_log_->pop(l))
-      lines.push_back(core_.line((l.warning ? "warning: " : "") + std::string(l.text())));
-  }
+  core_.add_driver_lines(driver_log_.get(), lines);
   return lines;
 }
 
@@ -204,13 +200,7 @@ Json SlaveExecutive::status_json() const {
   Json j;
   j["t_s"] = rt::ns_to_s(core_.session_now_ns());
   j["state"] = rt::to_string(supervisor_.state());
-  const auto& w = core_.loop().wake_latency();
-  j["cycles"] = core_.loop().cycles();
-  j["overruns"] = core_.loop().overruns();
-  j["wake_p99_us"] = rt::ns_to_us(w.percentile_ns(0.99));
-  j["wake_max_us"] = rt::ns_to_us(w.max_ns());
-  j["compute_p99_us"] = rt::ns_to_us(core_.loop().compute().percentile_ns(0.99));
-  j["wake_histogram"] = histogram_json(w);
+  core_.add_loop_status(j);
   if (link_) {
     const net::LinkStats s = link_->stats();
     j["rx_accepted"] = s.accepted;
@@ -221,9 +211,7 @@ Json SlaveExecutive::status_json() const {
     for (const char* k : {"rx_accepted", "rx_rejected", "rx_lost"}) j[k] = std::uint64_t{0};
     j["rx_age_p99_ms"] = 0.0;
   }
-  // −1: no cycle counted yet (the page shows "—").
-  j["rx_success_rate"] = rx_quality_.cycles() > 0 ? rx_quality_.window_rate() : -1.0;
-  j["rx_consecutive_misses_max"] = rx_quality_.consecutive_misses_max();
+  add_rx_quality_status(j, rx_quality_);
   j["engage"] = control::to_string(
       static_cast<control::EngagePhase>(operator_.phase.load(std::memory_order_relaxed)));
   j["buttons"] = operator_.buttons.load(std::memory_order_relaxed);

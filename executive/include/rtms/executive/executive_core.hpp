@@ -30,6 +30,9 @@
 #include "rtms/rt/telemetry.hpp"
 #include "rtms/rt/timing_histogram.hpp"
 
+namespace rtms::drivers {
+class DriverLog;
+}
 namespace rtms::net {
 class RxQuality;
 }
@@ -41,6 +44,10 @@ using Json = nlohmann::ordered_json;  ///< rtms/executive/json.hpp has the whole
 /// The summary's rx_counted_cycles, rx_success_rate (over the session; null before a
 /// counted cycle) and rx_consecutive_misses_max (main thread).
 void add_rx_quality(Json& j, const net::RxQuality& quality);
+
+/// The status message's rx_success_rate (over the window; −1 before a counted cycle, which
+/// the page shows as "—") and rx_consecutive_misses_max (main thread).
+void add_rx_quality_status(Json& j, const net::RxQuality& quality);
 
 /// A timing histogram for the live view: `{edges_us, counts}`, bins of at least
 /// `min_bin_us` up to `range_us`, the last count holding every sample at or above the last
@@ -125,6 +132,11 @@ class ExecutiveCore {
   void add_loop_summary(Json& j) const;
   /// "cycles=… overruns=… wake_p99_us=… wake_max_us=…" for the status line.
   [[nodiscard]] std::string loop_status() const;
+  /// The same and compute_p99_us and the wake histogram, for the status message.
+  void add_loop_status(Json& j) const;
+  /// The driver log's lines ("warning: " first where one warns) appended to `lines`;
+  /// nothing without a log.
+  void add_driver_lines(drivers::DriverLog* log, std::vector<std::string>& lines) const;
 
  private:
   const char* program_;
