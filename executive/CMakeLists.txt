@@ -1,6 +1,7 @@
 # executive: the cycle that the programs (rtms-slave, rtms-master), the replay tool and
 # the tests share — the slave's and the master's executives, their telemetry (CSV, MCAP,
-# the live view), summaries, and the programs' common start-up (program.cpp).
+# the live view), summaries, and the programs' common command line and start-up
+# (program.cpp).
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
@@ -19,5 +20,5 @@ target_include_directories(rtms_executive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
 target_link_libraries(rtms_executive
   PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers rtms::registry
     nlohmann_json::nlohmann_json
-  PRIVATE rtms::live rtms::mcap PkgConfig::SYSTEMD)
+  PRIVATE rtms::live rtms::mcap PkgConfig::SYSTEMD CLI11::CLI11)
 rtms_set_warnings(rtms_executive)

@@ -2,7 +2,10 @@
 
 #include <systemd/sd-daemon.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdlib>
+
+#include "rtms/registry/registry.hpp"
 
 namespace rtms::executive {
 namespace {
@@ -103,6 +106,43 @@ bool start_rt_thread(const char* prog, rt::RtThread& thread, const rt::RtConfig&
 void print_summary(const std::string& json) {
   std::printf("rtms-summary %s\n", json.c_str());
   std::fflush(stdout);
+}
+
+std::optional<int> parse_command_line(int argc, char** argv, const ProgramInfo& program,
+                                      CommandLine& cl,
+                                      const std::function<void(CLI::App&)>& own_flags) {
+  CLI::App app{program.description};
+  bool list = false, reference = false;
+  app.add_option("-c,--config", cl.config_path, "config file (YAML)");
+  app.add_option("--check-config", cl.check_path,
+                 "validate FILE, print the effective config, exit 0 or 2");
+  app.add_option("--set", cl.overrides,
+                 std::string("override a key: --set ") + program.set_example + " (repeatable)");
+  app.add_option("--telemetry", cl.telemetry, "telemetry CSV path (overrides telemetry.path)");
+  app.add_option("--duration-s", cl.duration_s,
+                 "stop after this many seconds (0: until SIGINT/SIGTERM)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("--list-drivers", list, "list the compiled-in drivers and exit");
+  app.add_flag("--abort-on-alloc", cl.abort_on_alloc,
+               "abort on the rt thread's first heap allocation after warm-up");
+  if (program.config_reference)
+    app.add_flag("--config-reference", reference, "print every config key as Markdown and exit");
+  app.add_flag("-q,--quiet", cl.quiet, "no status lines (logs and the summary only)");
+  if (own_flags) own_flags(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return e.get_exit_code() == 0 ? app.exit(e) : (app.exit(e), kExitUsage);
+  }
+  if (list) {
+    std::fputs(drivers::list_drivers_text().c_str(), stdout);
+    return kExitOk;
+  }
+  if (reference) {
+    std::fputs(config::reference_markdown().c_str(), stdout);
+    return kExitOk;
+  }
+  return std::nullopt;
 }
 
 }  // namespace rtms::executive

@@ -66,6 +66,8 @@ struct MasterOptions : CommonOptions {
 
 class MasterExecutive {
  public:
+  using Config = config::MasterConfig;  ///< what run_program loads for it
+  using Options = MasterOptions;
   MasterExecutive(const config::MasterConfig& config, rt::Clock& clock, MasterOptions options);
   ~MasterExecutive();
   MasterExecutive(const MasterExecutive&) = delete;

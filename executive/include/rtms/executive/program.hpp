@@ -1,23 +1,29 @@
 #pragma once
-// What rtms-slave and rtms-master share around their executive: exit codes, signals,
-// and the main thread's loop that prints logs and status lines while the rt thread runs.
+// What rtms-slave and rtms-master share around their executive: the command line, the
+// start-up, exit codes, signals, and the main thread's loop that prints logs and status
+// lines while the rt thread runs. Each program's main() is a door into it: its name, its
+// own flags and options, its start-up lines (tools/slave, tools/master).
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
-#include <string>
-#include <thread>
-
+#include <exception>
 #include <functional>
 #include <memory>
 #include <optional>
+#include <string>
+#include <thread>
 #include <vector>
 
 #include "rtms/config/programs.hpp"
 #include "rtms/rt/clock.hpp"
 #include "rtms/rt/rt_setup.hpp"
+
+namespace CLI {
+class App;
+}
 
 namespace rtms::executive {
 
@@ -29,6 +35,30 @@ enum ExitCode : int {
   kExitRtRefused = 3,   ///< require_rt and an RT set-up step failed
   kExitEndedFault = 4,  ///< stopped on request while a fault was latched
 };
+
+/// What a program says about itself on its command line (tools/*/rtms_*.cpp).
+struct ProgramInfo {
+  const char* name;         ///< "rtms-slave": the prefix of its lines
+  const char* description;  ///< --help's first line
+  const char* set_example;  ///< the key --set's help shows: "shaping.T_s=0.5"
+  /// Offers --config-reference: every config key as Markdown (rtms-slave).
+  bool config_reference = false;
+};
+
+/// The command line both programs take (docs/programs.md, "Common options").
+struct CommandLine {
+  std::string config_path, check_path, telemetry;
+  std::vector<std::string> overrides;
+  double duration_s = 0.0;
+  bool abort_on_alloc = false, quiet = false;
+};
+
+/// Parses the common options, then the program's own (`own_flags` adds them after -q,
+/// where --help lists them), and answers --help, --list-drivers and --config-reference.
+/// A value: exit now with it (0 once answered, kExitUsage for a bad command line).
+std::optional<int> parse_command_line(int argc, char** argv, const ProgramInfo& program,
+                                      CommandLine& cl,
+                                      const std::function<void(CLI::App&)>& own_flags = {});
 
 /// SIGINT/SIGTERM set stop, SIGUSR1 sets reset; the handlers only store atomics.
 struct SignalFlags {
@@ -195,6 +225,50 @@ int serve(const char* prog, Exec& exec, const rt::RtConfig& rt_config, double st
     if (exec.ended_in_fault()) return kExitEndedFault;
   }
   return kExitOk;
+}
+
+/// Both programs' run once the command line is parsed: the config loaded or checked
+/// (load_or_check), the process's RT set-up, the executive made — the options from the
+/// command line, then `own_options` — and its I/O started, `announce`'s start-up lines
+/// on stdout, then serve(). Returns the exit code.
+template <typename Exec>
+int run_program(const ProgramInfo& program, const CommandLine& cl,
+                typename Exec::Config (*load)(const std::string&, const std::vector<std::string>&),
+                const std::function<void(typename Exec::Options&)>& own_options,
+                const std::function<void(const typename Exec::Config&, const Exec&)>& announce,
+                bool ignore_bus_budget = false) {
+  using Config = typename Exec::Config;
+  const char* prog = program.name;
+  int exit_code = 0;
+  const std::optional<Config> loaded = load_or_check<Config>(
+      prog, cl.config_path, cl.check_path, cl.overrides, load, exit_code, ignore_bus_budget);
+  if (!loaded) return exit_code;
+  const Config& cfg = *loaded;
+
+  install_signal_handlers();
+  const std::unique_ptr<rt::RtProcess> rt_process = rt_process_or_refuse(prog, cfg.loop.rt);
+  if (!rt_process) return kExitRtRefused;
+
+  rt::RealClock clock;
+  std::unique_ptr<Exec> exec;
+  try {
+    typename Exec::Options opt;
+    opt.abort_on_alloc = cl.abort_on_alloc;
+    opt.telemetry_path = cl.telemetry;
+    if (own_options) own_options(opt);
+    exec = std::make_unique<Exec>(cfg, clock, opt);
+    exec->start_io();
+  } catch (const rt::RtSetupError& e) {
+    // The link thread's net.thread steps under loop.require_rt, as the rt thread's.
+    std::fprintf(stderr, "%s: refusing to start (require_rt):\n%s\n", prog, e.what());
+    return kExitRtRefused;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: cannot start: %s\n", prog, e.what());
+    return kExitFailed;
+  }
+  announce(cfg, *exec);
+  std::fflush(stdout);
+  return serve(prog, *exec, cfg.loop.rt, cfg.status_interval_s, cl.duration_s, cl.quiet);
 }
 
 }  // namespace rtms::executive

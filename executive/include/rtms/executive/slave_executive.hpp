@@ -100,6 +100,8 @@ inline constexpr double kResetTimeout_s = 10.0;
 
 class SlaveExecutive {
  public:
+  using Config = config::SlaveConfig;  ///< what run_program loads for it
+  using Options = SlaveOptions;
   /// Opens the drivers and the link (unless a track is given). Set-up: throws with a
   /// message a user can act on.
   SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clock, SlaveOptions options);
