@@ -546,72 +546,87 @@ void Cia402Servo::clear(Axis& a) noexcept {
   if (!any_fault()) first_fault_code_ = 0;
 }
 
-void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool reset) noexcept {
-  AxisStatus& s = a.s;
-  bool reset_started = false;
-  if (reset && s.fault != AxisFault::kNone) {
-    s.reset_failed = false;
-    if (s.lost) {
-      if (bus_off_now_) {
-        s.reset_failed = true;  // nothing can be started on a bus that is off
-      } else {
-        s.phase = AxisPhase::kStartup;
-        a.startup.begin();
-        a.heartbeat.stop();
-        a.tpdo_new = false;
-        a.tpdo_next = false;
-        s.have_tpdo = false;
-        s.fresh = false;
-      }
-    } else if (s.phase != AxisPhase::kStartup) {
-      s.phase = AxisPhase::kResetting;
-      a.reset_step = ResetStep::kLow;
-      reset_started = true;
-    }
-  }
+// step_axis()'s stages, in the order of a cycle. Each works on one axis, noexcept and
+// allocation-free as the cycle is; a fault is latch()'s, which stops the whole arm.
 
-  if (s.phase == AxisPhase::kStartup) {
-    a.startup.step(*bus_, now);
-    if (a.startup.done()) {
-      on_started(a);
-      s.phase = AxisPhase::kReady;
-      s.missed_cycles = 0;
-      s.fresh = false;
+// The fault reset's first cycle. A lost node is started again from its boot (not on a bus
+// that is off: nothing can start there); a drive that still talks begins the bit-7 edge,
+// with the controlword's bit 7 low this cycle. True when that edge began now, so that the
+// sequence's next step waits for the next cycle.
+bool Cia402Servo::begin_reset(Axis& a) noexcept {
+  AxisStatus& s = a.s;
+  if (s.fault == AxisFault::kNone) return false;
+  s.reset_failed = false;
+  if (s.lost) {
+    if (bus_off_now_) {
+      s.reset_failed = true;  // nothing can be started on a bus that is off
+    } else {
+      s.phase = AxisPhase::kStartup;
+      a.startup.begin();
+      a.heartbeat.stop();
       a.tpdo_new = false;
       a.tpdo_next = false;
-      a.tpdo_account.restart();
-      a.heartbeat.start(now, config_.heartbeat_timeout_ns);
-      // latch() aborts a start-up, so a faulted axis that gets here was restarted by
-      // its reset. Communication is back; the reset goes on with the bit-7 edge, since
-      // a drive cut off from its master has most likely faulted on its own.
-      if (s.fault != AxisFault::kNone) {
-        s.lost = false;
-        s.phase = AxisPhase::kResetting;
-        a.reset_step = ResetStep::kLow;
-      }
-    } else if (a.startup.failed()) {
-      s.startup_error = a.startup.error();
-      s.startup_abort_code = a.startup.abort_code();
-      s.startup_failed_index = a.startup.current_step().index;
-      s.startup_failed_sub = a.startup.current_step().sub;
-      if (a.startup.error() == StartupError::kWrongDevice ||
-          a.startup.error() == StartupError::kWrongScaling ||
-          a.startup.error() == StartupError::kMappingUnusable) {
-        s.startup_failed_index = a.startup.check_result().index;
-        s.startup_failed_sub = a.startup.check_result().sub;
-      }
-      LogLine line = axis_line(a);
-      describe_startup_failure(line, a.startup);
-      log_axis(a, true, line);
-      if (s.fault == AxisFault::kNone)
-        latch(a, AxisFault::kStartupFailed, emcy::kMasterStartupFailed, true);
-      else
-        s.reset_failed = true;
-      a.startup.abort();
+      s.have_tpdo = false;
+      s.fresh = false;
     }
-    return;
+    return false;
   }
+  if (s.phase == AxisPhase::kStartup) return false;
+  s.phase = AxisPhase::kResetting;
+  a.reset_step = ResetStep::kLow;
+  return true;
+}
 
+// The start-up (NodeStartup: the SDO steps, the checks): one step a cycle. Done, the axis
+// is ready, its TPDO accounting and heartbeat start afresh; failed, why is kept in the
+// status and logged, and the axis faults as lost (its reset starts it again).
+void Cia402Servo::step_startup(Axis& a, std::int64_t now) noexcept {
+  AxisStatus& s = a.s;
+  a.startup.step(*bus_, now);
+  if (a.startup.done()) {
+    on_started(a);
+    s.phase = AxisPhase::kReady;
+    s.missed_cycles = 0;
+    s.fresh = false;
+    a.tpdo_new = false;
+    a.tpdo_next = false;
+    a.tpdo_account.restart();
+    a.heartbeat.start(now, config_.heartbeat_timeout_ns);
+    // latch() aborts a start-up, so a faulted axis that gets here was restarted by
+    // its reset. Communication is back; the reset goes on with the bit-7 edge, since
+    // a drive cut off from its master has most likely faulted on its own.
+    if (s.fault != AxisFault::kNone) {
+      s.lost = false;
+      s.phase = AxisPhase::kResetting;
+      a.reset_step = ResetStep::kLow;
+    }
+  } else if (a.startup.failed()) {
+    s.startup_error = a.startup.error();
+    s.startup_abort_code = a.startup.abort_code();
+    s.startup_failed_index = a.startup.current_step().index;
+    s.startup_failed_sub = a.startup.current_step().sub;
+    if (a.startup.error() == StartupError::kWrongDevice ||
+        a.startup.error() == StartupError::kWrongScaling ||
+        a.startup.error() == StartupError::kMappingUnusable) {
+      s.startup_failed_index = a.startup.check_result().index;
+      s.startup_failed_sub = a.startup.check_result().sub;
+    }
+    LogLine line = axis_line(a);
+    describe_startup_failure(line, a.startup);
+    log_axis(a, true, line);
+    if (s.fault == AxisFault::kNone)
+      latch(a, AxisFault::kStartupFailed, emcy::kMasterStartupFailed, true);
+    else
+      s.reset_failed = true;
+    a.startup.abort();
+  }
+}
+
+// The TPDO against the SYNC that was due: fresh or missed, counted for the bus, and
+// tpdo_fault_cycles missed in a row fault the axis. What answered this cycle's SYNC
+// (sent at cycle_start) is the next accounting's news.
+void Cia402Servo::account_tpdo(Axis& a, bool sync_was_due) noexcept {
+  AxisStatus& s = a.s;
   if (sync_was_due) {
     s.fresh = a.tpdo_new;
     s.missed_cycles = a.tpdo_new ? 0 : s.missed_cycles + 1;
@@ -620,10 +635,15 @@ void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool r
     if (s.missed_cycles >= config_.tpdo_fault_cycles)
       latch(a, AxisFault::kTpdoMissing, emcy::kRpdoTimeout, false);
   }
-  // What answered this cycle's SYNC (cycle_start) is the next accounting's news.
   a.tpdo_new = a.tpdo_next;
   if (a.tpdo_next) a.tpdo_account.on_tpdo();
   a.tpdo_next = false;
+}
+
+// The drive's supervision: its heartbeat, the statusword's fault bit, and while enabled
+// a fresh statusword that left operation enabled or does not follow the command.
+void Cia402Servo::supervise_drive(Axis& a, std::int64_t now) noexcept {
+  AxisStatus& s = a.s;
   if (a.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired)
     latch(a, AxisFault::kHeartbeatLost, emcy::kHeartbeat, true);
   if (s.have_tpdo && (s.statusword & sw::kFault) != 0)
@@ -631,51 +651,70 @@ void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool r
           false);
   if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state != DriveState::kOperationEnabled)
     latch(a, AxisFault::kLeftOperation, emcy::kMasterLeftOperation, false);
-  // Operation enabled but bit 12 clear: the drive ignores the target torque (CiA 402,
-  // cyclic synchronous modes). Only fresh statuswords count; a held one says nothing new.
   if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state == DriveState::kOperationEnabled &&
-      config_.follow_fault_cycles > 0) {
-    s.not_following_cycles =
-        (s.statusword & sw::kFollowsCommand) != 0 ? 0 : s.not_following_cycles + 1;
-    if (s.not_following_cycles >= config_.follow_fault_cycles) {
-      LogLine line = axis_line(a);
-      line.add("operation enabled but statusword ")
-          .hex(s.statusword, 4)
-          .add(" has bit 12 clear (the target torque is ignored) for ")
-          .dec(s.not_following_cycles)
-          .add(" cycles: the axis faults (")
-          .hex(emcy::kMasterNotFollowing, 4)
-          .add(')');
-      log_axis(a, true, line);
-      latch(a, AxisFault::kNotFollowing, emcy::kMasterNotFollowing, false);
-    }
-  }
+      config_.follow_fault_cycles > 0)
+    check_following(a);
+}
 
-  if (s.phase == AxisPhase::kResetting && !reset_started) {
-    if (s.lost) {
-      s.phase = AxisPhase::kReady;
-      s.reset_failed = true;
-      return;
-    }
-    switch (a.reset_step) {
-      case ResetStep::kLow:
-        // Bit 7 was low for a cycle; now the rising edge.
-        a.reset_step = ResetStep::kHigh;
-        a.step_start_ns = now;
-        break;
-      case ResetStep::kHigh:
-      case ResetStep::kWait:
-        a.reset_step = ResetStep::kWait;
-        if (s.fresh && s.missed_cycles == 0 && (s.statusword & sw::kFault) == 0) {
-          clear(a);
-          s.phase = AxisPhase::kReady;
-        } else if (now - a.step_start_ns > config_.state_timeout_ns) {
-          s.reset_failed = true;
-          s.phase = AxisPhase::kReady;
-        }
-        break;
-    }
+// Operation enabled but bit 12 clear: the drive ignores the target torque (CiA 402,
+// cyclic synchronous modes). Only fresh statuswords count; a held one says nothing new.
+void Cia402Servo::check_following(Axis& a) noexcept {
+  AxisStatus& s = a.s;
+  s.not_following_cycles =
+      (s.statusword & sw::kFollowsCommand) != 0 ? 0 : s.not_following_cycles + 1;
+  if (s.not_following_cycles < config_.follow_fault_cycles) return;
+  LogLine line = axis_line(a);
+  line.add("operation enabled but statusword ")
+      .hex(s.statusword, 4)
+      .add(" has bit 12 clear (the target torque is ignored) for ")
+      .dec(s.not_following_cycles)
+      .add(" cycles: the axis faults (")
+      .hex(emcy::kMasterNotFollowing, 4)
+      .add(')');
+  log_axis(a, true, line);
+  latch(a, AxisFault::kNotFollowing, emcy::kMasterNotFollowing, false);
+}
+
+// The fault reset's bit-7 edge after its first cycle (compute_outputs writes the
+// controlword): the rising edge, then the wait for a fresh statusword without the fault
+// bit, which clears the fault, or for the state timeout, which leaves it. A node lost
+// meanwhile ends the reset failed.
+void Cia402Servo::step_fault_reset(Axis& a, std::int64_t now) noexcept {
+  AxisStatus& s = a.s;
+  if (s.lost) {
+    s.phase = AxisPhase::kReady;
+    s.reset_failed = true;
+    return;
   }
+  switch (a.reset_step) {
+    case ResetStep::kLow:
+      // Bit 7 was low for a cycle; now the rising edge.
+      a.reset_step = ResetStep::kHigh;
+      a.step_start_ns = now;
+      break;
+    case ResetStep::kHigh:
+    case ResetStep::kWait:
+      a.reset_step = ResetStep::kWait;
+      if (s.fresh && s.missed_cycles == 0 && (s.statusword & sw::kFault) == 0) {
+        clear(a);
+        s.phase = AxisPhase::kReady;
+      } else if (now - a.step_start_ns > config_.state_timeout_ns) {
+        s.reset_failed = true;
+        s.phase = AxisPhase::kReady;
+      }
+      break;
+  }
+}
+
+void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool reset) noexcept {
+  const bool reset_started = reset && begin_reset(a);
+  if (a.s.phase == AxisPhase::kStartup) {
+    step_startup(a, now);
+    return;
+  }
+  account_tpdo(a, sync_was_due);
+  supervise_drive(a, now);
+  if (a.s.phase == AxisPhase::kResetting && !reset_started) step_fault_reset(a, now);
 }
 
 void Cia402Servo::step_enable(std::int64_t now) noexcept {

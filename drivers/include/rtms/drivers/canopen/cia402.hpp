@@ -358,6 +358,13 @@ class Cia402Servo final : public Servo {
   void latch(Axis& a, AxisFault why, std::uint32_t code, bool lost) noexcept;
   void clear(Axis& a) noexcept;
   void step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool reset) noexcept;
+  // step_axis()'s stages (cia402.cpp says what each one owns).
+  bool begin_reset(Axis& a) noexcept;
+  void step_startup(Axis& a, std::int64_t now) noexcept;
+  void account_tpdo(Axis& a, bool sync_was_due) noexcept;
+  void supervise_drive(Axis& a, std::int64_t now) noexcept;
+  void check_following(Axis& a) noexcept;
+  void step_fault_reset(Axis& a, std::int64_t now) noexcept;
   void step_enable(std::int64_t now) noexcept;
   void compute_outputs(const JointVec& torque_nm) noexcept;
   [[nodiscard]] bool any_fault() const noexcept;
