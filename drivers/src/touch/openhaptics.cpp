@@ -284,18 +284,13 @@ void OpenHapticsTouch::drain_errors(std::uint64_t tick) noexcept {
   cutout_.store(cut_, std::memory_order_relaxed);
 }
 
-void OpenHapticsTouch::servo_frame() noexcept {
-  const std::uint64_t tick = frames_.load(std::memory_order_relaxed) + 1;
-  check_calibration(tick);
-  const bool calibrated = calibration_.load(std::memory_order_relaxed) == HD_CALIBRATION_OK;
+// servo_frame()'s stages, in a frame's order, between hdBeginFrame and hdEndFrame. They
+// run on HD's servo thread: noexcept, no allocation, no locks (the command comes through
+// a mailbox, the counters are relaxed atomics).
 
-  hdBeginFrame(device_);
-  Sample s;
-  hdGetDoublev(HD_CURRENT_JOINT_ANGLES, s.raw_rad.data());
-  hdGetDoublev(HD_CURRENT_GIMBAL_ANGLES, s.raw_rad.data() + 3);
-  hdGetIntegerv(HD_CURRENT_BUTTONS, &s.buttons);
-
-  // The command, while fresh.
+// The command, while fresh: the newest the rtms thread published; one older than
+// stale_ticks frames is stale (each such frame counted, and each run of them).
+bool OpenHapticsTouch::take_command(std::uint64_t tick) noexcept {
   if (commands_.fetch(command_)) {
     have_command_ = true;
     command_tick_ = tick;
@@ -307,6 +302,13 @@ void OpenHapticsTouch::servo_frame() noexcept {
     if (was_fresh_) bump(stale_episodes_);
   }
   was_fresh_ = fresh;
+  return fresh;
+}
+
+// What the command asks the device for, in its units and signs (N, or mN·m per joint):
+// zero for a stale command, a command of the other kind, or a device not calibrated or
+// faulted.
+std::array<double, 3> OpenHapticsTouch::wanted_output(bool fresh, bool calibrated) const noexcept {
   const bool torque = config_.joint_torque_output;
   std::array<double, 3> want{};
   if (fresh && command_.joint_torque == torque)
@@ -315,49 +317,60 @@ void OpenHapticsTouch::servo_frame() noexcept {
       want[i] = torque ? config_.angle_sign[i] * v * 1e3 : config_.force_sign[i] * v;
     }
   if (!calibrated || device_fault_.load(std::memory_order_relaxed)) want = {};
+  return want;
+}
 
-  // Limits: the device's and the config's, less with warm motors.
+// Limits: the device's and the config's, less with warm motors. They bound the output
+// already rendered as well as the one wanted, so that a lower limit acts at once.
+void OpenHapticsTouch::limit_output(std::uint64_t tick, std::array<double, 3>& want) noexcept {
   const bool warm =
       had_warm_ && tick - warm_tick_ <= static_cast<std::uint64_t>(config_.warm_clear_ms) *
                                             config_.scheduler_rate_hz / 1000;
   warm_.store(warm, std::memory_order_relaxed);
-  if (torque) {
+  if (config_.joint_torque_output) {
     const double lim = config_.torque_limit_mnm *
                        (warm ? config_.warm_force_limit_n / limits_.force_limit_n : 1.0);
     for (double& v : want) v = std::clamp(v, -lim, lim);
-    for (double& v : out_) v = std::clamp(v, -lim, lim);  // a lower limit acts at once
+    for (double& v : out_) v = std::clamp(v, -lim, lim);
   } else {
     const double lim = warm ? config_.warm_force_limit_n : limits_.force_limit_n;
-    for (auto* v : {&want, &out_}) {  // a lower limit (warm motors) acts at once
+    for (auto* v : {&want, &out_}) {
       const double n = norm3(*v);
       if (n > lim)
         for (double& x : *v) x *= lim / n;
     }
   }
+}
 
-  // A cut-out: the command fades to zero; output comes back after the hold-off, once the
-  // command asked for is small.
-  if (cut_) {
-    const bool held = tick - cutout_tick_ >= static_cast<std::uint64_t>(config_.cutout_holdoff_ms) *
-                                                 config_.scheduler_rate_hz / 1000;
-    // A torque command counts as the force of the same fraction of its limit.
-    const double asked =
-        torque ? norm3(want) / std::max(config_.torque_limit_mnm, 1e-9) * limits_.force_limit_n
-               : norm3(want);
-    if (held && asked < config_.reenable_below_n && norm3(out_) == 0.0) {
-      hdEnable(HD_FORCE_OUTPUT);
-      cut_ = false;
-      bump(reenables_);
-      log(tick, false, "force output re-enabled after the cut-out");
-    } else {
-      want = {};
-    }
+// A cut-out (HD stopped the force output): the command fades to zero; output comes back
+// after the hold-off, once the command asked for is small and nothing is rendered.
+void OpenHapticsTouch::hold_cut_out(std::uint64_t tick, std::array<double, 3>& want) noexcept {
+  if (!cut_) return;
+  const bool held = tick - cutout_tick_ >= static_cast<std::uint64_t>(config_.cutout_holdoff_ms) *
+                                               config_.scheduler_rate_hz / 1000;
+  // A torque command counts as the force of the same fraction of its limit.
+  const double asked =
+      config_.joint_torque_output
+          ? norm3(want) / std::max(config_.torque_limit_mnm, 1e-9) * limits_.force_limit_n
+          : norm3(want);
+  if (held && asked < config_.reenable_below_n && norm3(out_) == 0.0) {
+    hdEnable(HD_FORCE_OUTPUT);
+    cut_ = false;
+    bump(reenables_);
+    log(tick, false, "force output re-enabled after the cut-out");
+  } else {
+    want = {};
   }
+}
 
+// The output: slewed towards what is wanted, written to HD as a force or as joint torques
+// (the force then zero). A stale command, a device not calibrated or faulted: zero at
+// once (taking force away is safe; the slew is for the operator's feel as force comes).
+void OpenHapticsTouch::render_output(bool fresh, bool calibrated,
+                                     const std::array<double, 3>& want) noexcept {
+  const bool torque = config_.joint_torque_output;
   const double step = config_.slew_n_per_ms * (torque ? 1e3 : 1.0) * 1000.0 /
                       static_cast<double>(config_.scheduler_rate_hz);
-  // A stale command, a device not calibrated or faulted: zero at once (taking force
-  // away is safe; the slew is for the operator's feel as force comes).
   if (!fresh || !calibrated || device_fault_.load(std::memory_order_relaxed))
     out_ = {};
   else
@@ -369,6 +382,23 @@ void OpenHapticsTouch::servo_frame() noexcept {
   } else {
     hdSetDoublev(HD_CURRENT_FORCE, out_.data());
   }
+}
+
+void OpenHapticsTouch::servo_frame() noexcept {
+  const std::uint64_t tick = frames_.load(std::memory_order_relaxed) + 1;
+  check_calibration(tick);
+  const bool calibrated = calibration_.load(std::memory_order_relaxed) == HD_CALIBRATION_OK;
+
+  hdBeginFrame(device_);
+  Sample s;
+  hdGetDoublev(HD_CURRENT_JOINT_ANGLES, s.raw_rad.data());
+  hdGetDoublev(HD_CURRENT_GIMBAL_ANGLES, s.raw_rad.data() + 3);
+  hdGetIntegerv(HD_CURRENT_BUTTONS, &s.buttons);
+  const bool fresh = take_command(tick);
+  std::array<double, 3> want = wanted_output(fresh, calibrated);
+  limit_output(tick, want);
+  hold_cut_out(tick, want);
+  render_output(fresh, calibrated, want);
   hdEndFrame(device_);
   drain_errors(tick);
 

@@ -133,6 +133,12 @@ class OpenHapticsTouch final : public HapticDevice {
   using Command = OpenHapticsCommand;
 
   void check_calibration(std::uint64_t tick) noexcept;
+  // servo_frame()'s stages (openhaptics.cpp says what each one owns).
+  bool take_command(std::uint64_t tick) noexcept;
+  [[nodiscard]] std::array<double, 3> wanted_output(bool fresh, bool calibrated) const noexcept;
+  void limit_output(std::uint64_t tick, std::array<double, 3>& want) noexcept;
+  void hold_cut_out(std::uint64_t tick, std::array<double, 3>& want) noexcept;
+  void render_output(bool fresh, bool calibrated, const std::array<double, 3>& want) noexcept;
   void drain_errors(std::uint64_t tick) noexcept;
   void log_error(std::uint64_t tick, unsigned code, int internal, const char* what) noexcept;
   void log(std::uint64_t tick, bool warning, const char* text) noexcept;
