@@ -17,6 +17,63 @@ bool held(OperatorButton b, std::uint32_t buttons) noexcept {
   return b != OperatorButton::kNone && (buttons & (1u << (static_cast<unsigned>(b) - 1u))) != 0;
 }
 
+// The stages of operator_step, in its order; each noexcept and fixed-size, as the step is.
+
+struct ButtonsRead {
+  bool allows = false;           ///< the deadman held (when configured), the clutch not
+  bool clutch_released = false;  ///< this cycle: the offsets are to be re-captured
+};
+
+// The stylus buttons: this cycle's deadman and clutch, their edges counted for the
+// summary (a deadman let go, a clutch pressed).
+ButtonsRead read_buttons(const OperatorConfig& oc, OperatorState& os,
+                         std::uint32_t buttons) noexcept {
+  const bool deadman = held(oc.deadman_button, buttons);
+  const bool clutch = held(oc.clutch_button, buttons);
+  if (oc.deadman_button != OperatorButton::kNone && os.deadman_held && !deadman)
+    ++os.deadman_releases;
+  if (clutch && !os.clutch_held) ++os.clutches;
+  ButtonsRead r;
+  r.clutch_released = os.clutch_held && !clutch;
+  os.deadman_held = deadman;
+  os.clutch_held = clutch;
+  r.allows = (oc.deadman_button == OperatorButton::kNone || deadman) && !clutch;
+  return r;
+}
+
+// What happens only while disengaged: following stops when it is not wanted (θ stays
+// where it is, as θ_ref); with the servos off θ_ref is the arm's position, where following
+// would start from; a pending scale change takes effect, so that θ never jumps with it.
+void settle_disengaged(const JointMapConfig& mc, OperatorState& os, JointMapState& ms,
+                       OperatorMode mode, bool want, const JointVec& q_rad) noexcept {
+  if (os.phase != EngagePhase::kDisengaged && !want) {
+    os.phase = EngagePhase::kDisengaged;
+    os.engaging = false;
+    os.theta_ref_rad = os.theta_rad;
+  }
+  if (os.phase == EngagePhase::kDisengaged && mode == OperatorMode::kOff)
+    os.theta_ref_rad = limit(mc, q_rad);
+  if (os.phase == EngagePhase::kDisengaged && os.scale_pending) {
+    ms.scale = os.pending_scale;
+    os.scale_pending = false;
+    ++os.scale_changes;
+  }
+}
+
+// The approach: θ moves from `previous` towards the master's mapped angle by at most
+// `step` per joint. True once every joint is within a step: θ is then the mapped angle.
+bool approach(const JointVec& master_rad, const JointVec& previous, double step,
+              JointVec& theta_rad) noexcept {
+  bool arrived = true;
+  for (int i = 0; i < 6; ++i) {
+    const double d = master_rad[i] - previous[i];
+    if (std::abs(d) > step) arrived = false;
+    theta_rad[i] = previous[i] + std::clamp(d, -step, step);
+  }
+  if (arrived) theta_rad = master_rad;
+  return arrived;
+}
+
 }  // namespace
 
 const char* to_string(EngagePhase p) noexcept {
@@ -81,38 +138,15 @@ OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
                              const JointVec& theta_m_rad, const JointVec& q_rad, double dt_s,
                              JointVec& theta_rad, JointMapResult& mapped) noexcept {
   OperatorResult r;
-  const bool deadman = held(oc.deadman_button, buttons);
-  const bool clutch = held(oc.clutch_button, buttons);
-  if (oc.deadman_button != OperatorButton::kNone && os.deadman_held && !deadman)
-    ++os.deadman_releases;
-  if (clutch && !os.clutch_held) ++os.clutches;
-  const bool clutch_released = os.clutch_held && !clutch;
-  os.deadman_held = deadman;
-  os.clutch_held = clutch;
+  const ButtonsRead b = read_buttons(oc, os, buttons);
+  const bool want = mode == OperatorMode::kRun && b.allows;
+  r.disengaged = mode == OperatorMode::kRun && !b.allows;
+  settle_disengaged(mc, os, ms, mode, want, q_rad);
 
-  const bool operator_allows = (oc.deadman_button == OperatorButton::kNone || deadman) && !clutch;
-  const bool want = mode == OperatorMode::kRun && operator_allows;
-  r.disengaged = mode == OperatorMode::kRun && !operator_allows;
-
-  // Following stops: θ stays where it is.
-  if (os.phase != EngagePhase::kDisengaged && !want) {
-    os.phase = EngagePhase::kDisengaged;
-    os.engaging = false;
-    os.theta_ref_rad = os.theta_rad;
-  }
-  // The servos are off: the arm is where following would start from.
-  if (os.phase == EngagePhase::kDisengaged && mode == OperatorMode::kOff)
-    os.theta_ref_rad = limit(mc, q_rad);
-  // A scale change takes effect only here, while disengaged.
-  if (os.phase == EngagePhase::kDisengaged && os.scale_pending) {
-    ms.scale = os.pending_scale;
-    os.scale_pending = false;
-    ++os.scale_changes;
-  }
   const bool engage_now = os.phase == EngagePhase::kDisengaged && want;
   // The clutch's release, and an index engagement: θ_m from now maps onto θ_ref. A
   // non-finite θ_m cannot be re-captured against; the map holds its last good target.
-  if ((clutch_released || (engage_now && oc.engage == EngageMode::kIndex)) &&
+  if ((b.clutch_released || (engage_now && oc.engage == EngageMode::kIndex)) &&
       theta_m_rad.allFinite() && theta_m_rad.cwiseAbs().maxCoeff() <= kMaxRecaptureAngleRad)
     recapture_offsets(mc, ms, theta_m_rad, os.theta_ref_rad);
 
@@ -131,22 +165,12 @@ OperatorResult operator_step(const OperatorConfig& oc, const JointMapConfig& mc,
     case EngagePhase::kDisengaged:
       theta_rad = os.theta_ref_rad;
       break;
-    case EngagePhase::kApproaching: {
-      const double step = oc.approach_rad_s * dt_s;
-      bool arrived = true;
-      for (int i = 0; i < 6; ++i) {
-        const double d = master_rad[i] - previous[i];
-        if (std::abs(d) > step) arrived = false;
-        theta_rad[i] = previous[i] + std::clamp(d, -step, step);
-      }
-      if (arrived) {
-        theta_rad = master_rad;
+    case EngagePhase::kApproaching:
+      if (approach(master_rad, previous, oc.approach_rad_s * dt_s, theta_rad))
         os.phase = EngagePhase::kFollowing;
-      } else {
+      else
         r.approaching = true;
-      }
       break;
-    }
     case EngagePhase::kFollowing:
       theta_rad = master_rad;
       break;
