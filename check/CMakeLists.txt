@@ -3,5 +3,5 @@
 add_library(rtms_check src/host.cpp src/checks.cpp)
 add_library(rtms::check ALIAS rtms_check)
 target_include_directories(rtms_check PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(rtms_check PUBLIC rtms::config rtms::rt)
+target_link_libraries(rtms_check PUBLIC rtms::config rtms::rt PRIVATE rtms::net)
 rtms_set_warnings(rtms_check)

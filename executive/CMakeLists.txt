@@ -18,7 +18,7 @@ add_library(rtms::executive ALIAS rtms_executive)
 target_include_directories(rtms_executive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(rtms_executive
-  PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers rtms::registry
+  PUBLIC rtms::config rtms::control rtms::rt rtms::net rtms::drivers rtms::sim rtms::registry
     nlohmann_json::nlohmann_json
   PRIVATE rtms::live rtms::mcap PkgConfig::SYSTEMD CLI11::CLI11)
 rtms_set_warnings(rtms_executive)
