@@ -47,6 +47,9 @@ drivers:
       transport: sim
       sim_model: hp3j.xml       # the simulated arm (made by the encoder, which opens first)
       sim_initial_q_deg: [0, 30, 20, 0, -50, 0]
+      # Per joint, ms from its drive leaving operation enabled to its brake holding
+      # (gravity sags axes 2 and 3 meanwhile); 0 = a brake that holds at once.
+      sim_brake_engage_ms: [50, 50, 50, 50, 50, 50]
 
 telemetry:
   path: out/rig-sim-telemetry.csv

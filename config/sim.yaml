@@ -57,6 +57,9 @@ drivers:
     params:
       model: hp3j.xml           # relative to this file's folder
       initial_q_deg: [0, 30, 20, 0, -50, 0]
+      # Per joint, ms from its servo going off to its holding brake holding (gravity sags
+      # axes 2 and 3 meanwhile, as on the rig); 0 = a brake that holds at once.
+      brake_engage_ms: [50, 50, 50, 50, 50, 50]
   servo:
     name: sim
 

@@ -14,6 +14,9 @@ namespace rtms::drivers {
 
 namespace {
 constexpr std::uint32_t kAllJoints = 0x3F;
+// A holding brake's static friction (N·m at the joint): above any torque gravity and the
+// motors put on a joint of the HP3J, so a holding brake never slips.
+constexpr double kBrakeHoldingNm = 5000.0;
 }  // namespace
 
 SimArm::SimArm(const SimArmConfig& config) : config_(config) {
@@ -34,6 +37,7 @@ SimArm::SimArm(const SimArmConfig& config) : config_(config) {
     throw std::runtime_error("sim: '" + config.model_path + "' has no site named 'tool'");
   }
   model_->opt.timestep = config.timestep_s;
+  for (int i = 0; i < 6; ++i) joint_friction_nm_[i] = model_->dof_frictionloss[i];
   data_ = mj_makeData(model_);
   set_state(config.initial_q_rad);
 }
@@ -48,23 +52,40 @@ void SimArm::step(const JointVec& torque_nm) noexcept { step(torque_nm, 0); }
 void SimArm::step_braked() noexcept { step(JointVec::Zero(), kAllJoints); }
 
 void SimArm::step(const JointVec& torque_nm, std::uint32_t braked) noexcept {
+  const double t = data_->time;
   for (int i = 0; i < 6; ++i) {
     const std::uint32_t bit = 1U << i;
-    if ((braked & bit) != 0 && (braked_ & bit) == 0) brake_q_rad_[i] = data_->qpos[i];
-    const bool held = (braked & bit) != 0;
-    data_->ctrl[i] = held || !std::isfinite(torque_nm[i]) ? 0.0 : torque_nm[i];
+    const bool off = (braked & bit) != 0;
+    if (!off) {
+      holding_ &= ~bit;  // the brake opens at once with the drive on
+    } else if ((braked_ & bit) == 0) {
+      engage_at_s_[i] = t + config_.brake_engage_ms[i] / 1000.0;
+    }
+    // A closing brake holds once its engage time is over, where the joint then is.
+    if (off && (holding_ & bit) == 0 && t >= engage_at_s_[i] - 1e-9) {
+      holding_ |= bit;
+      brake_q_rad_[i] = data_->qpos[i];
+    }
+    data_->ctrl[i] = off || !std::isfinite(torque_nm[i]) ? 0.0 : torque_nm[i];
+  }
+  braked_ = braked;
+  hold_braked_joints();
+  mj_step(model_, data_);
+  hold_braked_joints();
+}
+
+void SimArm::hold_braked_joints() noexcept {
+  for (int i = 0; i < 6; ++i) {
+    // The brake as dry friction in MuJoCo's solver, so a held joint also takes the
+    // reaction of the joints beside it (pinning its angle alone would let the coupled
+    // inertia of a falling neighbour move a joint held against gravity by its motor).
+    const bool held = (holding_ & (1U << i)) != 0;
+    model_->dof_frictionloss[i] = held ? kBrakeHoldingNm : joint_friction_nm_[i];
     if (held) {
       data_->qpos[i] = brake_q_rad_[i];
       data_->qvel[i] = 0.0;
     }
   }
-  braked_ = braked;
-  mj_step(model_, data_);
-  for (int i = 0; i < 6; ++i)
-    if ((braked & (1U << i)) != 0) {
-      data_->qpos[i] = brake_q_rad_[i];
-      data_->qvel[i] = 0.0;
-    }
 }
 
 JointVec SimArm::q_rad() const noexcept {
@@ -86,11 +107,19 @@ JointVec SimArm::qdot_rad_s() const noexcept {
   return v;
 }
 
+JointVec SimArm::bias_torque_nm() const noexcept {
+  JointVec b;
+  for (int i = 0; i < 6; ++i) b[i] = data_->qfrc_bias[i];
+  return b;
+}
+
 double SimArm::time_s() const noexcept { return data_->time; }
 
 void SimArm::set_state(const JointVec& q_rad) noexcept {
   mj_resetData(model_, data_);
   for (int i = 0; i < 6; ++i) data_->qpos[i] = q_rad[i];
+  // The arm is put there at rest: the brakes that hold, hold it there.
+  brake_q_rad_ = q_rad;
   mj_forward(model_, data_);
 }
 
@@ -110,8 +139,13 @@ SimArmConfig detail::sim_arm_config(const Params& p, DriverContext& ctx,
   c.timestep_s = ctx.period_s;
   c.encoder_counts_per_rev = p.number(prefix + "encoder_counts_per_rev", 0.0, 0.0, 1e9);
   const auto q0 = p.numbers(prefix + "initial_q_deg", 6, {0, 0, 0, 0, 0, 0}, -360.0, 360.0);
-  for (int i = 0; i < 6; ++i)
-    c.initial_q_rad[i] = q0[static_cast<std::size_t>(i)] * std::numbers::pi / 180.0;
+  const auto engage =
+      p.numbers(prefix + "brake_engage_ms", 6, {50, 50, 50, 50, 50, 50}, 0.0, 1000.0);
+  for (int i = 0; i < 6; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    c.initial_q_rad[i] = q0[k] * std::numbers::pi / 180.0;
+    c.brake_engage_ms[i] = engage[k];
+  }
   return c;
 }
 
@@ -193,10 +227,11 @@ std::shared_ptr<SimArm> shared_sim_arm(const Params& p, DriverContext& ctx,
   // The first driver to open makes the arm; a later one that states other values would
   // silently not get them.
   const SimArmConfig& have = arm->config();
-  for (const char* key : {"model", "initial_q_deg", "encoder_counts_per_rev"})
+  for (const char* key : {"model", "initial_q_deg", "encoder_counts_per_rev", "brake_engage_ms"})
     if (p.has(prefix + key) &&
         (have.model_path != c.model_path || have.initial_q_rad != c.initial_q_rad ||
-         have.encoder_counts_per_rev != c.encoder_counts_per_rev))
+         have.encoder_counts_per_rev != c.encoder_counts_per_rev ||
+         have.brake_engage_ms != c.brake_engage_ms))
       throw ParamError(p.describe(prefix + key) +
                        ": the simulated arm is already open with other values (the driver "
                        "that opens first, the encoder, makes it; state them there only)");

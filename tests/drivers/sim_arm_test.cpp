@@ -4,7 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <numbers>
 
 #include <fstream>
 
@@ -66,11 +69,74 @@ TEST(SimArm, GravityPullsAnUnpoweredArm) {
   EXPECT_GT(arm.q_rad()[1], 0.5 + 1e-3);
   // The step is one loop period: 200 steps are 0.2 s.
   EXPECT_NEAR(arm.time_s(), 0.2, 1e-9);
-  // The brakes hold it exactly where they closed.
+  // The brakes take their engage time (50 ms) to close, then hold exactly.
+  for (int k = 0; k < 51; ++k) arm.step_braked();
+  EXPECT_EQ(arm.brakes_holding(), 0x3FU);
   const JointVec held = arm.q_rad();
   for (int k = 0; k < 500; ++k) arm.step_braked();
   EXPECT_EQ(arm.q_rad(), held);
   EXPECT_EQ(arm.qdot_rad_s(), JointVec::Zero());
+}
+
+// Axis 2 held at rest against gravity by its motor (the template's pose), then its torque
+// removed: how far it falls before its brake holds (degrees), and the samples until then.
+struct Sag {
+  double deg = 0.0;
+  int steps_to_hold = 0;
+};
+Sag sag_of_axis_2(double brake_engage_ms) {
+  SimArmConfig c{kModel};
+  c.brake_engage_ms = JointVec::Constant(brake_engage_ms);
+  c.initial_q_rad << 0.0, 30.0, 20.0, 0.0, -50.0, 0.0;
+  c.initial_q_rad *= std::numbers::pi / 180.0;
+  SimArm arm(c);
+  constexpr std::uint32_t kAxis2 = 1U << 1;
+  // Every joint but axis 2 stays braked; axis 2's motor holds it: the gravity torque and
+  // a stiff PD on its start angle (a servo holding θ).
+  const double q0 = c.initial_q_rad[1];
+  for (int k = 0; k < 500; ++k) {
+    JointVec u = arm.bias_torque_nm();
+    u[1] += 2000.0 * (q0 - arm.q_rad()[1]) - 100.0 * arm.qdot_rad_s()[1];
+    arm.step(u, 0x3FU & ~kAxis2);
+  }
+  EXPECT_LT(std::abs(arm.qdot_rad_s()[1]), 1e-3) << "axis 2 at rest before the stop";
+  const double q_before = arm.q_rad()[1];
+  Sag sag;
+  for (int k = 0; k < 300; ++k) {
+    arm.step_braked();
+    if ((arm.brakes_holding() & kAxis2) != 0 && sag.steps_to_hold == 0) sag.steps_to_hold = k + 1;
+    sag.deg = std::max(sag.deg, std::abs(arm.q_rad()[1] - q_before) * 180.0 / std::numbers::pi);
+  }
+  return sag;
+}
+
+TEST(SimArmBrake, A50MsBrakeLetsGravitySagADisabledAxisThenHoldsIt) {
+  const Sag sag = sag_of_axis_2(50.0);
+  RecordProperty("axis2_sag_deg_50ms", ::testing::PrintToString(sag.deg));
+  std::printf("axis 2 sag with a 50 ms brake: %.3f deg, held after %d ms\n", sag.deg,
+              sag.steps_to_hold);
+  EXPECT_GT(sag.deg, 1.0) << "free for 50 ms under gravity";
+  EXPECT_LT(sag.deg, 2.0) << "a free fall of 50 ms, no more";
+  EXPECT_EQ(sag.steps_to_hold, 51) << "the brake holds 50 ms after the torque went off";
+}
+
+TEST(SimArmBrake, AnIdealBrakeHoldsADisabledAxisWhereItWas) {
+  const Sag sag = sag_of_axis_2(0.0);
+  EXPECT_EQ(sag.deg, 0.0);
+  EXPECT_EQ(sag.steps_to_hold, 1);
+}
+
+TEST(SimArmBrake, TheBrakeStartsHoldingAndADriveOnOpensIt) {
+  SimArmConfig c{kModel};
+  c.initial_q_rad[1] = 0.5;
+  SimArm arm(c);
+  EXPECT_EQ(arm.brakes_holding(), 0x3FU) << "closed at power-up";
+  for (int k = 0; k < 20; ++k) arm.step_braked();
+  EXPECT_EQ(arm.q_rad()[1], 0.5) << "no sag at power-up: the brakes already hold";
+  arm.step(JointVec::Zero(), 0x3FU & ~2U);
+  EXPECT_EQ(arm.brakes_holding(), 0x3DU);
+  for (int k = 0; k < 20; ++k) arm.step(JointVec::Zero(), 0x3FU & ~2U);
+  EXPECT_GT(arm.q_rad()[1], 0.5) << "released: gravity pulls axis 2";
 }
 
 TEST(SimArm, EncoderQuantisation) {

@@ -3,6 +3,14 @@
 // joint torques. Loading is set-up (throws with the file and MuJoCo's message); after
 // it, step() and the readers make no heap call (MuJoCo 2.2's mj_step allocates nothing
 // after mj_makeData, which tests/drivers checks with the allocation guard).
+//
+// Each joint has a holding brake with an engage delay (brake_engage_ms): a joint whose
+// drive is off (its torque removed) is free for that long, so gravity sags it, and only
+// then does the brake hold it where it is. A held joint does not slip (the brake's static
+// friction is above any torque the model puts on it). The brakes start closed and
+// holding at the initial pose, as a rig's do at power-up.
+// Left out: the brake's release time (it opens at once), its wear, a brake that slips
+// under an overload, and the armature's bounce.
 
 #include <cstdint>
 #include <memory>
@@ -23,6 +31,9 @@ struct SimArmConfig {
   /// Encoder resolution in counts per revolution; 0 = no quantisation.
   double encoder_counts_per_rev = 0.0;
   JointVec initial_q_rad = JointVec::Zero();
+  /// Per joint: the time from its drive's torque going off to its brake holding (ms);
+  /// 0 = an ideal brake that holds at once.
+  JointVec brake_engage_ms = JointVec::Constant(50.0);
 };
 
 class SimArm {
@@ -34,15 +45,21 @@ class SimArm {
 
   /// Applies `torque_nm` (clamped by the model's ctrlrange) for one timestep. rt-safe.
   void step(const JointVec& torque_nm) noexcept;
-  /// One timestep with the holding brakes on: every joint stays where it was when the
-  /// brakes closed, as the HP3J's do when its servos are off (an ideal brake: no slip).
+  /// One timestep with every drive off and its brake closing: a joint is free until its
+  /// brake has engaged (brake_engage_ms after the drive went off), then held there.
   void step_braked() noexcept;
-  /// One timestep with the brakes of the joints in `braked` (bit i: joint i+1) closed
-  /// and `torque_nm` on the others (the virtual rig: one drive per joint). rt-safe.
+  /// One timestep with the drives of the joints in `braked` (bit i: joint i+1) off and
+  /// their brakes closing or holding, and `torque_nm` on the others (the virtual rig: one
+  /// drive per joint). rt-safe.
   void step(const JointVec& torque_nm, std::uint32_t braked) noexcept;
   /// Joint positions as the encoders report them (quantised if configured). rt-safe.
   [[nodiscard]] JointVec q_rad() const noexcept;
   [[nodiscard]] JointVec qdot_rad_s() const noexcept;
+  /// The joint torques that hold the arm against gravity (and the Coriolis and
+  /// centrifugal terms) at the current state: MuJoCo's bias force (N·m). rt-safe.
+  [[nodiscard]] JointVec bias_torque_nm() const noexcept;
+  /// Bit i: joint i+1's brake holds (engaged), not just commanded. rt-safe.
+  [[nodiscard]] std::uint32_t brakes_holding() const noexcept { return holding_; }
   /// Simulated time since load (s).
   [[nodiscard]] double time_s() const noexcept;
   /// Puts the arm at rest at q (tests and start-up).
@@ -52,12 +69,17 @@ class SimArm {
   [[nodiscard]] const SimArmConfig& config() const noexcept { return config_; }
 
  private:
+  void hold_braked_joints() noexcept;
+
   SimArmConfig config_;
   mjModel_* model_ = nullptr;
   mjData_* data_ = nullptr;
   int tool_site_ = -1;
-  std::uint32_t braked_ = 0;  ///< bit i: joint i+1 held since brake_q_rad_[i]
+  std::uint32_t braked_ = 0x3F;              ///< bit i: joint i+1's drive off, its brake closing
+  std::uint32_t holding_ = 0x3F;             ///< bit i: joint i+1 held at brake_q_rad_[i]
+  JointVec engage_at_s_ = JointVec::Zero();  ///< when a closing brake will hold
   JointVec brake_q_rad_ = JointVec::Zero();
+  JointVec joint_friction_nm_ = JointVec::Zero();  ///< the model's own, brakes open
 };
 
 }  // namespace rtms::drivers
