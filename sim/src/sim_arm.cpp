@@ -189,7 +189,8 @@ class SimServo final : public Servo {
       fault_ = true;
     }
     if (fault_) enabled_ = false;
-    // A disabled or faulted drive delivers no torque and its holding brake is closed.
+    // A disabled or faulted drive delivers no torque and its holding brake closes (it
+    // holds after its engage time).
     if (enabled_)
       arm_->step(torque_nm);
     else

@@ -33,6 +33,7 @@ SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock,
   define(od402::kFaultReactionOption, 0, 0, 2);
   define(od402::kTorqueSlope, 0, 0, 4);
   define(od402::kMaxMotorSpeed, 0, 6000, 4);
+  define(kQuickStopDeceleration, 0, 0x7FFF'FFFF, 4);
   define(od402::kInterpolationTimePeriod, 0, 2, 1, false);
   define(od402::kInterpolationTimePeriod, 1, 1, 1);
   define(od402::kInterpolationTimePeriod, 2, 0xFD, 1);
@@ -142,11 +143,15 @@ void SimCia402Drive::run_state_machine(std::uint16_t c) {
       else if (disable_voltage)
         state_ = DriveState::kSwitchOnDisabled;
       else if (quick_stop)
-        state_ = DriveState::kQuickStopActive;
+        begin_quick_stop();
       break;
     case DriveState::kQuickStopActive:
-      // The quick-stop ramp of a torque-mode drive is immediate here.
-      state_ = DriveState::kSwitchOnDisabled;
+      // The ramp ends by itself (quick_stop_permille); disable voltage ends it at once,
+      // and an option that stays in quick stop active goes back on enable operation.
+      if (disable_voltage)
+        state_ = DriveState::kSwitchOnDisabled;
+      else if (enable_op && quick_stop_option() >= 5)
+        state_ = DriveState::kOperationEnabled;
       break;
     case DriveState::kFaultReactionActive:
       state_ = DriveState::kFault;
@@ -161,6 +166,34 @@ void SimCia402Drive::run_state_machine(std::uint16_t c) {
     case DriveState::kUnknown:
       break;
   }
+}
+
+std::int16_t SimCia402Drive::quick_stop_option() const {
+  return static_cast<std::int16_t>(get(od402::kQuickStopOption, 0));
+}
+
+void SimCia402Drive::begin_quick_stop() {
+  const std::int16_t option = quick_stop_option();
+  const bool ramps = ramps_in_torque_mode_ && option >= 1 && option <= 8;
+  state_ = ramps ? DriveState::kQuickStopActive : DriveState::kSwitchOnDisabled;
+  ramp_speed_rad_s_ = speed_rad_s_;
+}
+
+std::int16_t SimCia402Drive::quick_stop_permille(double dt_s) {
+  const double decel_rad_s2 = static_cast<double>(get(kQuickStopDeceleration, 0)) * 2.0 *
+                              std::numbers::pi / plant_.counts_per_rev;
+  const double step = decel_rad_s2 * dt_s;
+  ramp_speed_rad_s_ = std::abs(ramp_speed_rad_s_) <= step
+                          ? 0.0
+                          : ramp_speed_rad_s_ - std::copysign(step, ramp_speed_rad_s_);
+  if (ramp_speed_rad_s_ == 0.0 && quick_stop_option() <= 4) {
+    state_ = DriveState::kSwitchOnDisabled;  // at standstill: torque off, the brake closes
+    return 0;
+  }
+  const double tau_nm = plant_.speed_gain_nms * (ramp_speed_rad_s_ - speed_rad_s_);
+  const auto limit = static_cast<double>(get(od402::kMaxTorque, 0));
+  return static_cast<std::int16_t>(
+      std::lround(std::clamp(tau_nm / plant_.rated_torque_nm * 1000.0, -limit, limit)));
 }
 
 void SimCia402Drive::publish() {
@@ -203,9 +236,16 @@ void SimCia402Drive::publish() {
 }
 
 void SimCia402Drive::on_sync(std::int64_t now_ns) {
-  double dt = last_sync_ns_ < 0 ? 0.001 : rt::ns_to_s(now_ns - last_sync_ns_);
+  const bool first = last_sync_ns_ < 0;
+  double dt = first ? 0.001 : rt::ns_to_s(now_ns - last_sync_ns_);
   last_sync_ns_ = now_ns;
   dt = std::clamp(dt, 0.0, 0.1);
+  const double angle_rad = motor_angle_rad();
+  speed_rad_s_ = first || dt <= 0.0 ? 0.0 : (angle_rad - last_angle_rad_) / dt;
+  last_angle_rad_ = angle_rad;
+  // The ramp starts on the SYNC after the quick stop: the one that starts it shows quick
+  // stop active with the speed it starts from as the ramp's reference.
+  const bool ramping = state_ == DriveState::kQuickStopActive;
   run_state_machine(controlword());
   if (state_ == DriveState::kFault && auto_clear_after_ > 0 &&
       ++syncs_in_fault_ >= auto_clear_after_) {
@@ -223,11 +263,15 @@ void SimCia402Drive::on_sync(std::int64_t now_ns) {
     const auto limit = static_cast<int>(get(od402::kMaxTorque, 0));
     pm = static_cast<std::int16_t>(std::clamp(
         static_cast<int>(static_cast<std::int16_t>(get(od402::kTargetTorque, 0))), -limit, limit));
+  } else if (state_ == DriveState::kQuickStopActive && ramping) {
+    pm = quick_stop_permille(dt);
   }
   applied_permille_ = pm;
   const double tau = pm / 1000.0 * plant_.rated_torque_nm;
+  const bool powered =
+      state_ == DriveState::kOperationEnabled || state_ == DriveState::kQuickStopActive;
   if (load_ != nullptr) {
-    load_->command(tau, state_ == DriveState::kOperationEnabled);
+    load_->command(tau, powered);
     publish();
     return;
   }

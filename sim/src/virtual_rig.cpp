@@ -14,6 +14,9 @@ namespace {
 // start-ups and so the heartbeats, which otherwise all fall into one cycle.
 constexpr std::int64_t kBootBaseNs = 20 * rt::kNsPerMs;
 constexpr std::int64_t kBootStepNs = 7 * rt::kNsPerMs;
+// The drives' speed loop for the quick-stop ramp, on the joint side (N·m per rad/s): a
+// drive's factory setting, not tuned for the arm (gravity drags the ramp).
+constexpr double kJointSpeedGainNms = 20.0;
 
 }  // namespace
 
@@ -62,6 +65,8 @@ std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared
     canopen::SimCia402Drive::Plant plant;
     plant.rated_torque_nm = c.scale[i].rated_torque_nm;
     plant.counts_per_rev = c.scale[i].counts_per_rev;
+    const double g = c.scale[i].gear_ratio;
+    plant.speed_gain_nms = kJointSpeedGainNms / (g * g);
     auto& d = bus.add_device<canopen::SimCia402Drive>("drive" + std::to_string(i + 1),
                                                       c.node_ids[i], plant);
     d.attach_load(&stepper->load(i));

@@ -7,7 +7,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <memory>
+#include <numbers>
 #include <random>
 #include <sstream>
 #include <string>
@@ -321,6 +324,64 @@ TEST_F(Cia402Running, AnEmcyDuringMotionLatchesZeroTorqueOnEveryAxis) {
   rig.run(3, all(kTorque100PermilleNm));
   EXPECT_EQ(rig.drive(0).drive_state(), DriveState::kSwitchOnDisabled);
   EXPECT_EQ(rig.drive(3).drive_state(), DriveState::kFault);
+}
+
+// --- The drives' own quick stop ------------------------------------------------------
+
+// Spins every motor up, gives drive 2 a quick-stop deceleration of `decel_rad_s2` (0: the
+// drive's factory value), faults drive 4 so that the master quick-stops the others, and
+// counts drive 2's SYNCs until it is switched on disabled.
+struct QuickStop {
+  double v0_rad_s = 0.0;
+  double v_half_rad_s = 0.0;  ///< its speed half way through the expected ramp
+  int syncs = 0;
+  double v_end_rad_s = 0.0;
+};
+QuickStop quick_stop_of_drive_2(double decel_rad_s2, bool ramps_in_torque_mode = true) {
+  CanRig rig;
+  EXPECT_TRUE(rig.enable());
+  rig.run(300, all(kTorque100PermilleNm));
+  canopen::SimCia402Drive& d = rig.drive(1);
+  d.set_ramps_in_torque_mode(ramps_in_torque_mode);
+  if (decel_rad_s2 > 0.0)
+    d.set(canopen::SimCia402Drive::kQuickStopDeceleration, 0,
+          static_cast<std::uint32_t>(decel_rad_s2 * d.plant().counts_per_rev /
+                                     (2.0 * std::numbers::pi)));
+  QuickStop q;
+  // In magnitudes: the rig's drive 2 turns its motor against the joint (direction −1).
+  q.v0_rad_s = std::abs(d.measured_speed_rad_s());
+  const int half = decel_rad_s2 > 0.0 ? static_cast<int>(q.v0_rad_s / decel_rad_s2 * 500.0) : 0;
+  rig.drive(3).inject_fault(0x2310);
+  while (q.syncs < 2000 && d.drive_state() != DriveState::kSwitchOnDisabled) {
+    rig.cycle(JointVec::Zero());
+    ++q.syncs;
+    if (q.syncs == half) q.v_half_rad_s = std::abs(d.measured_speed_rad_s());
+  }
+  q.v_end_rad_s = std::abs(d.measured_speed_rad_s());
+  return q;
+}
+
+TEST(Cia402QuickStop, TheDriveRampsTheSpeedDownBy0x6085ThenDisables) {
+  constexpr double kDecelRadS2 = 200.0;
+  const QuickStop q = quick_stop_of_drive_2(kDecelRadS2);
+  ASSERT_GT(q.v0_rad_s, 20.0) << "the motor runs before the stop";
+  const double expected_syncs = q.v0_rad_s / kDecelRadS2 * 1000.0;  // one SYNC per ms
+  std::printf("quick stop from %.1f rad/s at %.0f rad/s²: %d ms (v/decel %.1f ms)\n", q.v0_rad_s,
+              kDecelRadS2, q.syncs, expected_syncs);
+  EXPECT_NEAR(q.syncs, expected_syncs, 0.05 * expected_syncs + 3.0);
+  EXPECT_NEAR(q.v_half_rad_s, q.v0_rad_s / 2, 0.1 * q.v0_rad_s) << "a ramp, not a step";
+  EXPECT_LT(q.v_end_rad_s, 0.05 * q.v0_rad_s) << "at standstill when it disables";
+}
+
+TEST(Cia402QuickStop, AtTheFactoryDecelerationTheRampEndsAtOnce) {
+  const QuickStop q = quick_stop_of_drive_2(0.0);
+  EXPECT_LE(q.syncs, 3);
+}
+
+TEST(Cia402QuickStop, ATorqueModeDriveWithoutRampsTakesTheTorqueOffAndCoasts) {
+  const QuickStop q = quick_stop_of_drive_2(200.0, /*ramps_in_torque_mode=*/false);
+  EXPECT_LE(q.syncs, 3) << "no ramp: switched on disabled at once";
+  EXPECT_GT(q.v_end_rad_s, 0.9 * q.v0_rad_s) << "coasting, not braked";
 }
 
 TEST_F(Cia402Running, AFaultStatuswordWithoutEmcyLatchesToo) {

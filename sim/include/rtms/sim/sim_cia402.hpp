@@ -14,12 +14,25 @@
 // 0x06090030), remapping (a fixed mapping, 0x06010002), 0x60C2 or any object
 // (abort_sdo_on).
 //
+// The quick stop (controlword quick stop in operation enabled) acts by 0x605A: 0 coasts
+// (torque off at once, the holding brake closes); 1–8 ramp the speed down by the quick-stop
+// deceleration 0x6085 (counts/s², the drive's position units; it ships at its maximum,
+// which ends the ramp at once and leaves only the torque limit 0x6072) through a speed
+// loop of its own (a P loop, Plant::speed_gain_nms, untuned for the load: gravity drags
+// it), then 1–4 disable (switch on disabled, the brake closes) and 5–8 stay in quick stop
+// active holding zero speed; other values coast. A drive whose profile computes no ramps in cyclic
+// torque mode (set_ramps_in_torque_mode(false): Nanotec's manuals say that in this mode the drive
+// "no longer calculates any ramps, but rather only follows the presets") removes the torque at once
+// on a quick stop, whatever 0x605A says.
+//
 // What a real drive does that this one does not: the current loop and its bandwidth
-// (the torque it is told is the torque it makes, up to 0x6072), the quick-stop and
-// fault-reaction ramps (both are immediate: 0x605A, 0x605E, 0x6087 and 0x6080 are stored,
-// not acted on), following-error and motor-temperature
-// monitoring, STO wiring, the other modes of operation, and the position it reports is
-// the load's exact angle quantised to counts (no encoder noise, no interpolation delay).
+// (the torque it is told is the torque it makes, up to 0x6072), the fault-reaction ramp
+// (immediate: 0x605E, 0x6087 and 0x6080 are stored, not acted on), the slow-down ramp
+// 0x6084 of options 1 and 5 and the current-limit stops of 3, 4, 7 and 8 (all ramp by
+// 0x6085 here), a brake output of its own (the arm's brakes are SimArm's), following-error
+// and motor-temperature monitoring, STO wiring, the other modes of operation, and the
+// position it reports is the load's exact angle quantised to counts (no encoder noise,
+// no interpolation delay).
 
 #include <initializer_list>
 #include <vector>
@@ -33,7 +46,8 @@ namespace rtms::drivers::canopen {
 class DriveLoad {
  public:
   /// At each SYNC: the motor torque (N·m) from now until the next SYNC, and whether the
-  /// power stage is on (operation enabled; off: the holding brake holds). rt-safe.
+  /// power stage is on (operation enabled or quick stop active; off: the holding brake
+  /// closes). rt-safe.
   virtual void command(double motor_torque_nm, bool powered) noexcept = 0;
   /// The motor angle now (rad, motor side). rt-safe.
   [[nodiscard]] virtual double motor_angle_rad() const noexcept = 0;
@@ -50,10 +64,15 @@ class SimCia402Drive final : public SimCanopenNode {
     double damping_nms = 1e-3;   ///< viscous, motor side
     double rated_torque_nm = 0.64;
     double counts_per_rev = 131072.0;
+    /// The speed loop that runs the quick-stop ramp: N·m per rad/s, motor side.
+    double speed_gain_nms = 0.1;
   };
+  /// The quick-stop deceleration, counts/s² (not in the master's od402: it writes none).
+  static constexpr std::uint16_t kQuickStopDeceleration = 0x6085;
   SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
 
   [[nodiscard]] canopen::DriveState drive_state() const noexcept { return state_; }
+  [[nodiscard]] const Plant& plant() const noexcept { return plant_; }
   [[nodiscard]] std::int16_t applied_permille() const noexcept { return applied_permille_; }
   /// Drives `load` instead of the one-mass plant (set-up; the load outlives the drive).
   void attach_load(DriveLoad* load) noexcept { load_ = load; }
@@ -105,6 +124,11 @@ class SimCia402Drive final : public SimCanopenNode {
   [[nodiscard]] bool following() const noexcept { return following_; }
   /// Leaves operation enabled by itself (e.g. safe torque off), without a fault.
   void drop_out_of_operation() noexcept { state_ = canopen::DriveState::kSwitchOnDisabled; }
+  /// false: the drive's profile computes no ramp in cyclic torque mode, so its quick stop
+  /// takes the torque off at once (what Nanotec's drives do).
+  void set_ramps_in_torque_mode(bool on) noexcept { ramps_in_torque_mode_ = on; }
+  /// The motor speed the drive measures (rad/s): its angle's change over the last SYNC.
+  [[nodiscard]] double measured_speed_rad_s() const noexcept { return speed_rad_s_; }
 
  protected:
   void on_sync(std::int64_t now_ns) override;
@@ -118,6 +142,10 @@ class SimCia402Drive final : public SimCanopenNode {
  private:
   void run_state_machine(std::uint16_t cw);
   void publish();
+  void begin_quick_stop();
+  /// One SYNC of the quick-stop ramp: the torque (‰) that follows it.
+  [[nodiscard]] std::int16_t quick_stop_permille(double dt_s);
+  [[nodiscard]] std::int16_t quick_stop_option() const;
 
   Plant plant_;
   DriveLoad* load_ = nullptr;
@@ -139,6 +167,10 @@ class SimCia402Drive final : public SimCanopenNode {
   double theta_rad_ = 0.0;
   double omega_rad_s_ = 0.0;
   std::int64_t last_sync_ns_ = -1;
+  bool ramps_in_torque_mode_ = true;
+  double last_angle_rad_ = 0.0;
+  double speed_rad_s_ = 0.0;
+  double ramp_speed_rad_s_ = 0.0;  // the quick-stop ramp's reference
 };
 
 }  // namespace rtms::drivers::canopen

@@ -8,8 +8,9 @@
 //   drive i (SimCia402Drive) ── JointLoad ──┐
 //                                            ├─ ArmStepper: after every SYNC the drives
 //   encoder i (SimCia406Encoder) ← arm q ────┘  handled, one mj_step with their torques
-//                                               (joint i braked unless drive i is in
-//                                               operation enabled)
+//                                               (joint i's brake closing, holding after
+//                                               its brake_engage_ms, unless drive i is
+//                                               in operation enabled or quick stop active)
 //
 // Joint torque = direction · gear_ratio · motor torque (the drive's ‰ of 0x6076);
 // motor angle = direction · gear_ratio · q + offset (in rad of motor), reported by the
