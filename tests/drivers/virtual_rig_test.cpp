@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <memory>
@@ -41,7 +42,8 @@ struct Layout {
   std::string encoder_if = "can1";
   double period_s = 0.0025;
   long bitrate = 1'000'000;
-  std::string sync_placement;  ///< empty: the drivers' default
+  std::string sync_placement;   ///< empty: the drivers' default
+  std::string brake_engage_ms;  ///< every joint's; empty: the simulated arm's default
 };
 
 // The rig template's drive and encoder parameters (config/hp3j-canopen.yaml), as
@@ -65,6 +67,7 @@ Params encoder_params(const Layout& l) {
   p.set("bitrate", std::to_string(l.bitrate));
   p.set("sim_model", std::string(RTMS_SOURCE_DIR) + "/config/hp3j.xml");
   p.set("sim_initial_q_deg", {"0", "30", "20", "0", "-50", "0"});
+  if (!l.brake_engage_ms.empty()) p.set("sim_brake_engage_ms", six(l.brake_engage_ms.c_str()));
   if (!l.sync_placement.empty()) p.set("sync_placement", l.sync_placement);
   return p;
 }
@@ -218,6 +221,46 @@ TEST(VirtualRig, TheTemplateLayoutStartsEnablesAndHoldsTheArmForTenSeconds) {
     EXPECT_GT(r->tpdo_after_sync_count, 0u);
     EXPECT_LT(r->tpdo_after_sync_p99_us, 2500.0);
   }
+}
+
+// Today's stop on the virtual rig: the arm held at the template's pose, then the servo
+// disabled (controlword 0, target 0 in one cycle). The most axes 2 and 3 move, in degrees,
+// until the brakes hold.
+std::array<double, 2> sag_of_todays_stop_deg(const std::string& brake_engage_ms) {
+  Layout l;
+  l.brake_engage_ms = brake_engage_ms;
+  VirtualRig rig(l);
+  EXPECT_TRUE(rig.enable());
+  for (int k = 0; k < 400; ++k) rig.cycle();  // 1 s: settled under the hold
+  const JointVec before = rig.reading().q_rad;
+  rig.servo().disable();
+  std::array<double, 2> sag{};
+  for (int k = 0; k < 100; ++k) {  // 250 ms: the brakes hold long before
+    rig.cycle();
+    for (std::size_t a = 0; a < 2; ++a) {
+      const auto j = static_cast<Eigen::Index>(a + 1);
+      sag[a] =
+          std::max(sag[a], std::abs(rig.reading().q_rad[j] - before[j]) * 180.0 / std::numbers::pi);
+    }
+  }
+  EXPECT_FALSE(rig.servo().status().enabled);
+  return sag;
+}
+
+TEST(VirtualRig, TodaysStopDisablesAndGravitySagsAxes2And3ForTheBrakesEngageTime) {
+  const auto sag = sag_of_todays_stop_deg("50");
+  std::printf("today's stop, brakes of 50 ms: axis 2 sags %.3f deg, axis 3 %.3f deg\n", sag[0],
+              sag[1]);
+  RecordProperty("axis2_sag_deg", ::testing::PrintToString(sag[0]));
+  RecordProperty("axis3_sag_deg", ::testing::PrintToString(sag[1]));
+  EXPECT_GT(sag[0], 0.5) << "axis 2 drops while its brake engages";
+  EXPECT_GT(sag[1], 0.2) << "axis 3 too";
+  const auto ideal = sag_of_todays_stop_deg("0");
+  std::printf("today's stop, ideal brakes: axis 2 %.4f deg, axis 3 %.4f deg\n", ideal[0], ideal[1]);
+  // What is left is the arm's motion in the cycles between the encoders' reading and the
+  // SYNC at which the drives act on the disable.
+  EXPECT_LT(ideal[0], 0.15 * sag[0]) << "a brake that holds at once: (almost) no sag";
+  EXPECT_LT(ideal[1], 0.3 * sag[1]);
 }
 
 TEST(VirtualRig, ALateCycleMakesTpdosLateNotMissingAndNoCycleLooksBusier) {
