@@ -363,8 +363,10 @@ canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
   c.max_torque_permille =
       static_cast<std::uint16_t>(p.integer("max_torque_permille", 1000, 1, 32767));
   c.sdo_timeout_ns = rt::ms_to_ns(p.number("sdo_timeout_ms", 100, 1, 60000));
-  c.boot_timeout_ns = rt::ms_to_ns(p.number("boot_timeout_ms", 2000, 1, 600000));
+  c.boot_timeout_ns = rt::ms_to_ns(p.number("boot_timeout_ms", 10000, 1, 600000));
+  c.boot_retries = static_cast<std::uint32_t>(p.integer("boot_retries", 2, 0, 100));
   c.state_timeout_ns = rt::ms_to_ns(p.number("state_timeout_ms", 100, 1, 60000));
+  c.enable_step_timeout_ns = rt::ms_to_ns(p.number("enable_step_timeout_ms", 2000, 1, 600000));
   c.heartbeat_period_ms =
       static_cast<std::uint16_t>(p.integer("heartbeat_period_ms", 100, 1, 65535));
   c.heartbeat_timeout_ns = rt::ms_to_ns(p.number("heartbeat_timeout_ms", 350, 1, 600000));
@@ -408,7 +410,8 @@ canopen::Cia406Config cia406_config(const Params& p) {
   c.retry_initial_ns = rt::ms_to_ns(p.number("retry_initial_ms", 100, 1, 60000));
   c.retry_max_ns = rt::ms_to_ns(p.number("retry_max_ms", 5000, 1, 600000));
   c.sdo_timeout_ns = rt::ms_to_ns(p.number("sdo_timeout_ms", 100, 1, 60000));
-  c.boot_timeout_ns = rt::ms_to_ns(p.number("boot_timeout_ms", 2000, 1, 600000));
+  c.boot_timeout_ns = rt::ms_to_ns(p.number("boot_timeout_ms", 10000, 1, 600000));
+  c.boot_retries = static_cast<std::uint32_t>(p.integer("boot_retries", 2, 0, 100));
   c.heartbeat_period_ms =
       static_cast<std::uint16_t>(p.integer("heartbeat_period_ms", 100, 1, 65535));
   c.heartbeat_timeout_ns = rt::ms_to_ns(p.number("heartbeat_timeout_ms", 350, 1, 600000));

@@ -154,6 +154,7 @@ TEST(Cia402Startup, AnSdoAbortNamesTheObjectAndCode) {
 TEST(Cia402Startup, ADriveThatNeverBootsFaultsAfterTheBootTimeout) {
   RigOptions o;
   o.servo_config.boot_timeout_ns = 50 * rt::kNsPerMs;
+  o.servo_config.boot_retries = 0;  // the reset sent again: commissioning_test.cpp
   CanRig rig(o);
   rig.drive(5).set_silent(true);
   rig.run(50);
@@ -444,7 +445,9 @@ TEST_F(Cia402Running, ADriveThatStaysInFaultKeepsTheAxisLatched) {
 }
 
 TEST(Cia402Faults, ADriveIgnoringTheControlwordTimesOutTheEnable) {
-  CanRig rig;
+  RigOptions o;
+  o.servo_config.enable_step_timeout_ns = 100 * rt::kNsPerMs;
+  CanRig rig(o);
   ASSERT_TRUE(rig.start_up());
   rig.drive(3).set_ignore_controlword(true);
   rig.servo().enable();
@@ -766,8 +769,8 @@ TEST_F(Cia402Running, HeartbeatLossMarksTheAxisLostAndItsResetRerunsTheStartup) 
   EXPECT_TRUE(axis(3).lost);
   EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kHeartbeat);
   rig.servo().reset_fault();
-  rig.run(2100);
-  EXPECT_TRUE(axis(3).reset_failed) << "still mute: no operational heartbeat within 2 s";
+  rig.run(10100);
+  EXPECT_TRUE(axis(3).reset_failed) << "still mute: no operational heartbeat within 10 s";
   EXPECT_EQ(axis(3).startup_error, canopen::StartupError::kNotOperational);
   EXPECT_EQ(rig.drive(3).resets_received(), 2);
   rig.drive(3).set_heartbeat_muted(false);

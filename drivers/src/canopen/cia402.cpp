@@ -139,8 +139,9 @@ void Cia402Config::validate() const {
   }
   if (max_torque_permille < 1 || max_torque_permille > 32767)
     bad("max_torque_permille must be within 1…32767");
-  if (sdo_timeout_ns <= 0 || boot_timeout_ns <= 0 || state_timeout_ns <= 0)
-    bad("the SDO, boot and state timeouts must be > 0");
+  if (sdo_timeout_ns <= 0 || boot_timeout_ns <= 0 || state_timeout_ns <= 0 ||
+      enable_step_timeout_ns <= 0)
+    bad("the SDO, boot, state and enable-step timeouts must be > 0");
   if (heartbeat_period_ms == 0)
     bad("heartbeat_period_ms must be > 0 (the axis-lost rule needs it)");
   if (heartbeat_timeout_ns <= static_cast<std::int64_t>(heartbeat_period_ms) * rt::kNsPerMs)
@@ -219,7 +220,7 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
   if (!bus_) throw std::invalid_argument("cia402: no CANopen bus");
   config_.validate();
   const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
-                                 config_.state_timeout_ns};
+                                 config_.state_timeout_ns, config_.boot_retries};
   const PdoLayout& rpdo = cia402_rpdo_layout();
   const PdoLayout& tpdo = cia402_tpdo_layout();
   const InterpolationPeriod ip = *interpolation_period(config_.cycle_period_us);
@@ -583,6 +584,14 @@ bool Cia402Servo::begin_reset(Axis& a) noexcept {
 void Cia402Servo::step_startup(Axis& a, std::int64_t now) noexcept {
   AxisStatus& s = a.s;
   a.startup.step(*bus_, now);
+  if (a.startup.boot_retries() != a.boot_retries_logged) {
+    a.boot_retries_logged = a.startup.boot_retries();
+    if (a.boot_retries_logged > 0) {
+      LogLine line = axis_line(a);
+      describe_boot_retry(line, a.startup, config_.boot_timeout_ns, config_.boot_retries);
+      log_axis(a, true, line);
+    }
+  }
   if (a.startup.done()) {
     on_started(a);
     s.phase = AxisPhase::kReady;
@@ -738,7 +747,7 @@ void Cia402Servo::step_enable(std::int64_t now) noexcept {
     if (ds == DriveState::kOperationEnabled) {
       s.phase = AxisPhase::kEnabled;
       s.not_following_cycles = 0;
-    } else if (now - a.step_start_ns > config_.state_timeout_ns) {
+    } else if (now - a.step_start_ns > config_.enable_step_timeout_ns) {
       latch(a, AxisFault::kEnableTimeout, emcy::kMasterEnableTimeout, false);
       return;
     }

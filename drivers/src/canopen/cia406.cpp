@@ -96,7 +96,7 @@ Cia406Encoder::Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config
   if (!bus_) throw std::invalid_argument("cia406: no CANopen bus");
   config_.validate();
   const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
-                                 config_.sdo_timeout_ns};
+                                 config_.sdo_timeout_ns, config_.boot_retries};
   for (std::size_t i = 0; i < kEncoders; ++i) {
     Unit& u = units_[i];
     u.owner = this;
@@ -220,6 +220,17 @@ void Cia406Encoder::on_started(Unit& u, std::int64_t now) noexcept {
   if (s.tpdo_mapping == PdoMapping::kFixed)
     line.add(", TPDO1 mapping fixed by the encoder (").dec(u.tpdo.size()).add(" objects)");
   if (!s.alarms_in_tpdo) line.add(", alarms and warnings read by SDO");
+  log_->push(line);
+}
+
+// A reset sent again for want of a boot-up is logged once per retry.
+void Cia406Encoder::log_boot_retry(Unit& u) noexcept {
+  if (u.startup.boot_retries() == u.boot_retries_logged) return;
+  u.boot_retries_logged = u.startup.boot_retries();
+  if (u.boot_retries_logged == 0 || !log_) return;
+  LogLine line = unit_line(u);
+  line.warning = true;
+  describe_boot_retry(line, u.startup, config_.boot_timeout_ns, config_.boot_retries);
   log_->push(line);
 }
 
@@ -422,6 +433,7 @@ IoStatus Cia406Encoder::read(JointReading& out) noexcept {
         restart(u);
       }
       u.startup.step(*bus_, now);
+      log_boot_retry(u);
       if (u.startup.done()) {
         s.running = true;
         s.missed_cycles = 0;

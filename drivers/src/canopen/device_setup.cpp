@@ -275,4 +275,15 @@ void describe_startup_failure(LogLine& line, const NodeStartup& st) {
   }
 }
 
+void describe_boot_retry(LogLine& line, const NodeStartup& st, std::int64_t boot_timeout_ns,
+                         std::uint32_t retries) {
+  line.add("no boot-up within ")
+      .dec(static_cast<std::uint64_t>(boot_timeout_ns / rt::kNsPerMs))
+      .add(" ms, NMT reset again (retry ")
+      .dec(st.boot_retries())
+      .add(" of ")
+      .dec(retries)
+      .add(")");
+}
+
 }  // namespace rtms::drivers::canopen

@@ -139,6 +139,7 @@ void NodeStartup::begin() noexcept {
   verifying_ = false;
   booted_ = false;
   operational_ = false;
+  boot_retries_ = 0;
   abort_code_ = 0;
   read_value_ = 0;
   modify_writing_ = false;
@@ -214,7 +215,12 @@ void NodeStartup::step(CanopenBus& bus, std::int64_t now_ns) noexcept {
         request_out_ = false;
         verifying_ = false;
       } else if (now_ns > deadline_ns_) {
-        fail(StartupError::kNoBootUp);
+        if (boot_retries_ < timeouts_.boot_retries) {
+          ++boot_retries_;  // the driver logs it (it sees boot_retries() move)
+          phase_ = StartupPhase::kReset;
+        } else {
+          fail(StartupError::kNoBootUp);
+        }
       }
       return;
 

@@ -202,9 +202,16 @@ struct Cia402Config {
   /// Clamp of the commanded torque, and the drives' own limit (0x6072), per-mille.
   std::uint16_t max_torque_permille = 1000;
   std::int64_t sdo_timeout_ns = 100 * rt::kNsPerMs;
-  std::int64_t boot_timeout_ns = 2 * rt::kNsPerS;
-  /// Each enable step, each reset step, and the mode-10 confirmation.
+  /// Reset → boot-up (and start → operational); a node silent that long gets the reset
+  /// again, boot_retries times, before its start-up fails. 10 s: drives powered up with
+  /// the PC are still booting when rtms starts.
+  std::int64_t boot_timeout_ns = 10 * rt::kNsPerS;
+  std::uint32_t boot_retries = 2;
+  /// Each reset step and the mode-10 confirmation.
   std::int64_t state_timeout_ns = 100 * rt::kNsPerMs;
+  /// Each enable step (shutdown → switch on → enable operation): a drive may wait there
+  /// for its brake to release or its DC bus to charge.
+  std::int64_t enable_step_timeout_ns = 2 * rt::kNsPerS;
   std::uint16_t heartbeat_period_ms = 100;                 ///< the drives' heartbeat (0x1017)
   std::int64_t heartbeat_timeout_ns = 350 * rt::kNsPerMs;  ///< our consumer's timeout
   std::uint16_t drive_master_timeout_ms = 300;  ///< the drives watch our heartbeat (0 off)
@@ -343,6 +350,7 @@ class Cia402Servo final : public Servo {
     ResetStep reset_step = ResetStep::kLow;
     DriveState enable_seen = DriveState::kUnknown;
     std::int64_t step_start_ns = 0;
+    std::uint32_t boot_retries_logged = 0;  ///< the start-up's boot_retries() last logged
     std::uint16_t emcy_logged = 0;  ///< the code of the last EMCY line (0: none since a reset)
     std::int64_t warning_logged_ns = 0;
     bool warning_logged = false;

@@ -96,7 +96,10 @@ struct Cia406Config {
   std::int64_t retry_initial_ns = 100 * rt::kNsPerMs;
   std::int64_t retry_max_ns = 5 * rt::kNsPerS;
   std::int64_t sdo_timeout_ns = 100 * rt::kNsPerMs;
-  std::int64_t boot_timeout_ns = 2 * rt::kNsPerS;
+  /// Reset → boot-up; a node silent that long gets the reset again, boot_retries times,
+  /// before its start-up fails (and backs off). 10 s, as the drives'.
+  std::int64_t boot_timeout_ns = 10 * rt::kNsPerS;
+  std::uint32_t boot_retries = 2;
   std::uint16_t heartbeat_period_ms = 100;
   std::int64_t heartbeat_timeout_ns = 350 * rt::kNsPerMs;
   std::uint32_t tpdo_fault_cycles = 3;
@@ -170,7 +173,8 @@ class Cia406Encoder final : public Encoder {
     PdoSteps tpdo_steps;
     PdoLayout tpdo;
     std::size_t pos_at = 0, alarms_at = kAbsent, warnings_at = kAbsent;
-    SdoClient poll_sdo;  // 0x6503/0x6505 when not mapped
+    SdoClient poll_sdo;                     // 0x6503/0x6505 when not mapped
+    std::uint32_t boot_retries_logged = 0;  // the start-up's boot_retries() last logged
     std::int64_t next_poll_ns = 0;
     bool poll_warnings_next = false;
     bool poll_out = false;
@@ -193,6 +197,7 @@ class Cia406Encoder final : public Encoder {
   CheckResult check_unit(Unit& u, std::uint8_t tag) noexcept;
   void on_started(Unit& u, std::int64_t now) noexcept;
   void on_failed(Unit& u, std::int64_t now) noexcept;
+  void log_boot_retry(Unit& u) noexcept;
   void poll_alarms(Unit& u, std::int64_t now) noexcept;
   [[nodiscard]] LogLine unit_line(const Unit& u) const noexcept;
 

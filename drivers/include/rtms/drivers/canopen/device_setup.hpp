@@ -110,5 +110,9 @@ PdoSteps add_pdo_setup(NodeStartup& st, const PdoSetup& p);
 /// Why a start-up failed, with the step's object and the SDO abort's CiA 301 name, or
 /// the check's expected and found values. rt-safe.
 void describe_startup_failure(LogLine& line, const NodeStartup& st);
+/// A boot-up that did not come: "no boot-up within N ms, NMT reset again (retry k of
+/// n)". rt-safe.
+void describe_boot_retry(LogLine& line, const NodeStartup& st, std::int64_t boot_timeout_ns,
+                         std::uint32_t retries);
 
 }  // namespace rtms::drivers::canopen

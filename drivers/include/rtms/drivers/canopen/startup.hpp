@@ -1,7 +1,8 @@
 #pragma once
 // One node's start-up as a non-blocking sequence, stepped once per cycle:
 //
-//   NMT reset communication → wait for the boot-up message → SDO steps in order
+//   NMT reset communication → wait for the boot-up message (no boot-up within the boot
+//   timeout: the reset again, a bounded number of times) → SDO steps in order
 //   (identity, PDO mapping, modes, cycle, fault reactions, heartbeat times ...) → NMT
 //   start → wait for the heartbeat to say operational.
 //
@@ -80,9 +81,15 @@ std::string_view to_string(StartupPhase p) noexcept;
 std::string_view to_string(StartupError e) noexcept;
 
 struct StartupTimeouts {
-  std::int64_t boot_ns = 2 * rt::kNsPerS;       ///< reset → boot-up; start → operational
+  /// reset → boot-up; start → operational. 10 s: a cabinet powered up with the PC has
+  /// drives that take seconds to boot (DC bus charging, their own self-test).
+  std::int64_t boot_ns = 10 * rt::kNsPerS;
   std::int64_t sdo_ns = 100 * rt::kNsPerMs;     ///< one SDO answer
   std::int64_t verify_ns = 100 * rt::kNsPerMs;  ///< a checked value to take effect
+  /// A node silent for boot_ns after the reset gets the reset again, this many times,
+  /// before the start-up fails with kNoBootUp (a node that missed the first reset while
+  /// still powering up answers the next one).
+  std::uint32_t boot_retries = 2;
 };
 
 class NodeStartup;
@@ -168,6 +175,11 @@ class NodeStartup {
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
   [[nodiscard]] std::uint32_t read_value() const noexcept { return read_value_; }
   [[nodiscard]] std::uint64_t boot_ups() const noexcept { return boot_ups_; }
+  /// Resets sent again for want of a boot-up since begin() (at most boot_retries).
+  [[nodiscard]] std::uint32_t boot_retries() const noexcept { return boot_retries_; }
+  /// Step `i` of the plan (i < step_count()): what the start-up would send, for the
+  /// bring-up's listing (commissioning.hpp).
+  [[nodiscard]] const SdoStep& step_at(std::size_t i) const noexcept { return steps_[i]; }
   [[nodiscard]] std::uint8_t node() const noexcept { return node_; }
   /// What a failed kCheck found (the object, expected and found).
   [[nodiscard]] const CheckResult& check_result() const noexcept { return check_; }
@@ -220,6 +232,7 @@ class NodeStartup {
   std::uint32_t abort_code_ = 0;
   std::uint32_t read_value_ = 0;
   std::uint64_t boot_ups_ = 0;
+  std::uint32_t boot_retries_ = 0;        // resets sent again since begin()
   std::optional<can::CanFrame> pending_;  // an SDO abort the client wants sent
 };
 
