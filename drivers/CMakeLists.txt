@@ -21,6 +21,7 @@ add_library(rtms_drivers
   src/canopen/startup.cpp
   src/canopen/cia402.cpp
   src/canopen/cia406.cpp
+  src/canopen/commissioning.cpp
   src/canopen/bus_budget.cpp)
 add_library(rtms::drivers ALIAS rtms_drivers)
 target_include_directories(rtms_drivers PUBLIC
