@@ -431,6 +431,19 @@ can::BusUse bus_use(const BusParams& b, const Params& p, can::NodeGroup nodes) {
   return {b.settings, p.path(), std::move(nodes)};
 }
 
+// The virtual rig's motors as wired (sim_direction, default +1 each): the simulated
+// drives keep it whatever `direction` says, so a `direction` that differs is a sign
+// error as on a real rig, and the jog's direction check (rtms-slave --jog) finds it.
+canopen::Cia402Config sim_wiring(const Params& p, canopen::Cia402Config c) {
+  const auto dir = integers(p, "sim_direction", 6, {1, 1, 1, 1, 1, 1}, -1, 1);
+  for (std::size_t i = 0; i < 6; ++i) {
+    if (dir[i] == 0)
+      throw ParamError(p.describe("sim_direction") + ": expected +1 or -1 for each axis");
+    c.scale[i].direction = static_cast<double>(dir[i]);
+  }
+  return c;
+}
+
 }  // namespace
 
 DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
@@ -439,6 +452,7 @@ DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
   if (b.transport == "sim") {
     (void)sim_arm_config(p, ctx, "sim_");
     (void)drive_fault_params(p, "sim_");
+    (void)sim_wiring(p, c);
   }
   can::NodeGroup g;
   g.kind = "drive";
@@ -474,7 +488,8 @@ std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
   if (b.transport == "sim") {
     auto rig = ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface));
     const DriveFaultInjection faults = drive_fault_params(p, "sim_");
-    rig->keep_alive(add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), c, faults));
+    rig->keep_alive(
+        add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), sim_wiring(p, c), faults));
   }
   auto servo = rethrow_as_param_error(p, [&]() -> std::unique_ptr<canopen::Cia402Servo> {
     return std::make_unique<canopen::Cia402Servo>(bus, c);
