@@ -10,6 +10,7 @@ add_library(rtms_executive
   src/slave_executive.cpp
   src/slave_summary.cpp
   src/can_recorder.cpp
+  src/commissioning.cpp
   src/master_executive.cpp
   src/telemetry_channel.cpp
   src/mcap_track.cpp

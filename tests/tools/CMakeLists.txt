@@ -84,3 +84,10 @@ add_test(NAME rtms_skip_check
 add_test(NAME rtms_skips_show_as_skipped
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/skip_codes_test.py ${CMAKE_CTEST_COMMAND}
           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+
+# Commissioning on the virtual rig: rtms-slave --bringup lists the twelve nodes and enables
+# nothing (its --record-can log has no enabling controlword), a jog passes its direction
+# check, and a wrong sign is refused with both readings.
+add_test(NAME rtms_bringup_and_jog
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/bringup_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/bringup_work)

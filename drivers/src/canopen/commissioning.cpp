@@ -277,7 +277,7 @@ std::vector<std::string> describe_scan(const BringupNode& n, const NodeScan& sca
     }
     if (s.optional) l += " [optional]";
     if (s.target != SdoStep::kNoBranch && s.kind != SdoStep::Kind::kJump)
-      l += " [refused: on at step " + std::to_string(s.target + 1) + "]";
+      l += " [if refused: step " + std::to_string(s.target + 1) + "]";
     if (scan.before[k]) l += "; now " + describe_read(*scan.before[k]);
     lines.push_back(l);
   }

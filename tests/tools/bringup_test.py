@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""rtms-slave's commissioning modes on the virtual rig (config/rig-sim.yaml):
+  1. --bringup --record-can: exit 0; every one of the twelve nodes (six drives on can0, six
+     encoders on can1) listed with its identity and its start-up plan (each write beside
+     the value the node has now), the bus budget printed; and in the candump log nothing
+     that enables: no NMT start, no SYNC, and no RPDO (0x201…0x27F) — were there one, none
+     may carry an enabling controlword (…0x07 switch on, …0x0F enable operation) or a
+     torque;
+  2. --jog 1: passes the direction check (exit 0, "ok:"); its log's RPDOs give the other
+     five drives controlword 0 and no torque, and axis 1 at most the 5 % limit;
+  3. --jog 1 with a wrong sign (drivers.servo.params.direction = -1 for axis 1, while the
+     virtual rig's motor stays wired +1: sim_direction): refused, exit 1, both readings.
+    bringup_test.py BIN_DIR SOURCE_DIR WORK_DIR
+"""
+import os
+import re
+import subprocess
+import sys
+
+bin_dir, src, work = sys.argv[1:4]
+os.makedirs(work, exist_ok=True)
+slave = os.path.join(bin_dir, "rtms-slave")
+config = os.path.join(src, "config", "rig-sim.yaml")
+failures = []
+
+
+def check(ok, what):
+    print(("ok    " if ok else "FAIL  ") + what)
+    if not ok:
+        failures.append(what)
+
+
+def run(args):
+    p = subprocess.run([slave, "--config", config] + args, cwd=src, capture_output=True,
+                       text=True, timeout=60)
+    return p.returncode, p.stdout, p.stderr
+
+
+def frames(path):
+    """(interface, id, data bytes) of each candump line."""
+    out = []
+    with open(path) as f:
+        for line in f:
+            m = re.match(r"\(\d+\.\d+\) (\S+) ([0-9A-F]+)#([0-9A-F]*)", line.strip())
+            if m:
+                out.append((m.group(1), int(m.group(2), 16), bytes.fromhex(m.group(3))))
+    return out
+
+
+def rpdos(fr):
+    """RPDO1s on can0 as (node, controlword, torque)."""
+    out = []
+    for iface, cid, data in fr:
+        if iface == "can0" and 0x201 <= cid <= 0x27F and len(data) >= 4:
+            cw = int.from_bytes(data[0:2], "little")
+            torque = int.from_bytes(data[2:4], "little", signed=True)
+            out.append((cid - 0x200, cw, torque))
+    return out
+
+
+def enabling(cw):
+    return (cw & 0x0F) in (0x07, 0x0F)
+
+
+# 1. The bring-up.
+log = os.path.join(work, "bringup.log")
+rc, out, err = run(["--bringup", "--record-can", log])
+check(rc == 0, f"--bringup exits 0 (got {rc}; stderr: {err.strip()[-300:]})")
+nodes = [(n, f"cia402 axis {n}", "can0") for n in range(1, 7)] + \
+        [(10 + n, f"cia406 encoder {n}", "can1") for n in range(1, 7)]
+for node, label, iface in nodes:
+    who = f"node {node} ({label}, {iface})"
+    check(f"{who}: identity: device type 0x" in out and "vendor 0x" in out, f"{who}: identity")
+    check(f"{who}: name \"" in out, f"{who}: name and versions")
+    check(f"{who}: start-up plan," in out, f"{who}: its plan")
+check(len(re.findall(r"write  0x6072:00 = 0x03E8 \(1000\); now ", out)) == 6,
+      "each drive's 0x6072 write beside the value it has now")
+check("bus budget: can0:" in out and "bus budget: can1:" in out, "the bus budget")
+check("all 12 nodes answered; nothing enabled" in out, "the closing line")
+fr = frames(log)
+check(len(fr) > 12 * 30, f"the log has the bring-up's frames ({len(fr)})")
+starts = [f for f in fr if f[1] == 0 and len(f[2]) >= 1 and f[2][0] == 0x01]
+check(not starts, f"no NMT start ({len(starts)})")
+check(not [f for f in fr if f[1] == 0x080], "no SYNC")
+rp = rpdos(fr)
+check(not rp, f"no RPDO at all ({len(rp)})")
+bad = [r for r in rp if enabling(r[1]) or r[2] != 0]
+check(not bad, f"no RPDO with an enabling controlword or a torque ({bad[:3]})")
+
+# 2. The jog, right sign.
+log = os.path.join(work, "jog.log")
+rc, out, err = run(["--jog", "1", "--record-can", log])
+check(rc == 0 and "ok: axis 1: the drive's 0x6064 moved" in out,
+      f"--jog 1 passes its direction check (rc {rc}; {err.strip()[-300:]})")
+rp = rpdos(frames(log))
+others = [r for r in rp if r[0] != 1 and (r[1] != 0 or r[2] != 0)]
+check(rp and not others, f"the other drives get controlword 0 and no torque ({others[:3]})")
+check(any(r[0] == 1 and r[1] == 0x0F for r in rp), "axis 1 is enabled")
+check(max(abs(r[2]) for r in rp if r[0] == 1) <= 50, "axis 1's torque within 5 % (50 ‰)")
+
+# 3. The jog, wrong sign.
+rc, out, err = run(["--jog", "1", "--set", "drivers.servo.params.direction=[-1,1,1,1,1,1]"])
+check(rc == 1, f"a wrong sign exits 1 (got {rc})")
+check("refused: axis 1: the drive's 0x6064 moved" in err and "the joint encoder" in err and
+      "opposite ways" in err, f"refused with both readings: {err.strip()[-400:]}")
+
+if failures:
+    print(f"{len(failures)} failure(s)")
+    sys.exit(1)
+print("all passed")
