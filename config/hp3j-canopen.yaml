@@ -138,6 +138,14 @@ drivers:
       max_torque_permille: 1000
       heartbeat_period_ms: 100
       heartbeat_timeout_ms: 350
+      # A cabinet powered up with the PC: its drives may boot seconds after rtms starts.
+      # Each waits boot_timeout_ms for its boot-up, then gets the NMT reset again, up to
+      # boot_retries times, before its start-up fails; each enable step (shutdown, switch
+      # on, enable operation) may take enable_step_timeout_ms (a brake releasing, a DC bus
+      # still charging). The encoders take boot_timeout_ms and boot_retries too.
+      boot_timeout_ms: 10000
+      boot_retries: 2
+      enable_step_timeout_ms: 2000
       # The drives' 0x1018 (identity), checked when given: a different device at a node id is
       # refused with the node, the object, expected and found. RIG-SPECIFIC: from the drives'
       # EDS or the start-up's log line ("vendor 0x…, product 0x…"); uncomment to check.
@@ -187,6 +195,13 @@ telemetry:
     bind_address: 127.0.0.1  # another PC through ssh -L 8765:127.0.0.1:8765 THIS-PC. Another
     port: 8765            # address needs allowed_peers: [IP, …] and token_file (rtms-keygen --token)
   decimation: 1
+
+# How the session begins once every driver is ready: auto enables the drives at once;
+# manual waits in READY for the operator's `enable` on the console or SIGUSR2 (systemctl
+# kill -s USR2 rtms-slave) — a rig's first sessions (docs/can-canopen.md, "Bringing up an
+# unknown drive").
+startup:
+  enable: auto
 
 supervisor:
   input_timeout_ms: 100

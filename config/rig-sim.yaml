@@ -42,6 +42,10 @@ drivers:
       # now and then; the drives would fault on their RPDO deadline, as real ones do when
       # the master stalls. On the rig keep the template's 10 ms.
       rpdo_deadline_ms: 100
+      # The simulated motors' own wiring, +1 each whatever `direction` says: a `direction`
+      # that differs is a sign error here as on a rig, and `rtms-slave --jog AXIS` refuses
+      # it (docs/can-canopen.md, "Bringing up an unknown drive").
+      sim_direction: [1, 1, 1, 1, 1, 1]
   encoder:
     params:
       transport: sim

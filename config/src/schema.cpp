@@ -569,6 +569,13 @@ void visit(Visitor& v, SlaveConfig& c) {
     c.supervisor.overrun_quiet_ns = rt::s_to_ns(quiet_s);
   if (v.reading()) report_throwing(v, [&] { c.supervisor.validate(); });
   v.end();
+  v.begin("startup", "how the session begins");
+  enumeration(v, "enable", c.enable, {{"auto", EnableMode::kAuto}, {"manual", EnableMode::kManual}},
+              {"",
+               "auto: the drives are enabled once every driver is ready; manual: READY waits "
+               "for the operator's `enable` on the console or SIGUSR2 (a first session, a "
+               "systemd unit)"});
+  v.end();
   v.number("status_interval_s", c.status_interval_s, kStatusIntervalMinS, kStatusIntervalMaxS,
            {"s", "one status line on stdout this often"});
   if (v.reading()) {

@@ -1,6 +1,8 @@
 #include "rtms/executive/program.hpp"
 
+#include <poll.h>
 #include <systemd/sd-daemon.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <cstdlib>
@@ -18,6 +20,8 @@ extern "C" void on_signal(int signo) {
     g_flags.reset.store(true);
   else if (signo == SIGHUP)
     g_flags.reload.store(true);
+  else if (signo == SIGUSR2)
+    g_flags.enable.store(true);
   else
     g_flags.stop.store(true);
 }
@@ -33,10 +37,36 @@ SignalFlags& install_signal_handlers() {
     sigaction(SIGTERM, &sa, nullptr);
     sigaction(SIGUSR1, &sa, nullptr);
     sigaction(SIGHUP, &sa, nullptr);
+    sigaction(SIGUSR2, &sa, nullptr);
     return true;
   }();
   (void)installed;
   return g_flags;
+}
+
+Console::Console() : active_(::isatty(STDIN_FILENO) == 1) {}
+
+std::vector<std::string> Console::poll() {
+  std::vector<std::string> lines;
+  if (!active_) return lines;
+  pollfd p{STDIN_FILENO, POLLIN, 0};
+  char buf[256];
+  while (::poll(&p, 1, 0) == 1 && (p.revents & POLLIN) != 0) {
+    const ssize_t n = ::read(STDIN_FILENO, buf, sizeof buf);
+    if (n <= 0) {
+      active_ = false;  // end of input: nothing more to read
+      break;
+    }
+    partial_.append(buf, static_cast<std::size_t>(n));
+  }
+  for (std::size_t nl; (nl = partial_.find('\n')) != std::string::npos;) {
+    std::string line = partial_.substr(0, nl);
+    partial_.erase(0, nl + 1);
+    const auto first = line.find_first_not_of(" \t\r");
+    const auto last = line.find_last_not_of(" \t\r");
+    lines.push_back(first == std::string::npos ? "" : line.substr(first, last - first + 1));
+  }
+  return lines;
 }
 
 Notifier::Notifier() {

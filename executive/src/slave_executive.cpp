@@ -142,7 +142,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
 
     if (sup.state() == rt::SupervisorState::kBoot && enc_ == drivers::IoStatus::kOk)
       sup.mark_ready(now_ns_);
-    if (e_.options_.autostart && sup.state() == rt::SupervisorState::kReady) sup.start(now_ns_);
+    start_when_ready(sup);
     if (e_.core_.stop_requested() && !stopping_) {
       sup.stop(now_ns_);
       stopping_ = true;
@@ -156,6 +156,18 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       if (!servo_.enabled && !servo_.enabling && !servo_.fault) e_.servo_->enable();
     } else if (servo_.enabled || servo_.enabling) {
       e_.servo_->disable();
+    }
+  }
+
+  /// READY → start: at once under autostart, else on the operator's enable (startup.enable:
+  /// manual), which the main thread announces while waiting_for_enable() says so.
+  void start_when_ready(rt::Supervisor& sup) noexcept {
+    const bool ready = sup.state() == rt::SupervisorState::kReady;
+    e_.waiting_for_enable_.store(ready && !e_.options_.autostart, std::memory_order_release);
+    if (!ready) return;
+    if (e_.options_.autostart || e_.start_requested_.exchange(false, std::memory_order_acq_rel)) {
+      e_.waiting_for_enable_.store(false, std::memory_order_release);
+      sup.start(now_ns_);
     }
   }
 
@@ -353,6 +365,8 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
       phase_(config.loop.phase, config.loop.loop.period_ns),
       telemetry_(config.telemetry, options_.telemetry_path, "rtms-slave", "slave"),
       counted_age_(config.net.rx_age_histogram_max_ns, config.net.histogram_bin_ns) {
+  // startup.enable: manual holds READY for the operator's enable (request_start()).
+  if (config.enable == config::EnableMode::kManual) options_.autostart = false;
   // The log file first: a path that cannot be written fails before any bus opens.
   if (!options_.record_can_path.empty()) {
     can_recorder_ = std::make_unique<CanRecorder>(options_.record_can_path);

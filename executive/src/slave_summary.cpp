@@ -10,6 +10,8 @@
 #include "rtms/executive/json.hpp"
 #include "rtms/executive/slave_executive.hpp"
 
+#include <unistd.h>
+
 namespace rtms::executive {
 
 using control::kRadToDeg;
@@ -141,6 +143,14 @@ std::vector<std::string> SlaveExecutive::drain_log(std::int64_t now_ns) {
     lines.push_back(
         core_.line(net::convention_refusal_text(refused, link_->config().master_convention)));
   core_.add_driver_lines(driver_log_.get(), lines);
+  // startup.enable: manual — said once each time READY begins to wait.
+  const bool waiting = waiting_for_enable();
+  if (waiting && !enable_announced_)
+    lines.push_back(core_.line(
+        "READY: waiting for the operator's enable (startup.enable: manual): type enable on the "
+        "console, or send SIGUSR2 (kill -USR2 " +
+        std::to_string(::getpid()) + ")"));
+  enable_announced_ = waiting;
   return lines;
 }
 

@@ -86,6 +86,12 @@ struct LoopSettings {
 inline constexpr double kStatusIntervalMinS = 0.1;
 inline constexpr double kStatusIntervalMaxS = 3600.0;
 
+/// How the slave's session begins once every driver is ready (startup.enable).
+enum class EnableMode : std::uint8_t {
+  kAuto,    ///< READY → the drives enabled at once
+  kManual,  ///< READY waits for the operator's `enable` (console) or SIGUSR2
+};
+
 struct SlaveConfig {
   std::string file;  ///< where it was read from ("" for defaults)
   std::vector<std::string>
@@ -100,6 +106,7 @@ struct SlaveConfig {
   DriverChoice servo{"sim", drivers::Params("drivers.servo.params")};
   TelemetryOutput telemetry{};
   rt::SupervisorConfig supervisor{};
+  EnableMode enable = EnableMode::kAuto;  ///< startup.enable
   double status_interval_s = 1.0;
 };
 

@@ -60,11 +60,13 @@ std::optional<int> parse_command_line(int argc, char** argv, const ProgramInfo& 
                                       CommandLine& cl,
                                       const std::function<void(CLI::App&)>& own_flags = {});
 
-/// SIGINT/SIGTERM set stop, SIGUSR1 sets reset; the handlers only store atomics.
+/// SIGINT/SIGTERM set stop, SIGUSR1 sets reset, SIGUSR2 enable; the handlers only store
+/// atomics.
 struct SignalFlags {
   std::atomic<bool> stop{false};
   std::atomic<bool> reset{false};
   std::atomic<bool> reload{false};  ///< SIGHUP (systemctl reload)
+  std::atomic<bool> enable{false};  ///< SIGUSR2: the operator's enable (startup.enable: manual)
   std::atomic<int> last_signal{0};
 };
 SignalFlags& install_signal_handlers();
@@ -155,6 +157,19 @@ class Notifier {
   std::uint64_t pings_ = 0;
 };
 
+/// The operator's commands typed on the console: stdin's lines when it is a terminal (a
+/// systemd unit's stdin is not, and is never read). Main thread, non-blocking.
+class Console {
+ public:
+  Console();
+  /// The whole lines typed since the last call, trimmed.
+  std::vector<std::string> poll();
+
+ private:
+  bool active_ = false;
+  std::string partial_;
+};
+
 /// The main thread while the rt thread runs `exec`: forwards signals, prints the log
 /// lines as they come and one status line per interval, talks to systemd, stops after
 /// duration_s (0: no limit), and returns once `done` is set by the rt thread.
@@ -163,6 +178,7 @@ void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_i
                       double duration_s, bool quiet = false) {
   SignalFlags& sig = install_signal_handlers();
   Notifier notify;
+  Console console;
   rt::RealClock clock;
   const std::int64_t start = clock.now_ns();
   std::int64_t next_status = start + static_cast<std::int64_t>(status_interval_s * 1e9);
@@ -180,6 +196,16 @@ void main_thread_loop(Exec& exec, const std::atomic<bool>& done, double status_i
     notify.poll(now, exec.operational(), exec.heartbeat());
     if constexpr (requires { exec.request_reset(); }) {
       if (sig.reset.exchange(false)) exec.request_reset();
+    }
+    if constexpr (requires { exec.request_start(); }) {
+      // startup.enable: manual — the operator's enable, by signal or on the console.
+      if (sig.enable.exchange(false)) exec.request_start();
+      for (const auto& cmd : console.poll()) {
+        if (cmd == "enable")
+          exec.request_start();
+        else if (!cmd.empty())
+          std::printf("unknown console command '%s' (enable is the one there is)\n", cmd.c_str());
+      }
     }
     if (sig.reload.exchange(false))
       for (const auto& line : exec.reload()) std::printf("%s\n", line.c_str());

@@ -72,7 +72,8 @@ struct SlaveRecord {
 struct SlaveOptions : CommonOptions {
   /// Master input: the UDP link (rtms-slave) or a recorded track in virtual time.
   const drivers::MasterTrack* track = nullptr;
-  /// READY → start without an operator command (the programs' default).
+  /// READY → start without an operator command (the programs' default). A config with
+  /// startup.enable: manual turns it off: READY then waits for request_start().
   bool autostart = true;
   /// Fault injection for the watchdog test: after this many seconds the rt thread
   /// blocks for good (as in a driver call that never returns). 0: never.
@@ -122,6 +123,14 @@ class SlaveExecutive {
   /// The operator's reset: the servo's fault first, then FAULT → READY once the servo
   /// reports none (within kResetTimeout_s). Any thread.
   void request_reset() noexcept { reset_requested_.store(true, std::memory_order_release); }
+  /// The operator's enable (startup.enable: manual; the console's `enable`, SIGUSR2): READY →
+  /// the drives enabled. Kept until READY; without effect under autostart. Any thread;
+  /// async-signal-safe (one atomic store).
+  void request_start() noexcept { start_requested_.store(true, std::memory_order_release); }
+  /// In READY, waiting for request_start() (startup.enable: manual). Any thread.
+  [[nodiscard]] bool waiting_for_enable() const noexcept {
+    return waiting_for_enable_.load(std::memory_order_acquire);
+  }
   /// Stops the link, flushes telemetry and writes the rest of the CAN recording (main
   /// thread, after run() returned).
   void finish();
@@ -208,6 +217,9 @@ class SlaveExecutive {
   rt::Supervisor supervisor_;
   rt::PhaseLock phase_;
   std::atomic<bool> reset_requested_{false};  ///< the operator's, until the rt thread takes it
+  std::atomic<bool> start_requested_{false};  ///< the operator's enable, until READY takes it
+  std::atomic<bool> waiting_for_enable_{false};
+  bool enable_announced_ = false;  ///< main thread: the wait's line is out
   TelemetryChannel<SlaveRecord> telemetry_;
   std::vector<std::string> pending_lines_;  ///< start-up lines for the next drain_log
   std::unique_ptr<Task> task_;
