@@ -9,13 +9,21 @@
   2. --jog 1: passes the direction check (exit 0, "ok:"); its log's RPDOs give the other
      five drives controlword 0 and no torque, and axis 1 at most the 5 % limit;
   3. --jog 1 with a wrong sign (drivers.servo.params.direction = -1 for axis 1, while the
-     virtual rig's motor stays wired +1: sim_direction): refused, exit 1, both readings.
+     virtual rig's motor stays wired +1: sim_direction): refused, exit 1, both readings;
+  4. startup.enable: manual on config/sim.yaml: the slave says it waits in READY, stays
+     there (no transition out of READY for 1.5 s), and SIGUSR2 (the systemd unit's way)
+     starts it.
     bringup_test.py BIN_DIR SOURCE_DIR WORK_DIR
 """
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import rtms_harness as h  # noqa: E402
 
 bin_dir, src, work = sys.argv[1:4]
 os.makedirs(work, exist_ok=True)
@@ -103,6 +111,28 @@ rc, out, err = run(["--jog", "1", "--set", "drivers.servo.params.direction=[-1,1
 check(rc == 1, f"a wrong sign exits 1 (got {rc})")
 check("refused: axis 1: the drive's 0x6064 moved" in err and "the joint encoder" in err and
       "opposite ways" in err, f"refused with both readings: {err.strip()[-400:]}")
+
+# 4. startup.enable: manual, and SIGUSR2.
+key = os.path.join(work, "manual.key")
+h.new_key(key)
+p = h.Program([slave, "--config", os.path.join(src, "config", "sim.yaml"), "--set",
+               "startup.enable=manual", "--set", f"net.key_file={key}", "--set", "net.bind_port=0",
+               "--set", "telemetry.enabled=false", "--set", "telemetry.live.enabled=false"],
+              "rtms-slave", log_path=os.path.join(work, "manual.log"))
+try:
+    p.wait_for_line(r"READY: waiting for the operator's enable \(startup.enable: manual\)", 20)
+    time.sleep(1.5)
+    held = not any("READY -> " in line for line in p.stdout_lines())
+    check(held and p.alive(), "manual: READY held for 1.5 s")
+    p.send_signal(signal.SIGUSR2)
+    # No master runs here: the start goes to HOLD ("started without fresh master input").
+    p.wait_for_transition("[A-Z]+", 10, from_="READY")
+    check(True, "manual: SIGUSR2 starts it (READY -> HOLD without a master)")
+    rc = p.stop()
+    check(rc == 0, f"manual: SIGTERM ends it with exit 0 (got {rc})")
+except h.HarnessError as e:
+    check(False, f"manual: {e}; {p.tail()}")
+    p.kill()
 
 if failures:
     print(f"{len(failures)} failure(s)")
