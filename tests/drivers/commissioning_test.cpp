@@ -136,6 +136,7 @@ TEST(Bringup, ASilentNodeIsResetAgainThenNamed) {
 TEST(BootWait, DrivesThatBootAfterThreeSecondsStart) {
   RigOptions o;
   o.encoders = false;
+  o.servo_config.boot_retries = 0;  // the default wait alone, no retry to cover for it
   CanRig rig(o);
   for (std::size_t i = 0; i < canopen::kAxes; ++i) rig.drive(i).set_boot_delay_ns(3 * rt::kNsPerS);
   // The constructor's reset has not gone out yet: the delay applies to it.
