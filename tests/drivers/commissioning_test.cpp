@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <memory>
 #include <numbers>
 #include <sstream>
@@ -234,7 +235,8 @@ TEST(BrakeCheck, MotionBeyondTheToleranceIsRefused) {
 // The rig's drives and encoders started by the real drivers (the servo's 0x6072 at the
 // jog's limit and its direction for axis 1 as given), the servo then let go, and the jog
 // run to its verdict.
-canopen::JogVerdict jog_on_rig(double servo_direction_axis1, bool brake_test) {
+canopen::JogVerdict jog_on_rig(double servo_direction_axis1, bool brake_test,
+                               const std::function<void(CanRig&, int)>& during = {}) {
   CanRig rig(devices_only());
   canopen::Cia402Config sc = rig_servo_config();
   sc.max_torque_permille = 50;
@@ -263,7 +265,10 @@ canopen::JogVerdict jog_on_rig(double servo_direction_axis1, bool brake_test) {
   std::vector<std::string> progress;
   Jog jog(rig.canopen_ptr(), sc.node_ids, sc.scale[0], encoder, o,
           [&](const std::string& l) { progress.push_back(l); });
-  for (int k = 0; k < 5000 && !jog.step(); ++k) tick();
+  for (int k = 0; k < 5000 && !jog.step(); ++k) {
+    if (during) during(rig, k);
+    tick();
+  }
   EXPECT_TRUE(contains(progress, "operation enabled") || brake_test) << jog.verdict().message;
   return jog.verdict();
 }
@@ -280,6 +285,14 @@ TEST(Jog, AWrongSignIsRefusedWithBothReadings) {
   EXPECT_NE(v.message.find("the drive's 0x6064 moved"), std::string::npos) << v.message;
   EXPECT_NE(v.message.find("the joint encoder"), std::string::npos) << v.message;
   EXPECT_NE(v.message.find("opposite ways"), std::string::npos) << v.message;
+}
+
+TEST(Jog, AnEncoderLostDuringTheJogRefusesTheAxis) {
+  const auto v = jog_on_rig(1.0, false, [](CanRig& rig, int k) {
+    if (k == 20) rig.encoder_device(0).set_silent(true);
+  });
+  EXPECT_FALSE(v.ok);
+  EXPECT_NE(v.message.find("the joint encoder's reading was lost"), std::string::npos) << v.message;
 }
 
 TEST(Jog, ABrakeTestOnADriveWithout60FEIsRefused) {

@@ -517,7 +517,10 @@ bool Jog::step() {
       const bool far =
           std::fabs(enc_moved) > options_.max_travel_rad ||
           std::fabs(scale_.q_rad(scale_.offset_counts + moved)) > options_.max_travel_rad;
-      if (decode_statusword(statusword_[axis]) != DriveState::kOperationEnabled) {
+      if (enc != IoStatus::kOk && enc != IoStatus::kStale) {
+        finish({false, "refused: axis " + std::to_string(axis + 1) +
+                           ": the joint encoder's reading was lost during the jog"});
+      } else if (decode_statusword(statusword_[axis]) != DriveState::kOperationEnabled) {
         finish({false, "refused: axis " + std::to_string(axis + 1) +
                            ": the drive left operation enabled (" +
                            std::string(to_string(decode_statusword(statusword_[axis]))) + ")"});
