@@ -68,7 +68,8 @@ std::shared_ptr<drivers::canopen::CanopenBus> bus_of(Opened& o, const drivers::P
 void print_driver_log(const char* prog, Opened& o) {
   const auto log = o.ctx.find<drivers::DriverLog>(drivers::kDriverLogKey);
   drivers::LogLine l;
-  while (log && log->pop(l)) say(prog, std::string(l.warning ? "warning: " : "") + std::string(l.text()));
+  while (log && log->pop(l))
+    say(prog, std::string(l.warning ? "warning: " : "") + std::string(l.text()));
 }
 
 void sleep_a_cycle() { std::this_thread::sleep_for(std::chrono::milliseconds(1)); }
