@@ -12,10 +12,11 @@
      virtual rig's motor stays wired +1: sim_direction): refused, exit 1, both readings;
   4. startup.enable: manual on config/sim.yaml: the slave says it waits in READY, stays
      there (no transition out of READY for 1.5 s), and SIGUSR2 (the systemd unit's way)
-     starts it.
+     starts it; on a terminal (a pty as stdin), `enable` typed on the console starts it.
     bringup_test.py BIN_DIR SOURCE_DIR WORK_DIR
 """
 import os
+import pty
 import re
 import signal
 import subprocess
@@ -133,6 +134,46 @@ try:
 except h.HarnessError as e:
     check(False, f"manual: {e}; {p.tail()}")
     p.kill()
+
+# 5. startup.enable: manual, and `enable` typed on the console (stdin a terminal).
+out_path = os.path.join(work, "console.out")
+master_fd, slave_fd = pty.openpty()
+with open(out_path, "w") as out_f:
+    proc = subprocess.Popen(
+        [slave, "--config", os.path.join(src, "config", "sim.yaml"), "--set", "startup.enable=manual",
+         "--set", f"net.key_file={key}", "--set", "net.bind_port=0", "--set", "telemetry.enabled=false",
+         "--set", "telemetry.live.enabled=false"], stdin=slave_fd, stdout=out_f, stderr=subprocess.STDOUT)
+os.close(slave_fd)
+
+
+def wait_output(pattern, timeout_s):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        with open(out_path) as f:
+            if re.search(pattern, f.read(), re.M):
+                return True
+        time.sleep(0.05)
+    return False
+
+
+try:
+    check(wait_output(r"READY: waiting for the operator's enable", 20), "console: the wait announced")
+    os.write(master_fd, b"status\n")
+    check(wait_output(r"unknown console command 'status'", 5), "console: another word is refused, said so")
+    time.sleep(0.5)
+    with open(out_path) as f:
+        check("READY -> " not in f.read(), "console: still READY after another word")
+    os.write(master_fd, b"enable\n")
+    check(wait_output(r"^rtms-slave: t=[0-9.]+ s READY -> [A-Z]+: ", 10), "console: enable starts it")
+finally:
+    proc.send_signal(signal.SIGTERM)
+    try:
+        rc = proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        rc = proc.wait()
+    os.close(master_fd)
+check(rc == 0, f"console: SIGTERM ends it with exit 0 (got {rc})")
 
 if failures:
     print(f"{len(failures)} failure(s)")
