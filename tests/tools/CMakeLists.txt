@@ -87,7 +87,8 @@ add_test(NAME rtms_skips_show_as_skipped
 
 # Commissioning on the virtual rig: rtms-slave --bringup lists the twelve nodes and enables
 # nothing (its --record-can log has no enabling controlword), a jog passes its direction
-# check, and a wrong sign is refused with both readings.
+# check, a wrong sign is refused with both readings, startup.enable: manual waits for
+# SIGUSR2 or the console's enable, and a silent bus exits 1 naming the nodes.
 add_test(NAME rtms_bringup_and_jog
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/bringup_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/bringup_work)

@@ -12,7 +12,10 @@
      virtual rig's motor stays wired +1: sim_direction): refused, exit 1, both readings;
   4. startup.enable: manual on config/sim.yaml: the slave says it waits in READY, stays
      there (no transition out of READY for 1.5 s), and SIGUSR2 (the systemd unit's way)
-     starts it; on a terminal (a pty as stdin), `enable` typed on the console starts it.
+     starts it; on a terminal (a pty as stdin), `enable` typed on the console starts it;
+  6. --bringup on a bus where nothing answers (the rig's template replaying an empty
+     candump log: a cabinet switched off): each node reset again twice, then exit 1
+     naming every node that did not boot.
     bringup_test.py BIN_DIR SOURCE_DIR WORK_DIR
 """
 import os
@@ -174,6 +177,21 @@ finally:
         rc = proc.wait()
     os.close(master_fd)
 check(rc == 0, f"console: SIGTERM ends it with exit 0 (got {rc})")
+
+# 6. Nothing on the bus.
+empty = os.path.join(work, "empty.log")
+open(empty, "w").close()
+sets = []
+for d in ("servo", "encoder"):
+    sets += ["--set", f"drivers.{d}.params.transport=replay", "--set",
+             f"drivers.{d}.params.replay_log={empty}", "--set", f"drivers.{d}.params.boot_timeout_ms=200"]
+p = subprocess.run([slave, "--bringup", "--config", os.path.join(src, "config", "hp3j-canopen.yaml")] + sets,
+                   cwd=src, capture_output=True, text=True, timeout=60)
+check(p.returncode == 1, f"a silent bus: exit 1 (got {p.returncode})")
+check(p.stdout.count("no boot-up within 200 ms, NMT reset again (retry 2 of 2)") == 12,
+      "a silent bus: each node reset again, each retry a line")
+check("bring-up: 12 node(s) did not boot: node 1 (cia402 axis 1, can0), " in p.stderr and
+      "node 16 (cia406 encoder 6, can1)" in p.stderr, f"a silent bus: the nodes named: {p.stderr.strip()[-200:]}")
 
 if failures:
     print(f"{len(failures)} failure(s)")
