@@ -77,8 +77,11 @@ std::size_t NodeStartup::add_write(std::uint16_t index, std::uint8_t sub, std::u
 }
 
 std::size_t NodeStartup::add_verify(std::uint16_t index, std::uint8_t sub, std::uint32_t expected,
-                                    std::uint8_t size) {
-  add({SdoStep::Kind::kVerify, index, sub, expected, size});
+                                    std::uint8_t size, bool optional, std::uint32_t mask) {
+  SdoStep s{SdoStep::Kind::kVerify, index, sub, expected, size};
+  s.keep = mask;
+  s.optional = optional;
+  add(s);
   return count_ - 1;
 }
 
@@ -100,9 +103,10 @@ std::size_t NodeStartup::add_read_text(std::uint16_t index, std::uint8_t sub, st
 }
 
 std::size_t NodeStartup::add_modify(std::uint16_t index, std::uint8_t sub, std::uint32_t keep,
-                                    std::uint32_t set, std::uint8_t size) {
+                                    std::uint32_t set, std::uint8_t size, bool optional) {
   SdoStep s{SdoStep::Kind::kModify, index, sub, set, size};
   s.keep = keep;
+  s.optional = optional;
   add(s);
   return count_ - 1;
 }
@@ -146,6 +150,7 @@ void NodeStartup::begin() noexcept {
   present_ = 0;
   for (auto& t : texts_) t[0] = '\0';
   branched_.fill(false);
+  skipped_.fill(false);
   branch_abort_ = 0;
   check_ = {};
   pending_.reset();
@@ -252,6 +257,7 @@ void NodeStartup::on_abort(const SdoStep& s, std::uint32_t code) noexcept {
   modify_writing_ = false;
   sdo_.reset();
   if (s.optional && is_missing_object(code)) {
+    skipped_[step_] = true;
     ++step_;
     return;
   }
@@ -334,10 +340,11 @@ void NodeStartup::finish_step(const SdoStep& s, std::int64_t now_ns) noexcept {
   request_out_ = false;
   const std::uint32_t mask = s.size >= 4 ? 0xFFFF'FFFFU : ((1U << (8U * s.size)) - 1U);
   switch (s.kind) {
-    case SdoStep::Kind::kVerify:
+    case SdoStep::Kind::kVerify: {
       read_value_ = sdo_.value();
       sdo_.reset();
-      if ((read_value_ & mask) != (s.value & mask)) {
+      const std::uint32_t compared = s.keep != 0 ? (mask & s.keep) : mask;
+      if ((read_value_ & compared) != (s.value & compared)) {
         // Not yet: a drive may take a few cycles to switch modes. Ask again until the
         // check's own timeout, which starts at its first wrong answer.
         if (!verifying_) {
@@ -349,6 +356,7 @@ void NodeStartup::finish_step(const SdoStep& s, std::int64_t now_ns) noexcept {
       }
       verifying_ = false;
       break;
+    }
     case SdoStep::Kind::kRead:
       slots_[s.slot] = sdo_.value();
       present_ |= 1U << s.slot;

@@ -44,7 +44,8 @@ struct SdoStep {
   std::uint8_t sub = 0;
   std::uint32_t value = 0;  ///< written, expected, or the bits a kModify sets
   std::uint8_t size = 4;    ///< 1…4 bytes
-  std::uint32_t keep = 0;   ///< kModify: the bits of the read value kept
+  std::uint32_t keep = 0;   ///< kModify: the bits of the read value kept; kVerify: the
+                            ///< bits compared (0: all of `size`)
   std::uint8_t slot = 0;    ///< kRead/kReadText: where; kCheck: the driver's tag
   /// An abort "object/sub-index does not exist" skips the step (a kRead's slot stays
   /// absent) instead of failing the start-up.
@@ -139,12 +140,12 @@ class NodeStartup {
   std::size_t add_write(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
                         std::uint8_t size, bool optional = false);
   std::size_t add_verify(std::uint16_t index, std::uint8_t sub, std::uint32_t expected,
-                         std::uint8_t size);
+                         std::uint8_t size, bool optional = false, std::uint32_t mask = 0);
   std::size_t add_read(std::uint16_t index, std::uint8_t sub, std::uint8_t slot,
                        bool optional = false);
   std::size_t add_read_text(std::uint16_t index, std::uint8_t sub, std::uint8_t slot);
   std::size_t add_modify(std::uint16_t index, std::uint8_t sub, std::uint32_t keep,
-                         std::uint32_t set, std::uint8_t size);
+                         std::uint32_t set, std::uint8_t size, bool optional = false);
   std::size_t add_check(std::uint8_t tag);
   std::size_t add_jump();
   /// Where step `at` goes when the node aborts it (or, for a kJump, where it jumps).
@@ -171,6 +172,8 @@ class NodeStartup {
   /// check read.
   [[nodiscard]] const SdoStep& current_step() const noexcept { return steps_[step_]; }
   [[nodiscard]] std::size_t step_index() const noexcept { return step_; }
+  /// Step `at` as built (at < step_count()).
+  [[nodiscard]] const SdoStep& step_at(std::size_t at) const noexcept { return steps_[at]; }
   [[nodiscard]] std::size_t step_count() const noexcept { return count_; }
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
   [[nodiscard]] std::uint32_t read_value() const noexcept { return read_value_; }
@@ -196,6 +199,10 @@ class NodeStartup {
   [[nodiscard]] bool branched(std::size_t at) const noexcept {
     return at < kMaxSteps && branched_[at];
   }
+  /// Whether optional step `at` was skipped: the node has no such object (since begin()).
+  [[nodiscard]] bool skipped(std::size_t at) const noexcept {
+    return at < kMaxSteps && skipped_[at];
+  }
   /// The abort code that sent the start-up down a branch (0: none).
   [[nodiscard]] std::uint32_t branch_abort_code() const noexcept { return branch_abort_; }
 
@@ -220,6 +227,7 @@ class NodeStartup {
   std::uint32_t present_ = 0;  // bit i: slot i was read
   std::array<std::array<char, kTextBytes>, kTextSlots> texts_{};
   std::array<bool, kMaxSteps> branched_{};
+  std::array<bool, kMaxSteps> skipped_{};
   std::uint32_t branch_abort_ = 0;
   CheckResult check_{};
   bool modify_writing_ = false;     // a kModify's upload is done, its download is out
