@@ -81,7 +81,9 @@ BusParams bus_params(const Params& p, const DriverContext& ctx) {
   b.settings.interface = p.text("interface", "can0");
   b.transport = p.choice("transport", "socketcan", {"socketcan", "replay", "sim"});
   b.master = static_cast<std::uint8_t>(p.integer("master_node_id", 127, 1, 127));
-  b.settings.master_heartbeat_ms = p.number("master_heartbeat_ms", 100, 0, 65535);
+  // 10 ms: the drives' watch on it (drive_master_timeout_ms, twice this at least) then
+  // catches a dead master within 30 ms.
+  b.settings.master_heartbeat_ms = p.number("master_heartbeat_ms", 10, 0, 65535);
   const long sync_counter = p.integer("sync_counter_overflow", 0, 0, 240);
   // Where the SYNC goes in the cycle (bus.hpp; docs/can-canopen.md "The cycle").
   b.sync_placement =
@@ -371,13 +373,21 @@ canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
       static_cast<std::uint16_t>(p.integer("heartbeat_period_ms", 100, 1, 65535));
   c.heartbeat_timeout_ns = rt::ms_to_ns(p.number("heartbeat_timeout_ms", 350, 1, 600000));
   c.drive_master_timeout_ms =
-      static_cast<std::uint16_t>(p.integer("drive_master_timeout_ms", 300, 0, 65535));
+      static_cast<std::uint16_t>(p.integer("drive_master_timeout_ms", 30, 0, 65535));
   c.rpdo_deadline_ms = static_cast<std::uint16_t>(p.integer("rpdo_deadline_ms", 10, 0, 65535));
+  c.abort_connection_option = static_cast<std::int16_t>(
+      p.integer("abort_connection_option", canopen::od402::kAbortQuickStop, -32768, 3));
+  c.comm_error_behaviour = static_cast<std::uint8_t>(p.integer("comm_error_behaviour", 0, 0, 2));
+  c.shutdown_option = static_cast<std::int16_t>(p.integer("shutdown_option", 1, -32768, 1));
+  c.disable_operation_option =
+      static_cast<std::int16_t>(p.integer("disable_operation_option", 1, -32768, 1));
+  c.unused_pdos_off = p.flag("unused_pdos_off", true);
   c.tpdo_fault_cycles = static_cast<std::uint32_t>(p.integer("tpdo_fault_cycles", 3, 2, 1000));
   c.follow_fault_cycles = static_cast<std::uint32_t>(p.integer("follow_fault_cycles", 5, 0, 1000));
   c.emcy_warnings = emcy_warnings(p);
   c.cycle_period_us = static_cast<std::uint32_t>(std::llround(ctx.period_s * 1e6));
-  rethrow_as_param_error(p, [&] { c.validate(); });
+  const double master_heartbeat_ms = bus_params(p, ctx).settings.master_heartbeat_ms;
+  rethrow_as_param_error(p, [&] { c.validate(rt::ms_to_ns(master_heartbeat_ms)); });
   return c;
 }
 
@@ -417,6 +427,7 @@ canopen::Cia406Config cia406_config(const Params& p) {
   c.heartbeat_timeout_ns = rt::ms_to_ns(p.number("heartbeat_timeout_ms", 350, 1, 600000));
   c.tpdo_fault_cycles = static_cast<std::uint32_t>(p.integer("tpdo_fault_cycles", 3, 2, 1000));
   c.emcy_warnings = emcy_warnings(p);
+  c.unused_pdos_off = p.flag("unused_pdos_off", true);
   rethrow_as_param_error(p, [&] { c.validate(); });
   return c;
 }

@@ -29,6 +29,11 @@ SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock,
   define(od402::kTorqueActual, 0, 0, 2, false);
   // Fault reactions and the cycle, as a drive ships them: coast on fault and quick stop
   // (0), no torque slope, the motor's own speed limit, 0x60C2 at 1 ms.
+  // A communication error faults the drive (0x6007 = 1, what drives mostly ship);
+  // shutdown and disable operation disable at once (0x605B/0x605C = 0).
+  define(od402::kAbortConnectionOption, 0, 1, 2);
+  define(od402::kShutdownOption, 0, 0, 2);
+  define(od402::kDisableOperationOption, 0, 0, 2);
   define(od402::kQuickStopOption, 0, 0, 2);
   define(od402::kFaultReactionOption, 0, 0, 2);
   define(od402::kTorqueSlope, 0, 0, 4);
@@ -41,6 +46,18 @@ SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock,
   // invalidate it before remapping.
   define(0x1A00, 0, 1, 1);
   define(0x1A00, 1, 0x6041'0010, 4);
+  // RPDO2 and TPDO2 valid as the drive ships them (TPDO2 on every SYNC): traffic the
+  // budget does not count unless the master switches them off.
+  define(0x1401, 1, cob::kRpdo2 + node, 4);
+  define(0x1401, 2, 0xFF, 1);
+  define(0x1601, 0, 2, 1);
+  define(0x1601, 1, 0x6040'0010, 4);
+  define(0x1601, 2, 0x6071'0010, 4);
+  define(0x1801, 1, cob::kTpdo2 + node, 4);
+  define(0x1801, 2, 1, 1);
+  define(0x1A01, 0, 2, 1);
+  define(0x1A01, 1, 0x6041'0010, 4);
+  define(0x1A01, 2, 0x6064'0020, 4);
 }
 
 void SimCia402Drive::set_fixed_mapping(std::initializer_list<std::uint32_t> rpdo_words,
@@ -71,21 +88,49 @@ void SimCia402Drive::inject_fault(std::uint16_t code, bool emcy) {
   publish();
 }
 
-void SimCia402Drive::on_master_lost() { inject_fault(emcy::kHeartbeat); }
-void SimCia402Drive::on_rpdo_deadline() { inject_fault(emcy::kRpdoTimeout); }
+void SimCia402Drive::on_master_lost() { on_comm_error(emcy::kHeartbeat); }
+void SimCia402Drive::on_rpdo_deadline() { on_comm_error(emcy::kRpdoTimeout); }
 
-void SimCia402Drive::on_step(std::int64_t) {
+void SimCia402Drive::on_comm_error(std::uint16_t code) {
+  comm_error_ns_ = clock().now_ns();
+  ++comm_errors_;
+  const auto option = static_cast<std::int16_t>(get(od402::kAbortConnectionOption, 0));
+  if (option != 0 && option != 2 && option != 3) {
+    inject_fault(code);  // 1, and a vendor's code: the fault reaction
+    return;
+  }
+  send_emcy(code, 0x11);  // generic and communication error
+  if (option == 2 && state_ != DriveState::kFault) {
+    state_ = DriveState::kSwitchOnDisabled;  // power stage off: the brake closes
+    applied_permille_ = 0;
+  } else if (option == 3 && state_ == DriveState::kOperationEnabled) {
+    begin_quick_stop();
+  }
+  // 0: no action — the drive goes on applying its last target torque.
+  publish();
+}
+
+void SimCia402Drive::on_step(std::int64_t now_ns) {
   // The fault reaction ends on the drive's own time, SYNC or not (a drive cut off from
   // the bus still stops).
   if (state_ == DriveState::kFaultReactionActive) {
     state_ = DriveState::kFault;
     publish();
   }
+  // So does a quick stop: with no SYNC (a dead master) the drive runs it on its own
+  // clock, one tick per kOwnTickNs, as if a SYNC had come.
+  if (state_ == DriveState::kQuickStopActive && last_sync_ns_ >= 0 &&
+      now_ns - last_sync_ns_ >= kOwnTickNs)
+    on_sync(now_ns);
 }
 
 std::int64_t SimCia402Drive::wake_hint_ns() const noexcept {
-  // The fault reaction ends at the next step, whenever that is.
-  return state_ == DriveState::kFaultReactionActive ? 0 : std::numeric_limits<std::int64_t>::max();
+  // The fault reaction ends at the next step, whenever that is; a quick stop without
+  // SYNC goes on at the drive's own tick.
+  if (state_ == DriveState::kFaultReactionActive) return 0;
+  if (state_ == DriveState::kQuickStopActive && last_sync_ns_ >= 0)
+    return last_sync_ns_ + kOwnTickNs;
+  return std::numeric_limits<std::int64_t>::max();
 }
 
 void SimCia402Drive::on_written(std::uint16_t index, std::uint8_t, std::uint32_t) {

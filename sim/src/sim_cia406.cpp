@@ -1,5 +1,7 @@
 #include "rtms/sim/sim_cia406.hpp"
 
+#include <limits>
+
 namespace rtms::drivers::canopen {
 
 using namespace canopen;
@@ -16,6 +18,33 @@ SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& cl
   define(od406::kWarnings, 0, 0, 2, false);
   define(0x1A00, 0, 1, 1);
   define(0x1A00, 1, 0x6004'0020, 4);
+  define(od406::kCyclicTimer, 0, 10, 2);
+  define(0x1801, 1, cob::kTpdo2 + node, 4);
+  define(0x1801, 2, 1, 1);
+  define(0x1A01, 0, 1, 1);
+  define(0x1A01, 1, 0x6004'0020, 4);
+}
+
+std::int64_t SimCia406Encoder::timer_ns() const {
+  if (nmt_state() != NmtState::kOperational || !tpdo1_valid()) return 0;
+  return static_cast<std::int64_t>(get(od406::kCyclicTimer, 0)) * rt::kNsPerMs;
+}
+
+void SimCia406Encoder::on_step(std::int64_t now_ns) {
+  const std::int64_t period = timer_ns();
+  if (period == 0) {
+    next_timer_ns_ = -1;
+    return;
+  }
+  if (next_timer_ns_ < 0) next_timer_ns_ = now_ns + period;
+  if (now_ns < next_timer_ns_) return;
+  ++timer_tpdos_;
+  send(build_tpdo1());
+  next_timer_ns_ = now_ns + period;
+}
+
+std::int64_t SimCia406Encoder::wake_hint_ns() const noexcept {
+  return next_timer_ns_ >= 0 ? next_timer_ns_ : std::numeric_limits<std::int64_t>::max();
 }
 
 void SimCia406Encoder::set_fixed_mapping(std::initializer_list<std::uint32_t> tpdo_words) {

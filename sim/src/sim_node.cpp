@@ -27,6 +27,10 @@ SimCanopenNode::SimCanopenNode(can::Transport& endpoint, const rt::Clock& clock,
   define(0x1018, 2, 0, 4, false);
   define(0x1018, 3, 0x0001'0000, 4, false);
   define(0x1018, 4, node, 4, false);
+  // Error behaviour (CiA 301 §7.5.2.32): a communication error sends the node to
+  // pre-operational (0, the standard's default), leaves it (1) or stops it (2).
+  define(0x1029, 0, 1, 1, false);
+  define(0x1029, 1, 0, 1);
   define(0x1400, 1, cob::kRpdo1 + node, 4);
   define(0x1400, 2, 0xFF, 1);
   define(0x1400, 5, 0, 2);
@@ -175,6 +179,20 @@ void SimCanopenNode::on_written(std::uint16_t, std::uint8_t, std::uint32_t) {}
 void SimCanopenNode::on_read(std::uint16_t, std::uint8_t) {}
 void SimCanopenNode::on_step(std::int64_t) {}
 void SimCanopenNode::on_master_lost() { send_emcy(emcy::kHeartbeat, 0x11); }
+
+void SimCanopenNode::apply_error_behaviour() {
+  if (state_ != NmtState::kOperational) return;
+  switch (get(0x1029, 1)) {
+    case 0:
+      enter(NmtState::kPreOperational);
+      return;
+    case 2:
+      enter(NmtState::kStopped);
+      return;
+    default:
+      return;
+  }
+}
 void SimCanopenNode::on_rpdo_deadline() { send_emcy(emcy::kRpdoTimeout, 0x11); }
 
 void SimCanopenNode::step() {
@@ -198,6 +216,7 @@ void SimCanopenNode::step() {
       now - last_master_hb_ns_ > consumer_ns) {
     master_lost_ = true;
     on_master_lost();
+    apply_error_behaviour();
   }
   const std::int64_t deadline_ns = static_cast<std::int64_t>(get(0x1400, 5)) * rt::kNsPerMs;
   if (state_ == NmtState::kOperational && deadline_ns > 0 && last_rpdo_ns_ >= 0 &&
@@ -252,6 +271,16 @@ void SimCanopenNode::handle(const can::TimedFrame& tf) {
         ++tpdos_sent_;
         send(build_tpdo1());
       }
+    }
+    // The device's other TPDOs on SYNC, as it ships them unless the master switches
+    // them off.
+    for (std::uint8_t n = 1; n < kPdosPerDirection; ++n) {
+      const auto comm = static_cast<std::uint16_t>(0x1800 + n);
+      if (!has(comm, 1) || (get(comm, 1) & cob::kPdoInvalid) != 0) continue;
+      const std::uint32_t t = get(comm, 2);
+      if (t < 1 || t > 240 || syncs_ % t != 0) continue;
+      ++other_tpdos_sent_;
+      send(build_tpdo(n));
     }
     return;
   }
@@ -329,7 +358,9 @@ std::optional<std::uint32_t> SimCanopenNode::check_write(std::uint16_t index, st
       if (target == od_.end() || target->second.size * 8U != e.bits) return sdo::kAbortCannotMap;
     }
   }
-  if ((index == 0x1400 || index == 0x1800) && sub == 1) {
+  if (((index >= 0x1400 && index < 0x1400 + kPdosPerDirection) ||
+       (index >= 0x1800 && index < 0x1800 + kPdosPerDirection)) &&
+      sub == 1) {
     const std::uint32_t old = get(index, 1);
     const bool old_valid = (old & cob::kPdoInvalid) == 0;
     const bool new_valid = (value & cob::kPdoInvalid) == 0;
@@ -595,13 +626,21 @@ void SimCanopenNode::apply_rpdo1(const CanFrame& f) {
   }
 }
 
-CanFrame SimCanopenNode::build_tpdo1() const {
+CanFrame SimCanopenNode::build_tpdo1() const { return build_tpdo(0); }
+
+bool SimCanopenNode::has(std::uint16_t index, std::uint8_t sub) const {
+  return od_.find({index, sub}) != od_.end();
+}
+
+CanFrame SimCanopenNode::build_tpdo(std::uint8_t n_from_0) const {
+  const auto comm = static_cast<std::uint16_t>(0x1800 + n_from_0);
+  const auto mapping = static_cast<std::uint16_t>(0x1A00 + n_from_0);
   CanFrame f;
-  f.id = get(0x1800, 1) & 0x7FF;
-  const std::uint32_t n = get(0x1A00, 0);
+  f.id = get(comm, 1) & 0x7FF;
+  const std::uint32_t n = get(mapping, 0);
   std::size_t offset = 0;
   for (std::uint8_t k = 1; k <= n; ++k) {
-    const PdoEntry e = PdoLayout::from_mapping_word(get(0x1A00, k));
+    const PdoEntry e = PdoLayout::from_mapping_word(get(mapping, k));
     put_le(f, offset, get(e.index, e.sub), e.bits / 8U);
     offset += e.bits / 8U;
   }

@@ -30,10 +30,11 @@ namespace {
 const std::string kLogPath = std::string(RTMS_SOURCE_DIR) + "/tests/data/can_session.log";
 const std::string kDecodedPath =
     std::string(RTMS_SOURCE_DIR) + "/tests/data/can_session_decoded.csv";
-// The start-up (identity, the PDOs, the cycle and the fault reactions: ≈ 95 cycles) runs
-// before kStart; the encoders' alarms and warnings come by SDO, one read of each every
-// 100 ms, so the session runs on 140 cycles past the warning.
-constexpr int kStart = 100;
+// The start-up (identity, the PDOs and the unused ones switched off, the cycle, the fault
+// reactions and the reactions to a dead master: ≈ 140 cycles) runs before kStart; the encoders'
+// alarms and warnings come by SDO, one read of each every 100 ms, so the session runs on 140 cycles
+// past the warning.
+constexpr int kStart = 150;
 constexpr int kCycles = kStart + 320;
 
 // What the master does, cycle by cycle: the same in the live session and the replay.

@@ -61,7 +61,8 @@ TEST(CanopenStartup, IdentityNameAndVersionsAreReadAndLogged) {
   rig.encoder().set_log(log);
   ASSERT_TRUE(rig.start_up());
   const auto lines = drain(*log);
-  ASSERT_EQ(lines.size(), 12U) << ::testing::PrintToString(lines);
+  // Each device's identity, and each drive's guard against a dead master.
+  ASSERT_EQ(lines.size(), 18U) << ::testing::PrintToString(lines);
   EXPECT_TRUE(any_line(lines, {"cia402 axis 3 (node 3): CiA 402 device \"rtms simulated CiA 402 "
                                "servo drive\", hardware \"1.0\", software \"rtms-sim 1.0\", "
                                "vendor 0x0052544D, product 0x00000192, revision 0x00010000, "
@@ -391,7 +392,9 @@ TEST(CanopenStartup, AFailedEncoderStartupIsTriedAgainWithABackOffAndAMessageEac
   EXPECT_TRUE(any_line(lines, {"; try 4 in 40 ms"}));
   EXPECT_TRUE(any_line(lines, {"in 80 ms"}));
   EXPECT_FALSE(any_line(lines, {"in 160 ms"})) << "capped at retry_max_ms";
-  EXPECT_EQ(rig.encoder_device(2).resets_received(), static_cast<int>(s.startup_failures) + 1);
+  // One reset per try: the failed ones, and the one under way or waiting for its back-off.
+  EXPECT_GE(rig.encoder_device(2).resets_received(), static_cast<int>(s.startup_failures));
+  EXPECT_LE(rig.encoder_device(2).resets_received(), static_cast<int>(s.startup_failures) + 1);
 }
 
 TEST(CanopenStartup, AlarmsNotInTheTpdoAreReadBySdoOffTheCycle) {

@@ -266,10 +266,10 @@ TEST_F(CanopenBusTest, SendsTheMasterHeartbeatAndCountsSyncs) {
   can::TimedFrame f;
   ASSERT_TRUE(device.receive(f));
   EXPECT_EQ(f.frame, heartbeat_frame(127, NmtState::kOperational));
-  clock.advance_ns(50 * rt::kNsPerMs);
+  clock.advance_ns(5 * rt::kNsPerMs);  // half the default 10 ms
   bus.poll();
   EXPECT_FALSE(device.receive(f));
-  clock.advance_ns(50 * rt::kNsPerMs);
+  clock.advance_ns(5 * rt::kNsPerMs);
   bus.poll();
   EXPECT_TRUE(device.receive(f));
   EXPECT_EQ(bus.sync_cycles(), 0U);

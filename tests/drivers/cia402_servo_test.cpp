@@ -86,7 +86,13 @@ TEST(Cia402Startup, ConfiguresPdoMappingModeHeartbeatsAndDeadlines) {
     EXPECT_EQ(d.get(0x6071, 0), 0U);
     EXPECT_EQ(d.get(0x6072, 0), 1000U);
     EXPECT_EQ(d.get(0x1017, 0), 100U);
-    EXPECT_EQ(d.get(0x1016, 1), (127U << 16) | 300U) << "the drive watches the master";
+    EXPECT_EQ(d.get(0x1016, 1), (127U << 16) | 30U) << "the drive watches the master";
+    EXPECT_EQ(d.get(0x6007, 0), 3U) << "a dead master: quick stop";
+    EXPECT_EQ(d.get(0x1029, 1), 0U) << "a communication error: pre-operational";
+    EXPECT_EQ(d.get(0x605B, 0), 1U) << "shutdown: ramp, then disable";
+    EXPECT_EQ(d.get(0x605C, 0), 1U) << "disable operation: ramp, then disable";
+    EXPECT_NE(d.get(0x1401, 1) & 0x8000'0000U, 0U) << "RPDO2 off";
+    EXPECT_NE(d.get(0x1801, 1) & 0x8000'0000U, 0U) << "TPDO2 off";
     EXPECT_EQ(d.get(0x1006, 0), 1000U);
     EXPECT_EQ(rig.servo().axis(i).phase, AxisPhase::kReady);
   }
@@ -140,14 +146,14 @@ TEST(Cia402Startup, ModeTenNeverConfirmedFailsTheStartup) {
 
 TEST(Cia402Startup, AnSdoAbortNamesTheObjectAndCode) {
   CanRig rig;
-  rig.drive(4).abort_sdo_on(0x1400, 5, canopen::sdo::kAbortNoSubindex);
-  rig.run(100);
+  rig.drive(4).abort_sdo_on(0x605A, 0, canopen::sdo::kAbortNoObject);
+  rig.run(150);
   const auto& a = rig.servo().axis(4);
   EXPECT_EQ(a.fault, AxisFault::kStartupFailed);
   EXPECT_EQ(a.startup_error, canopen::StartupError::kSdoAborted);
-  EXPECT_EQ(a.startup_abort_code, canopen::sdo::kAbortNoSubindex);
-  EXPECT_EQ(a.startup_failed_index, 0x1400);
-  EXPECT_EQ(a.startup_failed_sub, 5);
+  EXPECT_EQ(a.startup_abort_code, canopen::sdo::kAbortNoObject);
+  EXPECT_EQ(a.startup_failed_index, 0x605A);
+  EXPECT_EQ(a.startup_failed_sub, 0);
   EXPECT_TRUE(rig.servo().axis(3).phase == AxisPhase::kReady) << "the other drives start";
 }
 
@@ -696,17 +702,18 @@ TEST_F(Cia402Running, BusOffStopsEveryAxisWithoutBlockingAndAResetRestartsTheDri
     rig.cycle(all(kTorque100PermilleNm));
     EXPECT_EQ(rig.command_status(), IoStatus::kDown);
   }
-  // Six RPDOs, one SYNC, a master heartbeat every 100 ms, and the encoders' alarm reads
+  // Six RPDOs, one SYNC, a master heartbeat every 10 ms, and the encoders' alarm reads
   // (one every 50/6 ms, the next slot when refused): nothing is retried.
-  EXPECT_LE(rig.master_endpoint().send_attempts() - before, 30U * 7U + 1U + 4U);
+  EXPECT_LE(rig.master_endpoint().send_attempts() - before, 30U * 7U + 3U + 4U);
   const ServoStatus s = rig.servo().status();
   EXPECT_EQ(s.fault_axes, 0x3FU);
   EXPECT_EQ(s.fault_code, canopen::emcy::kBusOffRecovered);
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
     EXPECT_EQ(axis(i).fault, AxisFault::kBusOff);
     EXPECT_TRUE(axis(i).lost);
-    // Cut off from the master, each drive's RPDO deadline took its torque away.
-    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kFault) << "axis " << i + 1;
+    // Cut off from the master, each drive's RPDO deadline stopped it by 0x6007 (quick
+    // stop, then disabled by 0x605A = 2) and took its torque away.
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled) << "axis " << i + 1;
     EXPECT_EQ(rig.drive(i).applied_permille(), 0);
   }
   rig.servo().reset_fault();
@@ -732,12 +739,13 @@ TEST_F(Cia402Running, AFullTransmitQueueNeverBlocksAndEveryAxisReachesASafeState
   rig.master_endpoint().set_tx_result(can::SendResult::kNoBuffers);
   const std::uint64_t before = rig.master_endpoint().send_attempts();
   for (int k = 0; k < 20; ++k) rig.cycle(all(kTorque100PermilleNm));
-  EXPECT_LE(rig.master_endpoint().send_attempts() - before, 20U * 7U + 1U + 3U) << "no retries";
+  EXPECT_LE(rig.master_endpoint().send_attempts() - before, 20U * 7U + 2U + 3U) << "no retries";
   EXPECT_GE(rig.canopen().health().tx_failures, 20U * 7U);
   const ServoStatus s = rig.servo().status();
   EXPECT_EQ(s.fault_axes, 0x3FU) << "no SYNC, no TPDO: three cycles and every axis faults";
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
-    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kFault) << "the RPDO deadline hit";
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled)
+        << "the RPDO deadline hit: quick stop (0x6007 = 3), then disabled";
     EXPECT_EQ(rig.drive(i).applied_permille(), 0);
   }
   rig.master_endpoint().set_tx_result(can::SendResult::kOk);
@@ -769,7 +777,7 @@ TEST_F(Cia402Running, HeartbeatLossMarksTheAxisLostAndItsResetRerunsTheStartup) 
   EXPECT_TRUE(axis(3).lost);
   EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kHeartbeat);
   rig.servo().reset_fault();
-  rig.run(10100);
+  rig.run(10300);  // the start-up's SDO steps (≈ 150 ms), then the 10 s wait
   EXPECT_TRUE(axis(3).reset_failed) << "still mute: no operational heartbeat within 10 s";
   EXPECT_EQ(axis(3).startup_error, canopen::StartupError::kNotOperational);
   EXPECT_EQ(rig.drive(3).resets_received(), 2);
@@ -846,12 +854,25 @@ TEST(Cia402Faults, TheDrivesStopWhenTheMastersHeartbeatStops) {
   CanRig rig(o);
   ASSERT_TRUE(rig.enable());
   // A drive's consumer starts with the first master heartbeat after its reset (CiA
-  // 301), which comes within one 100 ms period.
+  // 301), which comes within one 10 ms period.
   rig.run(150, all(kTorque100PermilleNm));
+  // The master dies: nothing more from it, its last heartbeat at most 10 ms ago.
+  const std::int64_t died_ns = rig.next_cycle_ns();
   rig.stall(400 * rt::kNsPerMs);
+  const std::int64_t bound_ns = o.servo_config.dead_master_bound_ms(false) * rt::kNsPerMs;
+  EXPECT_EQ(bound_ns, 30 * rt::kNsPerMs) << "drive_master_timeout_ms";
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
-    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kFault);
-    EXPECT_EQ(rig.drive(i).applied_permille(), 0);
+    SCOPED_TRACE("axis " + std::to_string(i + 1));
+    const SimCia402Drive& d = rig.drive(i);
+    ASSERT_EQ(d.comm_errors(), 1);
+    // Its consumer ran out within its time (+ the 1 ms the rig steps the devices).
+    EXPECT_LE(d.comm_error_ns() - died_ns, bound_ns + rt::kNsPerMs);
+    // As configured, not as the drive ships (0x6007 = 1, fault): a quick stop by 0x6007
+    // = 3, ended by 0x605A = 2 in switch on disabled without torque, and 0x1029:1 = 0
+    // took the node to pre-operational.
+    EXPECT_EQ(d.drive_state(), DriveState::kSwitchOnDisabled);
+    EXPECT_EQ(d.applied_permille(), 0);
+    EXPECT_EQ(d.nmt_state(), canopen::NmtState::kPreOperational);
   }
   rig.cycle();
   EXPECT_EQ(rig.servo().status().fault_code, canopen::emcy::kHeartbeat);

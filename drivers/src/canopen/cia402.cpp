@@ -163,6 +163,39 @@ void Cia402Config::validate() const {
           std::to_string(w.size) + " bytes");
     if (w.axes == 0 || w.axes > 0x3F) bad("sdo_writes: axes must name axes 1…6");
   }
+  // CiA 402 §6.3.1 and §6.3.4–6.3.5: the standard values, or the vendor's (negative).
+  if (abort_connection_option == 0 || abort_connection_option > 3)
+    bad("abort_connection_option must be 1 (fault), 2 (disable voltage), 3 (quick stop) or a "
+        "vendor's negative code: 0 leaves the last torque on the arm when the master dies");
+  if (comm_error_behaviour > 2)
+    bad("comm_error_behaviour must be 0 (pre-operational), 1 (no change) or 2 (stopped)");
+  if (shutdown_option > 1 || disable_operation_option > 1)
+    bad("shutdown_option and disable_operation_option must be 0, 1 or a vendor's negative code");
+}
+
+void Cia402Config::validate(std::int64_t master_heartbeat_ns) const {
+  validate();
+  if (drive_master_timeout_ms == 0) return;
+  if (master_heartbeat_ns <= 0)
+    throw std::invalid_argument(
+        "cia402: drive_master_timeout_ms " + std::to_string(drive_master_timeout_ms) +
+        " watches the master's heartbeat, but the bus sends none (master_heartbeat_ms 0)");
+  // One heartbeat late or lost on a busy bus is no dead master: the drives must wait for
+  // the second one.
+  if (static_cast<std::int64_t>(drive_master_timeout_ms) * rt::kNsPerMs < 2 * master_heartbeat_ns)
+    throw std::invalid_argument("cia402: drive_master_timeout_ms " +
+                                std::to_string(drive_master_timeout_ms) +
+                                " must be at least twice master_heartbeat_ms (" +
+                                std::to_string(master_heartbeat_ns / rt::kNsPerMs) + ")");
+}
+
+std::uint32_t Cia402Config::dead_master_bound_ms(bool drive_has_deadline) const noexcept {
+  // The drive's heartbeat consumer runs out at most its time after the last heartbeat,
+  // which came before the master died; the RPDO deadline likewise after the last RPDO.
+  std::uint32_t bound = drive_master_timeout_ms;
+  if (drive_has_deadline && rpdo_deadline_ms > 0 && (bound == 0 || rpdo_deadline_ms < bound))
+    bound = rpdo_deadline_ms;
+  return bound;
 }
 
 std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us) noexcept {
@@ -218,7 +251,7 @@ bool same_object(const PdoEntry& a, std::uint16_t index) noexcept {
 Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config)
     : bus_(std::move(bus)), config_(config) {
   if (!bus_) throw std::invalid_argument("cia402: no CANopen bus");
-  config_.validate();
+  config_.validate(bus_->config().master_heartbeat_ns);
   const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
                                  config_.state_timeout_ns, config_.boot_retries};
   const PdoLayout& rpdo = cia402_rpdo_layout();
@@ -239,6 +272,24 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
     st.add_check(kCheckIdentity);
     a.rpdo_steps = add_pdo_setup(st, rpdo_setup(a.node, config_.rpdo_deadline_ms));
     a.tpdo_steps = add_pdo_setup(st, tpdo_setup(a.node));
+    // What the drive does by itself when the master dies, and on a shutdown or disable
+    // operation: each read back; a drive without one keeps its own (logged, log_guards).
+    if (config_.unused_pdos_off) add_unused_pdos_off(st, 1, 1);
+    a.guards_first = st.next_step();
+    for (const auto& [index, sub, value, size] :
+         {std::tuple{od402::kAbortConnectionOption, std::uint8_t{0},
+                     static_cast<std::uint16_t>(config_.abort_connection_option), std::uint8_t{2}},
+          std::tuple{od301::kErrorBehaviour, std::uint8_t{1},
+                     static_cast<std::uint16_t>(config_.comm_error_behaviour), std::uint8_t{1}},
+          std::tuple{od402::kShutdownOption, std::uint8_t{0},
+                     static_cast<std::uint16_t>(config_.shutdown_option), std::uint8_t{2}},
+          std::tuple{od402::kDisableOperationOption, std::uint8_t{0},
+                     static_cast<std::uint16_t>(config_.disable_operation_option),
+                     std::uint8_t{2}}}) {
+      st.add_write(index, sub, value, size, true);
+      st.add_verify(index, sub, value, size, true);
+    }
+    a.guards_last = st.next_step() - 1;
     st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2);
     st.add_write(od402::kTargetTorque, 0, 0, 2);
     st.add_write(od402::kModesOfOperation, 0,
@@ -401,6 +452,72 @@ void Cia402Servo::on_started(Axis& a) noexcept {
     if (m == PdoMapping::kFixed)
       line.add(", ").add(name).add(" mapping fixed by the drive (").dec(n).add(" objects)");
   log_axis(a, false, line);
+  log_guards(a);
+}
+
+namespace {
+std::string_view abort_connection_text(std::int16_t option) noexcept {
+  switch (option) {
+    case 0:
+      return "no action";
+    case 1:
+      return "fault";
+    case 2:
+      return "disable voltage";
+    case 3:
+      return "quick stop";
+    default:
+      return "the vendor's";
+  }
+}
+}  // namespace
+
+void Cia402Servo::log_guards(const Axis& a) noexcept {
+  // What stops this drive when rtms dies: its RPDO deadline if it has one, its heartbeat
+  // watch on the master either way, reacting by 0x6007.
+  const NodeStartup& st = a.startup;
+  const bool deadline = config_.rpdo_deadline_ms > 0 && !st.skipped(a.rpdo_steps.deadline);
+  const bool own_reaction = st.skipped(a.guards_first);
+  LogLine line = axis_line(a);
+  const bool warn = config_.rpdo_deadline_ms > 0 && !deadline;
+  if (warn)
+    line.add(
+        "no RPDO deadline (0x1400:05 not on the drive): a dead master is caught only by "
+        "its heartbeat consumer 0x1016, ");
+  else
+    line.add("a dead master is caught by ");
+  if (deadline)
+    line.add("the RPDO deadline 0x1400:05 after ").dec(config_.rpdo_deadline_ms).add(" ms and ");
+  if (config_.drive_master_timeout_ms > 0)
+    line.add("the heartbeat consumer 0x1016 watching the master's heartbeat (node ")
+        .dec(bus_->config().master_node_id)
+        .add(", every ")
+        .dec(static_cast<std::uint64_t>(bus_->config().master_heartbeat_ns / rt::kNsPerMs))
+        .add(" ms) after ")
+        .dec(config_.drive_master_timeout_ms)
+        .add(" ms");
+  else
+    line.add("nothing (drive_master_timeout_ms 0)");
+  line.add(", reacting by 0x6007 = ");
+  if (own_reaction)
+    line.add("the drive's own (0x6007 not on the drive)");
+  else
+    line.sdec(config_.abort_connection_option)
+        .add(" (")
+        .add(abort_connection_text(config_.abort_connection_option))
+        .add(')');
+  line.add(": it stops by itself within ").dec(config_.dead_master_bound_ms(deadline)).add(" ms");
+  log_axis(a, warn || own_reaction, line);
+  for (std::size_t at = a.guards_first; at <= a.guards_last; at += 2) {
+    if (at == a.guards_first || !st.skipped(at)) continue;
+    const SdoStep& s = st.step_at(at);
+    LogLine skip = axis_line(a);
+    skip.object(s.index, s.sub)
+        .add(" (")
+        .add(object_name(s.index, s.sub))
+        .add(") not on the drive: its own setting applies");
+    log_axis(a, false, skip);
+  }
 }
 
 void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {

@@ -112,6 +112,11 @@ Cia406Encoder::Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config
     st.add_read(od406::kTotalMeasuringRange, 0, kSlotRange, true);
     st.add_check(kCheckIdentity);
     u.tpdo_steps = add_pdo_setup(st, tpdo_setup(u.node, config_.map_alarms));
+    if (config_.unused_pdos_off) {
+      add_unused_pdos_off(st, 0, 1);
+      st.add_write(od406::kCyclicTimer, 0, 0, 2, true);
+      st.add_verify(od406::kCyclicTimer, 0, 0, 2, true);
+    }
     st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
   }
   std::size_t attached = 0;

@@ -100,9 +100,24 @@ PdoSteps add_pdo_setup(NodeStartup& st, const PdoSetup& p) {
   }
   st.branch(over_rest, rest);
   st.add_write(p.communication, 2, p.transmission_type, 1);
-  if (p.deadline_ms > 0) st.add_write(p.communication, 5, p.deadline_ms, 2);
+  if (p.deadline_ms > 0) {
+    steps.deadline = st.add_write(p.communication, 5, p.deadline_ms, 2, true);
+    st.add_verify(p.communication, 5, p.deadline_ms, 2, true);
+  }
   st.add_modify(p.communication, 1, cob::kPdoNoRtr, p.cob_id, 4);
   return steps;
+}
+
+void add_unused_pdos_off(NodeStartup& st, std::uint8_t rpdos_used, std::uint8_t tpdos_used) {
+  for (const auto& [base, used] : {std::pair{od301::kRpdo1Communication, rpdos_used},
+                                   std::pair{od301::kTpdo1Communication, tpdos_used}}) {
+    for (std::uint8_t n = used; n < od301::kPdosPerDirection; ++n) {
+      const auto index = static_cast<std::uint16_t>(base + n);
+      // The rest of the COB-ID stays as the device has it: only its validity changes.
+      st.add_modify(index, 1, 0xFFFF'FFFFU, cob::kPdoInvalid, 4, true);
+      st.add_verify(index, 1, cob::kPdoInvalid, 4, true, cob::kPdoInvalid);
+    }
+  }
 }
 
 PdoMapping mapping_in_use(const NodeStartup& st, const PdoSteps& steps) noexcept {
@@ -149,6 +164,8 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "consumer heartbeat time";
     case 0x1017:
       return "producer heartbeat time";
+    case 0x1029:
+      return "error behaviour on a communication error";
     case 0x1018:
       switch (sub) {
         case 1:
@@ -164,10 +181,18 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       }
     case 0x1400:
       return sub == 1 ? "RPDO1 COB-ID" : sub == 2 ? "RPDO1 transmission type" : "RPDO1 deadline";
+    case 0x1401:
+    case 0x1402:
+    case 0x1403:
+      return "an unused RPDO's COB-ID";
     case 0x1600:
       return "RPDO1 mapping";
     case 0x1800:
       return sub == 1 ? "TPDO1 COB-ID" : "TPDO1 transmission type";
+    case 0x1801:
+    case 0x1802:
+    case 0x1803:
+      return "an unused TPDO's COB-ID";
     case 0x1A00:
       return "TPDO1 mapping";
     case 0x6001:
@@ -176,12 +201,18 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "total measuring range";
     case 0x6004:
       return "position value";
+    case 0x6007:
+      return "abort connection option code";
     case 0x6040:
       return "controlword";
     case 0x6041:
       return "statusword";
     case 0x605A:
       return "quick stop option code";
+    case 0x605B:
+      return "shutdown option code";
+    case 0x605C:
+      return "disable operation option code";
     case 0x605E:
       return "fault reaction option code";
     case 0x6060:
@@ -204,6 +235,8 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "torque slope (per mille/s)";
     case 0x60C2:
       return sub == 1 ? "interpolation time period value" : "interpolation time index";
+    case 0x6200:
+      return "cyclic timer (ms)";
     case 0x6503:
       return "alarms";
     case 0x6505:

@@ -25,6 +25,16 @@
 // "no longer calculates any ramps, but rather only follows the presets") removes the torque at once
 // on a quick stop, whatever 0x605A says.
 //
+// A communication error — the master's heartbeat gone for 0x1016's time, or no RPDO for
+// 0x1400:05's — sends the EMCY (0x8130, 0x8250) and acts by 0x6007 as drives ship it (1,
+// fault) unless the master writes it: 0 no action (the last torque stays on), 1 fault,
+// 2 disable voltage (torque off, the brake closes), 3 quick stop by 0x605A; a vendor's
+// negative code acts as 1. The heartbeat's also takes the node to 0x1029:1's NMT state
+// (sim_node.hpp). 0x605B and 0x605C are stored. The drive ships RPDO2 and TPDO2 valid
+// (TPDO2 = statusword and position on every SYNC, as Elmo's do) until the master switches
+// them off. A drive without 0x1400:05 (Elmo, Kollmorgen AKD2G, Trinamic) is
+// abort_sdo_on(0x1400, 5, 0x06090011) and define(0x1400, 5, 0, 2) (no deadline).
+//
 // What a real drive does that this one does not: the current loop and its bandwidth
 // (the torque it is told is the torque it makes, up to 0x6072), the fault-reaction ramp
 // (immediate: 0x605E, 0x6087 and 0x6080 are stored, not acted on), the slow-down ramp
@@ -69,6 +79,8 @@ class SimCia402Drive final : public SimCanopenNode {
   };
   /// The quick-stop deceleration, counts/s² (not in the master's od402: it writes none).
   static constexpr std::uint16_t kQuickStopDeceleration = 0x6085;
+  /// The drive's own cycle: a quick stop without SYNC goes on at this tick.
+  static constexpr std::int64_t kOwnTickNs = rt::kNsPerMs;
   SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
 
   [[nodiscard]] canopen::DriveState drive_state() const noexcept { return state_; }
@@ -127,6 +139,10 @@ class SimCia402Drive final : public SimCanopenNode {
   /// false: the drive's profile computes no ramp in cyclic torque mode, so its quick stop
   /// takes the torque off at once (what Nanotec's drives do).
   void set_ramps_in_torque_mode(bool on) noexcept { ramps_in_torque_mode_ = on; }
+  /// When the drive last reacted to a communication error (0x6007; −1: never), and how
+  /// many times.
+  [[nodiscard]] std::int64_t comm_error_ns() const noexcept { return comm_error_ns_; }
+  [[nodiscard]] int comm_errors() const noexcept { return comm_errors_; }
   /// The motor speed the drive measures (rad/s): its angle's change over the last SYNC.
   [[nodiscard]] double measured_speed_rad_s() const noexcept { return speed_rad_s_; }
 
@@ -143,6 +159,8 @@ class SimCia402Drive final : public SimCanopenNode {
   void run_state_machine(std::uint16_t cw);
   void publish();
   void begin_quick_stop();
+  /// 0x6007's reaction to a communication error whose EMCY code is `code`.
+  void on_comm_error(std::uint16_t code);
   /// One SYNC of the quick-stop ramp: the torque (‰) that follows it.
   [[nodiscard]] std::int16_t quick_stop_permille(double dt_s);
   [[nodiscard]] std::int16_t quick_stop_option() const;
@@ -171,6 +189,8 @@ class SimCia402Drive final : public SimCanopenNode {
   double last_angle_rad_ = 0.0;
   double speed_rad_s_ = 0.0;
   double ramp_speed_rad_s_ = 0.0;  // the quick-stop ramp's reference
+  std::int64_t comm_error_ns_ = -1;
+  int comm_errors_ = 0;
 };
 
 }  // namespace rtms::drivers::canopen

@@ -8,6 +8,11 @@
 // The position wraps at the total measuring range 0x6002 (0: the full 32 bits), as a
 // multi-turn counter does; set it (set()) to model an encoder of 2^20 counts in all.
 //
+// As encoders ship: TPDO2 (the position) valid on every SYNC, as BEI's does, and the
+// cyclic timer 0x6200 at 10 ms, which sends TPDO1 on a timer of its own too while
+// operational — both until the master switches them off (timer_tpdos_sent counts the
+// timer's).
+//
 // What a real encoder does that this one does not: 0x6001 acting on the value (the
 // source gives counts at the rate it likes; 0x6001 is stored and reported), preset
 // values (0x6003), speed and cam objects, and read noise.
@@ -44,12 +49,21 @@ class SimCia406Encoder final : public SimCanopenNode {
   /// The encoder refuses remapping and sends this mapping (e.g. {0x60040020}).
   void set_fixed_mapping(std::initializer_list<std::uint32_t> tpdo_words);
   void set_device_type(std::uint32_t v) { define(0x1000, 0, v, 4, false); }
+  /// TPDO1s the cyclic timer 0x6200 sent.
+  [[nodiscard]] std::uint64_t timer_tpdos_sent() const noexcept { return timer_tpdos_; }
 
  protected:
   void on_sync(std::int64_t now_ns) override;
+  void on_step(std::int64_t now_ns) override;
+  [[nodiscard]] std::int64_t wake_hint_ns() const noexcept override;
 
  private:
+  /// The cyclic timer's period (0: off, or not operational).
+  [[nodiscard]] std::int64_t timer_ns() const;
+
   std::function<std::uint32_t()> source_;
+  std::int64_t next_timer_ns_ = -1;  // −1: the timer is not running
+  std::uint64_t timer_tpdos_ = 0;
 };
 
 }  // namespace rtms::drivers::canopen

@@ -22,7 +22,9 @@
 // What a real device does that this one does not, so a run against it proves nothing
 // about these: block SDO (answered 0x05040001), the server's own SDO timeout (a transfer
 // the client leaves open stays open until the next initiate or abort), more than one
-// RPDO and one TPDO, event-driven and RTR-triggered TPDOs, the inhibit and event timers,
+// RPDO (a device's RPDO2–4 are objects only: their COB-IDs can be switched off, nothing
+// is received on them), TPDO2–4 other than on SYNC (they are sent, as a device ships
+// them, while valid), event-driven and RTR-triggered TPDOs, the inhibit and event timers,
 // the SYNC window (0x1007), LSS, node guarding, the error history (0x1003), boot times
 // varying from one boot to the next, and storing parameters (0x1010).
 //
@@ -56,6 +58,8 @@ inline constexpr std::uint32_t kSimVendorId = 0x0052'544D;
 
 class SimCanopenNode {
  public:
+  /// PDOs of the pre-defined connection set per direction (RPDO1–4, TPDO1–4).
+  static constexpr std::uint8_t kPdosPerDirection = 4;
   /// Most SDO writes (and, in the drive, controlwords) a node records for inspection.
   static constexpr std::size_t kMaxRecords = 512;
   /// The longest byte object (define_bytes).
@@ -131,6 +135,10 @@ class SimCanopenNode {
   [[nodiscard]] int resets_received() const noexcept { return resets_; }
   [[nodiscard]] std::uint64_t syncs_seen() const noexcept { return syncs_; }
   [[nodiscard]] std::uint64_t tpdos_sent() const noexcept { return tpdos_sent_; }
+  /// TPDO2–4 sent (the device's factory PDOs the master left valid).
+  [[nodiscard]] std::uint64_t other_tpdos_sent() const noexcept { return other_tpdos_sent_; }
+  /// Whether (index, sub) is in the dictionary.
+  [[nodiscard]] bool has(std::uint16_t index, std::uint8_t sub) const;
   [[nodiscard]] std::uint64_t emcys_sent() const noexcept { return emcys_sent_; }
 
  protected:
@@ -143,7 +151,8 @@ class SimCanopenNode {
   virtual void on_read(std::uint16_t index, std::uint8_t sub);
   /// Each step, with the time (monitoring).
   virtual void on_step(std::int64_t now_ns);
-  /// The heartbeat of the master stopped for longer than 0x1016 says.
+  /// The heartbeat of the master stopped for longer than 0x1016 says (then the node goes
+  /// to the NMT state 0x1029:1 says).
   virtual void on_master_lost();
   /// No RPDO within the deadline of 0x1400:05.
   virtual void on_rpdo_deadline();
@@ -155,6 +164,8 @@ class SimCanopenNode {
   void send_emcy(std::uint16_t code, std::uint8_t error_register);
   /// The TPDO1 payload as 0x1A00 maps it.
   [[nodiscard]] CanFrame build_tpdo1() const;
+  /// TPDO n+1's (0x1800 + n, mapped by 0x1A00 + n).
+  [[nodiscard]] CanFrame build_tpdo(std::uint8_t n_from_0) const;
   [[nodiscard]] bool tpdo1_valid() const;
   [[nodiscard]] const rt::Clock& clock() const noexcept { return clock_; }
 
@@ -200,6 +211,8 @@ class SimCanopenNode {
   void reset_communication();
   void finish_boot();
   void enter(NmtState s);
+  /// After the master's heartbeat ran out: the NMT state 0x1029:1 says.
+  void apply_error_behaviour();
   std::optional<std::uint32_t> check_write(std::uint16_t index, std::uint8_t sub,
                                            std::uint32_t value, std::uint8_t size) const;
   void apply_rpdo1(const CanFrame& f);
@@ -229,6 +242,7 @@ class SimCanopenNode {
   int resets_ = 0;
   std::uint64_t syncs_ = 0;
   std::uint64_t tpdos_sent_ = 0;
+  std::uint64_t other_tpdos_sent_ = 0;
   std::uint64_t emcys_sent_ = 0;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> sdo_writes_;
 };

@@ -61,8 +61,9 @@ std::string_view to_string(SyncPlacement p) noexcept;
 struct BusConfig {
   std::uint8_t master_node_id = 127;  ///< the id of the master's own heartbeat
   /// The master's heartbeat period (0: no heartbeat). The drives' consumer (0x1016)
-  /// watches it, so a dead master stops the drives.
-  std::int64_t master_heartbeat_ns = 100 * rt::kNsPerMs;
+  /// watches it, so a dead master stops the drives: at 10 ms and the drives' 30 ms
+  /// (Cia402Config::drive_master_timeout_ms), within 30 ms of its last heartbeat.
+  std::int64_t master_heartbeat_ns = 10 * rt::kNsPerMs;
   /// SYNC counter overflow value (object 0x1019): 0 = SYNC without counter, or 2…240.
   std::uint8_t sync_counter_overflow = 0;
   /// Where the SYNC goes in the cycle; every driver on the bus follows it.

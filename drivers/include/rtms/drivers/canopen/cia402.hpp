@@ -12,8 +12,14 @@
 //    read-modify-write (bit 30 as the drive reports it); a drive that refuses the remap
 //    runs on its own mapping when it carries what is needed (a fixed RPDO may also carry
 //    0x6060, which gets mode 10), otherwise the start-up fails naming the object;
-//    the RPDO deadline (0x1400:05);
-// 3. max torque 0x6072, target torque 0, mode 0x6060 = 10 and its confirmation in
+//    the RPDO deadline (0x1400:05, read back; optional: a drive without it starts with
+//    a warning naming what guards it then); every other PDO (RPDO2–4, TPDO2–4) switched
+//    off (bit 31, read back);
+// 3. what the drive does by itself when the master dies: 0x6007 (abort connection
+//    option, quick stop), 0x1029:1 (error behaviour), 0x605B/0x605C (shutdown and
+//    disable operation options), each read back, each optional (a drive without it logs
+//    a line and keeps its own);
+// 4. max torque 0x6072, target torque 0, mode 0x6060 = 10 and its confirmation in
 //    0x6061, cycle 0x1006 and 0x60C2 (a drive without 0x60C2 skips it), fault reactions
 //    0x605A, 0x605E, 0x6087, 0x6080, the config's extra SDO writes (each read back),
 //    heartbeat producer 0x1017 and consumer of the master's heartbeat 0x1016;
@@ -88,10 +94,17 @@ inline constexpr std::uint16_t kTargetTorque = 0x6071;
 inline constexpr std::uint16_t kMaxTorque = 0x6072;
 inline constexpr std::uint16_t kRatedTorque = 0x6076;  ///< mN·m
 inline constexpr std::uint16_t kTorqueActual = 0x6077;
-inline constexpr std::uint16_t kQuickStopOption = 0x605A;      ///< i16
-inline constexpr std::uint16_t kFaultReactionOption = 0x605E;  ///< i16
-inline constexpr std::uint16_t kMaxMotorSpeed = 0x6080;        ///< u32, rpm
-inline constexpr std::uint16_t kTorqueSlope = 0x6087;          ///< u32, per mille of rated / s
+/// Abort connection option code (i16): what the drive does on a communication error (the
+/// heartbeat consumer's timeout, the RPDO deadline, bus-off): 0 nothing (the last torque
+/// stays on), 1 fault, 2 disable voltage, 3 quick stop (by 0x605A).
+inline constexpr std::uint16_t kAbortConnectionOption = 0x6007;
+inline constexpr std::int16_t kAbortQuickStop = 3;
+inline constexpr std::uint16_t kQuickStopOption = 0x605A;         ///< i16
+inline constexpr std::uint16_t kShutdownOption = 0x605B;          ///< i16: 0 disable, 1 ramp first
+inline constexpr std::uint16_t kDisableOperationOption = 0x605C;  ///< i16: 0 disable, 1 ramp
+inline constexpr std::uint16_t kFaultReactionOption = 0x605E;     ///< i16
+inline constexpr std::uint16_t kMaxMotorSpeed = 0x6080;           ///< u32, rpm
+inline constexpr std::uint16_t kTorqueSlope = 0x6087;             ///< u32, per mille of rated / s
 /// Interpolation time period: sub 1 the value (u8), sub 2 the index (i8): value · 10^index s.
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
 inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
@@ -197,6 +210,22 @@ struct Cia402Config {
   std::int16_t quick_stop_option = 2;      ///< slow down on the quick-stop ramp, then disabled
   std::int16_t fault_reaction_option = 2;  ///< slow down on the quick-stop ramp
   std::uint32_t torque_slope_permille_s = 10000;
+  /// What the drive does by itself on a communication error — a dead master: its
+  /// heartbeat gone (0x1016) or its RPDOs (0x1400:05). 0x6007 = 3: quick stop by 0x605A,
+  /// the arm brought to standstill rather than left with its last torque (0) or dropped.
+  std::int16_t abort_connection_option = od402::kAbortQuickStop;
+  /// 0x1029:1: the NMT state the error sends the drive to. 0 (pre-operational): the drive
+  /// stops acting on PDOs, so a master that comes back half-alive cannot drive it until
+  /// the start-up has run again (1 = stay operational, 2 = stopped: no SDO either).
+  std::uint8_t comm_error_behaviour = 0;
+  /// 0x605B / 0x605C: a shutdown (controlword 0x06) and a disable operation (0x07) from
+  /// operation enabled: 1 slows down on the ramp first, then disables (0 disables at once:
+  /// the arm falls onto its brakes).
+  std::int16_t shutdown_option = 1;
+  std::int16_t disable_operation_option = 1;
+  /// Every PDO of 1…4 but RPDO1/TPDO1 switched off at start-up. false only for a bus
+  /// where another device consumes a drive's second PDO (the budget does not count it).
+  bool unused_pdos_off = true;
   std::array<std::uint32_t, kAxes> max_motor_speed_rpm{6000, 6000, 6000, 6000, 6000, 6000};
   std::vector<ExtraSdoWrite> sdo_writes;
   /// Clamp of the commanded torque, and the drives' own limit (0x6072), per-mille.
@@ -214,9 +243,12 @@ struct Cia402Config {
   std::int64_t enable_step_timeout_ns = 2 * rt::kNsPerS;
   std::uint16_t heartbeat_period_ms = 100;                 ///< the drives' heartbeat (0x1017)
   std::int64_t heartbeat_timeout_ns = 350 * rt::kNsPerMs;  ///< our consumer's timeout
-  std::uint16_t drive_master_timeout_ms = 300;  ///< the drives watch our heartbeat (0 off)
-  std::uint16_t rpdo_deadline_ms = 10;          ///< the drives' RPDO deadline (0 off)
-  std::uint32_t tpdo_fault_cycles = 3;          ///< missing TPDOs in a row that fault
+  /// The drives watch our heartbeat (0x1016; 0 off): a dead master is caught within this
+  /// time of its last heartbeat. At least twice the bus's master_heartbeat_ms (one late
+  /// or lost heartbeat is no death): 30 ms at the default 10 ms.
+  std::uint16_t drive_master_timeout_ms = 30;
+  std::uint16_t rpdo_deadline_ms = 10;  ///< the drives' RPDO deadline (0 off)
+  std::uint32_t tpdo_fault_cycles = 3;  ///< missing TPDOs in a row that fault
   /// Fresh statuswords in a row in operation enabled with bit 12 (follows the command
   /// value) clear that fault the axis (0: not checked, for a drive without bit 12). 5 at
   /// 1 kHz: a drive may take a cycle or two after enable operation to start following
@@ -232,6 +264,12 @@ struct Cia402Config {
   std::uint32_t cycle_period_us = 1000;  ///< 0x1006, the loop period
   /// Throws std::invalid_argument naming the bad field.
   void validate() const;
+  /// The same, and against the bus: the drives' consumer time must be at least twice the
+  /// master's heartbeat period (master_heartbeat_ns, 0: none).
+  void validate(std::int64_t master_heartbeat_ns) const;
+  /// How long after the master dies a drive begins its own stop, at the worst (ms): the
+  /// RPDO deadline where the drive has it, else the heartbeat consumer's time; 0: neither.
+  [[nodiscard]] std::uint32_t dead_master_bound_ms(bool drive_has_deadline) const noexcept;
 };
 
 enum class AxisPhase : std::uint8_t { kStartup, kReady, kEnabling, kEnabled, kResetting };
@@ -337,6 +375,8 @@ class Cia402Servo final : public Servo {
     NodeStartup startup;
     PdoSteps rpdo_steps;
     PdoSteps tpdo_steps;
+    std::size_t guards_first = 0;  // the start-up steps of 0x6007, 0x1029, 0x605B/C
+    std::size_t guards_last = 0;
     PdoLayout rpdo;  // what the drive takes and sends, after its start-up
     PdoLayout tpdo;
     std::size_t rpdo_cw = 0, rpdo_torque = 1, rpdo_mode = kAbsent;
@@ -361,6 +401,7 @@ class Cia402Servo final : public Servo {
   void on_emcy(Axis& a, const Emcy& e, std::int64_t t_ns) noexcept;
   CheckResult check_axis(Axis& a, std::uint8_t tag) noexcept;
   void on_started(Axis& a) noexcept;
+  void log_guards(const Axis& a) noexcept;
   void log_axis(const Axis& a, bool warning, LogLine& line) noexcept;
   [[nodiscard]] LogLine axis_line(const Axis& a) const noexcept;
   void latch(Axis& a, AxisFault why, std::uint32_t code, bool lost) noexcept;

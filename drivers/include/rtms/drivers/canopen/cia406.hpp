@@ -8,9 +8,11 @@
 // range_counts out, else they must agree with it, so the wrap point is the encoder's
 // own; TPDO1 = {position value 0x6004 u32} on every SYNC (with map_alarms, also alarms
 // 0x6503 and warnings 0x6505 where the encoder can map them; an encoder with a fixed
-// mapping is used as it is when it carries the position), heartbeat producer 0x1017;
-// NMT start. A failed start-up is logged and tried again after a backoff that doubles
-// from retry_initial_ms up to retry_max_ms.
+// mapping is used as it is when it carries the position); every other PDO (RPDO1–4,
+// TPDO2–4) switched off and the cyclic timer 0x6200 set to 0, read back (each optional:
+// an encoder without it skips it), so only the TPDO1 on SYNC the budget counts is sent;
+// heartbeat producer 0x1017; NMT start. A failed start-up is logged and tried again after a backoff
+// that doubles from retry_initial_ms up to retry_max_ms.
 //
 // Alarms and warnings not in the TPDO are read by SDO, one object every
 // alarm_poll_ms / 2, between the cycle's frames (the cycle never waits for them).
@@ -58,6 +60,8 @@ namespace od406 {
 inline constexpr std::uint16_t kMeasuringUnitsPerRevolution = 0x6001;
 inline constexpr std::uint16_t kTotalMeasuringRange = 0x6002;
 inline constexpr std::uint16_t kPositionValue = 0x6004;
+/// Cyclic timer (u16, ms): TPDO1 sent on a timer of its own besides the SYNC (0: off).
+inline constexpr std::uint16_t kCyclicTimer = 0x6200;
 inline constexpr std::uint16_t kAlarms = 0x6503;
 inline constexpr std::uint16_t kWarnings = 0x6505;
 }  // namespace od406
@@ -106,6 +110,9 @@ struct Cia406Config {
   /// EMCY codes that are warnings whatever their error register says (classify_emcy);
   /// empty by default, from the encoder's manual.
   std::vector<std::uint16_t> emcy_warnings;
+  /// Every PDO but TPDO1 switched off, and 0x6200 set to 0, at start-up. false only for a
+  /// bus where another device consumes them (the budget does not count them).
+  bool unused_pdos_off = true;
   void validate() const;
 };
 

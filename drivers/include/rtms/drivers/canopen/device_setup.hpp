@@ -9,6 +9,9 @@
 //   RTR" stays as the device reports it), the remap in CiA 301's order (invalid, count 0,
 //   entries, count, valid), and, when the device refuses the remap, its own fixed
 //   mapping read back and used if it carries the objects needed;
+// - the PDOs rtms does not use switched off (bit 31 of their COB-IDs set, read back), so
+//   a device's factory PDOs (Elmo ships RPDO2/TPDO2 valid, encoders send a TPDO2 on every
+//   SYNC) cannot put traffic on the bus the budget does not count;
 // - the messages a failed start-up leaves in the driver log.
 
 #include <cstdint>
@@ -28,12 +31,17 @@ inline constexpr std::uint16_t kHardwareVersion = 0x1009;
 inline constexpr std::uint16_t kSoftwareVersion = 0x100A;
 inline constexpr std::uint16_t kCyclePeriod = 0x1006;        ///< µs
 inline constexpr std::uint16_t kConsumerHeartbeat = 0x1016;  ///< sub 1: node << 16 | ms
+/// Error behaviour, sub 1: the NMT state a communication error (the heartbeat consumer's
+/// timeout, bus-off) sends the device to: 0 pre-operational, 1 no change, 2 stopped.
+inline constexpr std::uint16_t kErrorBehaviour = 0x1029;
 inline constexpr std::uint16_t kProducerHeartbeat = 0x1017;  ///< ms
 inline constexpr std::uint16_t kIdentity = 0x1018;  ///< 1 vendor, 2 product, 3 rev, 4 serial
 inline constexpr std::uint16_t kRpdo1Communication = 0x1400;  ///< 1 COB-ID, 2 type, 5 deadline ms
 inline constexpr std::uint16_t kRpdo1Mapping = 0x1600;
 inline constexpr std::uint16_t kTpdo1Communication = 0x1800;  ///< 1 COB-ID, 2 type
 inline constexpr std::uint16_t kTpdo1Mapping = 0x1A00;
+/// PDOs 1…4 of the pre-defined connection set: RPDOn at 0x1400 + n − 1, TPDOn at 0x1800 + n − 1.
+inline constexpr std::uint8_t kPdosPerDirection = 4;
 /// Transmission type 1: a TPDO on every SYNC; for an RPDO, act on the next SYNC.
 inline constexpr std::uint8_t kSynchronousEverySync = 1;
 inline constexpr std::uint16_t kProfileDrive = 402;    ///< CiA 402, in 0x1000's low word
@@ -80,9 +88,11 @@ struct PdoSetup {
   /// its alarms): a smaller mapping with what is needed. Null: none.
   const PdoLayout* fallback = nullptr;
   std::uint8_t transmission_type = od301::kSynchronousEverySync;
-  std::uint16_t deadline_ms = 0;  ///< an RPDO's 0x1400:05 (0: not written)
-  std::uint8_t slot_base = 0;     ///< where a fixed mapping is read to (kMappingSlots slots)
-  std::uint8_t check_tag = 0;     ///< the driver's check of a fixed mapping
+  /// An RPDO's 0x1400:05 (0: not written). Optional: a drive without the object (Elmo,
+  /// Kollmorgen AKD2G, Trinamic) skips it, and the driver says what guards it then.
+  std::uint16_t deadline_ms = 0;
+  std::uint8_t slot_base = 0;  ///< where a fixed mapping is read to (kMappingSlots slots)
+  std::uint8_t check_tag = 0;  ///< the driver's check of a fixed mapping
 };
 /// Where a PDO's set-up steps are, to tell afterwards which mapping the device took.
 struct PdoSteps {
@@ -91,10 +101,16 @@ struct PdoSteps {
   std::size_t wanted_last = 0;
   std::size_t fallback_first = 0;  ///< the fallback's (empty range without one)
   std::size_t fallback_last = 0;
+  std::size_t deadline = kNoStep;  ///< 0x1400:05's write (kNoStep: none)
+  static constexpr std::size_t kNoStep = NodeStartup::kMaxSteps;
 };
 enum class PdoMapping : std::uint8_t { kWanted, kFallback, kFixed };
 /// Appends one PDO's set-up. Set-up.
 PdoSteps add_pdo_setup(NodeStartup& st, const PdoSetup& p);
+/// Appends the switch-off of every RPDO and TPDO of 1…4 but those below `rpdos_used` and
+/// `tpdos_used` (1: PDO1 kept): bit 31 set by read-modify-write, then read back. A device
+/// without one of them skips it. Set-up.
+void add_unused_pdos_off(NodeStartup& st, std::uint8_t rpdos_used, std::uint8_t tpdos_used);
 /// Which mapping a finished start-up left on the device. rt-safe.
 [[nodiscard]] PdoMapping mapping_in_use(const NodeStartup& st, const PdoSteps& steps) noexcept;
 /// The fixed mapping a start-up read back into slot_base…, if it is a valid layout.
