@@ -92,11 +92,11 @@ void SimCia402Drive::on_master_lost() { on_comm_error(emcy::kHeartbeat); }
 void SimCia402Drive::on_rpdo_deadline() { on_comm_error(emcy::kRpdoTimeout); }
 
 void SimCia402Drive::on_comm_error(std::uint16_t code) {
-  comm_error_ns_ = clock().now_ns();
-  ++comm_errors_;
+  if (comm_errors_++ == 0) comm_error_ns_ = clock().now_ns();
   const auto option = static_cast<std::int16_t>(get(od402::kAbortConnectionOption, 0));
   if (option != 0 && option != 2 && option != 3) {
     inject_fault(code);  // 1, and a vendor's code: the fault reaction
+    if (comm_errors_ == 1) comm_error_reaction_ = state_;
     return;
   }
   send_emcy(code, 0x11);  // generic and communication error
@@ -107,6 +107,7 @@ void SimCia402Drive::on_comm_error(std::uint16_t code) {
     begin_quick_stop();
   }
   // 0: no action — the drive goes on applying its last target torque.
+  if (comm_errors_ == 1) comm_error_reaction_ = state_;
   publish();
 }
 

@@ -11,6 +11,7 @@ rtms_add_test(drivers_tests
     sdo_test.cpp
     can_replay_test.cpp
     cia402_servo_test.cpp
+    dead_master_test.cpp
     cia406_encoder_test.cpp
     can_registry_test.cpp
     can_golden_test.cpp

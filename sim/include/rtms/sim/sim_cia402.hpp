@@ -139,10 +139,14 @@ class SimCia402Drive final : public SimCanopenNode {
   /// false: the drive's profile computes no ramp in cyclic torque mode, so its quick stop
   /// takes the torque off at once (what Nanotec's drives do).
   void set_ramps_in_torque_mode(bool on) noexcept { ramps_in_torque_mode_ = on; }
-  /// When the drive last reacted to a communication error (0x6007; −1: never), and how
-  /// many times.
+  /// When the drive first reacted to a communication error (0x6007; −1: never), and how
+  /// many times it did.
   [[nodiscard]] std::int64_t comm_error_ns() const noexcept { return comm_error_ns_; }
   [[nodiscard]] int comm_errors() const noexcept { return comm_errors_; }
+  /// The state the first communication error's reaction put the drive in (kUnknown: none).
+  [[nodiscard]] canopen::DriveState comm_error_reaction() const noexcept {
+    return comm_error_reaction_;
+  }
   /// The motor speed the drive measures (rad/s): its angle's change over the last SYNC.
   [[nodiscard]] double measured_speed_rad_s() const noexcept { return speed_rad_s_; }
 
@@ -191,6 +195,7 @@ class SimCia402Drive final : public SimCanopenNode {
   double ramp_speed_rad_s_ = 0.0;  // the quick-stop ramp's reference
   std::int64_t comm_error_ns_ = -1;
   int comm_errors_ = 0;
+  canopen::DriveState comm_error_reaction_ = canopen::DriveState::kUnknown;
 };
 
 }  // namespace rtms::drivers::canopen
