@@ -6,11 +6,11 @@
 
 # The CAN budget (docs/can-canopen.md, "Bus budget"; rtms-slave --check-config prints it)
 # decides the layout and the period. Six drives and six encoders on one 1 Mbit/s bus need
-# 2283 bits per cycle in the worst case: 228 % of a 1 ms cycle. The drives alone (six
-# 4-byte RPDOs, the SYNC, six 8-byte TPDOs, heartbeats) need 1439 bits per cycle, so no
-# layout carries them at 1 kHz within max_bus_load (70 %); they fit from 2064 us on. So:
+# 2289 bits per cycle in the worst case: 229 % of a 1 ms cycle. The drives alone (six
+# 4-byte RPDOs, the SYNC, six 8-byte TPDOs, heartbeats) need 1445 bits per cycle, so no
+# layout carries them at 1 kHz within max_bus_load (70 %); they fit from 2081 us on. So:
 # drives on can0, encoders on can1 (each bus its own SYNC), and a 2500 us (400 Hz) loop:
-# can0 58 %, can1 36 % worst case (position-only encoder TPDOs, plus one alarm read by SDO),
+# can0 58 %, can1 37 % worst case (position-only encoder TPDOs, plus one alarm read by SDO),
 # 12 points of margin on the drives' bus.
 loop:
   period_us: 2500               # the CAN budget's, see above; 1000 only on a faster bus
@@ -112,6 +112,10 @@ drivers:
       bitrate: 1000000          # bit/s, as `ip link set can0 type can bitrate` sets it
       max_bus_load: 0.7         # worst-case share of the bitrate the budget allows
       master_node_id: 127
+      # The master's heartbeat, ms (both drivers of an interface must agree). The drives
+      # watch it (drive_master_timeout_ms, below, at least twice this): a dead rtms is caught
+      # within 30 ms. 0 = none, and then the drives' watch must be 0 too.
+      master_heartbeat_ms: 10
       # Where the SYNC goes in the cycle (both drivers of an interface must agree):
       #   after_rpdo   after the six RPDOs, at the end of the servo's command: the drives act
       #                on this cycle's torques; the SYNC carries the jitter of the read and
@@ -146,6 +150,28 @@ drivers:
       boot_timeout_ms: 10000
       boot_retries: 2
       enable_step_timeout_ms: 2000
+      # What the drives do by themselves when rtms dies (docs/can-canopen.md, "When rtms
+      # dies"): no RPDO for rpdo_deadline_ms (0x1400:5; a drive without it — Elmo, AKD2G,
+      # Trinamic — starts with a warning and is left with the next watch), or no master
+      # heartbeat for drive_master_timeout_ms (0x1016), is a communication error, and
+      # 0x6007 = abort_connection_option 3 makes the drive quick-stop by quick_stop_option
+      # (1 fault, 2 disable voltage; 0, the last torque left on, is refused);
+      # comm_error_behaviour (0x1029:1) 0 sends it to pre-operational too, so a half-alive
+      # master cannot drive it again without a start-up (1 no change, 2 stopped). Each drive's
+      # start-up line says which watch it has and the bound: 10 ms, or 30 ms without 0x1400:5.
+      rpdo_deadline_ms: 10
+      drive_master_timeout_ms: 30
+      abort_connection_option: 3
+      comm_error_behaviour: 0
+      # A shutdown (controlword 0x06) and a disable operation (0x07) from operation enabled
+      # ramp down first, then disable (0x605B, 0x605C = 1; 0 disables at once: the arm onto
+      # its brakes).
+      shutdown_option: 1
+      disable_operation_option: 1
+      # Every PDO but RPDO1/TPDO1 switched off at start-up (bit 31, read back): drives ship
+      # some valid (Elmo's RPDO2/TPDO2), traffic the budget does not count. false only when
+      # another device on the bus consumes them.
+      unused_pdos_off: true
       # The drives' 0x1018 (identity), checked when given: a different device at a node id is
       # refused with the node, the object, expected and found. RIG-SPECIFIC: from the drives'
       # EDS or the start-up's log line ("vendor 0x…, product 0x…"); uncomment to check.
@@ -172,6 +198,7 @@ drivers:
       bitrate: 1000000
       max_bus_load: 0.7
       master_node_id: 127
+      master_heartbeat_ms: 10   # the master's heartbeat on can1 (the encoders do not watch it)
       # Alone on can1 the encoder driver sends can1's SYNC: after_rpdo at the end of its read
       # (after its poll), cycle_start before it. The positions the compute uses are those of
       # the previous cycle's SYNC either way; the servo's choice, above, is the one to make.
@@ -187,6 +214,10 @@ drivers:
       # encoders can (4 more bytes a cycle: can1's budget, above).
       map_alarms: false
       alarm_poll_ms: 100
+      # Every PDO but TPDO1 switched off and the cyclic timer 0x6200 set to 0 at start-up:
+      # encoders ship a TPDO2 on every SYNC (BEI) or a timer TPDO1 (0x6200), traffic the
+      # budget does not count. false only when another device consumes them.
+      unused_pdos_off: true
 
 telemetry:
   path: /var/lib/rtms/slave-telemetry.csv

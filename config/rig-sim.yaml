@@ -46,6 +46,9 @@ drivers:
       # that differs is a sign error here as on a rig, and `rtms-slave --jog AXIS` refuses
       # it (docs/can-canopen.md, "Bringing up an unknown drive").
       sim_direction: [1, 1, 1, 1, 1, 1]
+      # Likewise their watch on the master's heartbeat, which the loop sends: on the rig the
+      # template's 30 ms.
+      drive_master_timeout_ms: 200
   encoder:
     params:
       transport: sim

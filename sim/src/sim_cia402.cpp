@@ -92,6 +92,12 @@ void SimCia402Drive::on_master_lost() { on_comm_error(emcy::kHeartbeat); }
 void SimCia402Drive::on_rpdo_deadline() { on_comm_error(emcy::kRpdoTimeout); }
 
 void SimCia402Drive::on_comm_error(std::uint16_t code) {
+  // A drive out of operation has nothing to stop: its RPDO deadline running out again and
+  // again (a master sending late) is reported once after its reset, not at every gap.
+  const bool powered =
+      state_ == DriveState::kOperationEnabled || state_ == DriveState::kQuickStopActive;
+  if (!powered && reported_at_reset_ == resets_received()) return;
+  reported_at_reset_ = resets_received();
   if (comm_errors_++ == 0) comm_error_ns_ = clock().now_ns();
   const auto option = static_cast<std::int16_t>(get(od402::kAbortConnectionOption, 0));
   if (option != 0 && option != 2 && option != 3) {

@@ -73,19 +73,20 @@ TEST_F(CheckReadyRtPc, EveryCheckIsOk) {
 
 // The config line shows rtms-slave's CAN budget, and fails where rtms-slave refuses:
 // six drives and six encoders on can0 at 4 ms are 1661 cyclic bits (the encoders' TPDOs
-// position only) + 0.52 heartbeats · 55 + 0.96 alarm-read frames · 111 = 1796.2 bits,
-// worst 2309 of 4000 (58 %, a whole alarm read counted); at 1 ms 2283 of 1000 (228 %).
+// position only) + 0.88 heartbeats · 55 (the master's every 10 ms, twelve nodes' every
+// 100 ms) + 0.96 alarm-read frames · 111 = 1816 bits, worst 2332 of 4000 (58 %, a whole
+// alarm read counted); at 1 ms 2289 of 1000 (229 %).
 TEST_F(CheckReadyRtPc, ConfigShowsTheCanBudget) {
   Result r = check("config");
   EXPECT_EQ(r.level, Level::kOk) << format(r);
   EXPECT_TRUE(contains(r.detail,
-                       "can0: 1796 bits per 4000 us cycle (2309 worst case), 58 % of "
+                       "can0: 1816 bits per 4000 us cycle (2332 worst case), 58 % of "
                        "1000 kbit/s (limit 70 %)"))
       << r.detail;
   config = m.write_config("{cpu: 1, require_rt: true}");
   r = check("config");
   EXPECT_EQ(r.level, Level::kFail) << format(r);
-  EXPECT_TRUE(contains(r.detail, "228 % of 1000 kbit/s")) << r.detail;
+  EXPECT_TRUE(contains(r.detail, "229 % of 1000 kbit/s")) << r.detail;
   EXPECT_TRUE(contains(r.detail, "what would fit")) << r.detail;
   EXPECT_TRUE(contains(r.fix, "rtms-slave --check-config")) << r.fix;
 }

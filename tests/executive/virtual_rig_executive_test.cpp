@@ -250,12 +250,14 @@ TEST_P(SyncPlacementExecutive, TheSyncIsWhereThePlacementSaysAndTheArmFollows) {
     const std::int64_t command = reads[k] + kComputeNs;
     std::int64_t sync0 = -1, sync1 = -1;
     int rpdos_before = 0;
+    bool heartbeat1_before = false;  // the master's heartbeat (every 10 ms) ahead of can1's SYNC
     for (; at < records.size() && records[at].t_ns < next; ++at) {
       const auto& r = records[at];
       if (r.t_ns < wake) continue;
       const bool sync = r.frame.id == drivers::canopen::cob::kSync;
       if (r.interface == "can0" && sync) sync0 = r.t_ns;
       if (r.interface == "can1" && sync) sync1 = r.t_ns;
+      if (r.interface == "can1" && sync1 < 0 && r.frame.id == 0x77F) heartbeat1_before = true;
       if (r.interface == "can0" && (r.frame.id & 0x780) == drivers::canopen::cob::kRpdo1 &&
           sync0 < 0)
         ++rpdos_before;
@@ -271,7 +273,10 @@ TEST_P(SyncPlacementExecutive, TheSyncIsWhereThePlacementSaysAndTheArmFollows) {
       EXPECT_GT(sync0, command) << "cycle " << k;
       EXPECT_EQ(rpdos_before, 6) << "cycle " << k;
       EXPECT_GT(sync1, reads[k]) << "cycle " << k;
-      EXPECT_LT(sync1, command) << "cycle " << k;
+      // Its 47-bit frame, behind the master's heartbeat when one is due (1 byte: 65 bits
+      // at the most, stuffed) — both queued by the encoder's read.
+      const std::int64_t heartbeat_ns = heartbeat1_before ? 65 * rt::kNsPerUs : 0;
+      EXPECT_LT(sync1, command + heartbeat_ns) << "cycle " << k;
     }
     ++checked;
   }

@@ -48,23 +48,23 @@ loads=$(grep -c '^rtms-slave: can[0-9]*: [0-9]* bits per [0-9]* us cycle ([0-9]*
 under=$(grep -o '), [0-9]* % of' "$work/budget.err" | tr -dc '0-9\n' | awk '$1 <= 70' | wc -l)
 [ $rc -eq 0 ] && [ "$loads" = 2 ] && [ "$under" = 2 ] && grep -q '^rtms-slave: can0: ' "$work/budget.err" && grep -q '^rtms-slave: can1: ' "$work/budget.err" \
   && ok "the rig template: exit 0, one load line per interface, each under the limit" || bad "rig template budget: rc=$rc $(cat "$work/budget.err")"
-# Every device on can0 at 1 Mbit/s and 1 ms: 1695 / 2283 bits, 228 % (the encoders' TPDOs
+# Every device on can0 at 1 Mbit/s and 1 ms: 1700 / 2289 bits, 229 % (the encoders' TPDOs
 # are position only; their alarm reads by SDO count a whole read in the worst case).
 budget --set drivers.encoder.params.interface=can0 --set loop.period_us=1000 && rc=0 || rc=$?
-[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 1695 bits per 1000 us cycle (2283 worst case), 228 % of 1000 kbit/s' "$work/budget.err" \
-  && grep -q 'can0: the worst case, 228 % of the bitrate, is over max_bus_load 70 %; what would fit:' "$work/budget.err" \
-  && grep -q 'the encoders (drivers.encoder.params) on an interface of their own: can0 144 %, the other 90 %: does not fit' "$work/budget.err" \
-  && grep -q 'loop.period_us: 3290 or more' "$work/budget.err" \
-  && grep -q 'on an interface of their own and loop.period_us: 2064 or more' "$work/budget.err" \
+[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 1700 bits per 1000 us cycle (2289 worst case), 229 % of 1000 kbit/s' "$work/budget.err" \
+  && grep -q 'can0: the worst case, 229 % of the bitrate, is over max_bus_load 70 %; what would fit:' "$work/budget.err" \
+  && grep -q 'the encoders (drivers.encoder.params) on an interface of their own: can0 145 %, the other 91 %: does not fit' "$work/budget.err" \
+  && grep -q 'loop.period_us: 3318 or more' "$work/budget.err" \
+  && grep -q 'on an interface of their own and loop.period_us: 2081 or more' "$work/budget.err" \
   && ok "every device on one bus at 1 ms: exit 2, the load line and what would fit" || bad "single bus at 1 ms: rc=$rc $(cat "$work/budget.err")"
 # Every device on can0 at the template's own period: still over (92 %).
 budget --set drivers.encoder.params.interface=can0 && rc=0 || rc=$?
 [ $rc -eq 2 ] && grep -q '^rtms-slave: can0: .* 92 % of 1000 kbit/s' "$work/budget.err" && grep -q 'what would fit' "$work/budget.err" \
   && ok "every device on one bus at the template's period: exit 2" || bad "single bus at 2500 us: rc=$rc $(cat "$work/budget.err")"
-# 250 kbit/s on the drives' bus: 1446 worst-case bits of 625, 231 %.
+# 250 kbit/s on the drives' bus: 1461 worst-case bits of 625, 234 %.
 budget --set drivers.servo.params.bitrate=250000 && rc=0 || rc=$?
-[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 1197 bits per 2500 us cycle (1446 worst case), 231 % of 250 kbit/s' "$work/budget.err" \
-  && grep -q '^rtms-slave: can1: .* 36 % of 1000 kbit/s' "$work/budget.err" && grep -q 'bitrate: 1000000: 58 %: fits' "$work/budget.err" \
+[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 1209 bits per 2500 us cycle (1461 worst case), 234 % of 250 kbit/s' "$work/budget.err" \
+  && grep -q '^rtms-slave: can1: .* 37 % of 1000 kbit/s' "$work/budget.err" && grep -q 'bitrate: 1000000: 58 %: fits' "$work/budget.err" \
   && ok "bitrate 250000: exit 2, the load line and the bitrate that fits" || bad "bitrate 250000: rc=$rc $(cat "$work/budget.err")"
 # The start refuses it too, before anything opens (exit 2, not 1 for a missing can0).
 "$bin/rtms-slave" --config "$rig" --set loop.require_rt=false --set drivers.encoder.params.interface=can0 >/dev/null 2>"$work/start.err" && rc=0 || rc=$?

@@ -195,6 +195,7 @@ class SimCia402Drive final : public SimCanopenNode {
   double ramp_speed_rad_s_ = 0.0;  // the quick-stop ramp's reference
   std::int64_t comm_error_ns_ = -1;
   int comm_errors_ = 0;
+  int reported_at_reset_ = -1;  // resets_received() at the last error reported unpowered
   canopen::DriveState comm_error_reaction_ = canopen::DriveState::kUnknown;
 };
 
