@@ -237,6 +237,7 @@ TEST(DeadMaster, WithoutTheRpdoDeadlineTheHeartbeatWatchStopsEveryDriveWithinIts
     // one 10 ms period before its last frame: 20…30 ms (+ the rig's 1 ms step).
     EXPECT_GE(ms[i], bound_ms - 10.0);
     EXPECT_LE(ms[i], bound_ms + 1.0);
+    EXPECT_LE(ms[i], 50.0) << "the bound a dead master must be caught within";
     EXPECT_EQ(d.drive_state(), DriveState::kSwitchOnDisabled);
     EXPECT_EQ(d.nmt_state(), canopen::NmtState::kPreOperational) << "0x1029:1 = 0";
   }
