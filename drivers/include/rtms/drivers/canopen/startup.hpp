@@ -172,8 +172,6 @@ class NodeStartup {
   /// check read.
   [[nodiscard]] const SdoStep& current_step() const noexcept { return steps_[step_]; }
   [[nodiscard]] std::size_t step_index() const noexcept { return step_; }
-  /// Step `at` as built (at < step_count()).
-  [[nodiscard]] const SdoStep& step_at(std::size_t at) const noexcept { return steps_[at]; }
   [[nodiscard]] std::size_t step_count() const noexcept { return count_; }
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
   [[nodiscard]] std::uint32_t read_value() const noexcept { return read_value_; }
