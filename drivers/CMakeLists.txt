@@ -7,6 +7,7 @@ add_library(rtms_drivers
   src/context.cpp
   src/driver_log.cpp
   src/params.cpp
+  src/servo_stop.cpp
   src/can/frame.cpp
   src/can/bit_timing.cpp
   src/can/error_frame.cpp

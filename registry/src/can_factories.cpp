@@ -329,6 +329,19 @@ std::vector<std::uint16_t> emcy_warnings(const Params& p) {
   return out;
 }
 
+// The simulated drives' speed loop (transport: sim): their factory P loop unless the
+// config tunes it.
+VirtualDriveTuning drive_tuning_params(const Params& p) {
+  VirtualDriveTuning t;
+  const auto gain = p.numbers("sim_speed_gain_nms", 6, std::vector<double>(6, 20.0), 1e-3, 1e6);
+  const auto ti = p.numbers("sim_speed_integral_ms", 6, std::vector<double>(6, 0.0), 0.0, 10000.0);
+  for (std::size_t i = 0; i < 6; ++i) {
+    t.speed_gain_nms[static_cast<Eigen::Index>(i)] = gain[i];
+    t.speed_integral_ms[static_cast<Eigen::Index>(i)] = ti[i];
+  }
+  return t;
+}
+
 canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
   canopen::Cia402Config c;
   const auto nodes = integers(p, "node_ids", 6, {1, 2, 3, 4, 5, 6}, 1, 127);
@@ -352,7 +365,13 @@ canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
   }
   c.identity = expected_identity(p);
   c.rated_torque_tolerance = p.number("rated_torque_tolerance", 0.02, 0, 0.5);
-  c.quick_stop_option = static_cast<std::int16_t>(p.integer("quick_stop_option", 2, -32768, 32767));
+  c.quick_stop_option = static_cast<std::int16_t>(p.integer("quick_stop_option", 6, -32768, 32767));
+  const auto decel = p.numbers("quick_stop_decel_rad_s2", 6, std::vector<double>(6, 10.0), 0, 1e6);
+  const auto engage = p.numbers("brake_engage_ms", 6, std::vector<double>(6, 50.0), -1, 10000);
+  for (std::size_t i = 0; i < 6; ++i) {
+    c.quick_stop_decel_rad_s2[i] = decel[i];
+    c.brake_engage_ms[i] = engage[i];
+  }
   c.fault_reaction_option =
       static_cast<std::int16_t>(p.integer("fault_reaction_option", 2, -32768, 32767));
   c.torque_slope_permille_s =
@@ -464,6 +483,7 @@ DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
     (void)sim_arm_config(p, ctx, "sim_");
     (void)drive_fault_params(p, "sim_");
     (void)sim_wiring(p, c);
+    (void)drive_tuning_params(p);
   }
   can::NodeGroup g;
   g.kind = "drive";
@@ -499,8 +519,8 @@ std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
   if (b.transport == "sim") {
     auto rig = ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface));
     const DriveFaultInjection faults = drive_fault_params(p, "sim_");
-    rig->keep_alive(
-        add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), sim_wiring(p, c), faults));
+    rig->keep_alive(add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), sim_wiring(p, c),
+                                       faults, drive_tuning_params(p)));
   }
   auto servo = rethrow_as_param_error(p, [&]() -> std::unique_ptr<canopen::Cia402Servo> {
     return std::make_unique<canopen::Cia402Servo>(bus, c);

@@ -143,6 +143,7 @@ void Supervisor::go(std::int64_t now_ns, SupervisorState to, Reason reason,
   }
   if (to != SupervisorState::kHold) fresh_since_ns_ = kNotFresh;
   state_.store(to, std::memory_order_release);
+  reason_ = reason;
   // A full log drops (and counts) the record; the transition itself still happens.
   (void)log_.try_push(Transition{now_ns, from, to, reason, detail});
 }

@@ -52,10 +52,16 @@ void SimArm::step(const JointVec& torque_nm) noexcept { step(torque_nm, 0); }
 void SimArm::step_braked() noexcept { step(JointVec::Zero(), kAllJoints); }
 
 void SimArm::step(const JointVec& torque_nm, std::uint32_t braked) noexcept {
+  step(torque_nm, braked, 0);
+}
+
+void SimArm::step(const JointVec& torque_nm, std::uint32_t braked, std::uint32_t closing) noexcept {
   const double t = data_->time;
+  braked |= closing;
   for (int i = 0; i < 6; ++i) {
     const std::uint32_t bit = 1U << i;
     const bool off = (braked & bit) != 0;
+    const bool powered = !off || (closing & bit) != 0;
     if (!off) {
       holding_ &= ~bit;  // the brake opens at once with the drive on
     } else if ((braked_ & bit) == 0) {
@@ -66,7 +72,7 @@ void SimArm::step(const JointVec& torque_nm, std::uint32_t braked) noexcept {
       holding_ |= bit;
       brake_q_rad_[i] = data_->qpos[i];
     }
-    data_->ctrl[i] = off || !std::isfinite(torque_nm[i]) ? 0.0 : torque_nm[i];
+    data_->ctrl[i] = !powered || !std::isfinite(torque_nm[i]) ? 0.0 : torque_nm[i];
   }
   braked_ = braked;
   hold_braked_joints();
@@ -177,9 +183,21 @@ class SimServo final : public Servo {
   SimServo(std::shared_ptr<SimArm> arm, detail::DriveFaultInjection fault)
       : arm_(std::move(arm)), inject_(fault) {}
   void enable() noexcept override {
-    if (!fault_) enabled_ = true;
+    if (fault_) return;
+    enabled_ = true;
+    brakes_ = false;  // an enabled arm moves: its brakes open
   }
   void disable() noexcept override { enabled_ = false; }
+  /// The simulated drive has no ramp of its own: its quick stop takes the torque off.
+  void quick_stop() noexcept override { enabled_ = false; }
+  /// Confirmed at once; the brakes close with the torque still on and hold after the
+  /// arm's brake_engage_ms.
+  void set_brakes(bool closed) noexcept override { brakes_ = closed; }
+  /// The plain simulated servo knows its arm: the config's engage time is the model's
+  /// (its brake_engage_ms), the longest joint's.
+  std::int64_t brake_engage_ns() const noexcept override {
+    return rt::ms_to_ns(arm_->config().brake_engage_ms.maxCoeff());
+  }
   void reset_fault() noexcept override {
     if (fault_ && !inject_.persists) fault_ = false;
   }
@@ -192,7 +210,7 @@ class SimServo final : public Servo {
     // A disabled or faulted drive delivers no torque and its holding brake closes (it
     // holds after its engage time).
     if (enabled_)
-      arm_->step(torque_nm);
+      arm_->step(torque_nm, 0, brakes_ ? kAllJoints : 0U);
     else
       arm_->step_braked();
     return fault_ ? IoStatus::kFault : IoStatus::kOk;
@@ -201,6 +219,8 @@ class SimServo final : public Servo {
     ServoStatus s;
     s.enabled = enabled_;
     s.fault = fault_;
+    s.brakes_closed = brakes_;
+    s.quick_stopped = !enabled_;
     if (fault_) {
       s.fault_axes = 1u << (inject_.axis - 1);
       s.fault_code = inject_.code;
@@ -215,6 +235,7 @@ class SimServo final : public Servo {
   bool enabled_ = false;
   bool fault_ = false;
   bool injected_ = false;
+  bool brakes_ = false;
 };
 
 }  // namespace

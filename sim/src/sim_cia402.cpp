@@ -39,6 +39,10 @@ SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock,
   define(od402::kTorqueSlope, 0, 0, 4);
   define(od402::kMaxMotorSpeed, 0, 6000, 4);
   define(kQuickStopDeceleration, 0, 0x7FFF'FFFF, 4);
+  // The brake output under the master's control: the outputs, and their mask (off).
+  define(kDigitalOutputs, 0, 2, 1, false);
+  define(kDigitalOutputs, 1, 0, 4);
+  define(kDigitalOutputs, 2, 0, 4);
   define(od402::kInterpolationTimePeriod, 0, 2, 1, false);
   define(od402::kInterpolationTimePeriod, 1, 1, 1);
   define(od402::kInterpolationTimePeriod, 2, 0xFD, 1);
@@ -69,6 +73,10 @@ void SimCia402Drive::set_fixed_mapping(std::initializer_list<std::uint32_t> rpdo
     for (const std::uint32_t w : words) define(index, sub++, w, 4, false);
     for (; sub <= 8; ++sub) define(index, sub, 0, 4, false);
   }
+}
+
+bool SimCia402Drive::brake_commanded() const {
+  return (get(kDigitalOutputs, 1) & get(kDigitalOutputs, 2) & 1U) != 0;
 }
 
 std::uint16_t SimCia402Drive::controlword() const {
@@ -229,6 +237,8 @@ void SimCia402Drive::begin_quick_stop() {
   const bool ramps = ramps_in_torque_mode_ && option >= 1 && option <= 8;
   state_ = ramps ? DriveState::kQuickStopActive : DriveState::kSwitchOnDisabled;
   ramp_speed_rad_s_ = speed_rad_s_;
+  qs_standstill_ = false;
+  speed_error_integral_rad_ = 0.0;
 }
 
 std::int16_t SimCia402Drive::quick_stop_permille(double dt_s) {
@@ -242,8 +252,22 @@ std::int16_t SimCia402Drive::quick_stop_permille(double dt_s) {
     state_ = DriveState::kSwitchOnDisabled;  // at standstill: torque off, the brake closes
     return 0;
   }
-  const double tau_nm = plant_.speed_gain_nms * (ramp_speed_rad_s_ - speed_rad_s_);
+  qs_standstill_ =
+      ramp_speed_rad_s_ == 0.0 && std::abs(speed_rad_s_) <= plant_.standstill_window_rad_s;
+  const double error = ramp_speed_rad_s_ - speed_rad_s_;
+  double integral_nm = 0.0;
+  if (plant_.speed_integral_s > 0.0) {
+    speed_error_integral_rad_ += error * dt_s;
+    integral_nm = plant_.speed_gain_nms * speed_error_integral_rad_ / plant_.speed_integral_s;
+  }
   const auto limit = static_cast<double>(get(od402::kMaxTorque, 0));
+  const double limit_nm = limit / 1000.0 * plant_.rated_torque_nm;
+  // At the torque limit the integral stops growing (anti-windup).
+  if (std::abs(integral_nm) > limit_nm) {
+    integral_nm = std::copysign(limit_nm, integral_nm);
+    speed_error_integral_rad_ = integral_nm * plant_.speed_integral_s / plant_.speed_gain_nms;
+  }
+  const double tau_nm = plant_.speed_gain_nms * error + integral_nm;
   return static_cast<std::int16_t>(
       std::lround(std::clamp(tau_nm / plant_.rated_torque_nm * 1000.0, -limit, limit)));
 }
@@ -280,6 +304,7 @@ void SimCia402Drive::publish() {
   }
   if (nmt_state() == NmtState::kOperational) s |= sw::kRemote;
   if (state_ == DriveState::kOperationEnabled && following_) s |= sw::kFollowsCommand;
+  if (state_ == DriveState::kQuickStopActive && qs_standstill_) s |= sw::kTargetReached;
   set(od402::kStatusword, 0, s);
   const double counts = motor_angle_rad() * plant_.counts_per_rev / (2.0 * std::numbers::pi);
   set(od402::kPositionActual, 0,
@@ -323,7 +348,7 @@ void SimCia402Drive::on_sync(std::int64_t now_ns) {
   const bool powered =
       state_ == DriveState::kOperationEnabled || state_ == DriveState::kQuickStopActive;
   if (load_ != nullptr) {
-    load_->command(tau, powered);
+    load_->command(tau, powered, brake_commanded());
     publish();
     return;
   }

@@ -14,14 +14,12 @@ namespace {
 // start-ups and so the heartbeats, which otherwise all fall into one cycle.
 constexpr std::int64_t kBootBaseNs = 20 * rt::kNsPerMs;
 constexpr std::int64_t kBootStepNs = 7 * rt::kNsPerMs;
-// The drives' speed loop for the quick-stop ramp, on the joint side (N·m per rad/s): a
-// drive's factory setting, not tuned for the arm (gravity drags the ramp).
-constexpr double kJointSpeedGainNms = 20.0;
 
 }  // namespace
 
-void JointLoad::command(double motor_torque_nm, bool powered) noexcept {
-  stepper_->set_torque(joint_, scale_.direction * scale_.gear_ratio * motor_torque_nm, powered);
+void JointLoad::command(double motor_torque_nm, bool powered, bool brake_closed) noexcept {
+  stepper_->set_torque(joint_, scale_.direction * scale_.gear_ratio * motor_torque_nm, powered,
+                       brake_closed);
 }
 
 double JointLoad::motor_angle_rad() const noexcept {
@@ -37,15 +35,17 @@ ArmStepper::ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config&
   for (std::size_t i = 0; i < canopen::kAxes; ++i) loads_[i] = JointLoad(this, i, c.scale[i]);
 }
 
-void ArmStepper::set_torque(std::size_t joint, double nm, bool powered) noexcept {
+void ArmStepper::set_torque(std::size_t joint, double nm, bool powered,
+                            bool brake_closed) noexcept {
   const auto j = static_cast<Eigen::Index>(joint);
   torque_nm_[j] = powered ? nm : 0.0;
   const std::uint32_t bit = 1U << joint;
   braked_ = powered ? (braked_ & ~bit) : (braked_ | bit);
+  closing_ = powered && brake_closed ? (closing_ | bit) : (closing_ & ~bit);
 }
 
 void ArmStepper::after_sync() noexcept {
-  arm_->step(torque_nm_, braked_);
+  arm_->step(torque_nm_, braked_, closing_);
   const double t = arm_->time_s();
   if (faults_.at_s > 0.0 && !fault_injected_ && t >= faults_.at_s) {
     fault_injected_ = true;
@@ -59,14 +59,17 @@ void ArmStepper::after_sync() noexcept {
 
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
-                                               const DriveFaultInjection& faults) {
+                                               const DriveFaultInjection& faults,
+                                               const VirtualDriveTuning& tuning) {
   auto stepper = std::make_shared<ArmStepper>(std::move(arm), c, faults);
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
     canopen::SimCia402Drive::Plant plant;
     plant.rated_torque_nm = c.scale[i].rated_torque_nm;
     plant.counts_per_rev = c.scale[i].counts_per_rev;
     const double g = c.scale[i].gear_ratio;
-    plant.speed_gain_nms = kJointSpeedGainNms / (g * g);
+    const auto k = static_cast<Eigen::Index>(i);
+    plant.speed_gain_nms = tuning.speed_gain_nms[k] / (g * g);
+    plant.speed_integral_s = tuning.speed_integral_ms[k] / 1000.0;
     auto& d = bus.add_device<canopen::SimCia402Drive>("drive" + std::to_string(i + 1),
                                                       c.node_ids[i], plant);
     d.attach_load(&stepper->load(i));

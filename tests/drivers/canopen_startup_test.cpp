@@ -244,11 +244,29 @@ TEST(CanopenStartup, TheCycleGoesTo0x1006And0x60C2AndTheFaultReactionsAreSet) {
     EXPECT_EQ(d.get(0x1006, 0), 2500U);
     EXPECT_EQ(d.get(0x60C2, 1), 25U) << "25 · 10^-4 s";
     EXPECT_EQ(static_cast<std::int8_t>(d.get(0x60C2, 2)), -4);
-    EXPECT_EQ(d.get(0x605A, 0), 2U) << "quick stop: slow down on the quick-stop ramp";
+    EXPECT_EQ(d.get(0x605A, 0), 6U) << "quick stop: the ramp, then stay in quick stop active";
     EXPECT_EQ(d.get(0x605E, 0), 2U) << "fault reaction: slow down on the quick-stop ramp";
     EXPECT_EQ(d.get(0x6087, 0), 10000U);
     EXPECT_EQ(d.get(0x6080, 0), i < 3 ? 3000U : 4500U);
+    EXPECT_EQ(d.get(0x60FE, 2), 1U) << "the brake output's mask: rtms's set brake acts";
+    EXPECT_EQ(d.get(0x60FE, 1), 0U) << "the brake open";
   }
+}
+
+TEST(CanopenStartup, TheQuickStopDecelerationGoesTo0x6085InMotorCountsPerSecondSquared) {
+  RigOptions o = drives_only();
+  o.servo_config.quick_stop_decel_rad_s2 = {10, 10, 20, 0, 5, 5};
+  o.servo_config.scale[0].gear_ratio = 100;
+  CanRig rig(o);
+  ASSERT_TRUE(rig.start_up());
+  const double counts = o.servo_config.scale[2].counts_per_rev;
+  EXPECT_EQ(rig.drive(0).get(0x6085, 0),
+            static_cast<std::uint32_t>(std::lround(10 * 100 * counts / (2 * std::numbers::pi))))
+      << "joint rad/s² · gear ratio · counts per motor revolution / 2π";
+  const double gear = o.servo_config.scale[2].gear_ratio;
+  EXPECT_EQ(rig.drive(2).get(0x6085, 0),
+            static_cast<std::uint32_t>(std::lround(20 * gear * counts / (2 * std::numbers::pi))));
+  EXPECT_EQ(rig.drive(3).get(0x6085, 0), 0x7FFF'FFFFU) << "0: not written, the drive's own";
 }
 
 TEST(CanopenStartup, InterpolationPeriodsAreTheCoarsestExactOnes) {

@@ -288,9 +288,18 @@ TEST_F(Cia402Running, ATpdoMissingThreeCyclesFaultsTheAxisAndStaysLatched) {
   EXPECT_EQ(rig.command_status(), IoStatus::kFault);
   rig.run(20, all(kTorque100PermilleNm));
   EXPECT_TRUE(rig.servo().status().fault) << "TPDOs are back, the fault stays";
+  // Every axis stops by its quick stop and, with 0x605A = 6, stays there holding zero
+  // speed (at standstill: bit 10) until the master disables it.
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
-    EXPECT_EQ(rig.drive(i).applied_permille(), 0) << "every axis stops, axis " << i + 1;
-    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled) << "quick stop";
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kQuickStopActive) << "axis " << i + 1;
+    EXPECT_TRUE(rig.drive(i).quick_stop_at_standstill()) << "axis " << i + 1;
+  }
+  EXPECT_TRUE(rig.servo().status().quick_stopped);
+  rig.servo().disable();
+  rig.run(3, all(kTorque100PermilleNm));
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    EXPECT_EQ(rig.drive(i).applied_permille(), 0) << "every axis off, axis " << i + 1;
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled) << "axis " << i + 1;
   }
   rig.servo().reset_fault();
   ASSERT_TRUE(rig.run_until([&] { return !rig.servo().status().fault; }, 10));
@@ -329,8 +338,12 @@ TEST_F(Cia402Running, AnEmcyDuringMotionLatchesZeroTorqueOnEveryAxis) {
   EXPECT_EQ(axis(3).controlword, cw::kDisableVoltage)
       << "once its statusword shows the fault: bit 7 low, waiting for a reset";
   rig.run(3, all(kTorque100PermilleNm));
-  EXPECT_EQ(rig.drive(0).drive_state(), DriveState::kSwitchOnDisabled);
+  EXPECT_EQ(rig.drive(0).drive_state(), DriveState::kQuickStopActive) << "0x605A = 6 holds";
   EXPECT_EQ(rig.drive(3).drive_state(), DriveState::kFault);
+  rig.servo().disable();
+  rig.run(2, all(kTorque100PermilleNm));
+  EXPECT_EQ(axis(0).controlword, cw::kDisableVoltage) << "disable() ends the quick stop";
+  EXPECT_EQ(rig.drive(0).drive_state(), DriveState::kSwitchOnDisabled);
 }
 
 // --- The drives' own quick stop ------------------------------------------------------
@@ -350,16 +363,22 @@ QuickStop quick_stop_of_drive_2(double decel_rad_s2, bool ramps_in_torque_mode =
   rig.run(300, all(kTorque100PermilleNm));
   canopen::SimCia402Drive& d = rig.drive(1);
   d.set_ramps_in_torque_mode(ramps_in_torque_mode);
-  if (decel_rad_s2 > 0.0)
-    d.set(canopen::SimCia402Drive::kQuickStopDeceleration, 0,
-          static_cast<std::uint32_t>(decel_rad_s2 * d.plant().counts_per_rev /
-                                     (2.0 * std::numbers::pi)));
+  // The ramp, then disabled (0x605A = 2), rather than the master's default 6.
+  d.set(canopen::od402::kQuickStopOption, 0, 2);
+  // 0: the drive's factory value, its maximum (the master wrote its config's at start-up).
+  d.set(canopen::SimCia402Drive::kQuickStopDeceleration, 0,
+        decel_rad_s2 > 0.0 ? static_cast<std::uint32_t>(decel_rad_s2 * d.plant().counts_per_rev /
+                                                        (2.0 * std::numbers::pi))
+                           : 0x7FFF'FFFFU);
   QuickStop q;
   // In magnitudes: the rig's drive 2 turns its motor against the joint (direction −1).
   q.v0_rad_s = std::abs(d.measured_speed_rad_s());
   const int half = decel_rad_s2 > 0.0 ? static_cast<int>(q.v0_rad_s / decel_rad_s2 * 500.0) : 0;
   rig.drive(3).inject_fault(0x2310);
-  while (q.syncs < 2000 && d.drive_state() != DriveState::kSwitchOnDisabled) {
+  // 0x605A = 6: the ramp ends in quick stop active with bit 10 (target reached).
+  while (q.syncs < 2000 && d.drive_state() != DriveState::kSwitchOnDisabled &&
+         !(d.drive_state() == DriveState::kQuickStopActive &&
+           (d.get(canopen::od402::kStatusword, 0) & canopen::sw::kTargetReached) != 0)) {
     rig.cycle(JointVec::Zero());
     ++q.syncs;
     if (q.syncs == half) q.v_half_rad_s = std::abs(d.measured_speed_rad_s());

@@ -22,6 +22,7 @@
 #include "rtms/drivers/canopen/bus_budget.hpp"
 #include "rtms/drivers/canopen/cia402.hpp"
 #include "rtms/drivers/params.hpp"
+#include "rtms/drivers/servo_stop.hpp"
 #include "rtms/registry/registry.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 #include "rtms/sim/virtual_bus.hpp"
@@ -44,6 +45,14 @@ struct Layout {
   long bitrate = 1'000'000;
   std::string sync_placement;   ///< empty: the drivers' default
   std::string brake_engage_ms;  ///< every joint's; empty: the simulated arm's default
+  /// The driver's (the config's belief) brake_engage_ms and quick_stop_decel_rad_s2, every
+  /// axis's; empty: the driver's defaults.
+  std::string driver_brake_engage_ms;
+  std::string quick_stop_decel_rad_s2;
+  /// The simulated drives' speed loop (sim_speed_gain_nms, sim_speed_integral_ms); empty:
+  /// their factory P loop.
+  std::vector<std::string> sim_speed_gain_nms;
+  std::vector<std::string> sim_speed_integral_ms;
 };
 
 // The rig template's drive and encoder parameters (config/hp3j-canopen.yaml), as
@@ -57,6 +66,12 @@ Params servo_params(const Layout& l) {
   p.set("gear_ratio", {"100", "100", "80", "60", "60", "30"});
   p.set("counts_per_rev", six("131072"));
   if (!l.sync_placement.empty()) p.set("sync_placement", l.sync_placement);
+  if (!l.driver_brake_engage_ms.empty())
+    p.set("brake_engage_ms", six(l.driver_brake_engage_ms.c_str()));
+  if (!l.quick_stop_decel_rad_s2.empty())
+    p.set("quick_stop_decel_rad_s2", six(l.quick_stop_decel_rad_s2.c_str()));
+  if (!l.sim_speed_gain_nms.empty()) p.set("sim_speed_gain_nms", l.sim_speed_gain_nms);
+  if (!l.sim_speed_integral_ms.empty()) p.set("sim_speed_integral_ms", l.sim_speed_integral_ms);
   return p;
 }
 
@@ -102,6 +117,7 @@ class VirtualRig {
     servo_->cycle_start();
     clock_.advance_to_ns(wake_ns_ + read_at_ns);
     const IoStatus s = encoder_->read(reading_);
+    if (have_target_) target_ += target_rad_s_ * (static_cast<double>(period_ns_) * 1e-9);
     const JointVec u = have_target_ ? hold(reading_, target_) : JointVec::Zero();
     clock_.advance_to_ns(wake_ns_ + std::max(read_at_ns, command_at_ns));
     servo_->command(u);
@@ -122,6 +138,8 @@ class VirtualRig {
     return run_until([&] { return servo_->status().enabled; }, 200);
   }
   canopen::Cia402Servo& cia402() { return *dynamic_cast<canopen::Cia402Servo*>(servo_.get()); }
+  /// The hold's target moves at this rate from the next cycle on (zero: it stays).
+  void move_target(const JointVec& rad_s) { target_rad_s_ = rad_s; }
   Servo& servo() { return *servo_; }
   const JointReading& reading() const { return reading_; }
   std::vector<can::BusReport> reports() const {
@@ -169,6 +187,7 @@ class VirtualRig {
   std::unique_ptr<Servo> servo_;
   JointReading reading_{};
   JointVec target_ = JointVec::Zero();
+  JointVec target_rad_s_ = JointVec::Zero();
   bool have_target_ = false;
   std::int64_t period_ns_ = 0;
   std::int64_t wake_ns_ = 0;
@@ -263,6 +282,154 @@ TEST(VirtualRig, TodaysStopDisablesAndGravitySagsAxes2And3ForTheBrakesEngageTime
   EXPECT_LT(ideal[1], 0.3 * sag[1]);
 }
 
+// --- A stop that holds the arm (drivers::ServoStop on the virtual rig) ------------------
+
+constexpr double kDeg = 180.0 / std::numbers::pi;
+constexpr double kAxis2DegS = -10.0;
+
+// What a stop did to the arm: axis 2 (the most loaded) moving at 10 °/s, held by the
+// gravity-holding P loop, then stopped `how`: "today" disables at once (controlword 0
+// and torque 0 in one cycle), "normal" is ServoStop's held stop (the P loop holding the
+// target where the stop found it), "fault" ServoStop's fault stop (the drives' own quick
+// stop). sag_deg: the most axes 2 and 3 moved from where they were when the brakes were
+// commanded (today: when it disabled) until 250 ms after the servo was disabled.
+struct StopOnTheRig {
+  double speed_deg_s = 0.0;  ///< axis 2's when the stop came
+  std::array<double, 2> sag_deg{};
+  std::array<double, 2> travel_deg{};  ///< from the stop's start to the end
+  drivers::ServoStopReport report{};
+  bool disabled = false;
+};
+StopOnTheRig stop_on_the_rig(const std::string& how, Layout l = {}) {
+  if (l.brake_engage_ms.empty()) l.brake_engage_ms = "50";
+  VirtualRig rig(l);
+  EXPECT_TRUE(rig.enable());
+  for (int k = 0; k < 400; ++k) rig.cycle();  // 1 s: settled under the hold
+  JointVec v = JointVec::Zero();
+  v[1] = kAxis2DegS / kDeg;
+  rig.move_target(v);
+  for (int k = 0; k < 180; ++k) rig.cycle();  // 0.5 s at 10 °/s
+  StopOnTheRig r;
+  const JointVec q_before = rig.reading().q_rad;
+  for (int k = 0; k < 20; ++k) rig.cycle();
+  r.speed_deg_s = (rig.reading().q_rad[1] - q_before[1]) * kDeg /
+                  (20.0 * static_cast<double>(rig.period_ns()) * 1e-9);
+  const JointVec q_stop = rig.reading().q_rad;
+  rig.move_target(JointVec::Zero());  // the hold keeps the target where the stop found it
+  drivers::ServoStop stop;
+  JointVec ref = q_stop;
+  bool measuring = how == "today";
+  if (how == "today")
+    rig.servo().disable();
+  else
+    stop.begin(rig.servo(), how == "fault" ? drivers::StopKind::kFault : drivers::StopKind::kNormal,
+               true, rig.wake_ns(), q_stop);
+  int after_done = 0;
+  for (int k = 0; k < 4000 && after_done < 100; ++k) {  // 100 cycles: 250 ms
+    rig.cycle();
+    const JointVec& q = rig.reading().q_rad;
+    if (how != "today") {
+      const bool before_brakes = stop.phase() == drivers::StopPhase::kSettling ||
+                                 stop.phase() == drivers::StopPhase::kQuickStopping;
+      stop.step(rig.servo(), rig.servo().status(), rig.wake_ns(), q);
+      const bool now_brakes = stop.phase() != drivers::StopPhase::kSettling &&
+                              stop.phase() != drivers::StopPhase::kQuickStopping;
+      if (before_brakes && now_brakes) {
+        ref = q;
+        measuring = true;
+      }
+    }
+    if (how == "today" || stop.phase() == drivers::StopPhase::kDone) ++after_done;
+    for (std::size_t a = 0; a < 2; ++a) {
+      const auto j = static_cast<Eigen::Index>(a + 1);
+      if (measuring) r.sag_deg[a] = std::max(r.sag_deg[a], std::abs(q[j] - ref[j]) * kDeg);
+      r.travel_deg[a] = std::max(r.travel_deg[a], std::abs(q[j] - q_stop[j]) * kDeg);
+    }
+  }
+  r.report = stop.report();
+  r.disabled = !rig.servo().status().enabled;
+  return r;
+}
+
+void print_stop(const char* what, const StopOnTheRig& r) {
+  const drivers::ServoStopReport& p = r.report;
+  std::printf(
+      "%s: axis 2 at %.1f deg/s; sag from the brakes' command: axis 2 %.3f deg, axis 3 %.3f "
+      "deg; travel from the stop: %.3f / %.3f deg; standstill after %.1f ms, brakes confirmed "
+      "after %.1f ms, disabled after %.1f ms\n",
+      what, r.speed_deg_s, r.sag_deg[0], r.sag_deg[1], r.travel_deg[0], r.travel_deg[1],
+      rt::ns_to_ms(p.standstill_after_ns), rt::ns_to_ms(p.brakes_closed_after_ns),
+      rt::ns_to_ms(p.disabled_after_ns));
+}
+
+TEST(VirtualRig, ANormalStopHoldsTheMovingArmUntilItsBrakesHoldThenDisables) {
+  const StopOnTheRig today = stop_on_the_rig("today");
+  print_stop("today's stop (disable at once)", today);
+  const StopOnTheRig held = stop_on_the_rig("normal");
+  print_stop("normal stop (held)", held);
+  RecordProperty("today_axis2_sag_deg", ::testing::PrintToString(today.sag_deg[0]));
+  RecordProperty("today_axis3_sag_deg", ::testing::PrintToString(today.sag_deg[1]));
+  RecordProperty("normal_axis2_sag_deg", ::testing::PrintToString(held.sag_deg[0]));
+  RecordProperty("normal_axis3_sag_deg", ::testing::PrintToString(held.sag_deg[1]));
+  RecordProperty("normal_ms_to_standstill",
+                 ::testing::PrintToString(rt::ns_to_ms(held.report.standstill_after_ns)));
+  EXPECT_GT(std::abs(held.speed_deg_s), 5.0) << "axis 2 moves when the stop comes";
+  EXPECT_GT(today.sag_deg[0], 0.5) << "the control: today's stop drops axis 2";
+  EXPECT_TRUE(held.disabled);
+  EXPECT_TRUE(held.report.held);
+  EXPECT_FALSE(held.report.standstill_timed_out);
+  EXPECT_FALSE(held.report.brakes_timed_out);
+  EXPECT_GE(held.report.disabled_after_ns - held.report.brakes_closed_after_ns, 50 * rt::kNsPerMs)
+      << "torque kept for the brakes' engage time";
+  EXPECT_LE(held.sag_deg[0], 0.2) << "axis 2";
+  EXPECT_LE(held.sag_deg[1], 0.2) << "axis 3";
+  for (std::size_t a = 0; a < 2; ++a)
+    EXPECT_NEAR(held.report.sag_rad_max[a + 1] * kDeg, held.sag_deg[a], 0.05)
+        << "the report's sag, axis " << a + 2;
+}
+
+// The fault stop holds the arm only as well as the drives' own speed loop does: a PI loop
+// tuned for each axis (commissioning's job) holds it; the factory P loop beside it lets
+// gravity drag axis 2 down through the ramp and the hold at its end, whatever rtms does.
+TEST(VirtualRig, AFaultStopQuickStopsTheDrivesAndHoldsUntilTheBrakesHold) {
+  Layout tuned;
+  tuned.sim_speed_gain_nms = {"200", "200", "100", "20", "20", "20"};
+  tuned.sim_speed_integral_ms = six("20");
+  const StopOnTheRig fault = stop_on_the_rig("fault", tuned);
+  print_stop("fault stop (the drives' quick stop, 10 rad/s^2)", fault);
+  RecordProperty("fault_axis2_sag_deg", ::testing::PrintToString(fault.sag_deg[0]));
+  RecordProperty("fault_axis3_sag_deg", ::testing::PrintToString(fault.sag_deg[1]));
+  RecordProperty("fault_travel_axis2_deg", ::testing::PrintToString(fault.travel_deg[0]));
+  EXPECT_GT(std::abs(fault.speed_deg_s), 5.0);
+  EXPECT_TRUE(fault.disabled);
+  EXPECT_FALSE(fault.report.standstill_timed_out) << "bit 10 in quick stop active";
+  EXPECT_FALSE(fault.report.brakes_timed_out);
+  EXPECT_GE(fault.report.disabled_after_ns - fault.report.brakes_closed_after_ns,
+            50 * rt::kNsPerMs);
+  EXPECT_LE(fault.sag_deg[0], 0.2) << "axis 2";
+  EXPECT_LE(fault.sag_deg[1], 0.2) << "axis 3";
+  EXPECT_LE(fault.travel_deg[0], 0.5) << "axis 2 from the fault on, the ramp's travel included";
+
+  const StopOnTheRig factory = stop_on_the_rig("fault");
+  print_stop("fault stop, the drives' factory P speed loop", factory);
+  RecordProperty("fault_factory_travel_axis2_deg", ::testing::PrintToString(factory.travel_deg[0]));
+  EXPECT_TRUE(factory.report.standstill_timed_out) << "gravity drags it: never at standstill";
+  EXPECT_GT(factory.travel_deg[0], 5.0);
+  EXPECT_TRUE(factory.disabled) << "the wait is bounded";
+}
+
+TEST(VirtualRig, ABrakeEngageTimeOfZeroClosesTheBrakesAndDisablesAtOnceAndTheArmSags) {
+  // The config believes in brakes that hold at once; the model's take 50 ms: the stop
+  // waits for standstill and the brakes' confirmation, then drops the arm as today's.
+  Layout l;
+  l.driver_brake_engage_ms = "0";
+  const StopOnTheRig r = stop_on_the_rig("normal", l);
+  print_stop("normal stop, the config's brake_engage_ms 0", r);
+  EXPECT_TRUE(r.disabled);
+  EXPECT_LT(r.report.disabled_after_ns - r.report.brakes_closed_after_ns, 10 * rt::kNsPerMs);
+  EXPECT_GT(r.sag_deg[0], 0.5) << "axis 2 drops for the model's engage time";
+}
+
 TEST(VirtualRig, ALateCycleMakesTpdosLateNotMissingAndNoCycleLooksBusier) {
   VirtualRig rig(Layout{});
   ASSERT_TRUE(rig.enable());
@@ -281,12 +448,14 @@ TEST(VirtualRig, ALateCycleMakesTpdosLateNotMissingAndNoCycleLooksBusier) {
     EXPECT_EQ(r.tpdo_missing, 0u) << r.interface << ": late TPDOs came, a cycle later";
     EXPECT_GE(r.load_mean, nominal) << r.interface;
     EXPECT_LE(r.load_max, worst) << r.interface;
-    // A heartbeat cycle is ≈ 2.5 points busier than the mean, and on the encoders' bus
-    // one alarm read by SDO (two 8-byte frames) up to 12.8 more; one that also counted
-    // another cycle's TPDOs would be 23 (six 4-byte TPDOs) or 25 points busier.
+    // A heartbeat cycle is ≈ 2.5 points busier than the mean, one with two heartbeats (every
+    // node beats at 100 ms, the late cycle comes every 100 ms, and where their phases
+    // meet follows the start-ups' lengths) ≈ 5, and on the encoders' bus one alarm read by
+    // SDO (two 8-byte frames) up to 12.8 more; one that also counted another cycle's
+    // TPDOs would be 23 (six 4-byte TPDOs) or 25 points busier.
     const double sdo_read =
         r.interface == "can1" ? 2 * can::frame_bits_worst_case(false, 8) / (0.0025 * 1e6) : 0.0;
-    EXPECT_LE(r.load_max, r.load_mean + 0.04 + sdo_read)
+    EXPECT_LE(r.load_max, r.load_mean + 0.08 + sdo_read)
         << r.interface << ": a cycle counted another's TPDOs";
   }
 }

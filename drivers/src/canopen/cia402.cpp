@@ -171,6 +171,19 @@ void Cia402Config::validate() const {
     bad("comm_error_behaviour must be 0 (pre-operational), 1 (no change) or 2 (stopped)");
   if (shutdown_option > 1 || disable_operation_option > 1)
     bad("shutdown_option and disable_operation_option must be 0, 1 or a vendor's negative code");
+  std::size_t no_brake = 0;
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    const std::string axis = "axis " + std::to_string(i + 1) + ": ";
+    if (!(quick_stop_decel_rad_s2[i] >= 0) || !std::isfinite(quick_stop_decel_rad_s2[i]) ||
+        quick_stop_decel_counts_s2(i) > 4294967295.0)
+      bad(axis + "quick_stop_decel_rad_s2 must be >= 0 and fit 0x6085 (u32 counts/s²)");
+    if (!std::isfinite(brake_engage_ms[i]) || brake_engage_ms[i] > 10000)
+      bad(axis + "brake_engage_ms must be at most 10000");
+    if (brake_engage_ms[i] < 0) ++no_brake;
+  }
+  if (no_brake != 0 && no_brake != kAxes)
+    bad("brake_engage_ms: negative (rtms does not command the brakes) for every axis or none");
+  if (brake_write_tries == 0) bad("brake_write_tries must be at least 1");
 }
 
 void Cia402Config::validate(std::int64_t master_heartbeat_ns) const {
@@ -196,6 +209,11 @@ std::uint32_t Cia402Config::dead_master_bound_ms(bool drive_has_deadline) const 
   if (drive_has_deadline && rpdo_deadline_ms > 0 && (bound == 0 || rpdo_deadline_ms < bound))
     bound = rpdo_deadline_ms;
   return bound;
+}
+
+double Cia402Config::quick_stop_decel_counts_s2(std::size_t axis) const noexcept {
+  const AxisScale& s = scale[axis];
+  return quick_stop_decel_rad_s2[axis] * s.gear_ratio * s.counts_per_rev / (2.0 * std::numbers::pi);
 }
 
 std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us) noexcept {
@@ -264,6 +282,7 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
     a.node = config_.node_ids[i];
     a.startup = NodeStartup(a.node, timeouts);
     a.startup.set_hooks(&a);
+    a.brake_sdo = SdoClient(a.node, config_.sdo_timeout_ns);
     a.rpdo = rpdo;
     a.tpdo = tpdo;
     NodeStartup& st = a.startup;
@@ -309,6 +328,15 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
       st.add_write(od402::kTorqueSlope, 0, config_.torque_slope_permille_s, 4);
     if (config_.max_motor_speed_rpm[i] > 0)
       st.add_write(od402::kMaxMotorSpeed, 0, config_.max_motor_speed_rpm[i], 4);
+    // The stop: the quick stop's ramp, and the brake output's mask so that rtms's
+    // 0x60FE:1 "set brake" acts (a drive without 0x60FE skips it; its brake commands
+    // then fail and a stop waits brake_timeout, logged).
+    if (config_.quick_stop_decel_rad_s2[i] > 0)
+      st.add_write(od402::kQuickStopDeceleration, 0,
+                   static_cast<std::uint32_t>(std::lround(config_.quick_stop_decel_counts_s2(i))),
+                   4);
+    if (config_.brake_engage_ms[i] >= 0)
+      st.add_write(od402::kDigitalOutputs, 2, od402::kOutputSetBrake, 4, true);
     for (const ExtraSdoWrite& w : config_.sdo_writes) {
       if ((w.axes & (1U << i)) == 0) continue;
       st.add_write(w.index, w.sub, w.value, w.size);
@@ -422,6 +450,13 @@ void Cia402Servo::log_axis(const Axis&, bool warning, LogLine& line) noexcept {
 void Cia402Servo::on_started(Axis& a) noexcept {
   const NodeStartup& st = a.startup;
   AxisStatus& s = a.s;
+  // A drive that booted again has its outputs at their power-on value (brake not set);
+  // the brake command is sent again if one is wanted.
+  s.brake_closed = false;
+  s.brake_failed = false;
+  a.brake_out = false;
+  a.brake_tries = 0;
+  a.brake_sdo.reset();
   s.rpdo_mapping = mapping_in_use(st, a.rpdo_steps);
   s.tpdo_mapping = mapping_in_use(st, a.tpdo_steps);
   a.rpdo = cia402_rpdo_layout();
@@ -539,7 +574,10 @@ void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
       return;
     }
     case cob::kSdoTx:
-      if (s.phase == AxisPhase::kStartup) a.startup.on_frame(tf);
+      if (s.phase == AxisPhase::kStartup)
+        a.startup.on_frame(tf);
+      else if (a.brake_out)
+        (void)a.brake_sdo.on_frame(f);
       return;
     case cob::kEmcy: {
       const auto e = decode_emcy(f);
@@ -637,7 +675,10 @@ bool Cia402Servo::any_fault() const noexcept {
 void Cia402Servo::latch(Axis& a, AxisFault why, std::uint32_t code, bool lost) noexcept {
   AxisStatus& s = a.s;
   if (s.fault == AxisFault::kNone) {
-    if (!any_fault()) first_fault_code_ = code;
+    if (!any_fault()) {
+      first_fault_code_ = code;
+      fault_quick_stop_ = true;
+    }
     s.fault = why;
     s.fault_code = code;
     ++s.faults;
@@ -775,6 +816,8 @@ void Cia402Servo::supervise_drive(Axis& a, std::int64_t now) noexcept {
   if (s.have_tpdo && (s.statusword & sw::kFault) != 0)
     latch(a, AxisFault::kDriveFault, s.last_emcy_code != 0 ? s.last_emcy_code : emcy::kGeneric,
           false);
+  // In a quick stop rtms asked for, the drive leaves operation enabled and stops following.
+  if (quick_stop_requested_) return;
   if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state != DriveState::kOperationEnabled)
     latch(a, AxisFault::kLeftOperation, emcy::kMasterLeftOperation, false);
   if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state == DriveState::kOperationEnabled &&
@@ -845,8 +888,11 @@ void Cia402Servo::step_axis(Axis& a, std::int64_t now, bool sync_was_due, bool r
 
 void Cia402Servo::step_enable(std::int64_t now) noexcept {
   if (!enable_requested_ || any_fault()) return;
+  // An axis whose brake is still set waits for its release (bounded by its tries).
   for (const Axis& a : axes_)
-    if (a.s.phase == AxisPhase::kStartup || a.s.phase == AxisPhase::kResetting) return;
+    if (a.s.phase == AxisPhase::kStartup || a.s.phase == AxisPhase::kResetting ||
+        (a.s.brake_closed && !a.s.brake_failed))
+      return;
   for (Axis& a : axes_) {
     AxisStatus& s = a.s;
     if (s.phase == AxisPhase::kReady) {
@@ -886,11 +932,15 @@ void Cia402Servo::compute_outputs(const JointVec& torque_nm) noexcept {
       if (s.phase == AxisPhase::kResetting)
         c = a.reset_step == ResetStep::kLow ? cw::kDisableVoltage : cw::kFaultReset;
       else
-        // A drive in fault waits with bit 7 low for a reset edge; any other drive of a
-        // faulted axis is brought to a stop by its own quick-stop ramp.
-        c = (s.have_tpdo && (s.statusword & sw::kFault) != 0) ? cw::kDisableVoltage
-                                                              : cw::kQuickStop;
+        // A drive in fault waits with bit 7 low for a reset edge (it stopped by its own
+        // fault reaction, 0x605E); any other drive of a faulted axis is brought to a stop
+        // by its own quick-stop ramp, until disable() once the stop has closed the brakes.
+        c = (s.have_tpdo && (s.statusword & sw::kFault) != 0) || !fault_quick_stop_
+                ? cw::kDisableVoltage
+                : cw::kQuickStop;
     } else if (fault) {
+      c = fault_quick_stop_ ? cw::kQuickStop : cw::kDisableVoltage;
+    } else if (quick_stop_requested_ && s.phase == AxisPhase::kEnabled) {
       c = cw::kQuickStop;
     } else {
       switch (s.phase) {
@@ -921,7 +971,7 @@ void Cia402Servo::compute_outputs(const JointVec& torque_nm) noexcept {
     }
     s.controlword = c;
     double pm = 0.0;
-    if (all_enabled)
+    if (all_enabled && !quick_stop_requested_)
       pm = std::clamp(config_.scale[i].permille(torque_nm[static_cast<Eigen::Index>(i)]), -max_pm,
                       max_pm);
     s.target_permille = static_cast<std::int16_t>(std::lround(pm));
@@ -948,7 +998,10 @@ IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
   sync_checked_ = bus_->syncs_due();
   const bool reset = reset_requested_;
   reset_requested_ = false;
-  for (Axis& a : axes_) step_axis(a, now, sync_due, reset);
+  for (Axis& a : axes_) {
+    step_axis(a, now, sync_due, reset);
+    step_brake(a, now);
+  }
   step_enable(now);
   compute_outputs(torque_nm);
 
@@ -971,17 +1024,95 @@ IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
 }
 
 void Cia402Servo::enable() noexcept {
-  if (!any_fault()) enable_requested_ = true;
+  if (any_fault()) return;
+  enable_requested_ = true;
+  quick_stop_requested_ = false;
+  brakes_wanted_ = false;  // an enabled arm moves: step_enable waits for the release
 }
 
 void Cia402Servo::disable() noexcept {
   enable_requested_ = false;
+  quick_stop_requested_ = false;
+  fault_quick_stop_ = false;
   for (Axis& a : axes_)
     if (a.s.phase == AxisPhase::kEnabling || a.s.phase == AxisPhase::kEnabled)
       a.s.phase = AxisPhase::kReady;
 }
 
 void Cia402Servo::reset_fault() noexcept { reset_requested_ = true; }
+
+void Cia402Servo::set_brakes(bool closed) noexcept {
+  if (brake_engage_ns() >= 0) brakes_wanted_ = closed;
+}
+
+std::int64_t Cia402Servo::brake_engage_ns() const noexcept {
+  double ms = -1.0;
+  for (const double m : config_.brake_engage_ms) ms = std::max(ms, m);
+  return ms < 0 ? -1 : rt::ms_to_ns(ms);
+}
+
+void Cia402Servo::quick_stop() noexcept {
+  for (const Axis& a : axes_)
+    if (a.s.phase == AxisPhase::kEnabled) quick_stop_requested_ = true;
+  enable_requested_ = false;
+}
+
+// The brake command of one axis: a run-time SDO write of 0x60FE:1 whenever what the
+// drive confirmed differs from what is wanted, one transfer at a time, each bounded by
+// the SDO timeout; brake_write_tries refusals or timeouts leave the axis's brake
+// uncontrolled (logged once), so a stop waits its brake timeout rather than forever.
+void Cia402Servo::step_brake(Axis& a, std::int64_t now) noexcept {
+  AxisStatus& s = a.s;
+  if (s.phase == AxisPhase::kStartup) return;  // the SDO channel is the start-up's
+  if (a.brake_out) {
+    if (const auto abort = a.brake_sdo.poll(now)) bus_->send(*abort);
+    const SdoStatus st = a.brake_sdo.status();
+    if (st == SdoStatus::kBusy) return;
+    a.brake_out = false;
+    a.brake_sdo.reset();
+    if (st == SdoStatus::kDone) {
+      s.brake_closed = (a.brake_sdo.value() & od402::kOutputSetBrake) != 0;
+      a.brake_tries = 0;
+    } else if (++a.brake_tries >= config_.brake_write_tries) {
+      s.brake_failed = true;
+      LogLine line = axis_line(a);
+      line.add("the brake command 0x60FE:1 was not taken (")
+          .add(to_string(st))
+          .add(", abort code ")
+          .hex(a.brake_sdo.abort_code(), 8)
+          .add(") ")
+          .dec(a.brake_tries)
+          .add(" times: rtms does not control this axis's brake");
+      log_axis(a, true, line);
+    }
+    return;
+  }
+  if (s.brake_failed || s.brake_closed == brakes_wanted_) return;
+  const std::uint32_t v = brakes_wanted_ ? od402::kOutputSetBrake : 0;
+  if (bus_->send(a.brake_sdo.start_download(od402::kDigitalOutputs, 1, v, 4, now)) ==
+      can::SendResult::kOk)
+    a.brake_out = true;
+  else
+    a.brake_sdo.reset();  // refused (queue full, bus off): again next cycle
+}
+
+// Stopped by its quick stop: quick stop active at standstill (bit 10), or the state its
+// option ends in (switch on disabled), or in fault (its own fault reaction stopped it);
+// a lost axis stops by its own watch of the master and is not waited for.
+bool Cia402Servo::axis_quick_stopped(const Axis& a) const noexcept {
+  const AxisStatus& s = a.s;
+  if (s.lost || !s.have_tpdo) return true;
+  switch (s.drive_state) {
+    case DriveState::kQuickStopActive:
+      return (s.statusword & sw::kTargetReached) != 0;
+    case DriveState::kOperationEnabled:
+    case DriveState::kFaultReactionActive:
+    case DriveState::kUnknown:
+      return false;
+    default:
+      return true;
+  }
+}
 
 ServoStatus Cia402Servo::status() const noexcept {
   ServoStatus st;
@@ -992,8 +1123,15 @@ ServoStatus Cia402Servo::status() const noexcept {
   }
   st.fault = st.fault_axes != 0;
   st.fault_code = st.fault ? first_fault_code_ : 0;
-  st.enabled = !st.fault && all_enabled;
+  st.enabled = !st.fault && all_enabled && !quick_stop_requested_;
   st.enabling = !st.fault && enable_requested_ && !st.enabled;
+  bool closed = brakes_wanted_, stopped = quick_stop_requested_ || fault_quick_stop_;
+  for (const Axis& a : axes_) {
+    closed = closed && a.s.brake_closed;
+    stopped = stopped && axis_quick_stopped(a);
+  }
+  st.brakes_closed = closed;
+  st.quick_stopped = stopped;
   return st;
 }
 

@@ -59,6 +59,12 @@ struct ServoStatus {
   bool fault = false;            ///< a latched fault on some axis: torque is zero
   std::uint32_t fault_axes = 0;  ///< bit i: axis i+1 is faulted
   std::uint32_t fault_code = 0;  ///< the device's code (e.g. CiA 402 EMCY error code)
+  /// Every axis's holding brake commanded closed (set_brakes) and confirmed by its drive;
+  /// false for a servo without brake control.
+  bool brakes_closed = false;
+  /// After quick_stop(): every axis at standstill in its quick stop, or in the state its
+  /// quick-stop option ends in, or in fault (it stopped by its own fault reaction).
+  bool quick_stopped = false;
 };
 
 class Servo {
@@ -74,6 +80,17 @@ class Servo {
   virtual void disable() noexcept = 0;
   /// Asks the device to clear a latched fault (only the supervisor calls this). rt-safe.
   virtual void reset_fault() noexcept = 0;
+  /// Closes (true) or opens the holding brakes while the drives stay as they are: a stop
+  /// closes them with the arm held, waits brake_engage_ns(), and only then disables.
+  /// status().brakes_closed confirms it. Default: nothing (no brake control). rt-safe.
+  virtual void set_brakes(bool closed) noexcept { (void)closed; }
+  /// How long the brakes take to hold once closed (the longest axis's, from the config,
+  /// not measured). < 0: the servo does not command its brakes (the default), so a stop
+  /// disables at once and the drives' own brake outputs close them. rt-safe.
+  [[nodiscard]] virtual std::int64_t brake_engage_ns() const noexcept { return -1; }
+  /// The drives' own quick stop (CiA 402: controlword quick stop, reaction 0x605A),
+  /// progress in status().quick_stopped; disable() ends it. Default: disable(). rt-safe.
+  virtual void quick_stop() noexcept { disable(); }
   /// The torques of this cycle. Ignored (zero torque) unless enabled. rt-safe.
   virtual IoStatus command(const JointVec& torque_nm) noexcept = 0;
   [[nodiscard]] virtual ServoStatus status() const noexcept = 0;

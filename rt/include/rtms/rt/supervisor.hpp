@@ -131,9 +131,11 @@ struct SupervisorConfig {
 
 /// What the rest of the cycle must do in the current state.
 struct SupervisorActions {
-  bool servos_enabled = false;  ///< FAULT, BOOT, READY, STOPPING: disabled
-  bool follow_master = false;   ///< only RUNNING; otherwise the arm holds its position
-  bool force_to_zero = true;    ///< the reaction force fades to 0 through the slew limiter
+  /// FAULT, BOOT, READY, STOPPING: disabled — once the executive's stop sequence
+  /// (drivers::ServoStop) has brought enabled servos to a held stop.
+  bool servos_enabled = false;
+  bool follow_master = false;  ///< only RUNNING; otherwise the arm holds its position
+  bool force_to_zero = true;   ///< the reaction force fades to 0 through the slew limiter
 };
 
 class Supervisor {
@@ -175,6 +177,8 @@ class Supervisor {
     return state_.load(std::memory_order_acquire);
   }
   [[nodiscard]] SupervisorActions actions() const noexcept { return actions_for(state()); }
+  /// The reason of the last transition (rt thread).
+  [[nodiscard]] Reason reason() const noexcept { return reason_; }
   [[nodiscard]] static SupervisorActions actions_for(SupervisorState state) noexcept;
   [[nodiscard]] bool input_fresh(std::int64_t now_ns) const noexcept;
 
@@ -216,6 +220,7 @@ class Supervisor {
 
   SupervisorConfig config_;
   std::atomic<SupervisorState> state_{SupervisorState::kBoot};
+  Reason reason_ = Reason::kNone;
   bool has_input_ = false;
   std::int64_t last_input_ns_ = 0;
   bool phase_locked_ = false;

@@ -52,6 +52,10 @@ class SimArm {
   /// their brakes closing or holding, and `torque_nm` on the others (the virtual rig: one
   /// drive per joint). rt-safe.
   void step(const JointVec& torque_nm, std::uint32_t braked) noexcept;
+  /// The same, and the joints in `closing` (bit i: joint i+1) keep their torque while
+  /// their brakes close: a drive that commands its brake with the power stage on
+  /// (CiA 402 0x60FE). rt-safe.
+  void step(const JointVec& torque_nm, std::uint32_t braked, std::uint32_t closing) noexcept;
   /// Joint positions as the encoders report them (quantised if configured). rt-safe.
   [[nodiscard]] JointVec q_rad() const noexcept;
   [[nodiscard]] JointVec qdot_rad_s() const noexcept;

@@ -19,11 +19,15 @@
 // deceleration 0x6085 (counts/s², the drive's position units; it ships at its maximum,
 // which ends the ramp at once and leaves only the torque limit 0x6072) through a speed
 // loop of its own (a P loop, Plant::speed_gain_nms, untuned for the load: gravity drags
-// it), then 1–4 disable (switch on disabled, the brake closes) and 5–8 stay in quick stop
-// active holding zero speed; other values coast. A drive whose profile computes no ramps in cyclic
-// torque mode (set_ramps_in_torque_mode(false): Nanotec's manuals say that in this mode the drive
-// "no longer calculates any ramps, but rather only follows the presets") removes the torque at once
-// on a quick stop, whatever 0x605A says.
+// it; a PI loop with Plant::speed_integral_s, a drive tuned for it), then 1–4 disable (switch on
+// disabled, the brake closes) and 5–8 stay in quick stop active holding zero speed, with statusword
+// bit 10 (target reached) once the ramp is over and the motor is within
+// Plant::standstill_window_rad_s; other values coast. 0x60FE:1 bit 0 ("set brake") under the bit
+// mask 0x60FE:2 bit 0 closes the load's brake while the power stage stays on and its torque keeps
+// acting (DriveLoad::command). A drive whose profile computes no ramps in cyclic torque mode
+// (set_ramps_in_torque_mode(false): Nanotec's manuals say that in this mode the drive "no longer
+// calculates any ramps, but rather only follows the presets") removes the torque at once on a quick
+// stop, whatever 0x605A says.
 //
 // A communication error — the master's heartbeat gone for 0x1016's time, or no RPDO for
 // 0x1400:05's — sends the EMCY (0x8130, 0x8250) and acts by 0x6007 as drives ship it (1,
@@ -39,7 +43,8 @@
 // (the torque it is told is the torque it makes, up to 0x6072), the fault-reaction ramp
 // (immediate: 0x605E, 0x6087 and 0x6080 are stored, not acted on), the slow-down ramp
 // 0x6084 of options 1 and 5 and the current-limit stops of 3, 4, 7 and 8 (all ramp by
-// 0x6085 here), a brake output of its own (the arm's brakes are SimArm's), following-error
+// 0x6085 here), a brake delay of its own (the brake is the load's: the arm's brakes are
+// SimArm's; the drive only passes on 0x60FE's "set brake" with its power stage), following-error
 // and motor-temperature monitoring, STO wiring, the other modes of operation, and the
 // position it reports is the load's exact angle quantised to counts (no encoder noise,
 // no interpolation delay).
@@ -55,10 +60,11 @@ namespace rtms::drivers::canopen {
 /// What a drive's power stage moves when it is not the drive's own one-mass plant.
 class DriveLoad {
  public:
-  /// At each SYNC: the motor torque (N·m) from now until the next SYNC, and whether the
+  /// At each SYNC: the motor torque (N·m) from now until the next SYNC, whether the
   /// power stage is on (operation enabled or quick stop active; off: the holding brake
-  /// closes). rt-safe.
-  virtual void command(double motor_torque_nm, bool powered) noexcept = 0;
+  /// closes), and whether the master commands the brake closed with it on (0x60FE).
+  /// rt-safe.
+  virtual void command(double motor_torque_nm, bool powered, bool brake_closed) noexcept = 0;
   /// The motor angle now (rad, motor side). rt-safe.
   [[nodiscard]] virtual double motor_angle_rad() const noexcept = 0;
 
@@ -74,11 +80,19 @@ class SimCia402Drive final : public SimCanopenNode {
     double damping_nms = 1e-3;   ///< viscous, motor side
     double rated_torque_nm = 0.64;
     double counts_per_rev = 131072.0;
-    /// The speed loop that runs the quick-stop ramp: N·m per rad/s, motor side.
+    /// The speed loop that runs the quick-stop ramp: N·m per rad/s, motor side, and its
+    /// integral time (s; 0: a P loop, which gravity drags at tau / speed_gain_nms).
     double speed_gain_nms = 0.1;
+    double speed_integral_s = 0.0;
+    /// Quick stop active reports its standstill (statusword bit 10, target reached)
+    /// once the ramp is over and the measured speed is within this window (rad/s, motor).
+    double standstill_window_rad_s = 1.0;
   };
-  /// The quick-stop deceleration, counts/s² (not in the master's od402: it writes none).
-  static constexpr std::uint16_t kQuickStopDeceleration = 0x6085;
+  /// The quick-stop deceleration, counts/s².
+  static constexpr std::uint16_t kQuickStopDeceleration = od402::kQuickStopDeceleration;
+  /// Digital outputs: sub 1 the outputs (bit 0: set brake), sub 2 the bit mask (bit 0
+  /// must be set for sub 1's bit 0 to act).
+  static constexpr std::uint16_t kDigitalOutputs = od402::kDigitalOutputs;
   /// The drive's own cycle: a quick stop without SYNC goes on at this tick.
   static constexpr std::int64_t kOwnTickNs = rt::kNsPerMs;
   SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
@@ -149,6 +163,10 @@ class SimCia402Drive final : public SimCanopenNode {
   }
   /// The motor speed the drive measures (rad/s): its angle's change over the last SYNC.
   [[nodiscard]] double measured_speed_rad_s() const noexcept { return speed_rad_s_; }
+  /// The master commands the holding brake closed (0x60FE:1 bit 0 under 0x60FE:2 bit 0).
+  [[nodiscard]] bool brake_commanded() const;
+  /// In quick stop active, the ramp over and the motor within the standstill window.
+  [[nodiscard]] bool quick_stop_at_standstill() const noexcept { return qs_standstill_; }
 
  protected:
   void on_sync(std::int64_t now_ns) override;
@@ -197,6 +215,8 @@ class SimCia402Drive final : public SimCanopenNode {
   int comm_errors_ = 0;
   int reported_at_reset_ = -1;  // resets_received() at the last error reported unpowered
   canopen::DriveState comm_error_reaction_ = canopen::DriveState::kUnknown;
+  double speed_error_integral_rad_ = 0.0;
+  bool qs_standstill_ = false;  // statusword bit 10 in quick stop active
 };
 
 }  // namespace rtms::drivers::canopen

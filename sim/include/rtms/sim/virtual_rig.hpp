@@ -9,8 +9,9 @@
 //                                            ├─ ArmStepper: after every SYNC the drives
 //   encoder i (SimCia406Encoder) ← arm q ────┘  handled, one mj_step with their torques
 //                                               (joint i's brake closing, holding after
-//                                               its brake_engage_ms, unless drive i is
-//                                               in operation enabled or quick stop active)
+//                                               its brake_engage_ms, when drive i is
+//                                               neither in operation enabled nor in quick
+//                                               stop active, or its 0x60FE sets the brake)
 //
 // Joint torque = direction · gear_ratio · motor torque (the drive's ‰ of 0x6076);
 // motor angle = direction · gear_ratio · q + offset (in rad of motor), reported by the
@@ -37,7 +38,7 @@ class JointLoad final : public canopen::DriveLoad {
   JointLoad() = default;
   JointLoad(ArmStepper* stepper, std::size_t joint, const canopen::AxisScale& scale) noexcept
       : stepper_(stepper), joint_(joint), scale_(scale) {}
-  void command(double motor_torque_nm, bool powered) noexcept override;
+  void command(double motor_torque_nm, bool powered, bool brake_closed) noexcept override;
   [[nodiscard]] double motor_angle_rad() const noexcept override;
 
  private:
@@ -53,7 +54,7 @@ class ArmStepper final : public can::SyncListener {
   ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c,
              DriveFaultInjection faults);
   void after_sync() noexcept override;
-  void set_torque(std::size_t joint, double nm, bool powered) noexcept;
+  void set_torque(std::size_t joint, double nm, bool powered, bool brake_closed = false) noexcept;
   [[nodiscard]] const SimArm& arm() const noexcept { return *arm_; }
   void set_drive(std::size_t axis, canopen::SimCia402Drive* d) noexcept { drives_[axis] = d; }
   JointLoad& load(std::size_t axis) noexcept { return loads_[axis]; }
@@ -65,14 +66,24 @@ class ArmStepper final : public can::SyncListener {
   std::array<canopen::SimCia402Drive*, canopen::kAxes> drives_{};
   JointVec torque_nm_ = JointVec::Zero();
   std::uint32_t braked_ = 0x3F;
+  std::uint32_t closing_ = 0;  ///< bit i: drive i powered, its brake commanded closed
   bool fault_injected_ = false;
+};
+
+/// The simulated drives' own speed loop (their quick stop's), on the joint side: a
+/// drive's factory P loop by default, not tuned for the arm (gravity drags the ramp and
+/// the hold at its end); a PI loop tuned for the arm with speed_integral_ms > 0.
+struct VirtualDriveTuning {
+  JointVec speed_gain_nms = JointVec::Constant(20.0);  ///< N·m per rad/s at the joint
+  JointVec speed_integral_ms = JointVec::Zero();
 };
 
 /// Puts six drives on `bus` acting on `arm`; the stepper is kept alive by the bus's
 /// owner (returned). Set-up.
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
-                                               const DriveFaultInjection& faults);
+                                               const DriveFaultInjection& faults,
+                                               const VirtualDriveTuning& tuning = {});
 /// Puts six encoders on `bus` reading `arm`. Set-up.
 void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                           const canopen::Cia406Config& c);

@@ -105,6 +105,10 @@ inline constexpr std::uint16_t kDisableOperationOption = 0x605C;  ///< i16: 0 di
 inline constexpr std::uint16_t kFaultReactionOption = 0x605E;     ///< i16
 inline constexpr std::uint16_t kMaxMotorSpeed = 0x6080;           ///< u32, rpm
 inline constexpr std::uint16_t kTorqueSlope = 0x6087;             ///< u32, per mille of rated / s
+inline constexpr std::uint16_t kQuickStopDeceleration = 0x6085;  ///< u32, counts/s²
+/// Digital outputs: sub 1 the outputs (bit 0 "set brake"), sub 2 their bit mask.
+inline constexpr std::uint16_t kDigitalOutputs = 0x60FE;
+inline constexpr std::uint32_t kOutputSetBrake = 0x0000'0001;
 /// Interpolation time period: sub 1 the value (u8), sub 2 the index (i8): value · 10^index s.
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
 inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
@@ -207,7 +211,11 @@ struct Cia402Config {
   /// Fault reactions written at start-up (CiA 402): 0x605A, 0x605E, 0x6087, 0x6080 (0:
   /// not written: the drive's own). The defaults stop a gravity-loaded arm under control
   /// rather than let it fall onto its brakes: docs/can-canopen.md, "Fault reactions".
-  std::int16_t quick_stop_option = 2;      ///< slow down on the quick-stop ramp, then disabled
+  /// 6: slow down on the quick-stop ramp and stay in quick stop active. A drive that
+  /// stays powered at standstill holds the arm while rtms closes the brakes and waits
+  /// their engage time; 1–4 would disable at the ramp's end and drop the axis for the
+  /// brake's engage time (docs/can-canopen.md, "Fault reactions").
+  std::int16_t quick_stop_option = 6;
   std::int16_t fault_reaction_option = 2;  ///< slow down on the quick-stop ramp
   std::uint32_t torque_slope_permille_s = 10000;
   /// What the drive does by itself on a communication error — a dead master: its
@@ -227,6 +235,19 @@ struct Cia402Config {
   /// where another device consumes a drive's second PDO (the budget does not count it).
   bool unused_pdos_off = true;
   std::array<std::uint32_t, kAxes> max_motor_speed_rpm{6000, 6000, 6000, 6000, 6000, 6000};
+  /// The quick-stop deceleration of each joint (rad/s², joint side; 0: 0x6085 not
+  /// written, the drive's own), written to 0x6085 in counts/s² of the motor (the axis's
+  /// counts_per_rev and gear_ratio).
+  std::array<double, kAxes> quick_stop_decel_rad_s2{10, 10, 10, 10, 10, 10};
+  /// Each axis's brake engage time as the config believes it (ms): a stop holds the
+  /// torque this long after the brakes are confirmed closed (0: no wait). Negative for
+  /// every axis: rtms does not command the brakes (no 0x60FE), a stop disables at once.
+  std::array<double, kAxes> brake_engage_ms{50, 50, 50, 50, 50, 50};
+  /// Tries of each brake command (0x60FE:1 SDO write, sdo_timeout_ns each) before the
+  /// axis's brake counts as not controllable.
+  std::uint32_t brake_write_tries = 3;
+  /// quick_stop_decel_rad_s2 of `axis` in the drive's counts/s² (0x6085).
+  [[nodiscard]] double quick_stop_decel_counts_s2(std::size_t axis) const noexcept;
   std::vector<ExtraSdoWrite> sdo_writes;
   /// Clamp of the commanded torque, and the drives' own limit (0x6072), per-mille.
   std::uint16_t max_torque_permille = 1000;
@@ -328,6 +349,8 @@ struct AxisStatus {
   std::uint8_t last_warning_register = 0;
   std::uint32_t not_following_cycles = 0;  ///< bit 12 clear in operation enabled, in a row
   std::uint64_t faults = 0;                ///< times the axis latched a fault
+  bool brake_closed = false;               ///< the drive confirmed 0x60FE:1 with "set brake"
+  bool brake_failed = false;  ///< brake_write_tries writes of 0x60FE:1 refused or unanswered
 };
 
 class Cia402Servo final : public Servo {
@@ -345,6 +368,15 @@ class Cia402Servo final : public Servo {
   void enable() noexcept override;
   void disable() noexcept override;
   void reset_fault() noexcept override;
+  /// 0x60FE:1 bit 0 by a run-time SDO write to each axis (one transfer at a time per
+  /// axis, never blocking); status().brakes_closed once every axis confirmed it.
+  void set_brakes(bool closed) noexcept override;
+  /// The longest axis's brake_engage_ms; −1 when the config gives none (rtms does not
+  /// command the brakes).
+  [[nodiscard]] std::int64_t brake_engage_ns() const noexcept override;
+  /// Controlword quick stop to every enabled axis (0x605A says how the drive stops);
+  /// status().quick_stopped at standstill. disable() ends it.
+  void quick_stop() noexcept override;
   /// Sends the SYNC in cycle_start placement (nothing else: the poll is command()'s).
   void cycle_start() noexcept override;
   IoStatus command(const JointVec& torque_nm) noexcept override;
@@ -394,6 +426,9 @@ class Cia402Servo final : public Servo {
     std::uint16_t emcy_logged = 0;  ///< the code of the last EMCY line (0: none since a reset)
     std::int64_t warning_logged_ns = 0;
     bool warning_logged = false;
+    SdoClient brake_sdo;  ///< the run-time writes of 0x60FE:1
+    bool brake_out = false;
+    std::uint32_t brake_tries = 0;
     void on_frame(const can::TimedFrame& f) noexcept override;
   };
 
@@ -416,6 +451,8 @@ class Cia402Servo final : public Servo {
   void step_fault_reset(Axis& a, std::int64_t now) noexcept;
   void step_enable(std::int64_t now) noexcept;
   void compute_outputs(const JointVec& torque_nm) noexcept;
+  void step_brake(Axis& a, std::int64_t now) noexcept;
+  [[nodiscard]] bool axis_quick_stopped(const Axis& a) const noexcept;
   [[nodiscard]] bool any_fault() const noexcept;
 
   std::shared_ptr<CanopenBus> bus_;
@@ -424,6 +461,10 @@ class Cia402Servo final : public Servo {
   std::array<Axis, kAxes> axes_{};
   bool enable_requested_ = false;
   bool reset_requested_ = false;
+  bool brakes_wanted_ = false;
+  bool quick_stop_requested_ = false;
+  /// A fault's quick stop of the other axes goes on until disable() (5–8 hold there).
+  bool fault_quick_stop_ = false;
   std::uint64_t sync_checked_ = 0;
   std::uint64_t bus_off_seen_ = 0;
   std::uint32_t first_fault_code_ = 0;
