@@ -86,6 +86,9 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     publish(o);
   }
 
+  /// Where the stop logs its timeouts (the drivers' log). Set-up.
+  void set_stop_log(drivers::DriverLog* log) noexcept { stop_.set_log(log); }
+
   void after_cycle(const rt::CycleTiming& t) noexcept override {
     rec_.wake_us = rt::ns_to_us(t.info.wake_latency_ns);
     rec_.compute_us = rt::ns_to_us(t.compute_ns);
@@ -151,12 +154,65 @@ class SlaveExecutive::Task final : public rt::CycleTask {
     sup.note_phase_lock(e_.phase_.locked());
     sup.update(now_ns_);
 
-    act_ = sup.actions();
-    if (act_.servos_enabled) {
+    begin_stops();
+    if (stop_.holding() && servo_.fault) stop_.escalate(*e_.servo_, now_ns_);
+    stop_.step(*e_.servo_, servo_, now_ns_, reading_.q_rad);
+    act_ = actions();
+    if (stop_.active()) {
+      // The stop owns the servos until it has disabled them.
+    } else if (act_.servos_enabled) {
       if (!servo_.enabled && !servo_.enabling && !servo_.fault) e_.servo_->enable();
     } else if (servo_.enabled || servo_.enabling) {
       e_.servo_->disable();
     }
+    drives_on_ = servo_.enabled;
+  }
+
+  /// The supervisor's actions, but a normal stop keeps the servos enabled and the arm
+  /// held (ControlMode::kHold) until it has closed the brakes.
+  [[nodiscard]] rt::SupervisorActions actions() const noexcept {
+    rt::SupervisorActions a = e_.supervisor_.actions();
+    if (stop_.holding()) {
+      a.servos_enabled = true;
+      a.follow_master = false;
+    }
+    return a;
+  }
+
+  /// A stop begins on entering STOPPING (normal) or FAULT (the drives' own quick stop);
+  /// the servos count as on if they were enabled in the last cycle (a fault the servo
+  /// latched has already cleared its enabled). A stop request during a fault's stop
+  /// lets that one finish. Called before the torque is commanded, so that a fault judged
+  /// in this cycle stops the drives in this cycle. rt-safe.
+  void begin_stops() noexcept {
+    const rt::Supervisor& sup = e_.supervisor_;
+    const rt::SupervisorState st = sup.state();
+    if (st == rt::SupervisorState::kStopping && !normal_stop_begun_) {
+      normal_stop_begun_ = true;
+      if (!stop_.active()) {
+        finish_stop();
+        stop_reason_ = sup.reason();
+        stop_.begin(*e_.servo_, drivers::StopKind::kNormal, servo_.enabled, now_ns_,
+                    reading_.q_rad);
+      }
+    } else if (st == rt::SupervisorState::kFault && !fault_stop_begun_) {
+      fault_stop_begun_ = true;
+      finish_stop();
+      stop_reason_ = sup.reason();
+      stop_.begin(*e_.servo_, drivers::StopKind::kFault, drives_on_ || servo_.enabled, now_ns_,
+                  reading_.q_rad);
+    } else if (st != rt::SupervisorState::kFault) {
+      fault_stop_begun_ = false;  // the next fault (after a reset) stops again
+    }
+  }
+
+  /// The stop's report into the summary's list, once (rt thread; published by release).
+  void finish_stop() noexcept {
+    if (stop_.phase() == drivers::StopPhase::kIdle) return;
+    const std::uint32_t n = e_.stops_n_.load(std::memory_order_relaxed);
+    if (n < kMaxStopReports) e_.stops_[n] = {stop_.report(), stop_reason_};
+    e_.stops_n_.store(n + 1, std::memory_order_release);
+    stop_.clear();
   }
 
   /// READY → start: at once under autostart, else on the operator's enable (startup.enable:
@@ -178,6 +234,7 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   /// ignored (a second reset edge would restart the drives' start-up); one that has not
   /// cleared the servo after kResetTimeout_s ends, FAULT stays, and a new request retries.
   void operator_reset(rt::Supervisor& sup) noexcept {
+    if (stop_.active()) return;  // the fault's stop first: the request waits for it
     const bool requested = e_.reset_requested_.exchange(false, std::memory_order_acq_rel);
     if (sup.state() != rt::SupervisorState::kFault) {
       resetting_ = false;
@@ -222,16 +279,18 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   /// then sends zero torque in this very cycle.
   void judge(const control::ControlOutput& o) noexcept {
     rt::Supervisor& sup = e_.supervisor_;
-    if (o.flags & control::kFlagMeasurementInvalid)
-      sup.fault(now_ns_, rt::Reason::kNonFinite, kFaultDetailMeasurement);
-    if (const int joint =
-            control::first_joint_beyond_hard_stop(e_.config_.hard_stops, reading_.q_rad);
-        joint != 0)
-      sup.fault(now_ns_, rt::Reason::kLimitViolation, joint);
+    const bool invalid = (o.flags & control::kFlagMeasurementInvalid) != 0;
+    const int joint = control::first_joint_beyond_hard_stop(e_.config_.hard_stops, reading_.q_rad);
+    if (invalid) sup.fault(now_ns_, rt::Reason::kNonFinite, kFaultDetailMeasurement);
+    if (joint != 0) sup.fault(now_ns_, rt::Reason::kLimitViolation, joint);
+    // STOPPING takes no fault: one during a normal stop's hold hands it to the drives'
+    // own quick stop.
+    if ((invalid || joint != 0) && stop_.holding()) stop_.escalate(*e_.servo_, now_ns_);
   }
 
   void actuate(const control::ControlOutput& o) noexcept {
-    const bool drive = e_.supervisor_.actions().servos_enabled;
+    begin_stops();  // a fault judged this cycle: the drives' quick stop now
+    const bool drive = actions().servos_enabled;
     (void)e_.servo_->command(drive ? o.u_nm : kinematics::JointVec::Zero());
   }
 
@@ -265,12 +324,17 @@ class SlaveExecutive::Task final : public rt::CycleTask {
       e_.operational_.store(true, std::memory_order_release);
 
     if (stopping_) {
-      // Torque is already zero and the drives disable; end once the force the master
-      // renders has faded through the slew limiter (kStopTimeout_s at the most).
+      // The stop holds the arm until its brakes hold, then disables; end once that is
+      // done and the force the master renders has faded through the slew limiter
+      // (kStopTimeout_s at the most, and then the drives are disabled whatever the stop's
+      // phase).
       if (stop_started_ns_ < 0) stop_started_ns_ = now_ns_;
-      if ((o.Fd_n.isZero(0.0) && !e_.servo_->status().enabled) ||
-          now_ns_ - stop_started_ns_ > rt::s_to_ns(kStopTimeout_s))
+      const bool timed_out = now_ns_ - stop_started_ns_ > rt::s_to_ns(kStopTimeout_s);
+      if ((o.Fd_n.isZero(0.0) && !stop_.active() && !e_.servo_->status().enabled) || timed_out) {
+        if (stop_.active()) e_.servo_->disable();
+        finish_stop();
         e_.core_.end_loop();
+      }
     }
   }
 
@@ -338,6 +402,11 @@ class SlaveExecutive::Task final : public rt::CycleTask {
   control::ControlInput in_ctl_{};
   SlaveRecord rec_{};
   bool stopping_ = false;
+  drivers::ServoStop stop_;
+  rt::Reason stop_reason_ = rt::Reason::kNone;
+  bool normal_stop_begun_ = false;
+  bool fault_stop_begun_ = false;
+  bool drives_on_ = false;  ///< the servo reported enabled in the last cycle
   bool resetting_ = false;  ///< the operator's reset waits for the servo
   std::int64_t reset_started_ns_ = 0;
   std::int64_t stop_started_ns_ = -1;
@@ -406,6 +475,7 @@ SlaveExecutive::SlaveExecutive(const config::SlaveConfig& config, rt::Clock& clo
     operator_.offset_rad[i].store(control_.state().map.offset_rad[i], std::memory_order_relaxed);
   }
   task_ = std::make_unique<Task>(*this, first.q_rad);
+  task_->set_stop_log(driver_log_.get());
 }
 
 bool SlaveExecutive::request_scale(const std::array<double, 6>& scale) noexcept {

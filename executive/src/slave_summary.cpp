@@ -266,10 +266,39 @@ std::string SlaveExecutive::summary_json() const {
   j["phase_lock"] = phase_lock_summary();
   telemetry_.add_summary(j);
   add_supervisor_summary(j);
+  j["stops"] = stops_summary();
   Json can = Json::array();
   for (const auto& m : can_monitors()) can.push_back(can_json(m->report()));
   j["can"] = std::move(can);
   return j.dump();
+}
+
+// Each stop, normal or fault (docs/programs.md, "The summary"): why, how it went, and
+// how far each joint moved from where it was when the brakes were commanded (a stop
+// that disabled at once: when it began) to the stop's end. Times in ms from its start;
+// null: the step did not happen.
+Json SlaveExecutive::stops_summary() const {
+  const std::uint32_t n = stops_n_.load(std::memory_order_acquire);
+  Json list = Json::array();
+  const auto ms = [](std::int64_t ns) { return ns < 0 ? Json() : Json(rt::ns_to_ms(ns)); };
+  for (std::uint32_t i = 0; i < n && i < kMaxStopReports; ++i) {
+    const drivers::ServoStopReport& r = stops_[i].report;
+    Json s;
+    s["reason"] = rt::to_string(stops_[i].reason);
+    s["kind"] = drivers::to_string(r.kind);
+    s["held"] = r.held;
+    s["ms_to_standstill"] = ms(r.standstill_after_ns);
+    s["ms_to_brakes_closed"] = ms(r.brakes_closed_after_ns);
+    s["ms_to_disabled"] = ms(r.disabled_after_ns);
+    s["standstill_timed_out"] = r.standstill_timed_out;
+    s["brakes_timed_out"] = r.brakes_timed_out;
+    s["brake_engage_ms"] = ms(r.brake_engage_ns);
+    Json sag = Json::array();
+    for (const double v : r.sag_rad_max) sag.push_back(v * kRadToDeg);
+    s["sag_deg_max"] = std::move(sag);
+    list.push_back(std::move(s));
+  }
+  return list;
 }
 
 void SlaveExecutive::add_link_summary(Json& j) const {

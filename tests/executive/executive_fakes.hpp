@@ -87,7 +87,7 @@ class RecordingServo final : public drivers::Servo {
   }
 
   std::vector<drivers::JointVec> commands;  ///< one per cycle, as the cycle sent it
-  std::uint64_t enables = 0, disables = 0;
+  std::uint64_t enables = 0, disables = 0, quick_stops = 0;
 
   void enable() noexcept override {
     ++enables;
@@ -98,6 +98,14 @@ class RecordingServo final : public drivers::Servo {
     inner_->disable();
   }
   void reset_fault() noexcept override { inner_->reset_fault(); }
+  void set_brakes(bool closed) noexcept override { inner_->set_brakes(closed); }
+  [[nodiscard]] std::int64_t brake_engage_ns() const noexcept override {
+    return inner_->brake_engage_ns();
+  }
+  void quick_stop() noexcept override {
+    ++quick_stops;
+    inner_->quick_stop();
+  }
   void cycle_start() noexcept override { inner_->cycle_start(); }
   drivers::IoStatus command(const drivers::JointVec& torque_nm) noexcept override {
     if (commands.size() < commands.capacity()) commands.push_back(torque_nm);

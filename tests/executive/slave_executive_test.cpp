@@ -82,15 +82,17 @@ TEST(SlaveExecutive, AJointBeyondItsConfiguredHardStopFaultsWithTorqueZeroInThat
   s.encoder->mode = FaultyEncoder::Mode::kPin;
   s.encoder->pin_rad = 112.0 * kDeg;
   const std::size_t at = s.servo->commands.size();
+  const std::uint64_t quick_stops = s.servo->quick_stops;
   s.exec->run(1);
   EXPECT_EQ(s.exec->supervisor().state(), SupervisorState::kFault);
+  EXPECT_GT(s.servo->quick_stops, quick_stops) << "the fault's stop began in that cycle";
   const FaultSeen f = last_fault(*s.exec, s.clock);
   EXPECT_EQ(f.reason, rt::to_string(Reason::kLimitViolation));
   EXPECT_EQ(f.detail, 1);
   ASSERT_EQ(s.servo->commands.size(), at + 1);
   EXPECT_TRUE(s.servo->commands[at].isZero(0.0)) << "torque in the faulting cycle";
   const std::uint64_t disables = s.servo->disables;
-  s.exec->run(50);
+  s.exec->run(100);  // the quick stop, the brakes closed and their 50 ms engage time
   EXPECT_GT(s.servo->disables, disables) << "the drives are disabled after the fault";
   for (std::size_t k = at; k < s.servo->commands.size(); ++k)
     ASSERT_TRUE(s.servo->commands[k].isZero(0.0)) << "cycle " << k;
@@ -181,7 +183,8 @@ TEST(SlaveExecutive, ANonFiniteMeasurementFaultsWithTorqueZeroInThatCycle) {
 
 // ---- the stop: torque zero at once, the force faded, then the end --------------------
 
-TEST(SlaveExecutive, AStopZeroesTheTorqueAtOnceAndEndsOnceTheForceHasFaded) {
+TEST(SlaveExecutive,
+     AStopHoldsTheArmUntilItsBrakesHoldThenZeroesTheTorqueAndEndsOnceTheForceHasFaded) {
   // Axis 2 driven towards 89° on the master: the slave holds at its +80° target limit,
   // inside the barrier's margin, so the master is shown a reaction force.
   JointVec up = start_pose();
@@ -201,9 +204,19 @@ TEST(SlaveExecutive, AStopZeroesTheTorqueAtOnceAndEndsOnceTheForceHasFaded) {
   s.exec->finish();
   ASSERT_LT(ran, timeout_cycles) << "ended by the timeout, not by the fade";
   EXPECT_EQ(s.exec->supervisor().state(), SupervisorState::kStopping);
-  for (std::size_t k = stop_at; k < s.servo->commands.size(); ++k)
-    ASSERT_TRUE(s.servo->commands[k].isZero(0.0)) << "torque after the stop, cycle " << k;
+  // The PID holds the arm (torque on) until the brakes hold, 50 ms (config/sim.yaml's
+  // brake_engage_ms) after they closed at standstill; from then on the torque is zero.
+  std::size_t off = stop_at;
+  while (off < s.servo->commands.size() && !s.servo->commands[off].isZero(0.0)) ++off;
+  EXPECT_GE(off - stop_at, 50u) << "held for the brakes' engage time at least";
+  for (std::size_t k = off; k < s.servo->commands.size(); ++k)
+    ASSERT_TRUE(s.servo->commands[k].isZero(0.0)) << "torque after the disable, cycle " << k;
   EXPECT_FALSE(s.exec->ended_in_fault());
+  const std::string json = s.exec->summary_json();
+  EXPECT_NE(
+      json.find("\"stops\":[{\"reason\":\"stop requested\",\"kind\":\"normal\",\"held\":true"),
+      std::string::npos)
+      << json;
 
   auto cols = read_csv(path);
   const auto& fx = cols["Fd_x"];

@@ -58,8 +58,14 @@ JointVec start_pose() {
 struct RigSlave {
   explicit RigSlave(const config::SlaveConfig& cfg, SlaveOptions opt = {},
                     RigSlave** self = nullptr)
-      : track(std::vector<double>{0.0, 100.0}, std::vector<JointVec>{start_pose(), start_pose()},
-              std::vector<std::uint32_t>{1, 1}) {
+      : RigSlave(cfg,
+                 drivers::MasterTrack(std::vector<double>{0.0, 100.0},
+                                      std::vector<JointVec>{start_pose(), start_pose()},
+                                      std::vector<std::uint32_t>{1, 1}),
+                 std::move(opt), self) {}
+  RigSlave(const config::SlaveConfig& cfg, drivers::MasterTrack t, SlaveOptions opt = {},
+           RigSlave** self = nullptr)
+      : track(std::move(t)) {
     if (self != nullptr) *self = this;  // for wrappers that need the clock
     opt.track = &track;
     exec = std::make_unique<SlaveExecutive>(cfg, clock, std::move(opt));
@@ -344,6 +350,74 @@ TEST(VirtualRigExecutive, OneResetClearsADriveFaultThroughTheCanopenResetEdge) {
 
 TEST(VirtualRigExecutive, OneResetBringsTheDrivesBackAfterABusOffAndTheStartUpAgain) {
   one_reset_brings_it_back({"drivers.servo.params.sim_bus_off_at_s=2"});
+}
+
+// --- A stop that holds the arm, through the whole executive --------------------------
+
+/// The summary's first stop object.
+std::string first_stop(const std::string& json) {
+  const std::size_t at = json.find("\"stops\":[{");
+  if (at == std::string::npos) return {};
+  return json.substr(at + 10, json.find('}', at) - at - 9);
+}
+
+/// Its sag_deg_max for axis `axis` (1…6).
+double sag_deg(const std::string& stop, int axis) {
+  const std::size_t at = stop.find("\"sag_deg_max\":[");
+  if (at == std::string::npos) return -1;
+  std::size_t from = at + 15;
+  for (int i = 1; i < axis; ++i) from = stop.find(',', from) + 1;
+  return std::stod(stop.substr(from, 24));
+}
+
+// The master moves axis 2 at 4 °/s when the stop comes (SIGTERM's request_stop): the
+// slave holds the arm with its PID until standstill, closes the brakes (0x60FE), keeps
+// the torque for their 50 ms and only then disables; the summary reports it.
+TEST(VirtualRigExecutive, ANormalStopWhileAxis2MovesHoldsTheArmUntilTheBrakesHold) {
+  JointVec moved = start_pose();
+  moved[1] += 40.0 * control::kDegToRad;
+  drivers::MasterTrack track({0.0, 4.0, 14.0, 100.0}, {start_pose(), start_pose(), moved, moved},
+                             {1, 1, 1, 1});
+  drivers::Servo* servo = nullptr;
+  SlaveOptions opt;
+  opt.wrap_servo = [&servo](std::unique_ptr<drivers::Servo> inner) {
+    servo = inner.get();
+    return inner;
+  };
+  Observer seen;
+  opt.wrap_encoder = [&seen](std::unique_ptr<drivers::Encoder> inner) {
+    return std::unique_ptr<drivers::Encoder>(
+        std::make_unique<ObservedEncoder>(std::move(inner), seen));
+  };
+  RigSlave rig(rig_config(), std::move(track), std::move(opt));
+  SlaveExecutive& exec = *rig.exec;
+  ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 1600)) << rig.summary();
+  while (rig.clock.now_ns() < 7 * rt::kNsPerS) exec.run(1);  // the move is on
+  ASSERT_TRUE(servo->status().enabled);
+  const double q2_before = seen.last.q_rad[1];
+  exec.run(40);  // 100 ms
+  const double speed_deg_s = (seen.last.q_rad[1] - q2_before) / control::kDegToRad / 0.1;
+  std::printf("axis 2 at %.2f deg/s when the stop comes\n", speed_deg_s);
+  EXPECT_GT(speed_deg_s, 2.0) << "axis 2 moves";
+  exec.request_stop();
+  const std::uint64_t ran = exec.run(4000);
+  EXPECT_LT(ran, 4000u) << "the loop ended by itself";
+  EXPECT_FALSE(servo->status().enabled);
+  const std::string json = rig.summary();
+  const std::string stop = first_stop(json);
+  ASSERT_FALSE(stop.empty()) << json;
+  std::printf("the executive's normal stop on the virtual rig: %s\n", stop.c_str());
+  RecordProperty("stop", stop);
+  EXPECT_NE(stop.find("\"reason\":\"stop requested\""), std::string::npos) << stop;
+  EXPECT_NE(stop.find("\"held\":true"), std::string::npos) << stop;
+  EXPECT_NE(stop.find("\"standstill_timed_out\":false"), std::string::npos) << stop;
+  EXPECT_NE(stop.find("\"brakes_timed_out\":false"), std::string::npos) << stop;
+  EXPECT_EQ(number(stop, "brake_engage_ms"), 50.0);
+  EXPECT_GT(number(stop, "ms_to_standstill"), 0.0);
+  EXPECT_GE(number(stop, "ms_to_disabled") - number(stop, "ms_to_brakes_closed"), 50.0);
+  EXPECT_LE(sag_deg(stop, 2), 0.2) << stop;
+  EXPECT_LE(sag_deg(stop, 3), 0.2) << stop;
+  EXPECT_EQ(number(json, "allocations"), 0) << "heap calls on the rt thread";
 }
 
 TEST(VirtualRigExecutive, TheSingleBusLayoutIsRefusedWithoutTheOverrideAndFaultsWithIt) {

@@ -28,6 +28,7 @@
 #include "rtms/control/control_step.hpp"
 #include "rtms/drivers/can/monitor.hpp"
 #include "rtms/drivers/driver_log.hpp"
+#include "rtms/drivers/servo_stop.hpp"
 #include "rtms/executive/executive_core.hpp"
 #include "rtms/executive/telemetry_channel.hpp"
 #include "rtms/net/link.hpp"
@@ -90,11 +91,16 @@ struct SlaveOptions : CommonOptions {
   std::function<void(drivers::DriverContext&)> on_drivers_opened;
 };
 
-/// Once a stop is requested the torque is zero and the drives disable; the loop ends
-/// when the force the master renders has faded through the slew limiter (limit_n /
-/// slew_n_per_ms ms: 1.65 s at the seed's 3.3 N and 0.002 N/ms) and the drives report
-/// disabled — or after this long, if a drive never reports disabled.
+/// Once a stop is requested the arm is brought to a held stop (drivers::ServoStop: held
+/// until standstill, brakes closed, their engage time waited, then disabled; at once when
+/// the servos were off or cannot command brakes); the loop ends when the force the master
+/// renders has faded through the slew limiter (limit_n / slew_n_per_ms ms: 1.65 s at the
+/// seed's 3.3 N and 0.002 N/ms) and the drives report disabled — or after this long, if a
+/// drive never reports disabled. Above the stop's own bounds: 2 s to standstill, 0.5 s
+/// for the brakes, at most 2 s of brake_engage_ms.
 inline constexpr double kStopTimeout_s = 5.0;
+/// The stops the summary keeps (the session's first ones; more are counted).
+inline constexpr std::size_t kMaxStopReports = 8;
 /// How long the operator's reset waits for the servo to clear its fault (a CANopen
 /// servo re-runs its start-up after a lost bus: boot-ups and the SDO configuration).
 inline constexpr double kResetTimeout_s = 10.0;
@@ -202,6 +208,7 @@ class SlaveExecutive {
   [[nodiscard]] Json flag_cycles_summary() const;
   [[nodiscard]] Json phase_lock_summary() const;
   void add_supervisor_summary(Json& j) const;
+  [[nodiscard]] Json stops_summary() const;
 
   config::SlaveConfig config_;
   SlaveOptions options_;
@@ -245,6 +252,14 @@ class SlaveExecutive {
         inkwell_parks{0};
     std::atomic<double> engage_step_max_rad{0.0};
   } operator_;
+  /// Each stop (normal or fault) once it is over, written by the rt thread before it
+  /// publishes stops_n_ (release); the summary reads the first stops_n_ of them.
+  struct StopRecord {
+    drivers::ServoStopReport report{};
+    rt::Reason reason = rt::Reason::kNone;
+  };
+  std::array<StopRecord, kMaxStopReports> stops_{};
+  std::atomic<std::uint32_t> stops_n_{0};  ///< stops over (may exceed kMaxStopReports)
 };
 
 }  // namespace rtms::executive
