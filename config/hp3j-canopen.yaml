@@ -177,13 +177,26 @@ drivers:
       # EDS or the start-up's log line ("vendor 0x…, product 0x…"); uncomment to check.
       # vendor_id: 0x0000xxxx
       # product_code: 0x0000xxxx
-      # What a drive does on a quick stop and on a fault (0x605A, 0x605E = 2: stop on the
-      # quick-stop ramp under power, the brake closes at standstill — not the factory
-      # "disable" that lets axes 2 and 3 drop onto their brakes), the torque ramp (0x6087,
-      # per mille of rated torque per second) and the speed past which the drive cuts torque
-      # (0x6080, rpm; a torque-mode drive has no speed loop). RIG-SPECIFIC: the motors' data.
-      quick_stop_option: 2
+      # What a drive does on a quick stop and on a fault (0x605A = 6: stop on the quick-stop
+      # ramp under power and stay in quick stop active, holding the arm, until rtms has
+      # closed the brakes and waited brake_engage_ms — 1…4 would disable at the ramp's end
+      # and drop axes 2 and 3 for their brakes' engage time; 0x605E = 2: a drive in fault
+      # stops on the ramp by itself), the torque ramp (0x6087, per mille of rated torque per
+      # second) and the speed past which the drive cuts torque (0x6080, rpm; a torque-mode
+      # drive has no speed loop). RIG-SPECIFIC: the motors' data. docs/can-canopen.md,
+      # "Fault reactions".
+      quick_stop_option: 6
       fault_reaction_option: 2
+      # The quick stop's deceleration per joint (rad/s² at the joint; 0x6085 gets it in motor
+      # counts/s² by counts_per_rev and gear_ratio; 0: the drive's own). RIG-SPECIFIC: what
+      # the arm can take; the drive's own speed loop runs the ramp and must be tuned for it.
+      quick_stop_decel_rad_s2: [10, 10, 10, 10, 10, 10]
+      # Each axis's holding brake: ms from the brake's command (0x60FE:1 bit 0, its mask
+      # 0x60FE:2 set at start-up) to the brake holding, as the brake's data sheet gives it. A
+      # stop holds the arm at standstill, closes the brakes, keeps the torque this long, then
+      # disables. 0: no wait; -1 for every axis: rtms does not command the brakes (a stop
+      # disables at once and the drives' own brake outputs close them). RIG-SPECIFIC.
+      brake_engage_ms: [50, 50, 50, 50, 50, 50]
       torque_slope_permille_s: 10000
       max_motor_speed_rpm: [6000, 6000, 6000, 6000, 6000, 6000]
       # Vendor objects the drives need, each written in the start-up and read back, e.g.

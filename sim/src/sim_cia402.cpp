@@ -238,7 +238,12 @@ void SimCia402Drive::begin_quick_stop() {
   state_ = ramps ? DriveState::kQuickStopActive : DriveState::kSwitchOnDisabled;
   ramp_speed_rad_s_ = speed_rad_s_;
   qs_standstill_ = false;
-  speed_error_integral_rad_ = 0.0;
+  // A PI loop takes over bumplessly: its integral starts at the torque the drive was
+  // making (a gravity-loaded axis does not lose its holding torque at the switch).
+  const double tau_nm = applied_permille_ / 1000.0 * plant_.rated_torque_nm;
+  speed_error_integral_rad_ = plant_.speed_integral_s > 0.0
+                                  ? tau_nm * plant_.speed_integral_s / plant_.speed_gain_nms
+                                  : 0.0;
 }
 
 std::int16_t SimCia402Drive::quick_stop_permille(double dt_s) {

@@ -285,7 +285,7 @@ TEST(VirtualRig, TodaysStopDisablesAndGravitySagsAxes2And3ForTheBrakesEngageTime
 // --- A stop that holds the arm (drivers::ServoStop on the virtual rig) ------------------
 
 constexpr double kDeg = 180.0 / std::numbers::pi;
-constexpr double kAxis2DegS = -10.0;
+constexpr double kAxis2DegS = -10.0;  // with gravity
 
 // What a stop did to the arm: axis 2 (the most loaded) moving at 10 °/s, held by the
 // gravity-holding P loop, then stopped `how`: "today" disables at once (controlword 0

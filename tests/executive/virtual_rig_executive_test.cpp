@@ -420,6 +420,83 @@ TEST(VirtualRigExecutive, ANormalStopWhileAxis2MovesHoldsTheArmUntilTheBrakesHol
   EXPECT_EQ(number(json, "allocations"), 0) << "heap calls on the rt thread";
 }
 
+/// Passes the encoder through, and reports a fault in the cycles `fault` says.
+class FaultingEncoder final : public drivers::Encoder {
+ public:
+  FaultingEncoder(std::unique_ptr<drivers::Encoder> inner, const bool& fault, Observer& o)
+      : inner_(std::move(inner)), fault_(fault), o_(o) {}
+  void cycle_start() noexcept override { inner_->cycle_start(); }
+  drivers::IoStatus read(drivers::JointReading& out) noexcept override {
+    const drivers::IoStatus s = inner_->read(out);
+    o_.last = out;
+    return fault_ ? drivers::IoStatus::kFault : s;
+  }
+  [[nodiscard]] std::string_view name() const noexcept override { return inner_->name(); }
+
+ private:
+  std::unique_ptr<drivers::Encoder> inner_;
+  const bool& fault_;
+  Observer& o_;
+};
+
+// A fault (here the encoders', for one cycle) while axis 2 moves: the drives' own quick
+// stop (0x605A = 6, 0x6085 from quick_stop_decel_rad_s2) brings the arm to standstill,
+// rtms closes the brakes, waits their 50 ms and disables; the drives' speed loops tuned
+// for the arm (sim_speed_gain_nms, sim_speed_integral_ms), as commissioning leaves them.
+TEST(VirtualRigExecutive, AFaultWhileAxis2MovesStopsByTheDrivesQuickStopAndHoldsTheArm) {
+  JointVec moved = start_pose();
+  moved[1] += 40.0 * control::kDegToRad;
+  drivers::MasterTrack track({0.0, 4.0, 14.0, 100.0}, {start_pose(), start_pose(), moved, moved},
+                             {1, 1, 1, 1});
+  bool fault = false;
+  Observer seen;
+  drivers::Servo* servo = nullptr;
+  SlaveOptions opt;
+  opt.wrap_encoder = [&](std::unique_ptr<drivers::Encoder> inner) {
+    return std::unique_ptr<drivers::Encoder>(
+        std::make_unique<FaultingEncoder>(std::move(inner), fault, seen));
+  };
+  opt.wrap_servo = [&servo](std::unique_ptr<drivers::Servo> inner) {
+    servo = inner.get();
+    return inner;
+  };
+  RigSlave rig(rig_config({"drivers.servo.params.sim_speed_gain_nms=[200, 200, 100, 20, 20, 20]",
+                           "drivers.servo.params.sim_speed_integral_ms=[20, 20, 20, 20, 20, 20]"}),
+               std::move(track), std::move(opt));
+  SlaveExecutive& exec = *rig.exec;
+  ASSERT_TRUE(run_until(exec, SupervisorState::kRunning, 1600)) << rig.summary();
+  while (rig.clock.now_ns() < 7 * rt::kNsPerS) exec.run(1);
+  ASSERT_TRUE(servo->status().enabled);
+  const double q2_before = seen.last.q_rad[1];
+  exec.run(40);
+  EXPECT_GT((seen.last.q_rad[1] - q2_before) / control::kDegToRad / 0.1, 2.0) << "axis 2 moves";
+  fault = true;
+  exec.run(1);
+  fault = false;
+  ASSERT_EQ(exec.supervisor().state(), SupervisorState::kFault);
+  exec.run(800);  // 2 s: the stop is long over
+  EXPECT_FALSE(servo->status().enabled);
+  exec.request_stop();  // the session's end: a second stop, of servos already off
+  exec.run(4000);
+  const std::string json = rig.summary();
+  const std::string stop = first_stop(json);
+  ASSERT_FALSE(stop.empty()) << json;
+  std::printf("the executive's fault stop on the virtual rig: %s\n", stop.c_str());
+  RecordProperty("stop", stop);
+  EXPECT_NE(stop.find("\"reason\":\"driver fault\",\"kind\":\"fault\",\"held\":true"),
+            std::string::npos)
+      << stop;
+  EXPECT_NE(stop.find("\"standstill_timed_out\":false"), std::string::npos) << stop;
+  EXPECT_NE(stop.find("\"brakes_timed_out\":false"), std::string::npos) << stop;
+  EXPECT_GE(number(stop, "ms_to_disabled") - number(stop, "ms_to_brakes_closed"), 50.0);
+  EXPECT_LE(sag_deg(stop, 2), 0.2) << stop;
+  EXPECT_LE(sag_deg(stop, 3), 0.2) << stop;
+  // The second stop found the servos off: disabled at once.
+  EXPECT_NE(json.find("{\"reason\":\"stop requested\",\"kind\":\"normal\",\"held\":false"),
+            std::string::npos)
+      << json;
+}
+
 TEST(VirtualRigExecutive, TheSingleBusLayoutIsRefusedWithoutTheOverrideAndFaultsWithIt) {
   // Everything on can0 at 1 ms: the budget refuses it before anything opens …
   const std::vector<std::string> single = {"drivers.encoder.params.interface=can0",

@@ -19,7 +19,8 @@
 // deceleration 0x6085 (counts/s², the drive's position units; it ships at its maximum,
 // which ends the ramp at once and leaves only the torque limit 0x6072) through a speed
 // loop of its own (a P loop, Plant::speed_gain_nms, untuned for the load: gravity drags
-// it; a PI loop with Plant::speed_integral_s, a drive tuned for it), then 1–4 disable (switch on
+// it; a PI loop with Plant::speed_integral_s, a drive tuned for it, whose integral starts
+// at the torque the drive was making), then 1–4 disable (switch on
 // disabled, the brake closes) and 5–8 stay in quick stop active holding zero speed, with statusword
 // bit 10 (target reached) once the ramp is over and the motor is within
 // Plant::standstill_window_rad_s; other values coast. 0x60FE:1 bit 0 ("set brake") under the bit
