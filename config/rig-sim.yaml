@@ -49,13 +49,22 @@ drivers:
       # Likewise their watch on the master's heartbeat, which the loop sends: on the rig the
       # template's 30 ms.
       drive_master_timeout_ms: 200
+      # brake_engage_ms is the template's (50 each: what the config believes, what a stop
+      # waits with the torque on); sim_brake_engage_ms below is the simulated brakes' truth.
+      # The simulated drives' own speed loop, which runs their quick stop and holds the arm
+      # at its end, at the joint: tuned per axis as commissioning leaves a drive (a PI loop;
+      # the factory P loop, sim_speed_integral_ms 0, lets gravity drag axis 2 down through
+      # a fault stop). docs/can-canopen.md, "Fault reactions".
+      sim_speed_gain_nms: [200, 200, 100, 20, 20, 20]
+      sim_speed_integral_ms: [20, 20, 20, 20, 20, 20]
   encoder:
     params:
       transport: sim
       sim_model: hp3j.xml       # the simulated arm (made by the encoder, which opens first)
       sim_initial_q_deg: [0, 30, 20, 0, -50, 0]
-      # Per joint, ms from its drive leaving operation enabled to its brake holding
-      # (gravity sags axes 2 and 3 meanwhile); 0 = a brake that holds at once.
+      # Per joint, ms from its drive leaving operation enabled and quick stop active, or from
+      # its 0x60FE "set brake", to its brake holding (gravity sags a joint without torque
+      # meanwhile); 0 = a brake that holds at once.
       sim_brake_engage_ms: [50, 50, 50, 50, 50, 50]
 
 telemetry:

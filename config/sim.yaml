@@ -57,8 +57,11 @@ drivers:
     params:
       model: hp3j.xml           # relative to this file's folder
       initial_q_deg: [0, 30, 20, 0, -50, 0]
-      # Per joint, ms from its servo going off to its holding brake holding (gravity sags
-      # axes 2 and 3 meanwhile, as on the rig); 0 = a brake that holds at once.
+      # Per joint, ms from its servo going off (or its brake commanded closed with the torque
+      # on) to its holding brake holding (gravity sags axes 2 and 3 meanwhile, as on the
+      # rig); 0 = a brake that holds at once. The sim servo knows its arm: a stop holds the
+      # arm, closes the brakes and waits the longest of these before it disables
+      # (docs/programs.md, "Stopping").
       brake_engage_ms: [50, 50, 50, 50, 50, 50]
   servo:
     name: sim

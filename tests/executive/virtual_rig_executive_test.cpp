@@ -442,7 +442,8 @@ class FaultingEncoder final : public drivers::Encoder {
 // A fault (here the encoders', for one cycle) while axis 2 moves: the drives' own quick
 // stop (0x605A = 6, 0x6085 from quick_stop_decel_rad_s2) brings the arm to standstill,
 // rtms closes the brakes, waits their 50 ms and disables; the drives' speed loops tuned
-// for the arm (sim_speed_gain_nms, sim_speed_integral_ms), as commissioning leaves them.
+// for the arm (config/rig-sim.yaml's sim_speed_gain_nms, sim_speed_integral_ms, stated
+// here too), as commissioning leaves them.
 TEST(VirtualRigExecutive, AFaultWhileAxis2MovesStopsByTheDrivesQuickStopAndHoldsTheArm) {
   JointVec moved = start_pose();
   moved[1] += 40.0 * control::kDegToRad;
