@@ -48,7 +48,7 @@ SCENARIO_ROWS = {
     "wrong-key-replay": ("wrong-key and replayed packets", "rejected (tag; old/duplicate); the arm follows only the real master"),
     "master-killed": ("master killed (SIGKILL) and restarted", "HOLD within the input timeout, force fades; follows again, no jump"),
     "master-paused": ("master paused (SIGSTOP) and resumed", "HOLD within the input timeout, force fades; follows again, no jump"),
-    "sigterm": ("SIGTERM during motion", "controlled stop: torque 0, drives off, force faded, telemetry flushed, summary"),
+    "sigterm": ("SIGTERM during motion", "controlled stop: the arm held until its brakes hold, then torque 0, drives off, force faded, telemetry flushed, summary"),
     "drive-fault": ("drive fault (sim drive, EMCY code 0x2310) and its reset", "FAULT, torque 0, latched; SIGUSR1 reset → follows again"),
     "drive-fault-rig": ("drive fault on the virtual rig (CiA 402 drive 2: EMCY 0x2310, fault statusword) and its reset",
                         "FAULT (detail 102), torque 0, latched; SIGUSR1 reset → follows again"),
@@ -466,12 +466,25 @@ def scenario_sigterm_in_motion():
     ok &= check(bool(s), "rtms-summary printed")
     ok &= check(slave.p.summary_is_last(), "the summary is the last line")
     reaction = "—"
-    if check(i is not None, "STOPPING reached"):
-        torque = max(abs(f(r, f"u{k}")) for r in rows[i:] for k in range(1, 7))
-        ok &= check(torque == 0.0, f"torque 0 from the first STOPPING cycle (max |u| {torque})")
+    stops = (s or {}).get("stops") or [{}]
+    stop = stops[0]
+    if check(i is not None, "STOPPING reached") and check(stop.get("held") is True, f"the stop held the arm: {stop}"):
+        # The PID holds the arm until the brakes hold (docs/programs.md, "Stopping"), then
+        # the torque is zero to the end.
+        t_off = f(rows[i], "t_s") + stop["ms_to_disabled"] / 1000.0
+        held = max(abs(f(r, f"u{k}")) for r in rows[i:] if f(r, "t_s") < t_off for k in range(1, 7))
+        after = max((abs(f(r, f"u{k}")) for r in rows[i:] if f(r, "t_s") > t_off + 0.002 for k in range(1, 7)),
+                    default=0.0)
+        ok &= check(held > 0.0, f"torque on while held, until the brakes hold (max |u| {held:.3f})")
+        ok &= check(after == 0.0, f"torque 0 once disabled (max |u| {after})")
+        ok &= check(stop["ms_to_disabled"] - stop["ms_to_brakes_closed"] >= stop["brake_engage_ms"],
+                    "the torque kept for the brakes' engage time")
         fade, f0 = fade_ms(rows, i)
         ok &= check(fade is not None, f"force {f0:.2f} N faded to 0 in {fade} ms before the end")
-        reaction = f"torque 0 at once; force {f0:.2f} N → 0 in {fade if fade is not None else float('nan'):.0f} ms; process ended {stop_wall:.2f} s after SIGTERM"
+        sag = max(stop["sag_deg_max"][1:3])
+        reaction = (f"held {stop['ms_to_standstill']:.0f} ms to standstill, brakes confirmed, torque 0 "
+                    f"{stop['ms_to_disabled']:.0f} ms after SIGTERM (sag ≤ {sag:.3f}°); force {f0:.2f} N → 0 in "
+                    f"{fade if fade is not None else float('nan'):.0f} ms; process ended {stop_wall:.2f} s after SIGTERM")
     else:
         ok = False
     ok &= nothing_lost(slave)
