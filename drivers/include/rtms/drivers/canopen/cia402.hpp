@@ -21,7 +21,8 @@
 //    a line and keeps its own);
 // 4. max torque 0x6072, target torque 0, mode 0x6060 = 10 and its confirmation in
 //    0x6061, cycle 0x1006 and 0x60C2 (a drive without 0x60C2 skips it), fault reactions
-//    0x605A, 0x605E, 0x6087, 0x6080, the config's extra SDO writes (each read back),
+//    0x605A, 0x605E, 0x6087, 0x6080, the quick-stop deceleration 0x6085 and the brake
+//    output's mask 0x60FE:2 (optional), the config's extra SDO writes (each read back),
 //    heartbeat producer 0x1017 and consumer of the master's heartbeat 0x1016;
 // — then NMT start. Each refusal is logged (DriverLog) with the node, the object, what
 // was expected and what the drive has.
@@ -36,13 +37,19 @@
 //   TPDOs it releases arrive during this cycle; one that comes before this command()'s
 //   poll is taken (its values, sample_ns = this SYNC) but counted the next cycle.
 // enable() walks every drive through 0x06 → 0x07 → 0x0F (shutdown, switch on, enable
-// operation), each step with a timeout.
+// operation), each step with a timeout, once every brake rtms set is released.
+// set_brakes() writes 0x60FE:1 bit 0 to each drive by a run-time SDO (one transfer per
+// axis at a time, polled from command(), never waited for); quick_stop() sends
+// controlword quick stop to every enabled drive, which stops by its 0x605A/0x6085 and,
+// with the default 6, holds in quick stop active until disable() (drivers::ServoStop
+// sequences these into a stop that holds the arm).
 //
 // Fault rules:
 // - an EMCY classified an error (classify_emcy, canopen.hpp: the generic bit of its
 //   error register set and its code not in emcy_warnings), or the fault bit in the
-//   statusword: the axis latches a fault; every axis gets torque 0 and quick stop (a
-//   drive in fault gets controlword 0, so the reset edge can follow);
+//   statusword: the axis latches a fault; every axis gets torque 0 and quick stop until
+//   disable() (a drive in fault gets controlword 0, so the reset edge can follow: it has
+//   stopped by its own fault reaction, 0x605E);
 // - an EMCY classified a warning (a code in emcy_warnings, or the generic bit clear) is
 //   counted (emcy_warnings, last_warning_code) and logged, never latched: the arm keeps
 //   running. The log takes an EMCY when its code differs from the last one logged for
