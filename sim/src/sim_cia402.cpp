@@ -132,19 +132,23 @@ void SimCia402Drive::on_step(std::int64_t now_ns) {
     state_ = DriveState::kFault;
     publish();
   }
-  // So does a quick stop: with no SYNC (a dead master) the drive runs it on its own
-  // clock, one tick per kOwnTickNs, as if a SYNC had come.
-  if (state_ == DriveState::kQuickStopActive && last_sync_ns_ >= 0 &&
-      now_ns - last_sync_ns_ >= kOwnTickNs)
+  // So does a quick stop: once the SYNCs have stopped (a dead master) the drive runs it on
+  // its own clock, one tick per kOwnTickNs, as if a SYNC had come. While SYNCs come, they
+  // alone step it.
+  if (state_ == DriveState::kQuickStopActive && bus_sync_ns_ >= 0 &&
+      now_ns - bus_sync_ns_ >= kSyncLostNs && now_ns - last_sync_ns_ >= kOwnTickNs) {
+    own_tick_ = true;
     on_sync(now_ns);
+    own_tick_ = false;
+  }
 }
 
 std::int64_t SimCia402Drive::wake_hint_ns() const noexcept {
   // The fault reaction ends at the next step, whenever that is; a quick stop without
   // SYNC goes on at the drive's own tick.
   if (state_ == DriveState::kFaultReactionActive) return 0;
-  if (state_ == DriveState::kQuickStopActive && last_sync_ns_ >= 0)
-    return last_sync_ns_ + kOwnTickNs;
+  if (state_ == DriveState::kQuickStopActive && bus_sync_ns_ >= 0)
+    return std::max(bus_sync_ns_ + kSyncLostNs, last_sync_ns_ + kOwnTickNs);
   return std::numeric_limits<std::int64_t>::max();
 }
 
@@ -166,6 +170,7 @@ void SimCia402Drive::run_state_machine(std::uint16_t c) {
   if ((cw_history_.empty() || cw_history_.back() != c) && cw_history_.size() < kMaxRecords)
     cw_history_.push_back(c);
   const bool reset_edge = (c & 0x80) != 0 && (prev_cw_ & 0x80) == 0;
+  const bool new_command = c != prev_cw_;
   prev_cw_ = c;
   if (ignore_cw_) return;
   // CiA 402 Table 28: the commands, by the bits that define them.
@@ -207,10 +212,12 @@ void SimCia402Drive::run_state_machine(std::uint16_t c) {
       break;
     case DriveState::kQuickStopActive:
       // The ramp ends by itself (quick_stop_permille); disable voltage ends it at once,
-      // and an option that stays in quick stop active goes back on enable operation.
+      // and an option that stays in quick stop active goes back on an enable operation the
+      // host sends (transition 16). The controlword a dead master left in 0x6040 is no
+      // such command: a quick stop the drive began by itself (0x6007) holds.
       if (disable_voltage)
         state_ = DriveState::kSwitchOnDisabled;
-      else if (enable_op && quick_stop_option() >= 5)
+      else if (enable_op && new_command && quick_stop_option() >= 5)
         state_ = DriveState::kOperationEnabled;
       break;
     case DriveState::kFaultReactionActive:
@@ -318,6 +325,7 @@ void SimCia402Drive::publish() {
 }
 
 void SimCia402Drive::on_sync(std::int64_t now_ns) {
+  if (!own_tick_) bus_sync_ns_ = now_ns;
   const bool first = last_sync_ns_ < 0;
   double dt = first ? 0.001 : rt::ns_to_s(now_ns - last_sync_ns_);
   last_sync_ns_ = now_ns;

@@ -94,8 +94,10 @@ class SimCia402Drive final : public SimCanopenNode {
   /// Digital outputs: sub 1 the outputs (bit 0: set brake), sub 2 the bit mask (bit 0
   /// must be set for sub 1's bit 0 to act).
   static constexpr std::uint16_t kDigitalOutputs = od402::kDigitalOutputs;
-  /// The drive's own cycle: a quick stop without SYNC goes on at this tick.
+  /// The drive's own cycle: a quick stop goes on at this tick once no SYNC has come for
+  /// kSyncLostNs (longer than any SYNC period rtms runs).
   static constexpr std::int64_t kOwnTickNs = rt::kNsPerMs;
+  static constexpr std::int64_t kSyncLostNs = 10 * rt::kNsPerMs;
   SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
 
   [[nodiscard]] canopen::DriveState drive_state() const noexcept { return state_; }
@@ -207,7 +209,9 @@ class SimCia402Drive final : public SimCanopenNode {
   std::int16_t applied_permille_ = 0;
   double theta_rad_ = 0.0;
   double omega_rad_s_ = 0.0;
-  std::int64_t last_sync_ns_ = -1;
+  std::int64_t last_sync_ns_ = -1;  // the last step of the drive, by SYNC or its own tick
+  std::int64_t bus_sync_ns_ = -1;   // the last SYNC from the bus
+  bool own_tick_ = false;           // on_sync() runs from the drive's own tick
   bool ramps_in_torque_mode_ = true;
   double last_angle_rad_ = 0.0;
   double speed_rad_s_ = 0.0;
