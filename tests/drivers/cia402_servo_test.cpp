@@ -731,9 +731,9 @@ TEST_F(Cia402Running, BusOffStopsEveryAxisWithoutBlockingAndAResetRestartsTheDri
     EXPECT_EQ(axis(i).fault, AxisFault::kBusOff);
     EXPECT_TRUE(axis(i).lost);
     // Cut off from the master, each drive's RPDO deadline stopped it by 0x6007 (quick
-    // stop, then disabled by 0x605A = 2) and took its torque away.
-    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled) << "axis " << i + 1;
-    EXPECT_EQ(rig.drive(i).applied_permille(), 0);
+    // stop, by 0x605A = 6 staying in quick stop active) and took the commanded torque away.
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kQuickStopActive) << "axis " << i + 1;
+    EXPECT_LT(std::abs(rig.drive(i).applied_permille()), 50) << "the ramp's, not the 100 ‰";
   }
   rig.servo().reset_fault();
   rig.cycle();
@@ -763,9 +763,9 @@ TEST_F(Cia402Running, AFullTransmitQueueNeverBlocksAndEveryAxisReachesASafeState
   const ServoStatus s = rig.servo().status();
   EXPECT_EQ(s.fault_axes, 0x3FU) << "no SYNC, no TPDO: three cycles and every axis faults";
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
-    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kSwitchOnDisabled)
-        << "the RPDO deadline hit: quick stop (0x6007 = 3), then disabled";
-    EXPECT_EQ(rig.drive(i).applied_permille(), 0);
+    EXPECT_EQ(rig.drive(i).drive_state(), DriveState::kQuickStopActive)
+        << "the RPDO deadline hit: quick stop (0x6007 = 3), held by 0x605A = 6";
+    EXPECT_LT(std::abs(rig.drive(i).applied_permille()), 50) << "the ramp's, not the 100 ‰";
   }
   rig.master_endpoint().set_tx_result(can::SendResult::kOk);
   rig.run(3, all(kTorque100PermilleNm));
@@ -782,7 +782,10 @@ TEST_F(Cia402Running, ASocketBufferFullForTwoCyclesOnlyHolds) {
   rig.run(3, all(kTorque100PermilleNm));
   EXPECT_FALSE(rig.servo().status().fault);
   EXPECT_TRUE(rig.servo().status().enabled);
-  EXPECT_EQ(rig.master_endpoint().counters().tx_would_block, 14U);
+  // Six RPDOs and a SYNC each cycle, and the master's heartbeat (every 10 ms) when one
+  // falls due in the two cycles.
+  EXPECT_GE(rig.master_endpoint().counters().tx_would_block, 14U);
+  EXPECT_LE(rig.master_endpoint().counters().tx_would_block, 15U);
 }
 
 // --- Lost axes ----------------------------------------------------------------------------
@@ -887,10 +890,10 @@ TEST(Cia402Faults, TheDrivesStopWhenTheMastersHeartbeatStops) {
     // Its consumer ran out within its time (+ the 1 ms the rig steps the devices).
     EXPECT_LE(d.comm_error_ns() - died_ns, bound_ns + rt::kNsPerMs);
     // As configured, not as the drive ships (0x6007 = 1, fault): a quick stop by 0x6007
-    // = 3, ended by 0x605A = 2 in switch on disabled without torque, and 0x1029:1 = 0
-    // took the node to pre-operational.
-    EXPECT_EQ(d.drive_state(), DriveState::kSwitchOnDisabled);
-    EXPECT_EQ(d.applied_permille(), 0);
+    // = 3, which 0x605A = 6 ends in quick stop active at standstill (the one-mass plant
+    // needs no torque there), and 0x1029:1 = 0 took the node to pre-operational.
+    EXPECT_EQ(d.drive_state(), DriveState::kQuickStopActive);
+    EXPECT_TRUE(d.quick_stop_at_standstill());
     EXPECT_EQ(d.nmt_state(), canopen::NmtState::kPreOperational);
   }
   rig.cycle();

@@ -201,9 +201,10 @@ TEST(DeadMaster, WithTheRpdoDeadlineEveryDriveBeginsItsQuickStopWithin30Ms) {
     EXPECT_GT(ms[i], 0.0);
     EXPECT_LE(ms[i], 30.0);
     EXPECT_LE(ms[i], 10.0 + 2.5) << "the RPDO deadline, after the last RPDO of a cycle";
-    // The quick stop ran on the drive's own clock to its end (0x605A = 2: disabled).
-    EXPECT_EQ(d.drive_state(), DriveState::kSwitchOnDisabled);
-    EXPECT_EQ(d.applied_permille(), 0);
+    // The quick stop ran on the drive's own clock to its end, and 0x605A = 6 keeps the
+    // drive in quick stop active, powered, holding the arm at standstill.
+    EXPECT_EQ(d.drive_state(), DriveState::kQuickStopActive);
+    EXPECT_TRUE(d.quick_stop_at_standstill());
   }
 }
 
@@ -238,7 +239,8 @@ TEST(DeadMaster, WithoutTheRpdoDeadlineTheHeartbeatWatchStopsEveryDriveWithinIts
     EXPECT_GE(ms[i], bound_ms - 10.0);
     EXPECT_LE(ms[i], bound_ms + 1.0);
     EXPECT_LE(ms[i], 50.0) << "the bound a dead master must be caught within";
-    EXPECT_EQ(d.drive_state(), DriveState::kSwitchOnDisabled);
+    EXPECT_EQ(d.drive_state(), DriveState::kQuickStopActive) << "0x605A = 6: holding";
+    EXPECT_TRUE(d.quick_stop_at_standstill());
     EXPECT_EQ(d.nmt_state(), canopen::NmtState::kPreOperational) << "0x1029:1 = 0";
   }
 }
