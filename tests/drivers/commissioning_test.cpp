@@ -296,9 +296,19 @@ TEST(Jog, AnEncoderLostDuringTheJogRefusesTheAxis) {
 }
 
 TEST(Jog, ABrakeTestOnADriveWithout60FEIsRefused) {
-  const auto v = jog_on_rig(1.0, true);
+  const auto v = jog_on_rig(1.0, true, [](CanRig& rig, int k) {
+    if (k == 0) rig.drive(0).abort_sdo_on(0x60FE, 2, canopen::sdo::kAbortNoObject);
+  });
   EXPECT_FALSE(v.ok);
   EXPECT_NE(v.message.find("0x60FE:02"), std::string::npos) << v.message;
+}
+
+TEST(Jog, ABrakeThatDoesNotHoldFailsTheBrakeTest) {
+  // The rig's drives take 0x60FE, but their one-mass plants have no brake: the small
+  // torque moves the axis with the brake "closed", as a worn or unwired brake would.
+  const auto v = jog_on_rig(1.0, true);
+  EXPECT_FALSE(v.ok);
+  EXPECT_NE(v.message.find("moved with the brake closed"), std::string::npos) << v.message;
 }
 
 }  // namespace

@@ -10,6 +10,8 @@
      five drives controlword 0 and no torque, and axis 1 at most the 5 % limit;
   3. --jog 1 with a wrong sign (drivers.servo.params.direction = -1 for axis 1, while the
      virtual rig's motor stays wired +1: sim_direction): refused, exit 1, both readings;
+  3b. --brake-test 2 (the gravity-loaded axis): the brake closed by 0x60FE holds the 5 %
+     torque, exit 0 "the brake held"; its log has the 0x60FE:01 write before any torque;
   4. startup.enable: manual on config/sim.yaml: the slave says it waits in READY, stays
      there (no transition out of READY for 1.5 s), and SIGUSR2 (the systemd unit's way)
      starts it; on a terminal (a pty as stdin), `enable` typed on the console starts it;
@@ -115,6 +117,20 @@ rc, out, err = run(["--jog", "1", "--set", "drivers.servo.params.direction=[-1,1
 check(rc == 1, f"a wrong sign exits 1 (got {rc})")
 check("refused: axis 1: the drive's 0x6064 moved" in err and "the joint encoder" in err and
       "opposite ways" in err, f"refused with both readings: {err.strip()[-400:]}")
+
+# 3b. The brake test on axis 2.
+log = os.path.join(work, "brake.log")
+rc, out, err = run(["--brake-test", "2", "--record-can", log])
+check(rc == 0 and "the brake held" in out,
+      f"--brake-test 2 holds (rc {rc}; {(out + err).strip()[-300:]})")
+fr = frames(log)
+# An expedited SDO download to node 2 (0x602) of 0x60FE:01: bytes 1..3 = FE 60 01.
+brake_at = next((i for i, f in enumerate(fr) if f[1] == 0x602 and len(f[2]) == 8 and
+                 f[2][1] == 0xFE and f[2][2] == 0x60 and f[2][3] == 0x01), None)
+torque_at = next((i for i, f in enumerate(fr) if f[1] == 0x202 and len(f[2]) >= 4 and
+                  (f[2][2] | f[2][3] << 8) != 0), None)
+check(brake_at is not None and (torque_at is None or brake_at < torque_at),
+      f"0x60FE:01 is written before any torque (frame {brake_at}, first torque {torque_at})")
 
 # 4. startup.enable: manual, and SIGUSR2.
 key = os.path.join(work, "manual.key")
