@@ -112,7 +112,7 @@ inline constexpr std::uint16_t kDisableOperationOption = 0x605C;  ///< i16: 0 di
 inline constexpr std::uint16_t kFaultReactionOption = 0x605E;     ///< i16
 inline constexpr std::uint16_t kMaxMotorSpeed = 0x6080;           ///< u32, rpm
 inline constexpr std::uint16_t kTorqueSlope = 0x6087;             ///< u32, per mille of rated / s
-inline constexpr std::uint16_t kQuickStopDeceleration = 0x6085;  ///< u32, counts/s²
+inline constexpr std::uint16_t kQuickStopDeceleration = 0x6085;   ///< u32, counts/s²
 /// Digital outputs: sub 1 the outputs (bit 0 "set brake"), sub 2 their bit mask.
 inline constexpr std::uint16_t kDigitalOutputs = 0x60FE;
 inline constexpr std::uint32_t kOutputSetBrake = 0x0000'0001;
