@@ -427,7 +427,9 @@ TEST(VirtualRig, ABrakeEngageTimeOfZeroClosesTheBrakesAndDisablesAtOnceAndTheArm
   print_stop("normal stop, the config's brake_engage_ms 0", r);
   EXPECT_TRUE(r.disabled);
   EXPECT_LT(r.report.disabled_after_ns - r.report.brakes_closed_after_ns, 10 * rt::kNsPerMs);
-  EXPECT_GT(r.sag_deg[0], 0.5) << "axis 2 drops for the model's engage time";
+  // Axis 2's brake is commanded second of six (one a cycle) and engages partly before the
+  // last one is confirmed; the rest of its 50 ms it falls: well past the held stop's 0.12°.
+  EXPECT_GT(r.sag_deg[0], 0.3) << "axis 2 drops for the model's engage time";
 }
 
 TEST(VirtualRig, ALateCycleMakesTpdosLateNotMissingAndNoCycleLooksBusier) {

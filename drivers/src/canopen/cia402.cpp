@@ -998,6 +998,7 @@ IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
   sync_checked_ = bus_->syncs_due();
   const bool reset = reset_requested_;
   reset_requested_ = false;
+  brake_sent_this_cycle_ = false;
   for (Axis& a : axes_) {
     step_axis(a, now, sync_due, reset);
     step_brake(a, now);
@@ -1088,12 +1089,18 @@ void Cia402Servo::step_brake(Axis& a, std::int64_t now) noexcept {
     return;
   }
   if (s.brake_failed || s.brake_closed == brakes_wanted_) return;
+  // One new brake command a cycle: six at once would put twelve SDO frames (the requests
+  // and the answers) beside the cycle's PDOs and overrun a bus that the budget filled to
+  // its limit; one at a time adds two, and the last axis's brake is sent 5 cycles later.
+  if (brake_sent_this_cycle_) return;
   const std::uint32_t v = brakes_wanted_ ? od402::kOutputSetBrake : 0;
   if (bus_->send(a.brake_sdo.start_download(od402::kDigitalOutputs, 1, v, 4, now)) ==
-      can::SendResult::kOk)
+      can::SendResult::kOk) {
     a.brake_out = true;
-  else
+    brake_sent_this_cycle_ = true;
+  } else {
     a.brake_sdo.reset();  // refused (queue full, bus off): again next cycle
+  }
 }
 
 // Stopped by its quick stop: quick stop active at standstill (bit 10), or the state its

@@ -468,6 +468,7 @@ class Cia402Servo final : public Servo {
   std::array<Axis, kAxes> axes_{};
   bool enable_requested_ = false;
   bool reset_requested_ = false;
+  bool brake_sent_this_cycle_ = false;  ///< a brake SDO went out in this command()
   bool brakes_wanted_ = false;
   bool quick_stop_requested_ = false;
   /// A fault's quick stop of the other axes goes on until disable() (5–8 hold there).
