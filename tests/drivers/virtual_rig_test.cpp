@@ -299,6 +299,8 @@ struct StopOnTheRig {
   std::array<double, 2> travel_deg{};  ///< from the stop's start to the end
   drivers::ServoStopReport report{};
   bool disabled = false;
+  double drives_load_max = 0.0;    ///< the drives' bus (can0), its busiest cycle of the run
+  double drives_load_worst = 0.0;  ///< and the budget's worst case for it
 };
 StopOnTheRig stop_on_the_rig(const std::string& how, Layout l = {}) {
   if (l.brake_engage_ms.empty()) l.brake_engage_ms = "50";
@@ -348,6 +350,9 @@ StopOnTheRig stop_on_the_rig(const std::string& how, Layout l = {}) {
   }
   r.report = stop.report();
   r.disabled = !rig.servo().status().enabled;
+  for (const can::BusReport& b : rig.reports())
+    if (b.interface == "can0") r.drives_load_max = b.load_max;
+  r.drives_load_worst = rig.budget("can0").second;
   return r;
 }
 
@@ -383,6 +388,15 @@ TEST(VirtualRig, ANormalStopHoldsTheMovingArmUntilItsBrakesHoldThenDisables) {
       << "torque kept for the brakes' engage time";
   EXPECT_LE(held.sag_deg[0], 0.2) << "axis 2";
   EXPECT_LE(held.sag_deg[1], 0.2) << "axis 3";
+  // The six brake commands (SDO writes of 0x60FE:1 and their answers) go out one a cycle,
+  // two frames beside a cycle's PDOs, within the bus's limit; all at once, their twelve
+  // frames took the busiest cycle past the whole bus (≈ 110 %).
+  std::printf(
+      "normal stop: the drives' bus at most %.1f %% (budget's worst case %.1f %%, "
+      "limit %.0f %%)\n",
+      100.0 * held.drives_load_max, 100.0 * held.drives_load_worst,
+      100.0 * can::kDefaultMaxBusLoad);
+  EXPECT_LE(held.drives_load_max, can::kDefaultMaxBusLoad) << "the stop's brake commands";
   for (std::size_t a = 0; a < 2; ++a)
     EXPECT_NEAR(held.report.sag_rad_max[a + 1] * kDeg, held.sag_deg[a], 0.05)
         << "the report's sag, axis " << a + 2;
