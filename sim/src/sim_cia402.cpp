@@ -137,9 +137,7 @@ void SimCia402Drive::on_step(std::int64_t now_ns) {
   // alone step it.
   if (state_ == DriveState::kQuickStopActive && bus_sync_ns_ >= 0 &&
       now_ns - bus_sync_ns_ >= kSyncLostNs && now_ns - last_sync_ns_ >= kOwnTickNs) {
-    own_tick_ = true;
-    on_sync(now_ns);
-    own_tick_ = false;
+    tick(now_ns);
   }
 }
 
@@ -325,7 +323,11 @@ void SimCia402Drive::publish() {
 }
 
 void SimCia402Drive::on_sync(std::int64_t now_ns) {
-  if (!own_tick_) bus_sync_ns_ = now_ns;
+  bus_sync_ns_ = now_ns;
+  tick(now_ns);
+}
+
+void SimCia402Drive::tick(std::int64_t now_ns) {
   const bool first = last_sync_ns_ < 0;
   double dt = first ? 0.001 : rt::ns_to_s(now_ns - last_sync_ns_);
   last_sync_ns_ = now_ns;

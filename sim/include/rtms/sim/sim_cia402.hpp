@@ -181,6 +181,8 @@ class SimCia402Drive final : public SimCanopenNode {
   [[nodiscard]] std::int64_t wake_hint_ns() const noexcept override;
 
  private:
+  /// One step of the drive at a SYNC, or at its own tick once SYNCs stopped.
+  void tick(std::int64_t now_ns);
   void run_state_machine(std::uint16_t cw);
   void publish();
   void begin_quick_stop();
@@ -211,7 +213,6 @@ class SimCia402Drive final : public SimCanopenNode {
   double omega_rad_s_ = 0.0;
   std::int64_t last_sync_ns_ = -1;  // the last step of the drive, by SYNC or its own tick
   std::int64_t bus_sync_ns_ = -1;   // the last SYNC from the bus
-  bool own_tick_ = false;           // on_sync() runs from the drive's own tick
   bool ramps_in_torque_mode_ = true;
   double last_angle_rad_ = 0.0;
   double speed_rad_s_ = 0.0;
