@@ -23,12 +23,16 @@ add_library(rtms_drivers
   src/canopen/cia402.cpp
   src/canopen/cia406.cpp
   src/canopen/commissioning.cpp
-  src/canopen/bus_budget.cpp)
+  src/canopen/bus_budget.cpp
+  src/canopen/eds.cpp)
 add_library(rtms::drivers ALIAS rtms_drivers)
 target_include_directories(rtms_drivers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(rtms_drivers PUBLIC rtms::rt rtms::kinematics)
+find_package(PkgConfig REQUIRED)
+# EDS files (CiA 306) are INI: inih (Debian's libinih-dev) parses them.
+pkg_check_modules(rtms_inih REQUIRED IMPORTED_TARGET inih)
+target_link_libraries(rtms_drivers PUBLIC rtms::rt rtms::kinematics PRIVATE PkgConfig::rtms_inih)
 rtms_set_warnings(rtms_drivers)
 
 # OpenHaptics is not packaged for Debian: the driver is built when its HD API is found

@@ -1,0 +1,195 @@
+// The EDS reader (CiA 306) on a dictionary written for these tests in the shapes vendors'
+// files take: lower-case hex sections, a RECORD with sub sections, a compact ARRAY,
+// $NODEID in either order and case, decimal, hex and octal numbers; and malformed files,
+// whose errors must name the line.
+#include "rtms/drivers/canopen/eds.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace rtms::drivers::canopen {
+namespace {
+
+const char* const kDevice = R"([FileInfo]
+FileName=test.eds
+FileVersion=1
+
+[DeviceInfo]
+VendorName=Test Motion
+VendorNumber=0x0000ABCD
+ProductName=Servo 1
+ProductNumber=402
+BaudRate_125=1
+BaudRate_500=0
+BaudRate_1000=1
+NrOfRXPDO=4
+NrOfTXPDO=4
+
+[1000]
+ParameterName=Device type
+ObjectType=0x7
+DataType=0x0007
+AccessType=ro
+DefaultValue=0x00020192
+PDOMapping=0
+
+[1400]
+ParameterName=RPDO1 communication
+ObjectType=0x9
+SubNumber=3
+
+[1400sub0]
+ParameterName=Highest sub-index
+DataType=0x0005
+AccessType=ro
+DefaultValue=2
+
+[1400sub1]
+ParameterName=COB-ID
+DataType=0x0007
+AccessType=rw
+DefaultValue=$NODEID+0x200
+
+[1401sub1]
+ParameterName=COB-ID
+DataType=0x0007
+AccessType=RW
+DefaultValue=0x300+$NodeId
+
+[1a00]
+ParameterName=TPDO1 mapping
+ObjectType=8
+DataType=0x0007
+AccessType=rw
+CompactSubObj=2
+
+[1A00Value]
+NrOfEntries=2
+1=0x60410010
+2=0x60640020
+
+[60c2sub2]
+ParameterName=Interpolation time index
+DataType=0x0002
+AccessType=rw
+DefaultValue=-3
+LowLimit=-3
+HighLimit=-3
+
+[6071]
+ParameterName=Target torque
+DataType=0x0003
+AccessType=rww
+DefaultValue=0
+LowLimit=-32768
+HighLimit=32767
+PDOMapping=1
+
+[6076]
+ParameterName=Motor rated torque
+DataType=0x0007
+AccessType=rw
+DefaultValue=010
+
+[1008]
+ParameterName=Device name
+DataType=0x0009
+AccessType=const
+DefaultValue=Servo 1
+)";
+
+TEST(Eds, ReadsTheDeviceInfoAndEveryEntryWithItsTypeAccessAndLimits) {
+  const EdsDevice d = parse_eds(kDevice, "test.eds");
+  EXPECT_EQ(d.vendor_name, "Test Motion");
+  EXPECT_EQ(d.vendor_number, 0xABCDU);
+  EXPECT_EQ(d.product_number, 402U);
+  EXPECT_EQ(d.baud_rates_kbit_s, (std::set<std::uint32_t>{125, 1000}));
+  EXPECT_EQ(d.rx_pdos, 4);
+  const EdsEntry* type = d.find(0x1000, 0);
+  ASSERT_NE(type, nullptr);
+  EXPECT_EQ(type->default_value->number, 0x00020192);
+  EXPECT_FALSE(type->writable());
+  const EdsEntry* torque = d.find(0x6071, 0);
+  ASSERT_NE(torque, nullptr);
+  EXPECT_EQ(torque->size_bytes(), 2U);
+  EXPECT_TRUE(torque->pdo_mapping);
+  EXPECT_TRUE(torque->writable());
+  EXPECT_EQ(torque->low_limit->number, -32768);
+  EXPECT_EQ(torque->line, 68) << "its section's first key";
+  const EdsEntry* index = d.find(0x60C2, 2);
+  ASSERT_NE(index, nullptr);
+  EXPECT_EQ(index->low_limit->number, -3);
+  EXPECT_EQ(index->high_limit->number, -3) << "whole milliseconds only";
+  EXPECT_EQ(d.find(0x6076, 0)->default_value->number, 8) << "a leading 0 is octal";
+  EXPECT_FALSE(d.find(0x1008, 0)->default_value.has_value()) << "a string is no number";
+  ASSERT_NE(d.find(0x1400, 0), nullptr);
+  EXPECT_EQ(d.find(0x1400, 0)->name, "Highest sub-index") << "[1400sub0], not the RECORD's [1400]";
+  EXPECT_TRUE(d.has_object(0x1400));
+  EXPECT_FALSE(d.has_object(0x6072));
+}
+
+TEST(Eds, NodeIdInEitherOrderAndCaseIsAnOffset) {
+  const EdsDevice d = parse_eds(kDevice, "test.eds");
+  const EdsEntry* rpdo1 = d.find(0x1400, 1);
+  ASSERT_NE(rpdo1, nullptr);
+  EXPECT_TRUE(rpdo1->default_value->plus_node_id);
+  EXPECT_EQ(rpdo1->default_value->for_node(5), 0x205);
+  EXPECT_EQ(d.find(0x1401, 1)->default_value->for_node(5), 0x305);
+  EXPECT_EQ(d.find(0x1401, 1)->access, "rw") << "access in any case";
+}
+
+TEST(Eds, ACompactArrayHasItsCountAndEachEntryWithItsDefault) {
+  const EdsDevice d = parse_eds(kDevice, "test.eds");
+  ASSERT_NE(d.find(0x1A00, 0), nullptr);
+  EXPECT_EQ(d.find(0x1A00, 0)->default_value->number, 2);
+  EXPECT_EQ(d.find(0x1A00, 1)->default_value->number, 0x60410010);
+  EXPECT_EQ(d.find(0x1A00, 2)->default_value->number, 0x60640020);
+  EXPECT_EQ(d.find(0x1A00, 3), nullptr);
+}
+
+TEST(Eds, NumbersInCia306Forms) {
+  EXPECT_EQ(parse_eds_value("0x7F")->number, 127);
+  EXPECT_EQ(parse_eds_value("017")->number, 15);
+  EXPECT_EQ(parse_eds_value("-6")->number, -6);
+  EXPECT_EQ(parse_eds_value("0")->number, 0);
+  EXPECT_TRUE(parse_eds_value("$NODEID")->plus_node_id);
+  EXPECT_FALSE(parse_eds_value("0x").has_value());
+  EXPECT_FALSE(parse_eds_value("12a").has_value());
+  EXPECT_FALSE(parse_eds_value("08").has_value()) << "8 is no octal digit";
+  EXPECT_FALSE(parse_eds_value("").has_value());
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    (void)parse_eds(text, "bad.eds");
+  } catch (const EdsError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(Eds, AMalformedFilesErrorNamesItsLineSectionAndKey) {
+  EXPECT_EQ(error_of("[1000]\nDataType=0x0007\nAccessType=ro\nthis is no key\n"),
+            "bad.eds:4: not an INI line (CiA 306: [section] or key=value)");
+  EXPECT_EQ(error_of("[DeviceInfo]\nVendorName=x\n\n[6071]\nParameterName=t\nDataType=INTEGER16\n"
+                     "AccessType=rw\n"),
+            "bad.eds:6: [6071] DataType: 'INTEGER16' is not a number");
+  EXPECT_EQ(error_of("[6071]\nParameterName=t\nDataType=0x0003\n"),
+            "bad.eds:2: [6071] AccessType: missing");
+  EXPECT_EQ(error_of("[6071]\nDataType=0x0003\nAccessType=readwrite\n"),
+            "bad.eds:3: [6071] AccessType: 'readwrite' is not ro, wo, rw, rwr, rww or const");
+  EXPECT_EQ(error_of("[1018subZ]\nDataType=0x0007\nAccessType=ro\n"),
+            "bad.eds:2: [1018subZ]: the sub-index 'Z' is not a hex byte");
+  EXPECT_EQ(error_of("[1008]\nParameterName=" + std::string(250, 'x') + "\n"),
+            "bad.eds:2: the line is longer than 199 characters");
+  try {
+    (void)read_eds("/nonexistent/dir/x.eds");
+    ADD_FAILURE() << "a missing file was read";
+  } catch (const EdsError& e) {
+    EXPECT_STREQ(e.what(), "/nonexistent/dir/x.eds: cannot open the EDS file");
+  }
+}
+
+}  // namespace
+}  // namespace rtms::drivers::canopen
