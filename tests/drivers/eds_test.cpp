@@ -169,6 +169,29 @@ std::string error_of(const std::string& text) {
   return "no error";
 }
 
+TEST(Eds, ADcfsParameterValueIsTheValueTheDeviceHolds) {
+  const EdsDevice d = parse_eds(R"([1017]
+ParameterName=Producer heartbeat time
+DataType=0x6
+AccessType=rw
+DefaultValue=0
+ParameterValue=100
+
+[1018sub1]
+ParameterName=Vendor-ID
+DataType=0x0007
+AccessType=ro
+DefaultValue=0xFB
+)",
+                                "dev.dcf");
+  const EdsEntry* hb = d.find(0x1017, 0);
+  ASSERT_NE(hb, nullptr);
+  EXPECT_EQ(hb->default_value->number, 0);
+  ASSERT_TRUE(hb->value());
+  EXPECT_EQ(hb->value()->number, 100);
+  EXPECT_EQ(d.find(0x1018, 1)->value()->number, 0xFB);
+}
+
 TEST(Eds, AMalformedFilesErrorNamesItsLineSectionAndKey) {
   EXPECT_EQ(error_of("[1000]\nDataType=0x0007\nAccessType=ro\nthis is no key\n"),
             "bad.eds:4: not an INI line (CiA 306: [section] or key=value)");

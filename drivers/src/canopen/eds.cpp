@@ -29,8 +29,8 @@ struct Key {
   int line = 0;
 };
 struct Section {
-  std::string name;  // as written, for errors
-  int line = 0;      // its first key's line
+  std::string name;                 // as written, for errors
+  int line = 0;                     // its first key's line
   std::map<std::string, Key> keys;  // by lower-case key
 };
 
@@ -120,8 +120,10 @@ class Reader {
       d.vendor_number = static_cast<std::uint32_t>(v->number);
     if (const auto v = number(s, "ProductNumber", false))
       d.product_number = static_cast<std::uint32_t>(v->number);
-    if (const auto v = number(s, "NrOfRXPDO", false)) d.rx_pdos = static_cast<std::uint16_t>(v->number);
-    if (const auto v = number(s, "NrOfTXPDO", false)) d.tx_pdos = static_cast<std::uint16_t>(v->number);
+    if (const auto v = number(s, "NrOfRXPDO", false))
+      d.rx_pdos = static_cast<std::uint16_t>(v->number);
+    if (const auto v = number(s, "NrOfTXPDO", false))
+      d.tx_pdos = static_cast<std::uint16_t>(v->number);
     for (const auto& [k, v] : s.keys) {
       if (k.rfind("baudrate_", 0) != 0) continue;
       const auto rate = parse_eds_value(k.substr(9));
@@ -156,16 +158,16 @@ class Reader {
     if (!std::all_of(sub.begin(), sub.end(),
                      [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; }) ||
         sub.size() > 2)
-      fail(s, "", s.line, "the sub-index '" + s.name.substr(s.name.size() - sub.size()) +
-                              "' is not a hex byte");
+      fail(s, "", s.line,
+           "the sub-index '" + s.name.substr(s.name.size() - sub.size()) + "' is not a hex byte");
     add_entry(d, s, index, static_cast<std::uint8_t>(std::stoul(sub, nullptr, 16)));
   }
 
   static bool numeric(std::uint16_t type) noexcept {
     // The integers and BOOLEAN: DefaultValue, LowLimit and HighLimit are numbers. Reals,
     // strings and domains keep their text out of the numbers.
-    return (type >= 0x0001 && type <= 0x0007) || (type >= 0x0010 && type <= 0x001B &&
-                                                   type != 0x0011);
+    return (type >= 0x0001 && type <= 0x0007) ||
+           (type >= 0x0010 && type <= 0x001B && type != 0x0011);
   }
 
   EdsEntry entry_of(const Section& s, std::uint16_t index, std::uint8_t sub) const {
@@ -180,9 +182,11 @@ class Reader {
     e.access = lower(access->value);
     static const std::set<std::string> kAccess{"ro", "wo", "rw", "rwr", "rww", "const"};
     if (!kAccess.contains(e.access))
-      fail(s, "AccessType", access->line, "'" + access->value + "' is not ro, wo, rw, rwr, rww or const");
+      fail(s, "AccessType", access->line,
+           "'" + access->value + "' is not ro, wo, rw, rwr, rww or const");
     if (numeric(e.data_type)) {
       e.default_value = number(s, "DefaultValue", false);
+      e.parameter_value = number(s, "ParameterValue", false);
       e.low_limit = number(s, "LowLimit", false);
       e.high_limit = number(s, "HighLimit", false);
     }
@@ -326,7 +330,9 @@ EdsDevice parse_eds(const std::string& text, const std::string& name) {
   if (c.too_long_line != 0)
     throw EdsError(name + ":" + std::to_string(c.too_long_line) + ": the line is longer than " +
                    std::to_string(INI_MAX_LINE - 1) + " characters");
-  if (r > 0) throw EdsError(name + ":" + std::to_string(r) + ": not an INI line (CiA 306: [section] or key=value)");
+  if (r > 0)
+    throw EdsError(name + ":" + std::to_string(r) +
+                   ": not an INI line (CiA 306: [section] or key=value)");
   if (r < 0) throw EdsError(name + ": the INI parser failed (" + std::to_string(r) + ")");
   return Reader(name, std::move(c.sections)).read();
 }

@@ -81,6 +81,7 @@
 
 #include "rtms/drivers/canopen/bus.hpp"
 #include "rtms/drivers/canopen/device_setup.hpp"
+#include "rtms/drivers/canopen/eds.hpp"
 #include "rtms/drivers/canopen/pdo.hpp"
 #include "rtms/drivers/canopen/startup.hpp"
 #include "rtms/drivers/interfaces.hpp"
@@ -210,6 +211,10 @@ struct Cia402Config {
   std::array<AxisScale, kAxes> scale{};
   /// The drives' identity (0x1018) the config expects; absent values are not checked.
   ExpectedIdentity identity{};
+  /// Each drive's Electronic Data Sheet (the config's `eds`), or null: the start-up's plan
+  /// then takes what the device has from its dictionary (modes, object sizes, 0x60C2's
+  /// range), and the config check holds the plan against it.
+  std::array<std::shared_ptr<const EdsDevice>, kAxes> eds{};
   /// Axis i takes its rated torque from the drive's 0x6076 (the config left it out);
   /// otherwise 0x6076 is read and must agree with scale[i].rated_torque_nm within
   /// rated_torque_tolerance (relative).

@@ -48,6 +48,7 @@
 
 #include "rtms/drivers/canopen/bus.hpp"
 #include "rtms/drivers/canopen/device_setup.hpp"
+#include "rtms/drivers/canopen/eds.hpp"
 #include "rtms/drivers/canopen/pdo.hpp"
 #include "rtms/drivers/canopen/startup.hpp"
 #include "rtms/drivers/interfaces.hpp"
@@ -88,6 +89,8 @@ struct Cia406Config {
   std::array<std::uint8_t, kEncoders> node_ids{11, 12, 13, 14, 15, 16};
   std::array<EncoderScale, kEncoders> scale{};
   ExpectedIdentity identity{};
+  /// Each encoder's Electronic Data Sheet (the config's `eds`), or null (see Cia402Config).
+  std::array<std::shared_ptr<const EdsDevice>, kEncoders> eds{};
   /// Take counts_per_rev from 0x6001 / range_counts from 0x6002 (the config left them
   /// out); otherwise the encoder's values must agree with the config.
   std::array<bool, kEncoders> counts_per_rev_from_device{};

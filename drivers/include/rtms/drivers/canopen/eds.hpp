@@ -46,10 +46,17 @@ struct EdsEntry {
   std::uint16_t data_type = 0;  ///< CiA 301's data type index (0x0003 INTEGER16, …)
   std::string access;           ///< lower case: ro, wo, rw, rwr, rww, const
   std::optional<EdsValue> default_value;
+  /// A DCF's (CiA 306 device configuration file: an EDS with the values one device was
+  /// configured to) ParameterValue.
+  std::optional<EdsValue> parameter_value;
   std::optional<EdsValue> low_limit, high_limit;
   bool pdo_mapping = false;
   int line = 0;  ///< where its section starts
 
+  /// What the device holds after boot: a DCF's ParameterValue, else the DefaultValue.
+  [[nodiscard]] const std::optional<EdsValue>& value() const noexcept {
+    return parameter_value ? parameter_value : default_value;
+  }
   [[nodiscard]] bool readable() const noexcept { return access != "wo"; }
   [[nodiscard]] bool writable() const noexcept {
     return access == "wo" || access == "rw" || access == "rwr" || access == "rww";
