@@ -340,6 +340,8 @@ std::optional<std::uint32_t> SimCanopenNode::check_write(std::uint16_t index, st
   }
   if (!it->second.writable) return sdo::kAbortReadOnly;
   if (it->second.size != size) return sdo::kAbortLengthMismatch;
+  if (const auto v = value_aborts_.find({index, sub, value}); v != value_aborts_.end())
+    return v->second;
   const bool mapping = index == 0x1600 || index == 0x1A00;
   if (mapping) {
     const std::uint16_t comm = index == 0x1600 ? 0x1400 : 0x1800;

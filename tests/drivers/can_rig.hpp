@@ -17,12 +17,14 @@
 #include <numbers>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "rtms/drivers/can/candump.hpp"
 #include "rtms/drivers/can/replay.hpp"
 #include "rtms/drivers/canopen/bus.hpp"
 #include "rtms/drivers/canopen/cia402.hpp"
 #include "rtms/drivers/canopen/cia406.hpp"
+#include "rtms/drivers/driver_log.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 #include "rtms/rt/clock.hpp"
 #include "rtms/sim/inproc_bus.hpp"
@@ -76,6 +78,24 @@ inline canopen::Cia406Config rig_encoder_config() {
   return c;
 }
 
+/// Every line the drivers logged since the last call (test side: allocates).
+inline std::vector<std::string> drain(DriverLog& log) {
+  std::vector<std::string> lines;
+  LogLine line;
+  while (log.pop(line)) lines.emplace_back(line.text());
+  return lines;
+}
+
+/// Whether one of `lines` has every one of `parts`.
+inline bool any_line(const std::vector<std::string>& lines, const std::vector<std::string>& parts) {
+  for (const auto& l : lines) {
+    bool all = true;
+    for (const auto& p : parts) all = all && l.find(p) != std::string::npos;
+    if (all) return true;
+  }
+  return false;
+}
+
 struct RigOptions {
   bool servo = true;
   bool encoders = true;
@@ -84,6 +104,13 @@ struct RigOptions {
   canopen::BusConfig bus_config{};
   std::int64_t response_delay_ns = 200 * rt::kNsPerUs;
 };
+
+/// The drives alone on the bus (the encoders' start-ups out of the way).
+inline RigOptions drives_only() {
+  RigOptions o;
+  o.encoders = false;
+  return o;
+}
 
 class CanRig {
  public:

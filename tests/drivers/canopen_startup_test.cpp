@@ -24,28 +24,6 @@ using canopen::AxisFault;
 using canopen::PdoMapping;
 using canopen::StartupError;
 
-std::vector<std::string> drain(DriverLog& log) {
-  std::vector<std::string> out;
-  LogLine l;
-  while (log.pop(l)) out.emplace_back(l.text());
-  return out;
-}
-
-bool any_line(const std::vector<std::string>& lines, const std::vector<std::string>& parts) {
-  for (const auto& l : lines) {
-    bool all = true;
-    for (const auto& p : parts) all = all && l.find(p) != std::string::npos;
-    if (all) return true;
-  }
-  return false;
-}
-
-RigOptions drives_only() {
-  RigOptions o;
-  o.encoders = false;
-  return o;
-}
-
 RigOptions encoders_only() {
   RigOptions o;
   o.servo = false;

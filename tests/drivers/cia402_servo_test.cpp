@@ -46,14 +46,6 @@ bool any_bit7(const std::vector<std::uint16_t>& history) {
                      [](std::uint16_t c) { return (c & cw::kFaultReset) != 0; });
 }
 
-/// Every line the drivers logged since the last call (test side: allocates).
-std::vector<std::string> drain(DriverLog& log) {
-  std::vector<std::string> lines;
-  LogLine line;
-  while (log.pop(line)) lines.emplace_back(line.text());
-  return lines;
-}
-
 bool has(const std::string& line, const std::string& part) {
   return line.find(part) != std::string::npos;
 }

@@ -152,6 +152,24 @@ CheckResult mapping_lacks(const NodeStartup& st, const PdoSetup& p,
                            st.slot(p.slot_base).value_or(0));
 }
 
+CheckResult mapping_refused(const NodeStartup& st, const PdoSetup& p,
+                            const PdoSteps& steps) noexcept {
+  if (st.branched(steps.clear)) return CheckResult::pass();
+  // The fallback's refusal is the last word; the wanted mapping's otherwise.
+  for (const auto& [first, last] : {std::pair{steps.fallback_first, steps.fallback_last},
+                                    std::pair{steps.wanted_first, steps.wanted_last}}) {
+    for (std::size_t i = first; i <= last && last != first; ++i) {
+      if (!st.branched(i)) continue;
+      const SdoStep& s = st.step_at(i);
+      CheckResult r = CheckResult::fail(StartupError::kMappingRefused, p.mapping, s.sub,
+                                        s.sub != 0 ? s.value : 0, 0);
+      r.abort_code = st.branch_abort_code(i);
+      return r;
+    }
+  }
+  return CheckResult::pass();
+}
+
 std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
   switch (index) {
     case 0x1000:
@@ -217,6 +235,8 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "fault reaction option code";
     case 0x6060:
       return "modes of operation";
+    case 0x6502:
+      return "supported drive modes";
     case 0x6061:
       return "modes of operation display";
     case 0x6064:
@@ -252,12 +272,51 @@ void add_object(LogLine& line, std::uint16_t index, std::uint8_t sub) {
   const std::string_view name = object_name(index, sub);
   if (!name.empty()) line.add(" (").add(name).add(')');
 }
+
+void add_abort(LogLine& line, std::uint32_t code) {
+  line.hex(code, 8).add(' ').add(sdo_abort_text(code));
+}
+
+// "TPDO1 mapping: the drive refused 0x6077:00 (torque actual value), 16 bit (abort …)",
+// or its count when the entries went in and the count did not.
+void describe_refused_entry(LogLine& line, const CheckResult& c) {
+  line.add(": ").add(object_name(c.index, 0)).add(": the drive refused ");
+  if (c.sub == 0) {
+    line.add("the entry count");
+  } else {
+    const PdoEntry e = PdoLayout::from_mapping_word(c.expected);
+    add_object(line, e.index, e.sub);
+    line.add(", ").dec(e.bits).add(" bit");
+  }
+  if (c.abort_code != 0) {
+    line.add(" (abort ");
+    add_abort(line, c.abort_code);
+    line.add(')');
+  }
+}
 }  // namespace
 
 void describe_startup_failure(LogLine& line, const NodeStartup& st) {
   const StartupError e = st.error();
   line.add("start-up failed: ").add(to_string(e));
   switch (e) {
+    case StartupError::kMappingRefused:
+      describe_refused_entry(line, st.check_result());
+      return;
+    case StartupError::kUnsupported: {
+      const CheckResult& c = st.check_result();
+      line.add(": ");
+      add_object(line, c.index, c.sub);
+      if (c.abort_code != 0) {
+        line.add(" refused (abort ");
+        add_abort(line, c.abort_code);
+        line.add(')');
+      } else {
+        line.add(" = ").hex(c.found, 8);
+      }
+      if (!c.fix.empty()) line.add(": ").add(c.fix);
+      return;
+    }
     case StartupError::kWrongDevice:
     case StartupError::kWrongScaling: {
       const CheckResult& c = st.check_result();

@@ -50,6 +50,10 @@ std::string_view to_string(StartupError e) noexcept {
       return "the device's scaling differs from the config";
     case StartupError::kMappingUnusable:
       return "the device refused remapping and its own mapping lacks an object needed";
+    case StartupError::kMappingRefused:
+      return "the device refused an entry of the mapping";
+    case StartupError::kUnsupported:
+      return "the device lacks what rtms needs";
   }
   return "?";
 }
@@ -152,6 +156,7 @@ void NodeStartup::begin() noexcept {
   branched_.fill(false);
   skipped_.fill(false);
   branch_abort_ = 0;
+  abort_at_.fill(0);
   check_ = {};
   pending_.reset();
   sdo_.reset();
@@ -264,6 +269,7 @@ void NodeStartup::on_abort(const SdoStep& s, std::uint32_t code) noexcept {
   if (s.target != SdoStep::kNoBranch) {
     branched_[step_] = true;
     branch_abort_ = code;
+    abort_at_[step_] = code;
     step_ = s.target;
     return;
   }
@@ -284,6 +290,11 @@ void NodeStartup::configure(CanopenBus& bus, std::int64_t now_ns) noexcept {
     if (!check_.ok) {
       fail(check_.error);
       return;
+    }
+    if (check_.branch && s.target != SdoStep::kNoBranch) {
+      branched_[step_] = true;
+      step_ = s.target;
+      continue;
     }
     ++step_;
   }

@@ -42,6 +42,7 @@
 #include <optional>
 #include <span>
 #include <string_view>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -105,6 +106,12 @@ class SimCanopenNode {
   /// The node answers an SDO initiate to (index, sub) with this abort code.
   void abort_sdo_on(std::uint16_t index, std::uint8_t sub, std::uint32_t code) {
     sdo_aborts_[{index, sub}] = code;
+  }
+  /// The node answers an SDO download of `value` to (index, sub) with this abort code
+  /// (other values are taken): a drive without a mode refuses that mode in 0x6060.
+  void abort_sdo_write_of(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                          std::uint32_t code) {
+    value_aborts_[{index, sub, value}] = code;
   }
   /// The identity object 0x1018 (read-only; the defaults are rtms's simulated vendor,
   /// product = the profile, revision 1.0, serial = the node id).
@@ -222,6 +229,7 @@ class SimCanopenNode {
   std::uint8_t node_;
   std::map<std::pair<std::uint16_t, std::uint8_t>, Entry> od_;
   std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> sdo_aborts_;
+  std::map<std::tuple<std::uint16_t, std::uint8_t, std::uint32_t>, std::uint32_t> value_aborts_;
   NmtState state_ = NmtState::kPreOperational;
   SdoTransfer sdo_transfer_;
   bool expedited_only_ = false;

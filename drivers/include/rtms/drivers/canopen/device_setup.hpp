@@ -120,6 +120,15 @@ void add_unused_pdos_off(NodeStartup& st, std::uint8_t rpdos_used, std::uint8_t 
 /// The failure of a fixed mapping that lacks `missing` (a mapping word's index:sub).
 [[nodiscard]] CheckResult mapping_lacks(const NodeStartup& st, const PdoSetup& p,
                                         const PdoEntry& missing) noexcept;
+/// A device that took the remap (its count 0 written) but refused an entry, of the wanted
+/// mapping and of the fallback if there is one: a kMappingRefused failure naming the
+/// entry (expected: its mapping word, sub: its place) and the abort (the fallback's, when
+/// both were refused). Its mapping is then empty, not the device's own, so "its own
+/// mapping lacks the statusword" would mislead. pass() when no entry was refused or the
+/// device refused the remap as a whole (a fixed mapping: mapping_lacks judges it).
+/// rt-safe.
+[[nodiscard]] CheckResult mapping_refused(const NodeStartup& st, const PdoSetup& p,
+                                          const PdoSteps& steps) noexcept;
 
 /// The object's name for messages ("vendor id", "motor rated torque"), or "".
 [[nodiscard]] std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept;

@@ -13,7 +13,8 @@
 // makes of what was read (StartupHooks: the wrong device, a rated torque that differs
 // from the config, a fixed mapping without the objects needed), and jumps. A step may be
 // optional (a device without the object skips it) or branch when the node refuses it
-// (the mapping falls back to the device's fixed one).
+// (the mapping falls back to the device's fixed one); a check may branch too, on what it
+// read (a drive whose 0x6502 offers profile torque but not cyclic synchronous torque).
 //
 // Every wait has a timeout on the caller's clock. Stepping from the cycle rather than
 // blocking in open() means the same code runs against a rig, the in-process bus and a
@@ -36,7 +37,8 @@ struct SdoStep {
     kRead,      ///< upload into value slot `slot`
     kReadText,  ///< upload (segmented) into text slot `slot`
     kModify,    ///< upload, then download (read & keep) | value
-    kCheck,     ///< StartupHooks::check(node, slot): the driver judges what was read
+    kCheck,     ///< StartupHooks::check(node, slot): the driver judges what was read;
+                ///< it may send the start-up on at `target` (CheckResult::branch)
     kJump,      ///< go on at step `target`
   };
   Kind kind = Kind::kWrite;
@@ -77,6 +79,8 @@ enum class StartupError : std::uint8_t {
   kWrongDevice,      ///< identity (0x1000 profile, 0x1018) differs from what is expected
   kWrongScaling,     ///< a scaling object (0x6076, 0x6001/0x6002) differs from the config
   kMappingUnusable,  ///< remapping refused and the fixed mapping lacks an object needed
+  kMappingRefused,   ///< the device took the remap but refused one entry (named)
+  kUnsupported,      ///< the device lacks what rtms needs (a torque mode, the period)
 };
 std::string_view to_string(StartupPhase p) noexcept;
 std::string_view to_string(StartupError e) noexcept;
@@ -107,10 +111,29 @@ struct CheckResult {
   /// kMappingUnusable: the mapping carries `expected` (an object rtms cannot fill)
   /// rather than lacking it.
   bool carries = false;
+  /// ok: go on at the check step's branch target rather than the next step.
+  bool branch = false;
+  /// The SDO abort behind the failure (0: none): the node refused the object.
+  std::uint32_t abort_code = 0;
+  /// What to change, for the message (static or the driver's own storage: the check runs
+  /// on the cycle's thread and cannot build text).
+  std::string_view fix{};
   static CheckResult pass() noexcept { return {}; }
+  static CheckResult take_branch() noexcept {
+    CheckResult r;
+    r.branch = true;
+    return r;
+  }
   static CheckResult fail(StartupError e, std::uint16_t index, std::uint8_t sub,
                           std::uint32_t expected, std::uint32_t found) noexcept {
-    return {false, e, index, sub, expected, found, false};
+    CheckResult r;
+    r.ok = false;
+    r.error = e;
+    r.index = index;
+    r.sub = sub;
+    r.expected = expected;
+    r.found = found;
+    return r;
   }
 };
 
@@ -203,6 +226,11 @@ class NodeStartup {
   }
   /// The abort code that sent the start-up down a branch (0: none).
   [[nodiscard]] std::uint32_t branch_abort_code() const noexcept { return branch_abort_; }
+  /// The abort code with which the node refused step `at` and sent it down its branch
+  /// (0: it did not), since begin().
+  [[nodiscard]] std::uint32_t branch_abort_code(std::size_t at) const noexcept {
+    return at < kMaxSteps ? abort_at_[at] : 0;
+  }
 
  private:
   void add(const SdoStep& s);
@@ -227,6 +255,7 @@ class NodeStartup {
   std::array<bool, kMaxSteps> branched_{};
   std::array<bool, kMaxSteps> skipped_{};
   std::uint32_t branch_abort_ = 0;
+  std::array<std::uint32_t, kMaxSteps> abort_at_{};
   CheckResult check_{};
   bool modify_writing_ = false;     // a kModify's upload is done, its download is out
   bool request_out_ = false;        // the current step's SDO request went out
