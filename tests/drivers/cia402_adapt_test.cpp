@@ -26,48 +26,30 @@ using canopen::PdoMapping;
 using canopen::StartupError;
 namespace sdo = canopen::sdo;
 
-std::vector<std::string> drain(DriverLog& log) {
-  std::vector<std::string> out;
-  LogLine l;
-  while (log.pop(l)) out.emplace_back(l.text());
-  return out;
-}
-
-bool any_line(const std::vector<std::string>& lines, const std::vector<std::string>& parts) {
-  for (const auto& l : lines) {
-    bool all = true;
-    for (const auto& p : parts) all = all && l.find(p) != std::string::npos;
-    if (all) return true;
-  }
-  return false;
-}
-
-RigOptions drives_only() {
-  RigOptions o;
-  o.encoders = false;
-  return o;
-}
-
 /// A drive's EDS with the objects this file's rules read, and `extra` sections (CiA 306).
 std::shared_ptr<const canopen::EdsDevice> eds_with(const std::string& extra,
                                                    const std::string& target_type = "0x0003",
                                                    const std::string& actual_type = "0x0003") {
-  const std::string text = "[DeviceInfo]\nVendorName=Test Motion\n\n"
-                           "[6071]\nParameterName=Target torque\nDataType=" +
-                           target_type +
-                           "\nAccessType=rww\nPDOMapping=1\n\n"
-                           "[6077]\nParameterName=Torque actual value\nDataType=" +
-                           actual_type + "\nAccessType=ro\nPDOMapping=1\n\n" + extra;
+  const std::string text =
+      "[DeviceInfo]\nVendorName=Test Motion\n\n"
+      "[6071]\nParameterName=Target torque\nDataType=" +
+      target_type +
+      "\nAccessType=rww\nPDOMapping=1\n\n"
+      "[6077]\nParameterName=Torque actual value\nDataType=" +
+      actual_type + "\nAccessType=ro\nPDOMapping=1\n\n" + extra;
   return std::make_shared<const canopen::EdsDevice>(canopen::parse_eds(text, "test.eds"));
 }
 
-const std::string kModesCst = "[6502]\nParameterName=Supported drive modes\nDataType=0x0007\n"
-                              "AccessType=ro\nDefaultValue=0x000003ED\n\n";
-const std::string kModesPtOnly = "[6502]\nParameterName=Supported drive modes\nDataType=0x0007\n"
-                                 "AccessType=ro\nDefaultValue=0x0000000D\n\n";
+const std::string kModesCst =
+    "[6502]\nParameterName=Supported drive modes\nDataType=0x0007\n"
+    "AccessType=ro\nDefaultValue=0x000003ED\n\n";
+const std::string kModesPtOnly =
+    "[6502]\nParameterName=Supported drive modes\nDataType=0x0007\n"
+    "AccessType=ro\nDefaultValue=0x0000000D\n\n";
 // Technosoft iPOS v1.04: no torque mode at all.
-const std::string kModesNoTorque = "[6502]\nParameterName=Supported drive modes\n"
-                                   "DataType=0x0007\nAccessType=ro\nDefaultValue=0x001F0065\n\n";
+const std::string kModesNoTorque =
+    "[6502]\nParameterName=Supported drive modes\n"
+    "DataType=0x0007\nAccessType=ro\nDefaultValue=0x001F0065\n\n";
 
 std::string period_object(const std::string& sub2_limits) {
   return "[60C2]\nParameterName=Interpolation time period\nObjectType=0x9\nSubNumber=3\n\n"
@@ -197,9 +179,9 @@ TEST(Cia402Adapt, ADriveWithout0x6502GetsModeTenAndSaysSo) {
   ASSERT_TRUE(rig.enable());
   EXPECT_EQ(rig.servo().axis(0).mode, 10);
   EXPECT_EQ(rig.drive(0).get(0x6060, 0), 10U);
-  EXPECT_TRUE(any_line(drain(*log),
-                       {"axis 1", "mode 10 (cyclic synchronous torque), target torque 16 bit, "
-                                  "torque actual 16 bit, 0x60C2 = 1 x 10^-3 s"}));
+  EXPECT_TRUE(any_line(drain(*log), {"axis 1",
+                                     "mode 10 (cyclic synchronous torque), target torque 16 bit, "
+                                     "torque actual 16 bit, 0x60C2 = 1 x 10^-3 s"}));
 }
 
 TEST(Cia402Adapt, ADriveWhose0x6502OffersOnlyProfileTorqueGetsModeFour) {
@@ -376,8 +358,9 @@ TEST(Cia402Adapt, WithoutAnEdsARefusedPeriodThatIsNoWholeMillisecondNamesTheFix)
   EXPECT_EQ(rig.servo().axis(2).startup_error, StartupError::kUnsupported);
   EXPECT_EQ(rig.servo().axis(2).startup_failed_index, 0x60C2);
   const auto lines = drain(*log);
-  EXPECT_TRUE(any_line(lines, {"axis 3", "0x60C2:02 (interpolation time index) refused (abort "
-                                         "0x06090030",
+  EXPECT_TRUE(any_line(lines, {"axis 3",
+                               "0x60C2:02 (interpolation time index) refused (abort "
+                               "0x06090030",
                                "not as 25 × 10^-4 s, and it is not a whole number of ms",
                                "set loop.period_us to a whole number of ms"}))
       << ::testing::PrintToString(lines);
@@ -417,9 +400,9 @@ TEST(Cia402Adapt, AWrongDeviceGetsNoneOfTheConfigsVendorWrites) {
   rig.run(300);
   EXPECT_EQ(rig.servo().axis(0).startup_error, StartupError::kWrongDevice);
   const auto& writes = rig.drive(0).sdo_writes();
-  EXPECT_TRUE(std::none_of(writes.begin(), writes.end(),
-                           [](const auto& w) { return (w.first >> 8) == 0x2100; }))
-      << "a vendor's setting written to another vendor's device";
+  EXPECT_TRUE(std::none_of(writes.begin(), writes.end(), [](const auto& w) {
+    return (w.first >> 8) == 0x2100;
+  })) << "a vendor's setting written to another vendor's device";
 }
 
 // --- What was decided, for the logs, the table and the check -----------------------------

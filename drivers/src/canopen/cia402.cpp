@@ -103,6 +103,16 @@ const PdoLayout& cia402_tpdo_layout() {
   return layout;
 }
 
+const PdoLayout& cia402_rpdo_layout_32() {
+  static const PdoLayout layout{{od402::kControlword, 0, 16}, {od402::kTargetTorque, 0, 32}};
+  return layout;
+}
+
+const PdoLayout& cia402_tpdo_layout_32() {
+  static const PdoLayout layout{{od402::kStatusword, 0, 16}, {od402::kPositionActual, 0, 32}};
+  return layout;
+}
+
 double AxisScale::q_rad(std::int64_t c) const noexcept {
   return direction * static_cast<double>(c - offset_counts) * 2.0 * std::numbers::pi /
          (counts_per_rev * gear_ratio);
@@ -216,27 +226,127 @@ double Cia402Config::quick_stop_decel_counts_s2(std::size_t axis) const noexcept
   return quick_stop_decel_rad_s2[axis] * s.gear_ratio * s.counts_per_rev / (2.0 * std::numbers::pi);
 }
 
-std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us) noexcept {
+namespace {
+// What 0x60C2 takes: sub 1 (UNSIGNED8) within value_min…value_max, sub 2 within
+// index_min…index_max; rtms writes indices 0 down to −6 (1 s … 1 µs).
+struct PeriodLimits {
+  int index_min = -6, index_max = 0;
+  std::int64_t value_min = 1, value_max = 255;
+};
+
+std::optional<InterpolationPeriod> pick_period(std::uint32_t period_us,
+                                               const PeriodLimits& l) noexcept {
   // period = value · 10^index s = period_us · 10^-6 s: the first index from 0 down to −6
-  // at which value is a whole number 1…255.
+  // within the limits at which value is a whole number within them.
   std::uint64_t scale = 1'000'000;  // 10^-index µs per unit of value
   for (int index = 0; index >= -6; --index, scale /= 10) {
-    if (period_us % scale != 0) continue;
-    const std::uint64_t value = period_us / scale;
-    if (value >= 1 && value <= 255)
+    if (index > l.index_max || index < l.index_min || period_us % scale != 0) continue;
+    const auto value = static_cast<std::int64_t>(period_us / scale);
+    if (value >= std::max<std::int64_t>(l.value_min, 1) &&
+        value <= std::min<std::int64_t>(l.value_max, 255))
       return InterpolationPeriod{static_cast<std::uint8_t>(value), static_cast<std::int8_t>(index)};
   }
   return std::nullopt;
+}
+
+// An EDS writes an INTEGER8's limit as a byte ("0xFD" for −3: maxon's EPOS2).
+std::int64_t limit_of(const EdsEntry& e, const EdsValue& v) noexcept {
+  if (e.data_type == 0x0002 && v.number > 127 && v.number <= 255) return v.number - 256;
+  return v.number;
+}
+
+std::optional<PeriodLimits> eds_period_limits(const EdsDevice& eds) {
+  if (!eds.has_object(od402::kInterpolationTimePeriod)) return std::nullopt;
+  PeriodLimits l;
+  if (const EdsEntry* v = eds.find(od402::kInterpolationTimePeriod, 1)) {
+    if (v->low_limit) l.value_min = std::max<std::int64_t>(1, limit_of(*v, *v->low_limit));
+    if (v->high_limit) l.value_max = std::min<std::int64_t>(255, limit_of(*v, *v->high_limit));
+  }
+  if (const EdsEntry* i = eds.find(od402::kInterpolationTimePeriod, 2)) {
+    if (i->low_limit)
+      l.index_min = static_cast<int>(std::max<std::int64_t>(-6, limit_of(*i, *i->low_limit)));
+    if (i->high_limit)
+      l.index_max = static_cast<int>(std::min<std::int64_t>(0, limit_of(*i, *i->high_limit)));
+  }
+  return l;
+}
+
+std::string pair_text(const InterpolationPeriod& p) {
+  return std::to_string(p.value) + " × 10^" + std::to_string(p.index) + " s";
+}
+}  // namespace
+
+std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us) noexcept {
+  return pick_period(period_us, PeriodLimits{});
+}
+
+std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us,
+                                                        const EdsDevice& eds) {
+  const auto l = eds_period_limits(eds);
+  if (!l) return std::nullopt;
+  return pick_period(period_us, *l);
+}
+
+std::optional<std::vector<InterpolationRange>> accepted_interpolation_ranges(const EdsDevice& eds) {
+  const auto l = eds_period_limits(eds);
+  if (!l) return std::nullopt;
+  std::vector<InterpolationRange> out;
+  if (l->value_min > l->value_max) return out;
+  for (int index = l->index_max; index >= l->index_min; --index)
+    out.push_back({static_cast<std::int8_t>(index), static_cast<std::uint8_t>(l->value_min),
+                   static_cast<std::uint8_t>(l->value_max)});
+  return out;
+}
+
+std::string accepted_periods(const EdsDevice& eds) {
+  const auto ranges = accepted_interpolation_ranges(eds);
+  if (!ranges) return "any (no 0x60C2 in its EDS: the drive's cycle is 0x1006's)";
+  if (ranges->empty()) return "none (0x60C2's limits in its EDS leave no pair)";
+  std::string out;
+  for (const InterpolationRange& r : *ranges) {
+    std::uint64_t step_us = 1;
+    for (int k = r.index; k > -6; --k) step_us *= 10;
+    if (!out.empty()) out += "; ";
+    out += std::to_string(r.value_min * step_us) + "…" + std::to_string(r.value_max * step_us) +
+           " us in steps of " + std::to_string(step_us) + " us (index " + std::to_string(r.index) +
+           ")";
+  }
+  return out;
+}
+
+std::string describe(const AxisPlan& p) {
+  std::string out = p.mode_at_start_up ? "mode 10 (cyclic synchronous torque), or 4 (profile "
+                                         "torque) when 0x6502 or the drive's refusal says so"
+                    : p.mode == od402::kModeCyclicSyncTorque ? "mode 10 (cyclic synchronous torque)"
+                                                             : "mode 4 (profile torque)";
+  out += ", target torque " + std::to_string(p.target_torque_bits) + " bit";
+  out += p.torque_actual_bits == 0
+             ? ", torque actual not mapped"
+             : ", torque actual " + std::to_string(p.torque_actual_bits) + " bit";
+  if (p.torque_size_at_start_up) out += " (32 bit / left out on the drive's refusal)";
+  if (!p.period) {
+    out += ", 0x60C2 left out (not in the EDS)";
+  } else {
+    out += ", 0x60C2 = " + pair_text(*p.period);
+    if (p.period_fallback) out += " (" + pair_text(*p.period_fallback) + " on a refusal)";
+  }
+  out += p.from_eds ? " (from the EDS)" : " (no EDS: the drive's answers decide)";
+  return out;
 }
 
 namespace {
 constexpr std::uint8_t kCheckIdentity = 1;
 constexpr std::uint8_t kCheckRpdo = 2;
 constexpr std::uint8_t kCheckTpdo = 3;
+constexpr std::uint8_t kCheckScaling = 4;
+constexpr std::uint8_t kCheckMode = 5;          // 0x6502 read: mode 10, 4 (branch) or none
+constexpr std::uint8_t kCheckNoTorqueMode = 6;  // reached when the drive refused 10 and 4
+constexpr std::uint8_t kCheckPeriod = 7;        // reached when the drive refused 0x60C2
 constexpr std::uint8_t kSlotRatedTorque = slot::kFirstFree;
 constexpr std::uint8_t kSlotRpdoMapping = kSlotRatedTorque + 1;
 constexpr std::uint8_t kSlotTpdoMapping = kSlotRpdoMapping + slot::kMappingSlots;
-static_assert(kSlotTpdoMapping + slot::kMappingSlots <= NodeStartup::kSlots);
+constexpr std::uint8_t kSlotDriveModes = kSlotTpdoMapping + slot::kMappingSlots;
+static_assert(kSlotDriveModes < NodeStartup::kSlots);
 
 PdoSetup rpdo_setup(std::uint8_t node, std::uint16_t deadline_ms = 0) {
   PdoSetup p;
@@ -264,7 +374,167 @@ PdoSetup tpdo_setup(std::uint8_t node) {
 bool same_object(const PdoEntry& a, std::uint16_t index) noexcept {
   return a.index == index && a.sub == 0;
 }
+
+std::string hex32(std::uint32_t v) {
+  static constexpr char kDigits[] = "0123456789ABCDEF";
+  std::string out = "0x";
+  for (int k = 28; k >= 0; k -= 4) out += kDigits[(v >> k) & 0xF];
+  return out;
+}
+
+// The torque objects' widths, the mode and 0x60C2's pair as the drive's EDS gives them;
+// what it cannot do is refused here, before any bus traffic, naming the fix.
+void plan_from_eds(AxisPlan& plan, const EdsDevice& eds, std::uint32_t period_us,
+                   const std::string& who) {
+  const auto bad = [&](const std::string& m) { throw std::invalid_argument(who + m); };
+  const EdsEntry* target = eds.find(od402::kTargetTorque, 0);
+  if (target == nullptr || !target->pdo_mapping ||
+      (target->size_bytes() != 2 && target->size_bytes() != 4))
+    bad("0x6071 (target torque) is " +
+        std::string(target == nullptr      ? "not in its EDS"
+                    : !target->pdo_mapping ? "not PDO-mappable in its EDS"
+                                           : "neither 16 nor 32 bit in its EDS") +
+        ": rtms commands torque through RPDO1, so this drive cannot run it (use a drive "
+        "with a mappable target torque)");
+  plan.target_torque_bits = static_cast<std::uint8_t>(8 * target->size_bytes());
+  // The torque actual value is shown, not needed: a drive that has none, cannot map it
+  // or has it 32 bit (no room beside the statusword and position) runs without it.
+  const EdsEntry* actual = eds.find(od402::kTorqueActual, 0);
+  plan.torque_actual_bits =
+      actual != nullptr && actual->pdo_mapping && actual->size_bytes() == 2 ? 16 : 0;
+  plan.torque_size_at_start_up = false;
+  const EdsEntry* modes = eds.find(od402::kSupportedDriveModes, 0);
+  if (modes != nullptr && modes->value()) {
+    const auto v = static_cast<std::uint32_t>(modes->value()->number);
+    plan.mode_at_start_up = false;
+    if ((v & od402::kSupportsCyclicSyncTorque) != 0)
+      plan.mode = od402::kModeCyclicSyncTorque;
+    else if ((v & od402::kSupportsProfileTorque) != 0)
+      plan.mode = od402::kModeProfileTorque;
+    else
+      bad("0x6502 (supported drive modes) = " + hex32(v) +
+          " in its EDS offers neither cyclic synchronous torque (bit 9) nor profile torque "
+          "(bit 3): rtms commands torque only (use a drive or firmware with mode 10 or 4)");
+  }
+  const auto ranges = accepted_interpolation_ranges(eds);
+  if (!ranges) {
+    plan.period.reset();  // no 0x60C2: the drive takes its cycle from 0x1006
+    return;
+  }
+  plan.period = interpolation_period(period_us, eds);
+  if (!plan.period)
+    bad("0x60C2 (interpolation time period) cannot give the loop period " +
+        std::to_string(period_us) + " us within its EDS's limits; the drive takes " +
+        accepted_periods(eds) + ": set loop.period_us to one of these");
+}
 }  // namespace
+
+void Cia402Servo::plan_axis(Axis& a) {
+  const std::size_t i = a.index;
+  const EdsDevice* eds = config_.eds[i].get();
+  AxisPlan& plan = a.plan;
+  plan.from_eds = eds != nullptr;
+  plan.period = interpolation_period(config_.cycle_period_us);
+  if (eds != nullptr) {
+    plan_from_eds(plan, *eds, config_.cycle_period_us,
+                  "cia402: axis " + std::to_string(i + 1) + " (node " + std::to_string(a.node) +
+                      ", EDS " + eds->file + "): ");
+  } else if (config_.cycle_period_us % 1000 == 0 && plan.period->index != -3 &&
+             config_.cycle_period_us / 1000 <= 255) {
+    // Nanotec's and Delta's drives take whole milliseconds only (index −3).
+    plan.period_fallback =
+        InterpolationPeriod{static_cast<std::uint8_t>(config_.cycle_period_us / 1000), -3};
+  }
+  a.rpdo_want = plan.target_torque_bits == 32 ? cia402_rpdo_layout_32() : cia402_rpdo_layout();
+  a.tpdo_want = plan.torque_actual_bits == 16 ? cia402_tpdo_layout() : cia402_tpdo_layout_32();
+  a.rpdo_alt = cia402_rpdo_layout_32();
+  a.tpdo_alt = cia402_tpdo_layout_32();
+  a.rpdo_setup = rpdo_setup(a.node, config_.rpdo_deadline_ms);
+  a.tpdo_setup = tpdo_setup(a.node);
+  a.rpdo_setup.layout = &a.rpdo_want;
+  a.tpdo_setup.layout = &a.tpdo_want;
+  // Without an EDS the sizes are the drive's to say: 16 bit first, its refusal tries 32
+  // (a torque actual value that is refused is left out).
+  if (eds == nullptr) {
+    a.rpdo_setup.fallback = &a.rpdo_alt;
+    a.tpdo_setup.fallback = &a.tpdo_alt;
+  }
+  const std::string period = std::to_string(config_.cycle_period_us) + " us";
+  a.period_fix =
+      plan.period_fallback
+          ? "the drive took the loop period " + period + " neither as " + pair_text(*plan.period) +
+                " nor as " + pair_text(*plan.period_fallback) +
+                ": set loop.period_us to one its manual lists for 0x60C2, or give the node's "
+                "eds so that the start-up picks the pair its limits allow"
+          : "the drive took the loop period " + period + " not as " + pair_text(*plan.period) +
+                (config_.cycle_period_us % 1000 == 0
+                     ? ""
+                     : ", and it is not a whole number of ms (index -3, which drives such as "
+                       "Nanotec's and Delta's take only)") +
+                ": set loop.period_us to a whole number of ms (e.g. 1000 or 2000), or give "
+                "the node's eds so that the start-up picks the pair its limits allow";
+}
+
+void Cia402Servo::add_mode_steps(Axis& a) {
+  NodeStartup& st = a.startup;
+  const auto write_mode = [&st](std::int8_t m) {
+    const std::size_t at =
+        st.add_write(od402::kModesOfOperation, 0, static_cast<std::uint8_t>(m), 1);
+    st.add_verify(od402::kModesOfOperationDisplay, 0, static_cast<std::uint8_t>(m), 1);
+    return at;
+  };
+  if (!a.plan.mode_at_start_up) {
+    write_mode(a.plan.mode);
+    return;
+  }
+  // 0x6502 (optional) says which; a drive without it gets 10 tried and 4 on a refusal.
+  const EdsDevice* eds = config_.eds[a.index].get();
+  if (eds == nullptr || eds->has_object(od402::kSupportedDriveModes))
+    st.add_read(od402::kSupportedDriveModes, 0, kSlotDriveModes, true);
+  a.mode_check = st.add_check(kCheckMode);
+  a.mode_cst_write = write_mode(od402::kModeCyclicSyncTorque);
+  const std::size_t over_pt = st.add_jump();
+  const std::size_t pt = write_mode(od402::kModeProfileTorque);
+  const std::size_t over_refusal = st.add_jump();
+  const std::size_t refusal = st.add_check(kCheckNoTorqueMode);
+  const std::size_t after = st.next_step();
+  st.branch(a.mode_check, pt);
+  st.branch(a.mode_cst_write, pt);
+  st.branch(pt, refusal);
+  st.branch(over_pt, after);
+  st.branch(over_refusal, after);
+}
+
+void Cia402Servo::add_period_steps(Axis& a) {
+  // Many drives take the cycle of the cyclic synchronous modes from 0x60C2 rather than
+  // 0x1006; a drive without the object (it is optional) skips it.
+  if (!a.plan.period) return;
+  NodeStartup& st = a.startup;
+  const auto write_pair = [&st](const InterpolationPeriod& p, bool optional) {
+    const std::size_t at = st.add_write(od402::kInterpolationTimePeriod, 1, p.value, 1, optional);
+    st.add_write(od402::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(p.index), 1,
+                 optional);
+    return at;
+  };
+  a.period_first = write_pair(*a.plan.period, true);
+  if (a.plan.from_eds) return;  // a pair within its limits: a refusal is a failure
+  const std::size_t over = st.add_jump();
+  if (a.plan.period_fallback) {
+    a.period_alt = write_pair(*a.plan.period_fallback, false);
+    const std::size_t over_refusal = st.add_jump();
+    const std::size_t refusal = st.add_check(kCheckPeriod);
+    st.branch(a.period_alt, refusal);
+    st.branch(a.period_alt + 1, refusal);
+    st.branch(over_refusal, st.next_step());
+    st.branch(a.period_first, a.period_alt);
+    st.branch(a.period_first + 1, a.period_alt);
+  } else {
+    const std::size_t refusal = st.add_check(kCheckPeriod);
+    st.branch(a.period_first, refusal);
+    st.branch(a.period_first + 1, refusal);
+  }
+  st.branch(over, st.next_step());
+}
 
 Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config)
     : bus_(std::move(bus)), config_(config) {
@@ -272,9 +542,6 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
   config_.validate(bus_->config().master_heartbeat_ns);
   const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
                                  config_.state_timeout_ns, config_.boot_retries};
-  const PdoLayout& rpdo = cia402_rpdo_layout();
-  const PdoLayout& tpdo = cia402_tpdo_layout();
-  const InterpolationPeriod ip = *interpolation_period(config_.cycle_period_us);
   for (std::size_t i = 0; i < kAxes; ++i) {
     Axis& a = axes_[i];
     a.owner = this;
@@ -283,71 +550,8 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
     a.startup = NodeStartup(a.node, timeouts);
     a.startup.set_hooks(&a);
     a.brake_sdo = SdoClient(a.node, config_.sdo_timeout_ns);
-    a.rpdo = rpdo;
-    a.tpdo = tpdo;
-    NodeStartup& st = a.startup;
-    add_identity_reads(st);
-    st.add_read(od402::kRatedTorque, 0, kSlotRatedTorque, true);
-    st.add_check(kCheckIdentity);
-    a.rpdo_steps = add_pdo_setup(st, rpdo_setup(a.node, config_.rpdo_deadline_ms));
-    a.tpdo_steps = add_pdo_setup(st, tpdo_setup(a.node));
-    // What the drive does by itself when the master dies, and on a shutdown or disable
-    // operation: each read back; a drive without one keeps its own (logged, log_guards).
-    if (config_.unused_pdos_off) add_unused_pdos_off(st, 1, 1);
-    a.guards_first = st.next_step();
-    for (const auto& [index, sub, value, size] :
-         {std::tuple{od402::kAbortConnectionOption, std::uint8_t{0},
-                     static_cast<std::uint16_t>(config_.abort_connection_option), std::uint8_t{2}},
-          std::tuple{od301::kErrorBehaviour, std::uint8_t{1},
-                     static_cast<std::uint16_t>(config_.comm_error_behaviour), std::uint8_t{1}},
-          std::tuple{od402::kShutdownOption, std::uint8_t{0},
-                     static_cast<std::uint16_t>(config_.shutdown_option), std::uint8_t{2}},
-          std::tuple{od402::kDisableOperationOption, std::uint8_t{0},
-                     static_cast<std::uint16_t>(config_.disable_operation_option),
-                     std::uint8_t{2}}}) {
-      st.add_write(index, sub, value, size, true);
-      st.add_verify(index, sub, value, size, true);
-    }
-    a.guards_last = st.next_step() - 1;
-    st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2);
-    st.add_write(od402::kTargetTorque, 0, 0, 2);
-    st.add_write(od402::kModesOfOperation, 0,
-                 static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque), 1);
-    st.add_verify(od402::kModesOfOperationDisplay, 0,
-                  static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque), 1);
-    st.add_write(od301::kCyclePeriod, 0, config_.cycle_period_us, 4);
-    // Many drives take the cycle of the cyclic synchronous modes from 0x60C2 rather
-    // than 0x1006; a drive without the object (it is optional) skips it.
-    st.add_write(od402::kInterpolationTimePeriod, 1, ip.value, 1, true);
-    st.add_write(od402::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(ip.index), 1, true);
-    st.add_write(od402::kQuickStopOption, 0, static_cast<std::uint16_t>(config_.quick_stop_option),
-                 2);
-    st.add_write(od402::kFaultReactionOption, 0,
-                 static_cast<std::uint16_t>(config_.fault_reaction_option), 2);
-    if (config_.torque_slope_permille_s > 0)
-      st.add_write(od402::kTorqueSlope, 0, config_.torque_slope_permille_s, 4);
-    if (config_.max_motor_speed_rpm[i] > 0)
-      st.add_write(od402::kMaxMotorSpeed, 0, config_.max_motor_speed_rpm[i], 4);
-    // The stop: the quick stop's ramp, and the brake output's mask so that rtms's
-    // 0x60FE:1 "set brake" acts (a drive without 0x60FE skips it; its brake commands
-    // then fail and a stop waits brake_timeout, logged).
-    if (config_.quick_stop_decel_rad_s2[i] > 0)
-      st.add_write(od402::kQuickStopDeceleration, 0,
-                   static_cast<std::uint32_t>(std::lround(config_.quick_stop_decel_counts_s2(i))),
-                   4);
-    if (config_.brake_engage_ms[i] >= 0)
-      st.add_write(od402::kDigitalOutputs, 2, od402::kOutputSetBrake, 4, true);
-    for (const ExtraSdoWrite& w : config_.sdo_writes) {
-      if ((w.axes & (1U << i)) == 0) continue;
-      st.add_write(w.index, w.sub, w.value, w.size);
-      st.add_verify(w.index, w.sub, w.value, w.size);
-    }
-    st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
-    if (config_.drive_master_timeout_ms > 0)
-      st.add_write(od301::kConsumerHeartbeat, 1,
-                   (static_cast<std::uint32_t>(bus_->config().master_node_id) << 16) |
-                       config_.drive_master_timeout_ms,
-                   4);
+    plan_axis(a);
+    build_startup(a);
   }
   std::size_t attached = 0;
   try {
@@ -364,6 +568,81 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
   for (Axis& a : axes_) a.startup.begin();
 }
 
+void Cia402Servo::build_startup(Axis& a) {
+  const std::size_t i = a.index;
+  a.rpdo = a.rpdo_want;
+  a.tpdo = a.tpdo_want;
+  NodeStartup& st = a.startup;
+  add_identity_reads(st);
+  st.add_check(kCheckIdentity);
+  // The config's vendor settings, after the identity (a wrong device gets none of them)
+  // and before the rated torque is read: a config can set 0x6076 on a drive that ships it
+  // 0 (Elmo), and the rest of the start-up runs on what they set.
+  for (const ExtraSdoWrite& w : config_.sdo_writes) {
+    if ((w.axes & (1U << i)) == 0) continue;
+    st.add_write(w.index, w.sub, w.value, w.size);
+    st.add_verify(w.index, w.sub, w.value, w.size);
+  }
+  st.add_read(od402::kRatedTorque, 0, kSlotRatedTorque, true);
+  st.add_check(kCheckScaling);
+  a.rpdo_steps = add_pdo_setup(st, a.rpdo_setup);
+  a.tpdo_steps = add_pdo_setup(st, a.tpdo_setup);
+  // What the drive does by itself when the master dies, and on a shutdown or disable
+  // operation: each read back; a drive without one keeps its own (logged, log_guards).
+  if (config_.unused_pdos_off) add_unused_pdos_off(st, 1, 1);
+  a.guards_first = st.next_step();
+  for (const auto& [index, sub, value, size] :
+       {std::tuple{od402::kAbortConnectionOption, std::uint8_t{0},
+                   static_cast<std::uint16_t>(config_.abort_connection_option), std::uint8_t{2}},
+        std::tuple{od301::kErrorBehaviour, std::uint8_t{1},
+                   static_cast<std::uint16_t>(config_.comm_error_behaviour), std::uint8_t{1}},
+        std::tuple{od402::kShutdownOption, std::uint8_t{0},
+                   static_cast<std::uint16_t>(config_.shutdown_option), std::uint8_t{2}},
+        std::tuple{od402::kDisableOperationOption, std::uint8_t{0},
+                   static_cast<std::uint16_t>(config_.disable_operation_option),
+                   std::uint8_t{2}}}) {
+    st.add_write(index, sub, value, size, true);
+    st.add_verify(index, sub, value, size, true);
+  }
+  a.guards_last = st.next_step() - 1;
+  st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2);
+  // Target torque 0 in the size the drive has: 16 bit, or 32 (from the EDS, or on the
+  // refusal of a 16-bit write by a drive without one).
+  if (a.plan.torque_size_at_start_up) {
+    const std::size_t w16 = st.add_write(od402::kTargetTorque, 0, 0, 2);
+    const std::size_t over = st.add_jump();
+    st.branch(w16, st.add_write(od402::kTargetTorque, 0, 0, 4));
+    st.branch(over, st.next_step());
+  } else {
+    st.add_write(od402::kTargetTorque, 0, 0, a.plan.target_torque_bits / 8);
+  }
+  add_mode_steps(a);
+  st.add_write(od301::kCyclePeriod, 0, config_.cycle_period_us, 4);
+  add_period_steps(a);
+  st.add_write(od402::kQuickStopOption, 0, static_cast<std::uint16_t>(config_.quick_stop_option),
+               2);
+  st.add_write(od402::kFaultReactionOption, 0,
+               static_cast<std::uint16_t>(config_.fault_reaction_option), 2);
+  if (config_.torque_slope_permille_s > 0)
+    st.add_write(od402::kTorqueSlope, 0, config_.torque_slope_permille_s, 4);
+  if (config_.max_motor_speed_rpm[i] > 0)
+    st.add_write(od402::kMaxMotorSpeed, 0, config_.max_motor_speed_rpm[i], 4);
+  // The stop: the quick stop's ramp, and the brake output's mask so that rtms's
+  // 0x60FE:1 "set brake" acts (a drive without 0x60FE skips it; its brake commands
+  // then fail and a stop waits brake_timeout, logged).
+  if (config_.quick_stop_decel_rad_s2[i] > 0)
+    st.add_write(od402::kQuickStopDeceleration, 0,
+                 static_cast<std::uint32_t>(std::lround(config_.quick_stop_decel_counts_s2(i))), 4);
+  if (config_.brake_engage_ms[i] >= 0)
+    st.add_write(od402::kDigitalOutputs, 2, od402::kOutputSetBrake, 4, true);
+  st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
+  if (config_.drive_master_timeout_ms > 0)
+    st.add_write(od301::kConsumerHeartbeat, 1,
+                 (static_cast<std::uint32_t>(bus_->config().master_node_id) << 16) |
+                     config_.drive_master_timeout_ms,
+                 4);
+}
+
 Cia402Servo::~Cia402Servo() {
   for (const Axis& a : axes_) bus_->detach(a.node);
   bus_->release_sync();
@@ -377,36 +656,74 @@ CheckResult Cia402Servo::Axis::check(NodeStartup&, std::uint8_t tag) noexcept {
   return owner->check_axis(*this, tag);
 }
 
+CheckResult Cia402Servo::check_scaling(Axis& a) noexcept {
+  const NodeStartup& st = a.startup;
+  const std::uint32_t found = st.slot(kSlotRatedTorque).value_or(0);
+  a.s.rated_torque_mnm = found;
+  AxisScale& scale = config_.scale[a.index];
+  if (config_.rated_torque_from_drive[a.index]) {
+    // Nothing to scale torques with: refuse rather than guess.
+    if (found == 0)
+      return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, 0, found);
+    scale.rated_torque_nm = found / 1000.0;
+    return CheckResult::pass();
+  }
+  const auto configured = static_cast<std::uint32_t>(std::lround(scale.rated_torque_nm * 1000));
+  // A drive without a readable 0x6076 keeps the config's value (logged).
+  if (st.slot(kSlotRatedTorque) &&
+      std::fabs(scale.rated_torque_nm * 1000.0 - found) >
+          config_.rated_torque_tolerance * std::max<double>(found, 1.0))
+    return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, configured,
+                             found);
+  return CheckResult::pass();
+}
+
+CheckResult Cia402Servo::check_mode(const Axis& a) const noexcept {
+  const auto modes = a.startup.slot(kSlotDriveModes);
+  if (!modes || (*modes & od402::kSupportsCyclicSyncTorque) != 0) return CheckResult::pass();
+  if ((*modes & od402::kSupportsProfileTorque) != 0) return CheckResult::take_branch();
+  CheckResult r =
+      CheckResult::fail(StartupError::kUnsupported, od402::kSupportedDriveModes, 0, 0, *modes);
+  r.fix =
+      "the drive offers neither cyclic synchronous torque (bit 9) nor profile torque (bit 3): "
+      "rtms commands torque only (use a drive or firmware with mode 10 or 4)";
+  return r;
+}
+
 CheckResult Cia402Servo::check_axis(Axis& a, std::uint8_t tag) noexcept {
   const NodeStartup& st = a.startup;
   switch (tag) {
-    case kCheckIdentity: {
-      const CheckResult id = check_identity(st, od301::kProfileDrive, config_.identity);
-      if (!id.ok) return id;
-      const std::uint32_t found = st.slot(kSlotRatedTorque).value_or(0);
-      a.s.rated_torque_mnm = found;
-      AxisScale& scale = config_.scale[a.index];
-      if (config_.rated_torque_from_drive[a.index]) {
-        // Nothing to scale torques with: refuse rather than guess.
-        if (found == 0)
-          return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, 0, found);
-        scale.rated_torque_nm = found / 1000.0;
-        return CheckResult::pass();
-      }
-      const auto configured = static_cast<std::uint32_t>(std::lround(scale.rated_torque_nm * 1000));
-      // A drive without a readable 0x6076 keeps the config's value (logged).
-      if (st.slot(kSlotRatedTorque) &&
-          std::fabs(scale.rated_torque_nm * 1000.0 - found) >
-              config_.rated_torque_tolerance * std::max<double>(found, 1.0))
-        return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, configured,
-                                 found);
-      return CheckResult::pass();
+    case kCheckIdentity:
+      return check_identity(st, od301::kProfileDrive, config_.identity);
+    case kCheckScaling:
+      return check_scaling(a);
+    case kCheckMode:
+      return check_mode(a);
+    case kCheckNoTorqueMode: {
+      CheckResult r = CheckResult::fail(StartupError::kUnsupported, od402::kModesOfOperation, 0,
+                                        static_cast<std::uint8_t>(od402::kModeProfileTorque), 0);
+      r.abort_code = st.branch_abort_code();
+      r.fix =
+          "the drive took neither mode 10 (cyclic synchronous torque) nor mode 4 (profile "
+          "torque): rtms commands torque only (use a drive or firmware with one of them)";
+      return r;
+    }
+    case kCheckPeriod: {
+      CheckResult r = CheckResult::fail(StartupError::kUnsupported, od402::kInterpolationTimePeriod,
+                                        2, config_.cycle_period_us, 0);
+      r.abort_code = st.branch_abort_code();
+      for (std::size_t at = a.period_first; at < st.step_count(); ++at)
+        if (st.branched(at) && st.step_at(at).index == od402::kInterpolationTimePeriod)
+          r.sub = st.step_at(at).sub;
+      r.fix = a.period_fix;
+      return r;
     }
     case kCheckRpdo: {
-      const PdoSetup p = rpdo_setup(a.node);
+      const PdoSetup& p = a.rpdo_setup;
+      if (const CheckResult r = mapping_refused(st, p, a.rpdo_steps); !r.ok) return r;
       const auto l = read_back_mapping(st, p.slot_base);
       if (!l) return mapping_lacks(st, p, p.layout->entry(0));
-      // rtms fills the controlword, the target torque and (with mode 10) the mode.
+      // rtms fills the controlword, the target torque and the mode.
       for (std::size_t k = 0; k < l->size(); ++k) {
         const PdoEntry& e = l->entry(k);
         if (!same_object(e, od402::kControlword) && !same_object(e, od402::kTargetTorque) &&
@@ -421,7 +738,8 @@ CheckResult Cia402Servo::check_axis(Axis& a, std::uint8_t tag) noexcept {
       return CheckResult::pass();
     }
     case kCheckTpdo: {
-      const PdoSetup p = tpdo_setup(a.node);
+      const PdoSetup& p = a.tpdo_setup;
+      if (const CheckResult r = mapping_refused(st, p, a.tpdo_steps); !r.ok) return r;
       const auto l = read_back_mapping(st, p.slot_base);
       // The statusword and the position are needed; the torque actual value is shown
       // when it is there.
@@ -457,21 +775,7 @@ void Cia402Servo::on_started(Axis& a) noexcept {
   a.brake_out = false;
   a.brake_tries = 0;
   a.brake_sdo.reset();
-  s.rpdo_mapping = mapping_in_use(st, a.rpdo_steps);
-  s.tpdo_mapping = mapping_in_use(st, a.tpdo_steps);
-  a.rpdo = cia402_rpdo_layout();
-  a.tpdo = cia402_tpdo_layout();
-  if (s.rpdo_mapping == PdoMapping::kFixed)
-    a.rpdo = read_back_mapping(st, kSlotRpdoMapping).value_or(a.rpdo);
-  if (s.tpdo_mapping == PdoMapping::kFixed)
-    a.tpdo = read_back_mapping(st, kSlotTpdoMapping).value_or(a.tpdo);
-  a.rpdo_cw = a.rpdo.find(od402::kControlword).value_or(kAbsent);
-  a.rpdo_torque = a.rpdo.find(od402::kTargetTorque).value_or(kAbsent);
-  a.rpdo_mode = a.rpdo.find(od402::kModesOfOperation).value_or(kAbsent);
-  a.tpdo_sw = a.tpdo.find(od402::kStatusword).value_or(kAbsent);
-  a.tpdo_pos = a.tpdo.find(od402::kPositionActual).value_or(kAbsent);
-  a.tpdo_torque = a.tpdo.find(od402::kTorqueActual).value_or(kAbsent);
-
+  note_plan(a);
   LogLine line = axis_line(a);
   describe_identity(line, st);
   line.add(", rated torque ");
@@ -486,8 +790,57 @@ void Cia402Servo::on_started(Axis& a) noexcept {
                                    std::tuple{s.tpdo_mapping, "TPDO1", a.tpdo.size()}})
     if (m == PdoMapping::kFixed)
       line.add(", ").add(name).add(" mapping fixed by the drive (").dec(n).add(" objects)");
+  log_plan(a, line);
   log_axis(a, false, line);
   log_guards(a);
+}
+
+// What the start-up used, as it ran: the mappings the drive took (the layouts the cycle
+// packs and unpacks by), the mode and 0x60C2's pair.
+void Cia402Servo::note_plan(Axis& a) noexcept {
+  const NodeStartup& st = a.startup;
+  AxisStatus& s = a.s;
+  s.rpdo_mapping = mapping_in_use(st, a.rpdo_steps);
+  s.tpdo_mapping = mapping_in_use(st, a.tpdo_steps);
+  a.rpdo = s.rpdo_mapping == PdoMapping::kFallback ? a.rpdo_alt : a.rpdo_want;
+  a.tpdo = s.tpdo_mapping == PdoMapping::kFallback ? a.tpdo_alt : a.tpdo_want;
+  if (s.rpdo_mapping == PdoMapping::kFixed)
+    a.rpdo = read_back_mapping(st, kSlotRpdoMapping).value_or(a.rpdo);
+  if (s.tpdo_mapping == PdoMapping::kFixed)
+    a.tpdo = read_back_mapping(st, kSlotTpdoMapping).value_or(a.tpdo);
+  a.rpdo_cw = a.rpdo.find(od402::kControlword).value_or(kAbsent);
+  a.rpdo_torque = a.rpdo.find(od402::kTargetTorque).value_or(kAbsent);
+  a.rpdo_mode = a.rpdo.find(od402::kModesOfOperation).value_or(kAbsent);
+  a.tpdo_sw = a.tpdo.find(od402::kStatusword).value_or(kAbsent);
+  a.tpdo_pos = a.tpdo.find(od402::kPositionActual).value_or(kAbsent);
+  a.tpdo_torque = a.tpdo.find(od402::kTorqueActual).value_or(kAbsent);
+  s.target_torque_bits = a.rpdo_torque == kAbsent ? 0 : a.rpdo.entry(a.rpdo_torque).bits;
+  s.torque_actual_bits = a.tpdo_torque == kAbsent ? 0 : a.tpdo.entry(a.tpdo_torque).bits;
+  const bool pt = a.plan.mode_at_start_up
+                      ? st.branched(a.mode_check) || st.branched(a.mode_cst_write)
+                      : a.plan.mode == od402::kModeProfileTorque;
+  s.mode = pt ? od402::kModeProfileTorque : od402::kModeCyclicSyncTorque;
+  s.period_written = a.plan.period && !st.skipped(a.period_first);
+  const bool alt = a.period_alt != PdoSteps::kNoStep &&
+                   (st.branched(a.period_first) || st.branched(a.period_first + 1));
+  if (a.plan.period) s.period = alt ? *a.plan.period_fallback : *a.plan.period;
+}
+
+void Cia402Servo::log_plan(const Axis& a, LogLine& line) const noexcept {
+  const AxisStatus& s = a.s;
+  line.add(", mode ").sdec(s.mode).add(s.mode == od402::kModeCyclicSyncTorque
+                                           ? " (cyclic synchronous torque)"
+                                           : " (profile torque, on the synchronous RPDO)");
+  line.add(", target torque ").dec(s.target_torque_bits).add(" bit, torque actual ");
+  if (s.torque_actual_bits == 0)
+    line.add("not mapped (shown as 0)");
+  else
+    line.dec(s.torque_actual_bits).add(" bit");
+  if (s.period_written)
+    line.add(", 0x60C2 = ").dec(s.period.value).add(" x 10^").sdec(s.period.index).add(" s");
+  else
+    line.add(", no 0x60C2");
+  line.add(a.plan.from_eds ? " (planned from its EDS)" : "");
 }
 
 namespace {
@@ -605,8 +958,10 @@ void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
       s.statusword = static_cast<std::uint16_t>(layout.get(f, a.tpdo_sw));
       s.position_counts = layout.get_signed(f, a.tpdo_pos);
       s.torque_actual_permille =
-          a.tpdo_torque == kAbsent ? std::int16_t{0}
-                                   : static_cast<std::int16_t>(layout.get_signed(f, a.tpdo_torque));
+          a.tpdo_torque == kAbsent
+              ? std::int16_t{0}
+              : static_cast<std::int16_t>(std::clamp(layout.get_signed(f, a.tpdo_torque),
+                                                     std::int32_t{-32768}, std::int32_t{32767}));
       const AxisScale& scale = config_.scale[a.index];
       s.q_rad = scale.q_rad(s.position_counts);
       s.torque_actual_nm = scale.joint_torque_nm(s.torque_actual_permille);
@@ -774,7 +1129,9 @@ void Cia402Servo::step_startup(Axis& a, std::int64_t now) noexcept {
     s.startup_failed_sub = a.startup.current_step().sub;
     if (a.startup.error() == StartupError::kWrongDevice ||
         a.startup.error() == StartupError::kWrongScaling ||
-        a.startup.error() == StartupError::kMappingUnusable) {
+        a.startup.error() == StartupError::kMappingUnusable ||
+        a.startup.error() == StartupError::kMappingRefused ||
+        a.startup.error() == StartupError::kUnsupported) {
       s.startup_failed_index = a.startup.check_result().index;
       s.startup_failed_sub = a.startup.check_result().sub;
     }
@@ -820,8 +1177,9 @@ void Cia402Servo::supervise_drive(Axis& a, std::int64_t now) noexcept {
   if (quick_stop_requested_) return;
   if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state != DriveState::kOperationEnabled)
     latch(a, AxisFault::kLeftOperation, emcy::kMasterLeftOperation, false);
+  // Bit 12 means "follows the command value" in the cyclic synchronous modes only.
   if (s.phase == AxisPhase::kEnabled && s.fresh && s.drive_state == DriveState::kOperationEnabled &&
-      config_.follow_fault_cycles > 0)
+      config_.follow_fault_cycles > 0 && s.mode == od402::kModeCyclicSyncTorque)
     check_following(a);
 }
 
@@ -1010,9 +1368,10 @@ IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
     if (a.s.phase == AxisPhase::kStartup) continue;  // its PDOs are not configured
     can::CanFrame f = a.rpdo.frame(cob::kRpdo1 + a.node);
     a.rpdo.put(f, a.rpdo_cw, a.s.controlword);
-    a.rpdo.put(f, a.rpdo_torque, static_cast<std::uint16_t>(a.s.target_permille));
-    if (a.rpdo_mode != kAbsent)
-      a.rpdo.put(f, a.rpdo_mode, static_cast<std::uint8_t>(od402::kModeCyclicSyncTorque));
+    // Sign-extended, then cut to the entry's width (16 or 32 bit).
+    a.rpdo.put(f, a.rpdo_torque,
+               static_cast<std::uint32_t>(static_cast<std::int32_t>(a.s.target_permille)));
+    if (a.rpdo_mode != kAbsent) a.rpdo.put(f, a.rpdo_mode, static_cast<std::uint8_t>(a.s.mode));
     bus_->send(f);
   }
   if (bus_->sync_placement() == SyncPlacement::kAfterRpdo) bus_->send_sync();

@@ -1,31 +1,58 @@
 #pragma once
 // CiA 402 servo driver: six drives, one CANopen node each, in cyclic synchronous torque
-// mode (mode 10).
+// mode (mode 10), or profile torque (mode 4) on a drive without it.
 //
 // Start-up, per drive, stepped from the cycle calls (startup.hpp, device_setup.hpp):
 // NMT reset communication, boot-up, then SDO:
 // 1. identity: 0x1000 must say CiA 402; 0x1018 against the config's expected values;
-//    0x1008/0x1009/0x100A read (segmented) and logged; 0x6076 read: it must agree with
-//    rated_torque_nm within the tolerance, or, when the config leaves it out, it is used;
-// 2. RPDO1 = {controlword 0x6040, target torque 0x6071}, TPDO1 = {statusword 0x6041,
+//    0x1008/0x1009/0x100A read (segmented) and logged — checked before anything is
+//    written, so that a wrong device (another node id, another vendor) never gets the
+//    config's vendor writes, whose meaning is that vendor's alone;
+// 2. the config's extra SDO writes (sdo_writes, each read back), before anything rtms
+//    reads to scale with: a config can set 0x6076 on a drive that ships it 0 (Elmo) and
+//    other vendor settings the rest of the start-up depends on; rtms's own writes
+//    follow and win where a config writes the same object;
+// 3. 0x6076 read: it must agree with rated_torque_nm within the tolerance, or, when the
+//    config leaves it out, it is used;
+// 4. RPDO1 = {controlword 0x6040, target torque 0x6071}, TPDO1 = {statusword 0x6041,
 //    position actual 0x6064, torque actual 0x6077} on every SYNC, COB-IDs by
 //    read-modify-write (bit 30 as the drive reports it); a drive that refuses the remap
 //    runs on its own mapping when it carries what is needed (a fixed RPDO may also carry
-//    0x6060, which gets mode 10), otherwise the start-up fails naming the object;
+//    0x6060, which gets the mode), otherwise the start-up fails naming the object; a drive
+//    that takes the remap but refuses an entry fails naming that entry and its abort;
 //    the RPDO deadline (0x1400:05, read back; optional: a drive without it starts with
 //    a warning naming what guards it then); every other PDO (RPDO2–4, TPDO2–4) switched
 //    off (bit 31, read back);
-// 3. what the drive does by itself when the master dies: 0x6007 (abort connection
+// 5. what the drive does by itself when the master dies: 0x6007 (abort connection
 //    option, quick stop), 0x1029:1 (error behaviour), 0x605B/0x605C (shutdown and
 //    disable operation options), each read back, each optional (a drive without it logs
 //    a line and keeps its own);
-// 4. max torque 0x6072, target torque 0, mode 0x6060 = 10 and its confirmation in
-//    0x6061, cycle 0x1006 and 0x60C2 (a drive without 0x60C2 skips it), fault reactions
+// 6. max torque 0x6072, target torque 0, the mode 0x6060 and its confirmation in 0x6061,
+//    cycle 0x1006 and 0x60C2 (a drive without 0x60C2 skips it), fault reactions
 //    0x605A, 0x605E, 0x6087, 0x6080, the quick-stop deceleration 0x6085 and the brake
-//    output's mask 0x60FE:2 (optional), the config's extra SDO writes (each read back),
-//    heartbeat producer 0x1017 and consumer of the master's heartbeat 0x1016;
+//    output's mask 0x60FE:2 (optional), heartbeat producer 0x1017 and consumer of the
+//    master's heartbeat 0x1016;
 // — then NMT start. Each refusal is logged (DriverLog) with the node, the object, what
 // was expected and what the drive has.
+//
+// What the start-up adapts to (AxisPlan, plan(); what was used: AxisStatus after it):
+// - the mode: cyclic synchronous torque (10) where 0x6502 offers it (bit 9), else
+//   profile torque (4, bit 3; the RPDO is synchronous either way, so the drive takes the
+//   target torque at each SYNC), else a refusal naming 0x6502 and its value. With an EDS
+//   whose 0x6502 has a value, that decides at construction; otherwise the start-up reads
+//   0x6502 (optional) and decides there, and a drive without 0x6502 gets mode 10 tried
+//   and mode 4 on its refusal. Statusword bit 12 (follows the command value) is checked
+//   in mode 10 only: in profile torque it means nothing;
+// - 0x6071/0x6077 of the size the drive has: from its EDS's DataType (INTEGER16 or
+//   INTEGER32), else 16 bit with 32 bit as the fallback when the drive refuses the entry.
+//   A 32-bit torque actual value does not fit TPDO1 beside the statusword and the
+//   position (80 bits): the TPDO then carries those two and the torque actual value is
+//   not read (AxisStatus shows 0);
+// - 0x60C2: with an EDS, the value/index pair its LowLimit/HighLimit allow (the coarsest
+//   index first), none → std::invalid_argument at construction naming the node and the
+//   periods the drive takes (accepted_periods); without one, the coarsest exact pair,
+//   and when the drive refuses it, index −3 (whole ms) if the period is a whole number
+//   of ms, else a refusal naming the fix.
 //
 // Each command(): drain the bus, account for the TPDOs that answered the SYNC due
 // (CanopenBus::syncs_due()), run the state machine, send RPDO1 to every drive. Where the
@@ -76,6 +103,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -120,6 +148,11 @@ inline constexpr std::uint32_t kOutputSetBrake = 0x0000'0001;
 /// Interpolation time period: sub 1 the value (u8), sub 2 the index (i8): value · 10^index s.
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
 inline constexpr std::int8_t kModeCyclicSyncTorque = 10;
+inline constexpr std::int8_t kModeProfileTorque = 4;
+/// Supported drive modes (u32): bit 3 profile torque, bit 9 cyclic synchronous torque.
+inline constexpr std::uint16_t kSupportedDriveModes = 0x6502;
+inline constexpr std::uint32_t kSupportsProfileTorque = 1U << 3;
+inline constexpr std::uint32_t kSupportsCyclicSyncTorque = 1U << 9;
 }  // namespace od402
 
 namespace cw {
@@ -166,6 +199,10 @@ std::string_view to_string(DriveState s) noexcept;
 /// The layouts rtms maps (one classic frame each).
 const PdoLayout& cia402_rpdo_layout();  ///< controlword u16, target torque i16
 const PdoLayout& cia402_tpdo_layout();  ///< statusword u16, position i32, torque i16
+/// With 32-bit torque objects (Kollmorgen AKD2G): target torque i32; statusword and
+/// position only (a 32-bit torque actual value does not fit beside them).
+const PdoLayout& cia402_rpdo_layout_32();
+const PdoLayout& cia402_tpdo_layout_32();
 
 // --- Units ---------------------------------------------------------------------------------
 
@@ -196,6 +233,47 @@ struct InterpolationPeriod {
 };
 [[nodiscard]] std::optional<InterpolationPeriod> interpolation_period(
     std::uint32_t period_us) noexcept;
+/// The pairs a drive takes in 0x60C2, as its EDS's limits say: value value_min…value_max
+/// × 10^index s, for each index its sub 2 allows within −6…0.
+struct InterpolationRange {
+  std::int8_t index = -3;
+  std::uint8_t value_min = 1;
+  std::uint8_t value_max = 255;
+};
+/// 0x60C2's ranges from `eds` (sub 1 UNSIGNED8 1…255 and sub 2 −6…0 where it gives no
+/// limits); nothing when the EDS has no 0x60C2 (the drive takes its cycle from 0x1006).
+/// Set-up.
+[[nodiscard]] std::optional<std::vector<InterpolationRange>> accepted_interpolation_ranges(
+    const EdsDevice& eds);
+/// The periods a drive takes, for messages and --check-config: "1…255 ms (index −3)",
+/// "2.5 ms = 25 × 10^-4 s …"; "any (no 0x60C2 in its EDS: the cycle is 0x1006's)". Set-up.
+[[nodiscard]] std::string accepted_periods(const EdsDevice& eds);
+/// The coarsest exact pair for `period_us` within the EDS's limits; nothing when none
+/// (or, without 0x60C2 in the EDS, nothing to write: see accepted_interpolation_ranges).
+[[nodiscard]] std::optional<InterpolationPeriod> interpolation_period(std::uint32_t period_us,
+                                                                      const EdsDevice& eds);
+
+/// What the start-up of one drive is planned to do where drives differ (cia402.hpp's
+/// "What the start-up adapts to"): from its EDS when the config gives one, else decided by
+/// the drive's answers at start-up. AxisStatus says what was used once it ran.
+struct AxisPlan {
+  bool from_eds = false;
+  /// The mode planned: 10 or 4 (mode_at_start_up: 10 first, 4 when 0x6502 or the
+  /// drive's refusal says so).
+  std::int8_t mode = od402::kModeCyclicSyncTorque;
+  bool mode_at_start_up = true;
+  std::uint8_t target_torque_bits = 16;  ///< 0x6071's mapping, 16 or 32
+  std::uint8_t torque_actual_bits = 16;  ///< 0x6077's; 0: not mapped (see the header)
+  /// 16 bit first, 32 on the drive's refusal of the entry (no EDS).
+  bool torque_size_at_start_up = true;
+  /// 0x60C2's pair; nothing: 0x60C2 left out (not in the EDS).
+  std::optional<InterpolationPeriod> period;
+  /// Index −3 tried when the drive refuses `period` (no EDS, a whole number of ms).
+  std::optional<InterpolationPeriod> period_fallback;
+};
+/// "mode 10 (cyclic synchronous torque), target torque 16 bit, torque actual 16 bit,
+/// 0x60C2 = 1 × 10^-3 s (from the EDS)". Set-up.
+[[nodiscard]] std::string describe(const AxisPlan& plan);
 
 /// A vendor object the start-up writes and then reads back (the config's sdo_writes).
 struct ExtraSdoWrite {
@@ -352,6 +430,14 @@ struct AxisStatus {
   PdoMapping rpdo_mapping = PdoMapping::kWanted;
   PdoMapping tpdo_mapping = PdoMapping::kWanted;
   std::uint32_t rated_torque_mnm = 0;  ///< 0x6076 as read (0: not readable)
+  /// What the start-up used (AxisPlan: what it planned): the mode (0 before the first
+  /// start-up), the torque objects' widths in the PDOs (0: not mapped), and 0x60C2's pair
+  /// (period_written false: the drive has no 0x60C2).
+  std::int8_t mode = 0;
+  std::uint8_t target_torque_bits = 0;
+  std::uint8_t torque_actual_bits = 0;
+  InterpolationPeriod period{};
+  bool period_written = false;
   std::uint64_t tpdos = 0;
   std::uint64_t late_tpdos = 0;  ///< TPDOs superseded by a newer one in the same cycle
   std::uint64_t bad_tpdos = 0;   ///< TPDOs of the wrong length (treated as missing)
@@ -408,6 +494,9 @@ class Cia402Servo final : public Servo {
   [[nodiscard]] const NodeStartup& startup(std::size_t i) const noexcept {
     return axes_[i].startup;
   }
+  /// What axis i's start-up adapts to, as planned (from its EDS, or left to the drive's
+  /// answers). Set-up and after.
+  [[nodiscard]] const AxisPlan& plan(std::size_t i) const noexcept { return axes_[i].plan; }
 
  private:
   enum class ResetStep : std::uint8_t { kLow, kHigh, kWait };
@@ -417,8 +506,18 @@ class Cia402Servo final : public Servo {
     std::size_t index = 0;
     std::uint8_t node = 0;
     NodeStartup startup;
+    AxisPlan plan;
     PdoSteps rpdo_steps;
     PdoSteps tpdo_steps;
+    // The mappings this drive is asked for (and the 32-bit fallbacks: no EDS).
+    PdoLayout rpdo_want, rpdo_alt, tpdo_want, tpdo_alt;
+    PdoSetup rpdo_setup, tpdo_setup;
+    // The start-up's branch points: the mode's (kNoStep: not planned), 0x60C2's.
+    std::size_t mode_check = PdoSteps::kNoStep;
+    std::size_t mode_cst_write = PdoSteps::kNoStep;
+    std::size_t period_first = PdoSteps::kNoStep;  // sub 1 of the preferred pair
+    std::size_t period_alt = PdoSteps::kNoStep;    // sub 1 of the −3 pair
+    std::string period_fix;        // the refusal's fix (built at set-up, read by the check)
     std::size_t guards_first = 0;  // the start-up steps of 0x6007, 0x1029, 0x605B/C
     std::size_t guards_last = 0;
     PdoLayout rpdo;  // what the drive takes and sends, after its start-up
@@ -447,6 +546,15 @@ class Cia402Servo final : public Servo {
   void on_axis_frame(Axis& a, const can::TimedFrame& f) noexcept;
   void on_emcy(Axis& a, const Emcy& e, std::int64_t t_ns) noexcept;
   CheckResult check_axis(Axis& a, std::uint8_t tag) noexcept;
+  CheckResult check_scaling(Axis& a) noexcept;
+  CheckResult check_mode(const Axis& a) const noexcept;
+  // The constructor's plan of one axis, in its parts.
+  void plan_axis(Axis& a);
+  void add_mode_steps(Axis& a);
+  void add_period_steps(Axis& a);
+  void build_startup(Axis& a);
+  void note_plan(Axis& a) noexcept;
+  void log_plan(const Axis& a, LogLine& line) const noexcept;
   void on_started(Axis& a) noexcept;
   void log_guards(const Axis& a) noexcept;
   void log_axis(const Axis& a, bool warning, LogLine& line) noexcept;
