@@ -17,6 +17,7 @@
 #include "rtms/drivers/canopen/device_setup.hpp"
 #include "rtms/drivers/canopen/eds.hpp"
 #include "rtms/drivers/driver_log.hpp"
+#include "rtms/rt/alloc_guard.hpp"
 
 namespace rtms::drivers::testing {
 namespace {
@@ -181,7 +182,7 @@ TEST(Cia402Adapt, ADriveWithout0x6502GetsModeTenAndSaysSo) {
   EXPECT_EQ(rig.drive(0).get(0x6060, 0), 10U);
   EXPECT_TRUE(any_line(drain(*log), {"axis 1",
                                      "mode 10 (cyclic synchronous torque), target torque 16 bit, "
-                                     "torque actual 16 bit, 0x60C2 = 1 x 10^-3 s"}));
+                                     "torque actual 16 bit, 0x60C2 = 1 × 10^-3 s"}));
 }
 
 TEST(Cia402Adapt, ADriveWhose0x6502OffersOnlyProfileTorqueGetsModeFour) {
@@ -414,6 +415,30 @@ TEST(Cia402Adapt, ThePlanSaysWhatItLeavesToTheDrive) {
   const std::string d = canopen::describe(rig.servo().plan(0));
   EXPECT_NE(d.find("0x60C2 = 1 × 10^-2 s (10 × 10^-3 s on a refusal)"), std::string::npos) << d;
   EXPECT_NE(d.find("no EDS"), std::string::npos) << d;
+}
+
+TEST(Cia402Adapt, EveryBranchOfTheAdaptingStartupAllocatesNothing) {
+  RigOptions o = drives_only();
+  o.servo_config.cycle_period_us = 10000;
+  CanRig rig(o);
+  rig.drive(0).define(0x6502, 0, 0x0000'0008, 4, false);                    // mode 4 by 0x6502
+  rig.drive(1).abort_sdo_write_of(0x6060, 0, 10, sdo::kAbortValueRange);    // 4 on a refusal
+  rig.drive(2).abort_sdo_write_of(0x60C2, 2, 0xFE, sdo::kAbortValueRange);  // index −3
+  rig.drive(3).define(0x6071, 0, 0, 4);                                     // 32-bit torque
+  rig.drive(3).define(0x6077, 0, 0, 4, false);
+  rig.drive(4).define(0x6502, 0, 0x0000'0065, 4, false);  // refused
+  rig.drive(5).set_unmappable(0x6064);                    // refused entry
+  auto log = std::make_shared<DriverLog>();               // the failures' and the plan's lines too
+  rig.servo().set_log(log);
+  rt::AllocGuard guard;
+  for (int k = 0; k < 300; ++k) rig.cycle(JointVec::Zero(), &guard);
+  for (std::size_t i = 0; i < 4; ++i)
+    EXPECT_EQ(rig.servo().axis(i).phase, canopen::AxisPhase::kReady) << i;
+  EXPECT_EQ(rig.servo().axis(4).startup_error, StartupError::kUnsupported);
+  EXPECT_EQ(rig.servo().axis(5).startup_error, StartupError::kMappingRefused);
+  EXPECT_TRUE(rt::AllocGuard::hooks_active());
+  EXPECT_EQ(guard.counts().allocations(), 0U);
+  EXPECT_TRUE(any_line(drain(*log), {"axis 6", "TPDO1 mapping: the drive refused 0x6064:00"}));
 }
 
 }  // namespace

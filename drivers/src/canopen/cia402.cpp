@@ -837,7 +837,7 @@ void Cia402Servo::log_plan(const Axis& a, LogLine& line) const noexcept {
   else
     line.dec(s.torque_actual_bits).add(" bit");
   if (s.period_written)
-    line.add(", 0x60C2 = ").dec(s.period.value).add(" x 10^").sdec(s.period.index).add(" s");
+    line.add(", 0x60C2 = ").dec(s.period.value).add(" × 10^").sdec(s.period.index).add(" s");
   else
     line.add(", no 0x60C2");
   line.add(a.plan.from_eds ? " (planned from its EDS)" : "");
