@@ -749,7 +749,7 @@ DriversCheck check(const LoopSettings& loop, const std::string& file, const std:
       continue;
     try {
       const drivers::DriverCheck d = drivers::check_driver(kind, choice->name, choice->params, ctx);
-      if (d.can) uses.push_back(*d.can);
+      uses.insert(uses.end(), d.can.begin(), d.can.end());
     } catch (const std::exception& e) {
       out.errors.emplace_back(e.what());
     }

@@ -1,5 +1,6 @@
 #include "rtms/drivers/params.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <sstream>
@@ -120,6 +121,18 @@ std::string Params::text(const std::string& key, const std::string& fallback) co
 std::string Params::required_text(const std::string& key) const {
   if (find(key) == nullptr) fail(key, nullptr, "a string (this parameter is required)");
   return text(key, {});
+}
+
+std::vector<std::string> Params::texts(const std::string& key, std::size_t count,
+                                       const std::string& fallback) const {
+  const Entry* e = find(key);
+  if (e == nullptr) return std::vector<std::string>(count, fallback);
+  const auto empty = [](const std::string& t) { return t.empty(); };
+  if ((e->values.size() != 1 && e->values.size() != count) ||
+      std::any_of(e->values.begin(), e->values.end(), empty))
+    fail(key, e, "one non-empty string, or a list of " + std::to_string(count));
+  if (e->values.size() == 1) return std::vector<std::string>(count, e->values[0]);
+  return e->values;
 }
 
 std::string Params::choice(const std::string& key, const std::string& fallback,

@@ -2,6 +2,7 @@
 // CANopen bus they share. One parse per driver serves its check (the bus traffic it would
 // put on its interface, nothing opened) and its open.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -62,7 +63,9 @@ std::shared_ptr<rt::Clock> shared_clock(DriverContext& ctx) {
 
 // The bus parameters, read by both drivers: one parse for the check and the open.
 struct BusParams {
-  can::BusSettings settings;
+  can::BusSettings settings;  ///< its interface: the first node's
+  /// Each node's interface (the servo's `interface`: one name for all six, or one each).
+  std::vector<std::string> interfaces;
   std::string transport;
   std::string replay_log;
   std::uint8_t master = 127;
@@ -76,9 +79,13 @@ struct BusParams {
   std::int64_t sim_bus_restart_ns = 100 * rt::kNsPerMs;
 };
 
-BusParams bus_params(const Params& p, const DriverContext& ctx) {
+// `nodes` > 1: `interface` may name one interface per node (the servo's drives on
+// several buses; every other bus parameter holds for each of them).
+BusParams bus_params(const Params& p, const DriverContext& ctx, std::size_t nodes = 1) {
   BusParams b;
-  b.settings.interface = p.text("interface", "can0");
+  b.interfaces = nodes > 1 ? p.texts("interface", nodes, "can0")
+                           : std::vector<std::string>{p.text("interface", "can0")};
+  b.settings.interface = b.interfaces.front();
   b.transport = p.choice("transport", "socketcan", {"socketcan", "replay", "sim"});
   b.master = static_cast<std::uint8_t>(p.integer("master_node_id", 127, 1, 127));
   // 10 ms: the drives' watch on it (drive_master_timeout_ms, twice this at least) then
@@ -405,7 +412,8 @@ canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
   c.follow_fault_cycles = static_cast<std::uint32_t>(p.integer("follow_fault_cycles", 5, 0, 1000));
   c.emcy_warnings = emcy_warnings(p);
   c.cycle_period_us = static_cast<std::uint32_t>(std::llround(ctx.period_s * 1e6));
-  const double master_heartbeat_ms = bus_params(p, ctx).settings.master_heartbeat_ms;
+  const double master_heartbeat_ms =
+      bus_params(p, ctx, canopen::kAxes).settings.master_heartbeat_ms;
   rethrow_as_param_error(p, [&] { c.validate(rt::ms_to_ns(master_heartbeat_ms)); });
   return c;
 }
@@ -461,6 +469,37 @@ can::BusUse bus_use(const BusParams& b, const Params& p, can::NodeGroup nodes) {
   return {b.settings, p.path(), std::move(nodes)};
 }
 
+// The interfaces of `b`, each once, in the order of their first node.
+std::vector<std::string> distinct_interfaces(const BusParams& b) {
+  std::vector<std::string> out;
+  for (const std::string& i : b.interfaces)
+    if (std::find(out.begin(), out.end(), i) == out.end()) out.push_back(i);
+  return out;
+}
+
+// `b` for one of its interfaces.
+BusParams on_interface(BusParams b, const std::string& interface) {
+  b.settings.interface = interface;
+  return b;
+}
+
+// What the servo puts on each of its interfaces: the drives there, one group per bus.
+std::vector<can::BusUse> drive_bus_uses(const BusParams& b, const Params& p,
+                                        const canopen::Cia402Config& c) {
+  std::vector<can::BusUse> out;
+  for (const std::string& interface : distinct_interfaces(b)) {
+    can::NodeGroup g;
+    g.kind = "drive";
+    for (std::size_t i = 0; i < canopen::kAxes; ++i)
+      if (b.interfaces[i] == interface) g.node_ids.push_back(c.node_ids[i]);
+    g.rpdo_bytes = canopen::cia402_rpdo_layout().bytes();
+    g.tpdo_bytes = canopen::cia402_tpdo_layout().bytes();
+    g.heartbeat_period_ms = c.heartbeat_period_ms;
+    out.push_back(bus_use(on_interface(b, interface), p, std::move(g)));
+  }
+  return out;
+}
+
 // The virtual rig's motors as wired (sim_direction, default +1 each): the simulated
 // drives keep it whatever `direction` says, so a `direction` that differs is a sign
 // error as on a real rig, and the jog's direction check (rtms-slave --jog) finds it.
@@ -477,21 +516,19 @@ canopen::Cia402Config sim_wiring(const Params& p, canopen::Cia402Config c) {
 }  // namespace
 
 DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
+  // For the cia402 encoder checked after it: its positions come from this servo.
+  (void)ctx.shared<canopen::Cia402PositionLink>(canopen::kPositionsContextKey, [] {
+    return std::make_shared<canopen::Cia402PositionLink>();
+  });
   const canopen::Cia402Config c = cia402_config(p, ctx);
-  const BusParams b = bus_params(p, ctx);
+  const BusParams b = bus_params(p, ctx, canopen::kAxes);
   if (b.transport == "sim") {
     (void)sim_arm_config(p, ctx, "sim_");
     (void)drive_fault_params(p, "sim_");
     (void)sim_wiring(p, c);
     (void)drive_tuning_params(p);
   }
-  can::NodeGroup g;
-  g.kind = "drive";
-  g.node_ids = node_list(c.node_ids);
-  g.rpdo_bytes = canopen::cia402_rpdo_layout().bytes();
-  g.tpdo_bytes = canopen::cia402_tpdo_layout().bytes();
-  g.heartbeat_period_ms = c.heartbeat_period_ms;
-  return {bus_use(b, p, std::move(g))};
+  return {drive_bus_uses(b, p, c)};
 }
 
 DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
@@ -509,24 +546,49 @@ DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
   g.heartbeat_period_ms = c.heartbeat_period_ms;
   // Alarms not in the TPDO are read by SDO: one object every alarm_poll_ms / 2.
   if (!c.map_alarms) g.sdo_read_period_ms = rt::ns_to_ms(c.alarm_poll_ns) / 2.0;
-  return {bus_use(b, p, std::move(g))};
+  return {{bus_use(b, p, std::move(g))}};
+}
+
+DriverCheck check_cia402_encoder(const Params& p, DriverContext& ctx) {
+  if (!ctx.find<canopen::Cia402PositionLink>(canopen::kPositionsContextKey))
+    throw ParamError(p.path() +
+                     ": the cia402 encoder is the cia402 servo's drives' own positions (0x6064): "
+                     "drivers.servo must be the cia402, or take another encoder (cia406)");
+  return {};
 }
 
 std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
   const canopen::Cia402Config c = cia402_config(p, ctx);
-  const BusParams b = bus_params(p, ctx);
-  auto bus = shared_bus(b, p, ctx);
+  const BusParams b = bus_params(p, ctx, canopen::kAxes);
+  canopen::Cia402Servo::AxisBuses buses;
+  std::array<can::VirtualBus*, canopen::kAxes> rigs{};
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    buses[i] = shared_bus(on_interface(b, b.interfaces[i]), p, ctx);
+    if (b.transport == "sim")
+      rigs[i] = ctx.find<can::VirtualBus>(virtual_bus_key(b.interfaces[i])).get();
+  }
   if (b.transport == "sim") {
-    auto rig = ctx.find<can::VirtualBus>(virtual_bus_key(b.settings.interface));
+    // One stepper for the arm, whichever buses its drives are on; every bus keeps it.
     const DriveFaultInjection faults = drive_fault_params(p, "sim_");
-    rig->keep_alive(add_virtual_drives(*rig, shared_sim_arm(p, ctx, "sim_"), sim_wiring(p, c),
-                                       faults, drive_tuning_params(p)));
+    auto stepper = add_virtual_drives(rigs, shared_sim_arm(p, ctx, "sim_"), sim_wiring(p, c),
+                                      faults, drive_tuning_params(p));
+    for (const std::string& interface : distinct_interfaces(b))
+      ctx.find<can::VirtualBus>(virtual_bus_key(interface))->keep_alive(stepper);
   }
   auto servo = rethrow_as_param_error(p, [&]() -> std::unique_ptr<canopen::Cia402Servo> {
-    return std::make_unique<canopen::Cia402Servo>(bus, c);
+    return std::make_unique<canopen::Cia402Servo>(buses, c);
   });
   servo->set_log(driver_log(ctx));
+  // The cia402 encoder, opened before, reads this servo's drives.
+  if (auto link = ctx.find<canopen::Cia402PositionLink>(canopen::kPositionsContextKey))
+    servo->serve_positions(std::move(link));
   return servo;
+}
+
+std::unique_ptr<Encoder> make_cia402_encoder(const Params&, DriverContext& ctx) {
+  return std::make_unique<canopen::Cia402PositionEncoder>(ctx.shared<canopen::Cia402PositionLink>(
+      canopen::kPositionsContextKey,
+      [] { return std::make_shared<canopen::Cia402PositionLink>(); }));
 }
 
 std::unique_ptr<Encoder> make_cia406_encoder(const Params& p, DriverContext& ctx) {

@@ -49,6 +49,13 @@ const std::vector<Row>& table() {
                  nullptr,
                  nullptr,
                  detail::check_cia406_encoder});
+    r.push_back({{"cia402", DriverKind::kEncoder,
+                  "the cia402 servo's drives' own positions (0x6064 in their TPDOs), no encoder "
+                  "bus"},
+                 detail::make_cia402_encoder,
+                 nullptr,
+                 nullptr,
+                 detail::check_cia402_encoder});
     r.push_back({{"cia402", DriverKind::kServo,
                   "CANopen CiA 402 drives, cyclic synchronous torque (SocketCAN, a candump replay, "
                   "or the virtual rig)"},

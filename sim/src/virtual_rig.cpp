@@ -1,5 +1,6 @@
 #include "rtms/sim/virtual_rig.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <string>
@@ -44,7 +45,23 @@ void ArmStepper::set_torque(std::size_t joint, double nm, bool powered,
   closing_ = powered && brake_closed ? (closing_ | bit) : (closing_ & ~bit);
 }
 
-void ArmStepper::after_sync() noexcept {
+void ArmStepper::listen(can::VirtualBus& bus) {
+  Tap& t = taps_.at(tap_count_);
+  t.stepper = this;
+  t.index = tap_count_++;
+  bus.set_sync_listener(&t);
+}
+
+void ArmStepper::on_sync(std::size_t tap) noexcept {
+  const std::uint32_t bit = 1U << tap;
+  if ((synced_ & bit) != 0) step();  // another bus's SYNC did not come: step without it
+  synced_ |= bit;
+  if (synced_ == (1U << tap_count_) - 1) step();
+}
+
+void ArmStepper::step() noexcept {
+  synced_ = 0;
+  ++steps_;
   arm_->step(torque_nm_, braked_, closing_);
   const double t = arm_->time_s();
   if (faults_.at_s > 0.0 && !fault_injected_ && t >= faults_.at_s) {
@@ -57,12 +74,13 @@ void ArmStepper::after_sync() noexcept {
   }
 }
 
-std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
-                                               const canopen::Cia402Config& c,
-                                               const DriveFaultInjection& faults,
-                                               const VirtualDriveTuning& tuning) {
+std::shared_ptr<ArmStepper> add_virtual_drives(
+    const std::array<can::VirtualBus*, canopen::kAxes>& buses, std::shared_ptr<SimArm> arm,
+    const canopen::Cia402Config& c, const DriveFaultInjection& faults,
+    const VirtualDriveTuning& tuning) {
   auto stepper = std::make_shared<ArmStepper>(std::move(arm), c, faults);
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    can::VirtualBus& bus = *buses[i];
     canopen::SimCia402Drive::Plant plant;
     plant.rated_torque_nm = c.scale[i].rated_torque_nm;
     plant.counts_per_rev = c.scale[i].counts_per_rev;
@@ -75,9 +93,20 @@ std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared
     d.attach_load(&stepper->load(i));
     d.set_boot_delay_ns(kBootBaseNs + static_cast<std::int64_t>(i) * kBootStepNs);
     stepper->set_drive(i, &d);
+    if (std::find(buses.begin(), buses.begin() + static_cast<std::ptrdiff_t>(i), buses[i]) ==
+        buses.begin() + static_cast<std::ptrdiff_t>(i))
+      stepper->listen(bus);
   }
-  bus.set_sync_listener(stepper.get());
   return stepper;
+}
+
+std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
+                                               const canopen::Cia402Config& c,
+                                               const DriveFaultInjection& faults,
+                                               const VirtualDriveTuning& tuning) {
+  std::array<can::VirtualBus*, canopen::kAxes> all{};
+  all.fill(&bus);
+  return add_virtual_drives(all, std::move(arm), c, faults, tuning);
 }
 
 void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,

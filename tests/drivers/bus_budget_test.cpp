@@ -171,12 +171,13 @@ TEST(BusBudget, RegistryChecksGiveTheDriversTraffic) {
   DriverContext ctx;
   const DriverCheck s = check_driver(DriverKind::kServo, "cia402", sp, ctx);
   const DriverCheck e = check_driver(DriverKind::kEncoder, "cia406", ep, ctx);
-  ASSERT_TRUE(s.can && e.can);
-  EXPECT_EQ(s.can->bus.bitrate_bps, 500'000u);
-  EXPECT_EQ(s.can->nodes.rpdo_bytes, 4);
-  EXPECT_EQ(s.can->nodes.tpdo_bytes, 8);
-  EXPECT_EQ(e.can->nodes.tpdo_bytes, 4);  // position only
-  EXPECT_EQ(e.can->nodes.node_ids.front(), 11);
+  ASSERT_EQ(s.can.size(), 1u);
+  ASSERT_EQ(e.can.size(), 1u);
+  EXPECT_EQ(s.can[0].bus.bitrate_bps, 500'000u);
+  EXPECT_EQ(s.can[0].nodes.rpdo_bytes, 4);
+  EXPECT_EQ(s.can[0].nodes.tpdo_bytes, 8);
+  EXPECT_EQ(e.can[0].nodes.tpdo_bytes, 4);  // position only
+  EXPECT_EQ(e.can[0].nodes.node_ids.front(), 11);
   EXPECT_TRUE(sp.unused().size() == 2);  // the caller's params are left unread
   sp.set("bitrat", "1");
   EXPECT_THROW((void)check_driver(DriverKind::kServo, "cia402", sp, ctx), ParamError);

@@ -197,7 +197,7 @@ TEST(Cia402Scaling, CommandedTorqueReachesTheDrivesAndPositionsComeBack) {
     EXPECT_NEAR(a.q_rad, sign * a.position_counts * per_count, 1e-12);
   }
   JointReading fb;
-  EXPECT_EQ(rig.servo().feedback(fb), IoStatus::kOk);
+  EXPECT_EQ(rig.servo().positions(fb), IoStatus::kOk);
   EXPECT_NEAR(fb.q_rad[3], rig.servo().axis(3).q_rad, 0.0);
   EXPECT_EQ(static_cast<std::int64_t>(fb.t_ns), rig.canopen().last_sync_ns() - rt::kNsPerMs)
       << "sampled at the SYNC before last";

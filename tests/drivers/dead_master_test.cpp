@@ -138,7 +138,7 @@ class Rig {
     std::vector<can::BusUse> uses;
     for (const auto& c : {check_driver(DriverKind::kEncoder, "cia406", params_.second, scratch),
                           check_driver(DriverKind::kServo, "cia402", params_.first, scratch)})
-      if (c.can) uses.push_back(*c.can);
+      uses.insert(uses.end(), c.can.begin(), c.can.end());
     for (const auto& l : can::bus_budget(uses, ctx_.period_s))
       if (l.bus.interface == interface) return {l.load_nominal(), l.load_worst()};
     return {-1, -1};

@@ -161,7 +161,7 @@ class VirtualRig {
          {std::tuple{DriverKind::kEncoder, "cia406", encoder_params(layout_)},
           std::tuple{DriverKind::kServo, "cia402", servo_params(layout_)}}) {
       const DriverCheck c = check_driver(kind, name, params, scratch);
-      if (c.can) uses.push_back(*c.can);
+      uses.insert(uses.end(), c.can.begin(), c.can.end());
     }
     for (const auto& l : can::bus_budget(uses, layout_.period_s))
       if (l.bus.interface == interface) return {l.load_nominal(), l.load_worst()};

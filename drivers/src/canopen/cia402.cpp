@@ -427,6 +427,12 @@ void plan_from_eds(AxisPlan& plan, const EdsDevice& eds, std::uint32_t period_us
         std::to_string(period_us) + " us within its EDS's limits; the drive takes " +
         accepted_periods(eds) + ": set loop.period_us to one of these");
 }
+
+Cia402Servo::AxisBuses one_bus(std::shared_ptr<CanopenBus> bus) {
+  Cia402Servo::AxisBuses all;
+  all.fill(std::move(bus));
+  return all;
+}
 }  // namespace
 
 void Cia402Servo::plan_axis(Axis& a) {
@@ -537,9 +543,22 @@ void Cia402Servo::add_period_steps(Axis& a) {
 }
 
 Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config)
-    : bus_(std::move(bus)), config_(config) {
-  if (!bus_) throw std::invalid_argument("cia402: no CANopen bus");
-  config_.validate(bus_->config().master_heartbeat_ns);
+    : Cia402Servo(one_bus(std::move(bus)), config) {}
+
+Cia402Servo::Cia402Servo(const AxisBuses& buses, const Cia402Config& config) : config_(config) {
+  // The distinct buses in the order of their first axis; each axis points at its own.
+  for (std::size_t i = 0; i < kAxes; ++i) {
+    if (!buses[i])
+      throw std::invalid_argument("cia402: no CANopen bus for axis " + std::to_string(i + 1));
+    std::size_t b = 0;
+    while (b < bus_count_ && buses_[b].bus != buses[i]) ++b;
+    if (b == bus_count_) {
+      buses_[b].bus = buses[i];
+      config_.validate(buses[i]->config().master_heartbeat_ns);
+      ++bus_count_;
+    }
+    axes_[i].bus = b;
+  }
   const StartupTimeouts timeouts{config_.boot_timeout_ns, config_.sdo_timeout_ns,
                                  config_.state_timeout_ns, config_.boot_retries};
   for (std::size_t i = 0; i < kAxes; ++i) {
@@ -554,17 +573,22 @@ Cia402Servo::Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& co
     build_startup(a);
   }
   std::size_t attached = 0;
+  std::size_t claimed = 0;
   try {
     for (; attached < kAxes; ++attached)
-      bus_->attach(axes_[attached].node, axes_[attached],
-                   "cia402 axis " + std::to_string(attached + 1));
-    bus_->claim_sync("cia402");
+      bus_of(axes_[attached])
+          .attach(axes_[attached].node, axes_[attached],
+                  "cia402 axis " + std::to_string(attached + 1));
+    for (; claimed < bus_count_; ++claimed) buses_[claimed].bus->claim_sync("cia402");
   } catch (...) {
-    for (std::size_t i = 0; i < attached; ++i) bus_->detach(axes_[i].node);
+    for (std::size_t i = 0; i < attached; ++i) bus_of(axes_[i]).detach(axes_[i].node);
+    for (std::size_t b = 0; b < claimed; ++b) buses_[b].bus->release_sync();
     throw;
   }
-  sync_checked_ = bus_->sync_cycles();
-  bus_off_seen_ = bus_->health().bus_off_events;
+  for (std::size_t b = 0; b < bus_count_; ++b) {
+    buses_[b].sync_checked = buses_[b].bus->sync_cycles();
+    buses_[b].bus_off_seen = buses_[b].bus->health().bus_off_events;
+  }
   for (Axis& a : axes_) a.startup.begin();
 }
 
@@ -638,14 +662,15 @@ void Cia402Servo::build_startup(Axis& a) {
   st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
   if (config_.drive_master_timeout_ms > 0)
     st.add_write(od301::kConsumerHeartbeat, 1,
-                 (static_cast<std::uint32_t>(bus_->config().master_node_id) << 16) |
+                 (static_cast<std::uint32_t>(bus_of(a).config().master_node_id) << 16) |
                      config_.drive_master_timeout_ms,
                  4);
 }
 
 Cia402Servo::~Cia402Servo() {
-  for (const Axis& a : axes_) bus_->detach(a.node);
-  bus_->release_sync();
+  if (positions_link_ && positions_link_->servo == this) positions_link_->servo = nullptr;
+  for (const Axis& a : axes_) bus_of(a).detach(a.node);
+  for (std::size_t b = 0; b < bus_count_; ++b) buses_[b].bus->release_sync();
 }
 
 void Cia402Servo::Axis::on_frame(const can::TimedFrame& f) noexcept {
@@ -755,7 +780,7 @@ CheckResult Cia402Servo::check_axis(Axis& a, std::uint8_t tag) noexcept {
 
 LogLine Cia402Servo::axis_line(const Axis& a) const noexcept {
   LogLine line;
-  line.t_ns = bus_->clock().now_ns();
+  line.t_ns = bus_of(a).clock().now_ns();
   line.add("cia402 axis ").dec(a.index + 1).add(" (node ").dec(a.node).add("): ");
   return line;
 }
@@ -878,9 +903,9 @@ void Cia402Servo::log_guards(const Axis& a) noexcept {
     line.add("the RPDO deadline 0x1400:05 after ").dec(config_.rpdo_deadline_ms).add(" ms and ");
   if (config_.drive_master_timeout_ms > 0)
     line.add("the heartbeat consumer 0x1016 watching the master's heartbeat (node ")
-        .dec(bus_->config().master_node_id)
+        .dec(bus_of(a).config().master_node_id)
         .add(", every ")
-        .dec(static_cast<std::uint64_t>(bus_->config().master_heartbeat_ns / rt::kNsPerMs))
+        .dec(static_cast<std::uint64_t>(bus_of(a).config().master_heartbeat_ns / rt::kNsPerMs))
         .add(" ms) after ")
         .dec(config_.drive_master_timeout_ms)
         .add(" ms");
@@ -946,7 +971,7 @@ void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
       }
       // At the cycle's start, a TPDO that answers this cycle's SYNC came before its SYNC
       // was due: it counts in the next cycle's accounting (step_axis).
-      if (bus_->answers_current_sync(tf.t_ns)) {
+      if (bus_of(a).answers_current_sync(tf.t_ns)) {
         if (a.tpdo_next) ++s.late_tpdos;
         a.tpdo_next = true;
       } else {
@@ -967,7 +992,7 @@ void Cia402Servo::on_axis_frame(Axis& a, const can::TimedFrame& tf) noexcept {
       s.torque_actual_nm = scale.joint_torque_nm(s.torque_actual_permille);
       s.drive_state = decode_statusword(s.statusword);
       s.have_tpdo = true;
-      s.sample_ns = bus_->sync_before_ns(tf.t_ns);
+      s.sample_ns = bus_of(a).sync_before_ns(tf.t_ns);
       return;
     }
     default:
@@ -1072,7 +1097,7 @@ bool Cia402Servo::begin_reset(Axis& a) noexcept {
   if (s.fault == AxisFault::kNone) return false;
   s.reset_failed = false;
   if (s.lost) {
-    if (bus_off_now_) {
+    if (buses_[a.bus].off_now) {
       s.reset_failed = true;  // nothing can be started on a bus that is off
     } else {
       s.phase = AxisPhase::kStartup;
@@ -1096,7 +1121,7 @@ bool Cia402Servo::begin_reset(Axis& a) noexcept {
 // status and logged, and the axis faults as lost (its reset starts it again).
 void Cia402Servo::step_startup(Axis& a, std::int64_t now) noexcept {
   AxisStatus& s = a.s;
-  a.startup.step(*bus_, now);
+  a.startup.step(bus_of(a), now);
   if (a.startup.boot_retries() != a.boot_retries_logged) {
     a.boot_retries_logged = a.startup.boot_retries();
     if (a.boot_retries_logged > 0) {
@@ -1154,8 +1179,8 @@ void Cia402Servo::account_tpdo(Axis& a, bool sync_was_due) noexcept {
   if (sync_was_due) {
     s.fresh = a.tpdo_new;
     s.missed_cycles = a.tpdo_new ? 0 : s.missed_cycles + 1;
-    if (!a.tpdo_new) bus_->note_tpdo_late();
-    if (a.tpdo_account.on_sync_due()) bus_->note_tpdo_missing();
+    if (!a.tpdo_new) bus_of(a).note_tpdo_late();
+    if (a.tpdo_account.on_sync_due()) bus_of(a).note_tpdo_missing();
     if (s.missed_cycles >= config_.tpdo_fault_cycles)
       latch(a, AxisFault::kTpdoMissing, emcy::kRpdoTimeout, false);
   }
@@ -1339,44 +1364,71 @@ void Cia402Servo::compute_outputs(const JointVec& torque_nm) noexcept {
 void Cia402Servo::cycle_start() noexcept {
   // The SYNC first, before anything whose duration varies (the poll, the encoder read,
   // the compute): its timing is the wake-up's alone.
-  if (bus_->sync_placement() == SyncPlacement::kCycleStart) bus_->send_sync();
+  for (std::size_t b = 0; b < bus_count_; ++b)
+    if (buses_[b].bus->sync_placement() == SyncPlacement::kCycleStart) buses_[b].bus->send_sync();
+}
+
+// Every bus drained before any axis steps; a bus-off that began and ended between two
+// cycles still stopped its drives' PDOs, so it latches too. A SYNC is due on a bus once
+// per cycle: a second call in the same cycle (sample(), then command()) finds none.
+void Cia402Servo::poll_buses() noexcept {
+  for (std::size_t b = 0; b < bus_count_; ++b) {
+    BusSlot& slot = buses_[b];
+    slot.bus->poll();
+    const BusHealth& h = slot.bus->health();
+    slot.off_now = h.off();
+    if (slot.off_now || h.bus_off_events != slot.bus_off_seen) {
+      slot.bus_off_seen = h.bus_off_events;
+      for (Axis& a : axes_)
+        if (a.bus == b) latch(a, AxisFault::kBusOff, emcy::kBusOffRecovered, true);
+    }
+    slot.sync_due = slot.bus->syncs_due() != slot.sync_checked;
+    slot.sync_checked = slot.bus->syncs_due();
+  }
+}
+
+bool Cia402Servo::any_bus_off() const noexcept {
+  for (std::size_t b = 0; b < bus_count_; ++b)
+    if (buses_[b].off_now) return true;
+  return false;
+}
+
+void Cia402Servo::sample() noexcept {
+  poll_buses();
+  for (Axis& a : axes_)
+    if (a.s.phase != AxisPhase::kStartup) account_tpdo(a, buses_[a.bus].sync_due);
 }
 
 IoStatus Cia402Servo::command(const JointVec& torque_nm) noexcept {
-  bus_->poll();
-  const std::int64_t now = bus_->clock().now_ns();
-  const BusHealth& h = bus_->health();
-  bus_off_now_ = h.off();
-  // A bus-off that began and ended between two cycles still stopped the drives' PDOs.
-  if (bus_off_now_ || h.bus_off_events != bus_off_seen_) {
-    bus_off_seen_ = h.bus_off_events;
-    for (Axis& a : axes_) latch(a, AxisFault::kBusOff, emcy::kBusOffRecovered, true);
-  }
-  const bool sync_due = bus_->syncs_due() != sync_checked_;
-  sync_checked_ = bus_->syncs_due();
+  poll_buses();
+  const std::int64_t now = bus().clock().now_ns();
   const bool reset = reset_requested_;
   reset_requested_ = false;
   brake_sent_this_cycle_ = false;
   for (Axis& a : axes_) {
-    step_axis(a, now, sync_due, reset);
+    step_axis(a, now, buses_[a.bus].sync_due, reset);
     step_brake(a, now);
   }
   step_enable(now);
   compute_outputs(torque_nm);
 
-  for (const Axis& a : axes_) {
-    if (a.s.phase == AxisPhase::kStartup) continue;  // its PDOs are not configured
-    can::CanFrame f = a.rpdo.frame(cob::kRpdo1 + a.node);
-    a.rpdo.put(f, a.rpdo_cw, a.s.controlword);
-    // Sign-extended, then cut to the entry's width (16 or 32 bit).
-    a.rpdo.put(f, a.rpdo_torque,
-               static_cast<std::uint32_t>(static_cast<std::int32_t>(a.s.target_permille)));
-    if (a.rpdo_mode != kAbsent) a.rpdo.put(f, a.rpdo_mode, static_cast<std::uint8_t>(a.s.mode));
-    bus_->send(f);
+  // Bus by bus, its axes' RPDOs and then (after_rpdo) its SYNC.
+  for (std::size_t b = 0; b < bus_count_; ++b) {
+    CanopenBus& bus = *buses_[b].bus;
+    for (const Axis& a : axes_) {
+      if (a.bus != b || a.s.phase == AxisPhase::kStartup) continue;  // PDOs not configured
+      can::CanFrame f = a.rpdo.frame(cob::kRpdo1 + a.node);
+      a.rpdo.put(f, a.rpdo_cw, a.s.controlword);
+      // Sign-extended, then cut to the entry's width (16 or 32 bit).
+      a.rpdo.put(f, a.rpdo_torque,
+                 static_cast<std::uint32_t>(static_cast<std::int32_t>(a.s.target_permille)));
+      if (a.rpdo_mode != kAbsent) a.rpdo.put(f, a.rpdo_mode, static_cast<std::uint8_t>(a.s.mode));
+      bus.send(f);
+    }
+    if (bus.sync_placement() == SyncPlacement::kAfterRpdo) bus.send_sync();
   }
-  if (bus_->sync_placement() == SyncPlacement::kAfterRpdo) bus_->send_sync();
 
-  if (bus_off_now_) return IoStatus::kDown;
+  if (any_bus_off()) return IoStatus::kDown;
   if (any_fault()) return IoStatus::kFault;
   for (const Axis& a : axes_)
     if (!a.s.fresh) return IoStatus::kStale;
@@ -1425,7 +1477,7 @@ void Cia402Servo::step_brake(Axis& a, std::int64_t now) noexcept {
   AxisStatus& s = a.s;
   if (s.phase == AxisPhase::kStartup) return;  // the SDO channel is the start-up's
   if (a.brake_out) {
-    if (const auto abort = a.brake_sdo.poll(now)) bus_->send(*abort);
+    if (const auto abort = a.brake_sdo.poll(now)) bus_of(a).send(*abort);
     const SdoStatus st = a.brake_sdo.status();
     if (st == SdoStatus::kBusy) return;
     a.brake_out = false;
@@ -1453,7 +1505,7 @@ void Cia402Servo::step_brake(Axis& a, std::int64_t now) noexcept {
   // its limit; one at a time adds two, and the last axis's brake is sent 5 cycles later.
   if (brake_sent_this_cycle_) return;
   const std::uint32_t v = brakes_wanted_ ? od402::kOutputSetBrake : 0;
-  if (bus_->send(a.brake_sdo.start_download(od402::kDigitalOutputs, 1, v, 4, now)) ==
+  if (bus_of(a).send(a.brake_sdo.start_download(od402::kDigitalOutputs, 1, v, 4, now)) ==
       can::SendResult::kOk) {
     a.brake_out = true;
     brake_sent_this_cycle_ = true;
@@ -1501,20 +1553,44 @@ ServoStatus Cia402Servo::status() const noexcept {
   return st;
 }
 
-IoStatus Cia402Servo::feedback(JointReading& out) const noexcept {
+IoStatus Cia402Servo::positions(JointReading& out) const noexcept {
   out.qdot_valid = false;
   out.qdot_rad_s = JointVec::Zero();
   std::int64_t t = 0;
-  bool stale = false;
+  IoStatus worst = IoStatus::kOk;
   for (std::size_t i = 0; i < kAxes; ++i) {
-    out.q_rad[static_cast<Eigen::Index>(i)] = axes_[i].s.q_rad;
-    t = std::max(t, axes_[i].s.sample_ns);
-    stale = stale || !axes_[i].s.fresh;
+    const AxisStatus& s = axes_[i].s;
+    IoStatus h = IoStatus::kOk;
+    if (buses_[axes_[i].bus].off_now || s.phase == AxisPhase::kStartup || s.lost || !s.have_tpdo)
+      h = IoStatus::kDown;
+    else if (s.missed_cycles >= config_.tpdo_fault_cycles)
+      h = IoStatus::kFault;
+    else if (!s.fresh)
+      h = IoStatus::kStale;
+    if (static_cast<int>(h) > static_cast<int>(worst)) worst = h;
+    out.q_rad[static_cast<Eigen::Index>(i)] = s.q_rad;
+    t = std::max(t, s.sample_ns);
   }
   out.t_ns = static_cast<std::uint64_t>(t < 0 ? 0 : t);
-  if (bus_off_now_) return IoStatus::kDown;
-  if (any_fault()) return IoStatus::kFault;
-  return stale ? IoStatus::kStale : IoStatus::kOk;
+  return worst;
+}
+
+void Cia402Servo::serve_positions(std::shared_ptr<Cia402PositionLink> link) noexcept {
+  positions_link_ = std::move(link);
+  if (positions_link_) positions_link_->servo = this;
+}
+
+IoStatus Cia402PositionEncoder::read(JointReading& out) noexcept {
+  Cia402Servo* servo = link_ ? link_->servo : nullptr;
+  if (servo == nullptr) {
+    out.q_rad = JointVec::Zero();
+    out.qdot_valid = false;
+    out.qdot_rad_s = JointVec::Zero();
+    out.t_ns = 0;
+    return IoStatus::kDown;
+  }
+  servo->sample();
+  return servo->positions(out);
 }
 
 bool Cia402Servo::started() const noexcept {

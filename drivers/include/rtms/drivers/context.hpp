@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "rtms/drivers/canopen/bus_budget.hpp"
 #include "rtms/rt/clock.hpp"
@@ -62,9 +63,10 @@ class DriverContext {
 };
 
 /// What checking a driver's parameters found besides their validity: the cyclic CAN
-/// traffic of a CANopen driver (its bus and nodes), nothing for the others.
+/// traffic of a CANopen driver (its nodes on each interface it uses), nothing for the
+/// others.
 struct DriverCheck {
-  std::optional<can::BusUse> can;
+  std::vector<can::BusUse> can;
 };
 
 }  // namespace rtms::drivers

@@ -42,6 +42,10 @@ class Params {
   bool flag(const std::string& key, bool fallback) const;
   std::string text(const std::string& key, const std::string& fallback) const;
   std::string required_text(const std::string& key) const;
+  /// One non-empty string for all `count` items, or exactly `count` of them (one per
+  /// item); `fallback` for every item when the key is absent.
+  std::vector<std::string> texts(const std::string& key, std::size_t count,
+                                 const std::string& fallback) const;
   /// One of `choices`.
   std::string choice(const std::string& key, const std::string& fallback,
                      const std::vector<std::string>& choices) const;

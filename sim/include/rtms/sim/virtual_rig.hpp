@@ -6,12 +6,20 @@
 // that config, only what the bus and the CANopen start-up do with it.
 //
 //   drive i (SimCia402Drive) ── JointLoad ──┐
-//                                            ├─ ArmStepper: after every SYNC the drives
-//   encoder i (SimCia406Encoder) ← arm q ────┘  handled, one mj_step with their torques
-//                                               (joint i's brake closing, holding after
-//                                               its brake_engage_ms, when drive i is
-//                                               neither in operation enabled nor in quick
-//                                               stop active, or its 0x60FE sets the brake)
+//                                            ├─ ArmStepper: once per cycle, when the drives
+//   encoder i (SimCia406Encoder) ← arm q ────┘  of every bus have handled their SYNC, one
+//                                               mj_step with their torques (joint i's
+//                                               brake closing, holding after its
+//                                               brake_engage_ms, when drive i is neither in
+//                                               operation enabled nor in quick stop
+//                                               active, or its 0x60FE sets the brake)
+//
+// The drives may sit on several buses (the servo's per-axis interfaces), each bus with
+// its own SYNC and its own clock following the loop's. The arm steps when every drives'
+// bus has handled the cycle's SYNC, so each step takes every drive's torque of that
+// cycle whichever bus carries it; a bus whose SYNC does not come (off, or its master
+// stalled) holds no step back for more than a cycle: a bus's second SYNC before the
+// others' steps the arm with the torques it has.
 //
 // Joint torque = direction · gear_ratio · motor torque (the drive's ‰ of 0x6076);
 // motor angle = direction · gear_ratio · q + offset (in rad of motor), reported by the
@@ -47,20 +55,38 @@ class JointLoad final : public canopen::DriveLoad {
   canopen::AxisScale scale_{};
 };
 
-/// Steps the arm after each SYNC with the six drives' torques, and injects the drive
-/// fault (the bus-off is the bus's own: VirtualBusConfig).
-class ArmStepper final : public can::SyncListener {
+/// Steps the arm once per cycle with the six drives' torques (see the header), and
+/// injects the drive fault (the bus-off is the bus's own: VirtualBusConfig).
+class ArmStepper final {
  public:
   ArmStepper(std::shared_ptr<SimArm> arm, const canopen::Cia402Config& c,
              DriveFaultInjection faults);
-  void after_sync() noexcept override;
+  ArmStepper(const ArmStepper&) = delete;
+  ArmStepper& operator=(const ArmStepper&) = delete;
+  /// Takes `bus`'s SYNCs into the step (each bus that carries drives, once). Set-up.
+  void listen(can::VirtualBus& bus);
+  /// The SYNC of the `tap`th bus listened to was handled by its devices. rt-safe.
+  void on_sync(std::size_t tap) noexcept;
+  /// Arm steps taken so far.
+  [[nodiscard]] std::uint64_t steps() const noexcept { return steps_; }
   void set_torque(std::size_t joint, double nm, bool powered, bool brake_closed = false) noexcept;
   [[nodiscard]] const SimArm& arm() const noexcept { return *arm_; }
   void set_drive(std::size_t axis, canopen::SimCia402Drive* d) noexcept { drives_[axis] = d; }
   JointLoad& load(std::size_t axis) noexcept { return loads_[axis]; }
 
  private:
+  struct Tap final : can::SyncListener {
+    ArmStepper* stepper = nullptr;
+    std::size_t index = 0;
+    void after_sync() noexcept override { stepper->on_sync(index); }
+  };
+  void step() noexcept;
+
   std::shared_ptr<SimArm> arm_;
+  std::array<Tap, canopen::kAxes> taps_{};
+  std::size_t tap_count_ = 0;
+  std::uint32_t synced_ = 0;  ///< bit k: tap k's SYNC handled since the last step
+  std::uint64_t steps_ = 0;
   DriveFaultInjection faults_;
   std::array<JointLoad, canopen::kAxes> loads_{};
   std::array<canopen::SimCia402Drive*, canopen::kAxes> drives_{};
@@ -78,8 +104,13 @@ struct VirtualDriveTuning {
   JointVec speed_integral_ms = JointVec::Zero();
 };
 
-/// Puts six drives on `bus` acting on `arm`; the stepper is kept alive by the bus's
-/// owner (returned). Set-up.
+/// Puts drive i on buses[i] (the same bus for drives that share one), all acting on
+/// `arm`; the stepper is kept alive by the buses' owner (returned). Set-up.
+std::shared_ptr<ArmStepper> add_virtual_drives(
+    const std::array<can::VirtualBus*, canopen::kAxes>& buses, std::shared_ptr<SimArm> arm,
+    const canopen::Cia402Config& c, const DriveFaultInjection& faults,
+    const VirtualDriveTuning& tuning = {});
+/// The six drives on one bus.
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
                                                const DriveFaultInjection& faults,

@@ -93,9 +93,20 @@
 //   tpdo_fault_cycles (3) cycles in a row: the axis faults;
 // - heartbeat loss, an unexpected boot-up or another NMT state mid-run: the axis is lost;
 //   its reset re-runs the start-up;
-// - bus-off (or the interface down): every axis is lost and faulted; the drives stop on
-//   their own RPDO-deadline and heartbeat monitoring; the cycle goes on without
-//   blocking and reports kDown.
+// - bus-off (or the interface down): every axis on that bus is lost and faulted (and,
+//   as any fault, the whole arm stopped); the drives stop on their own RPDO-deadline and
+//   heartbeat monitoring; the cycle goes on without blocking and reports kDown.
+//
+// Several buses. The drives may sit on up to six interfaces (the config's per-axis
+// `interface`: a 1 kHz cycle carries two drives per 1 Mbit/s bus, docs/can-canopen.md
+// "Bus budget"). Each distinct bus gets its own SYNC from this driver, its axes' RPDOs
+// followed by that SYNC (after_rpdo) or the SYNC first (cycle_start), its own TPDO
+// accounting and its own bus-off handling; the cycle is still one: every bus is polled
+// before any axis steps, and a fault on any axis stops all six.
+//
+// The drives' own positions (0x6064, in every TPDO) can be the joint feedback:
+// Cia402PositionEncoder reads them through sample() and positions(), as strictly as the
+// CiA 406 encoder judges its own (cia406.hpp).
 //
 // Counts ↔ rad and N·m ↔ per-mille of rated torque come from AxisScale.
 
@@ -451,14 +462,31 @@ struct AxisStatus {
   bool brake_failed = false;  ///< brake_write_tries writes of 0x60FE:1 refused or unanswered
 };
 
+class Cia402Servo;
+
+/// Where a Cia402PositionEncoder finds the servo whose drives it reads: the encoder opens
+/// first and makes it (DriverContext, kPositionsContextKey), the servo registers itself
+/// (serve_positions()) and leaves it empty again when it goes.
+struct Cia402PositionLink {
+  Cia402Servo* servo = nullptr;
+};
+inline constexpr const char* kPositionsContextKey = "cia402-positions";
+
 class Cia402Servo final : public Servo {
  public:
+  /// Each axis's bus, the same one for axes that share an interface.
+  using AxisBuses = std::array<std::shared_ptr<CanopenBus>, kAxes>;
+
   /// A warning EMCY of a new code is logged at most this often per axis.
   static constexpr std::int64_t kEmcyLogGapNs = 100 * rt::kNsPerMs;
 
   /// Attaches the six nodes to `bus` and takes over its SYNC. Throws
   /// std::invalid_argument for a bad config or a node id already in use. Set-up.
   Cia402Servo(std::shared_ptr<CanopenBus> bus, const Cia402Config& config);
+  /// Axis i on buses[i]: each node attached to its own bus, the SYNC of every distinct bus
+  /// taken over. Throws std::invalid_argument as above, for a missing bus, or when a bus's
+  /// master heartbeat does not suit the drives' watch (Cia402Config::validate). Set-up.
+  Cia402Servo(const AxisBuses& buses, const Cia402Config& config);
   ~Cia402Servo() override;
   Cia402Servo(const Cia402Servo&) = delete;
   Cia402Servo& operator=(const Cia402Servo&) = delete;
@@ -481,13 +509,30 @@ class Cia402Servo final : public Servo {
   [[nodiscard]] ServoStatus status() const noexcept override;
   [[nodiscard]] std::string_view name() const noexcept override { return "cia402"; }
 
-  /// Joint positions from the drives' TPDOs (held while stale). rt-safe.
-  IoStatus feedback(JointReading& out) const noexcept;
+  /// The input half of a cycle, ahead of command(): every bus polled (bus-off noted) and
+  /// each started axis's TPDO accounted against the SYNC that was due, so that positions()
+  /// is this cycle's. command() polls again and does not count a SYNC twice. rt-safe.
+  void sample() noexcept;
+  /// Joint positions from the drives' TPDOs (0x6064 by gear ratio, direction and offset;
+  /// held while stale), each axis judged as the CiA 406 encoder judges a unit: kDown while
+  /// its bus is off, it is starting or lost, or before its first TPDO; kFault once
+  /// tpdo_fault_cycles TPDOs in a row are missing; kStale for one missing; the worst of
+  /// the six. The drive's own faults are the servo's (status()), not the position's. rt-safe.
+  IoStatus positions(JointReading& out) const noexcept;
+  /// Registers this servo in `link` for a Cia402PositionEncoder (emptied by the
+  /// destructor). Set-up.
+  void serve_positions(std::shared_ptr<Cia402PositionLink> link) noexcept;
   [[nodiscard]] const AxisStatus& axis(std::size_t i) const noexcept { return axes_[i].s; }
   /// Every drive has finished its start-up.
   [[nodiscard]] bool started() const noexcept;
   [[nodiscard]] const Cia402Config& config() const noexcept { return config_; }
-  [[nodiscard]] const CanopenBus& bus() const noexcept { return *bus_; }
+  /// The first axis's bus (every axis's, on one interface).
+  [[nodiscard]] const CanopenBus& bus() const noexcept { return *buses_[0].bus; }
+  [[nodiscard]] const CanopenBus& bus_of(std::size_t axis) const noexcept {
+    return *buses_[axes_[axis].bus].bus;
+  }
+  /// The distinct buses, in the order of their first axis.
+  [[nodiscard]] std::size_t bus_count() const noexcept { return bus_count_; }
   /// Where start-up lines go (identity, refusals); none by default. Set-up.
   void set_log(std::shared_ptr<DriverLog> log) noexcept { log_ = std::move(log); }
   /// The axis's start-up (its steps, what it read). For tests and diagnostics.
@@ -504,6 +549,7 @@ class Cia402Servo final : public Servo {
   struct Axis final : NodeSink, StartupHooks {
     Cia402Servo* owner = nullptr;
     std::size_t index = 0;
+    std::size_t bus = 0;  ///< into buses_
     std::uint8_t node = 0;
     NodeStartup startup;
     AxisPlan plan;
@@ -543,6 +589,17 @@ class Cia402Servo final : public Servo {
     void on_frame(const can::TimedFrame& f) noexcept override;
   };
 
+  /// One distinct bus and what the cycle keeps of it.
+  struct BusSlot {
+    std::shared_ptr<CanopenBus> bus;
+    std::uint64_t sync_checked = 0;
+    std::uint64_t bus_off_seen = 0;
+    bool off_now = false;
+    bool sync_due = false;  ///< a SYNC became due since the last poll_buses()
+  };
+  [[nodiscard]] CanopenBus& bus_of(const Axis& a) const noexcept { return *buses_[a.bus].bus; }
+  void poll_buses() noexcept;
+  [[nodiscard]] bool any_bus_off() const noexcept;
   void on_axis_frame(Axis& a, const can::TimedFrame& f) noexcept;
   void on_emcy(Axis& a, const Emcy& e, std::int64_t t_ns) noexcept;
   CheckResult check_axis(Axis& a, std::uint8_t tag) noexcept;
@@ -575,8 +632,10 @@ class Cia402Servo final : public Servo {
   [[nodiscard]] bool axis_quick_stopped(const Axis& a) const noexcept;
   [[nodiscard]] bool any_fault() const noexcept;
 
-  std::shared_ptr<CanopenBus> bus_;
+  std::array<BusSlot, kAxes> buses_{};
+  std::size_t bus_count_ = 0;
   Cia402Config config_;
+  std::shared_ptr<Cia402PositionLink> positions_link_;
   std::shared_ptr<DriverLog> log_;
   std::array<Axis, kAxes> axes_{};
   bool enable_requested_ = false;
@@ -586,10 +645,23 @@ class Cia402Servo final : public Servo {
   bool quick_stop_requested_ = false;
   /// A fault's quick stop of the other axes goes on until disable() (5–8 hold there).
   bool fault_quick_stop_ = false;
-  std::uint64_t sync_checked_ = 0;
-  std::uint64_t bus_off_seen_ = 0;
   std::uint32_t first_fault_code_ = 0;
-  bool bus_off_now_ = false;
+};
+
+/// The joint feedback from the drives' own position 0x6064 (the registry's `cia402`
+/// encoder): no encoder bus, no encoder nodes. Its read() samples the servo's buses
+/// (Cia402Servo::sample) and returns Cia402Servo::positions(); kDown until the servo has
+/// opened (the executive opens the encoder first). Needs drives whose 0x6064 is the
+/// joint's after power-up: a multi-turn absolute motor encoder (docs/can-canopen.md).
+class Cia402PositionEncoder final : public Encoder {
+ public:
+  explicit Cia402PositionEncoder(std::shared_ptr<Cia402PositionLink> link) noexcept
+      : link_(std::move(link)) {}
+  IoStatus read(JointReading& out) noexcept override;
+  [[nodiscard]] std::string_view name() const noexcept override { return "cia402"; }
+
+ private:
+  std::shared_ptr<Cia402PositionLink> link_;
 };
 
 }  // namespace rtms::drivers::canopen
