@@ -186,5 +186,69 @@ TEST(BusBudget, RegistryChecksGiveTheDriversTraffic) {
   EXPECT_THROW((void)check_driver(DriverKind::kEncoder, "cia406", bad, ctx), ParamError);
 }
 
+// The servo's per-axis interfaces: one bus use per interface with the drives on it, and
+// the template's 1 kHz layout of three buses of two drives each within the limit.
+TEST(BusBudget, PerAxisInterfacesGiveEachBusItsOwnDrives) {
+  Params sp("drivers.servo.params");
+  sp.set("interface", {"can0", "can0", "can1", "can1", "can2", "can2"});
+  DriverContext ctx;
+  ctx.period_s = 0.001;
+  const DriverCheck s = check_driver(DriverKind::kServo, "cia402", sp, ctx);
+  ASSERT_EQ(s.can.size(), 3u);
+  const std::vector<std::pair<std::string, std::vector<std::uint8_t>>> expected = {
+      {"can0", {1, 2}}, {"can1", {3, 4}}, {"can2", {5, 6}}};
+  for (std::size_t b = 0; b < 3; ++b) {
+    EXPECT_EQ(s.can[b].bus.interface, expected[b].first);
+    EXPECT_EQ(s.can[b].nodes.node_ids, expected[b].second);
+  }
+  const auto loads = bus_budget(s.can, 0.001);
+  ASSERT_EQ(loads.size(), 3u);
+  for (const BusLoad& l : loads) {
+    EXPECT_TRUE(l.fits()) << load_line(l);
+    EXPECT_NEAR(l.load_worst(), 0.523, 0.001) << load_line(l);
+  }
+  // All six on one: 144 %, over. Three on each of two: 76 %, over too.
+  Params one("drivers.servo.params");
+  const auto all = bus_budget(check_driver(DriverKind::kServo, "cia402", one, ctx).can, 0.001);
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_FALSE(all[0].fits());
+  Params two("drivers.servo.params");
+  two.set("interface", {"can0", "can0", "can0", "can1", "can1", "can1"});
+  for (const BusLoad& l :
+       bus_budget(check_driver(DriverKind::kServo, "cia402", two, ctx).can, 0.001))
+    EXPECT_FALSE(l.fits()) << load_line(l);
+  // One name per axis or one for all: four names are refused, naming the key.
+  Params four("drivers.servo.params");
+  four.set("interface", {"can0", "can0", "can1", "can1"});
+  try {
+    (void)check_driver(DriverKind::kServo, "cia402", four, ctx);
+    FAIL() << "four interfaces for six axes passed";
+  } catch (const ParamError& e) {
+    EXPECT_NE(std::string(e.what()).find("drivers.servo.params.interface"), std::string::npos)
+        << e.what();
+  }
+}
+
+// The cia402 encoder is the cia402 servo's drives' positions: without that servo (checked
+// first, as config::check_drivers does) it is refused; it has no bus of its own.
+TEST(BusBudget, TheDrivesPositionEncoderNeedsTheCia402ServoAndHasNoBus) {
+  DriverContext alone;
+  try {
+    (void)check_driver(DriverKind::kEncoder, "cia402", Params("drivers.encoder.params"), alone);
+    FAIL() << "the cia402 encoder without the cia402 servo passed";
+  } catch (const ParamError& e) {
+    EXPECT_NE(std::string(e.what()).find("drivers.servo must be the cia402"), std::string::npos)
+        << e.what();
+  }
+  DriverContext ctx;
+  (void)check_driver(DriverKind::kServo, "cia402", Params("drivers.servo.params"), ctx);
+  const DriverCheck e =
+      check_driver(DriverKind::kEncoder, "cia402", Params("drivers.encoder.params"), ctx);
+  EXPECT_TRUE(e.can.empty());
+  Params extra("drivers.encoder.params");
+  extra.set("interface", "can1");
+  EXPECT_THROW((void)check_driver(DriverKind::kEncoder, "cia402", extra, ctx), ParamError);
+}
+
 }  // namespace
 }  // namespace rtms::drivers::can

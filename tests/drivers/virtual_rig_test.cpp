@@ -25,6 +25,7 @@
 #include "rtms/drivers/servo_stop.hpp"
 #include "rtms/registry/registry.hpp"
 #include "rtms/rt/alloc_guard.hpp"
+#include "rtms/sim/sim_arm.hpp"
 #include "rtms/sim/virtual_bus.hpp"
 
 #ifndef RTMS_SOURCE_DIR
@@ -41,6 +42,10 @@ std::vector<std::string> six(const char* v) { return {v, v, v, v, v, v}; }
 struct Layout {
   std::string servo_if = "can0";
   std::string encoder_if = "can1";
+  /// Each drive's interface (the servo's per-axis `interface`); empty: servo_if for all.
+  std::vector<std::string> servo_ifs;
+  /// The joint feedback from the drives' own 0x6064 (the cia402 encoder), no encoders.
+  bool drive_positions = false;
   double period_s = 0.0025;
   long bitrate = 1'000'000;
   std::string sync_placement;   ///< empty: the drivers' default
@@ -59,8 +64,16 @@ struct Layout {
 // config/rig-sim.yaml runs them.
 Params servo_params(const Layout& l) {
   Params p("drivers.servo.params");
-  p.set("interface", l.servo_if);
+  if (l.servo_ifs.empty())
+    p.set("interface", l.servo_if);
+  else
+    p.set("interface", l.servo_ifs);
   p.set("transport", "sim");
+  if (l.drive_positions) {  // the servo makes the arm: no encoder opens before it
+    p.set("sim_model", std::string(RTMS_SOURCE_DIR) + "/config/hp3j.xml");
+    p.set("sim_initial_q_deg", {"0", "30", "20", "0", "-50", "0"});
+    if (!l.brake_engage_ms.empty()) p.set("sim_brake_engage_ms", six(l.brake_engage_ms.c_str()));
+  }
   p.set("bitrate", std::to_string(l.bitrate));
   p.set("rated_torque_nm", {"1.27", "1.27", "0.64", "0.16", "0.16", "0.16"});
   p.set("gear_ratio", {"100", "100", "80", "60", "60", "30"});
@@ -101,7 +114,8 @@ class VirtualRig {
     ctx_.period_s = l.period_s;
     ctx_.record_can = record;
     ctx_.use_clock(clock_);
-    encoder_ = open_encoder("cia406", encoder_params(l), ctx_);
+    encoder_ = l.drive_positions ? open_encoder("cia402", Params("drivers.encoder.params"), ctx_)
+                                 : open_encoder("cia406", encoder_params(l), ctx_);
     servo_ = open_servo("cia402", servo_params(l), ctx_);
     period_ns_ = std::llround(l.period_s * 1e9);
   }
@@ -117,6 +131,7 @@ class VirtualRig {
     servo_->cycle_start();
     clock_.advance_to_ns(wake_ns_ + read_at_ns);
     const IoStatus s = encoder_->read(reading_);
+    read_status_ = s;
     if (have_target_) target_ += target_rad_s_ * (static_cast<double>(period_ns_) * 1e-9);
     const JointVec u = have_target_ ? hold(reading_, target_) : JointVec::Zero();
     clock_.advance_to_ns(wake_ns_ + std::max(read_at_ns, command_at_ns));
@@ -138,6 +153,10 @@ class VirtualRig {
     return run_until([&] { return servo_->status().enabled; }, 200);
   }
   canopen::Cia402Servo& cia402() { return *dynamic_cast<canopen::Cia402Servo*>(servo_.get()); }
+  /// What the encoder's last read said.
+  IoStatus read_status() const { return read_status_; }
+  /// The simulated arm's own time: one step of the period per cycle.
+  double arm_time_s() const { return ctx_.find<SimArm>("sim-arm")->time_s(); }
   /// The hold's target moves at this rate from the next cycle on (zero: it stays).
   void move_target(const JointVec& rad_s) { target_rad_s_ = rad_s; }
   Servo& servo() { return *servo_; }
@@ -157,9 +176,12 @@ class VirtualRig {
     std::vector<can::BusUse> uses;
     DriverContext scratch;
     scratch.period_s = layout_.period_s;
+    // The servo first, as config::check_drivers checks them (the cia402 encoder needs it).
     for (auto [kind, name, params] :
-         {std::tuple{DriverKind::kEncoder, "cia406", encoder_params(layout_)},
-          std::tuple{DriverKind::kServo, "cia402", servo_params(layout_)}}) {
+         {std::tuple{DriverKind::kServo, "cia402", servo_params(layout_)},
+          layout_.drive_positions
+              ? std::tuple{DriverKind::kEncoder, "cia402", Params("drivers.encoder.params")}
+              : std::tuple{DriverKind::kEncoder, "cia406", encoder_params(layout_)}}) {
       const DriverCheck c = check_driver(kind, name, params, scratch);
       uses.insert(uses.end(), c.can.begin(), c.can.end());
     }
@@ -186,6 +208,7 @@ class VirtualRig {
   std::unique_ptr<Encoder> encoder_;
   std::unique_ptr<Servo> servo_;
   JointReading reading_{};
+  IoStatus read_status_ = IoStatus::kDown;
   JointVec target_ = JointVec::Zero();
   JointVec target_rad_s_ = JointVec::Zero();
   bool have_target_ = false;
@@ -240,6 +263,139 @@ TEST(VirtualRig, TheTemplateLayoutStartsEnablesAndHoldsTheArmForTenSeconds) {
     EXPECT_GT(r->tpdo_after_sync_count, 0u);
     EXPECT_LT(r->tpdo_after_sync_p99_us, 2500.0);
   }
+}
+
+// --- The 1 kHz layout: the drives on three buses, their own positions the feedback ------
+
+// The rig template's layout (config/hp3j-canopen.yaml): two drives a bus, 1 ms.
+Layout kilohertz_layout() {
+  Layout l;
+  l.period_s = 0.001;
+  l.servo_ifs = {"can0", "can0", "can1", "can1", "can2", "can2"};
+  l.drive_positions = true;
+  return l;
+}
+
+// The RPDO and TPDO1 node ids a recording carries.
+std::pair<std::vector<int>, std::vector<int>> pdo_nodes(const std::vector<can::RecordedFrame>& fs,
+                                                        std::size_t& syncs) {
+  std::vector<int> rpdo, tpdo;
+  syncs = 0;
+  for (const auto& r : fs) {
+    const std::uint32_t fn = r.frame.id & 0x780, node = r.frame.id & 0x7F;
+    std::vector<int>* v = fn == canopen::cob::kRpdo1   ? &rpdo
+                          : fn == canopen::cob::kTpdo1 ? &tpdo
+                                                       : nullptr;
+    if (r.frame.id == canopen::cob::kSync) ++syncs;
+    if (v != nullptr && std::find(v->begin(), v->end(), static_cast<int>(node)) == v->end())
+      v->push_back(static_cast<int>(node));
+  }
+  std::sort(rpdo.begin(), rpdo.end());
+  std::sort(tpdo.begin(), tpdo.end());
+  return {rpdo, tpdo};
+}
+
+TEST(VirtualRig, TheKilohertzLayoutHoldsTheArmOnThreeBusesOfTwoDrivesEach) {
+  VirtualRig rig(kilohertz_layout(), true);
+  ASSERT_TRUE(rig.enable());
+  EXPECT_EQ(rig.cia402().bus_count(), 3u);
+  for (const char* interface : {"can0", "can1", "can2"}) (void)rig.recorded(interface);
+  // Each bus carries its own two drives' PDOs and a SYNC of its own every cycle.
+  for (int k = 0; k < 200; ++k) rig.cycle();
+  const std::vector<std::pair<const char*, std::vector<int>>> nodes = {
+      {"can0", {1, 2}}, {"can1", {3, 4}}, {"can2", {5, 6}}};
+  for (const auto& [interface, expected] : nodes) {
+    std::size_t syncs = 0;
+    const auto [rpdo, tpdo] = pdo_nodes(rig.recorded(interface), syncs);
+    EXPECT_EQ(rpdo, expected) << interface;
+    EXPECT_EQ(tpdo, expected) << interface;
+    EXPECT_NEAR(static_cast<double>(syncs), 200.0, 1.0) << interface;
+  }
+  ASSERT_TRUE(rt::AllocGuard::hooks_active());
+  rt::AllocGuard guard;
+  const double t0_s = rig.arm_time_s();
+  const long cycles = 10000;  // 10 s at 1 ms
+  for (long k = 0; k < cycles; ++k) rig.cycle(&guard);
+  // The arm stepped once per cycle, with every drive's torque: it holds.
+  EXPECT_NEAR(rig.arm_time_s() - t0_s, static_cast<double>(cycles) * 0.001, 2.5e-3);
+  EXPECT_TRUE(rig.servo().status().enabled);
+  EXPECT_FALSE(rig.servo().status().fault);
+  EXPECT_EQ(rig.read_status(), IoStatus::kOk);
+  EXPECT_EQ(guard.counts().allocations(), 0u) << "the drivers and the rig allocate in a cycle";
+  EXPECT_NEAR(rig.reading().q_rad[1] * 180.0 / std::numbers::pi, 30.0, 3.0);
+  EXPECT_NEAR(rig.reading().q_rad[4] * 180.0 / std::numbers::pi, -50.0, 3.0);
+  const auto reports = rig.reports();
+  ASSERT_EQ(reports.size(), 3u);
+  for (const char* interface : {"can0", "can1", "can2"}) {
+    const can::BusReport* r = find(reports, interface);
+    ASSERT_NE(r, nullptr) << interface;
+    EXPECT_GT(r->cycles, static_cast<std::uint64_t>(cycles)) << interface;
+    EXPECT_EQ(r->tpdo_missing, 0u) << interface;
+    EXPECT_EQ(r->rpdo_deadline_faults, 0u) << interface;
+    EXPECT_EQ(r->tx_queue_full, 0u) << interface;
+    const auto [nominal, worst] = rig.budget(interface);
+    std::printf("%s: budget nominal %.4f worst %.4f, measured mean %.4f max %.4f\n", interface,
+                nominal, worst, r->load_mean, r->load_max);
+    EXPECT_LE(worst, can::kDefaultMaxBusLoad) << interface;
+    EXPECT_GE(r->load_mean, nominal) << interface;
+    EXPECT_LE(r->load_mean, nominal * 1.12) << interface;
+    // With two drives a bus the heartbeats, which the budget spreads over the cycles
+    // (the master's every 10 ms, each drive's every 100 ms), are a larger share of a
+    // cycle that carries them: such a cycle measures half a point over the worst case
+    // (52.8 against 52.3 %), well within the limit.
+    EXPECT_LE(r->load_max, worst + 0.01) << interface;
+    EXPECT_LE(r->load_max, can::kDefaultMaxBusLoad) << interface;
+  }
+}
+
+TEST(VirtualRig, ABusOffOfThreeFaultsItsTwoDrivesTheirPositionsGoDownAndTheArmStillSteps) {
+  VirtualRig rig(kilohertz_layout());
+  ASSERT_TRUE(rig.enable());
+  for (int k = 0; k < 100; ++k) rig.cycle();
+  can::VirtualBus& can1 = *rig.bus("can1");
+  can1.schedule_bus_off(can1.clock().now_ns() + 100 * rt::kNsPerUs, 0);  // stays off
+  const double t0_s = rig.arm_time_s();
+  for (int k = 0; k < 50; ++k) rig.cycle();
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    const bool on_can1 = i == 2 || i == 3;
+    EXPECT_EQ(rig.cia402().axis(i).fault == canopen::AxisFault::kBusOff, on_can1)
+        << "axis " << i + 1;
+    EXPECT_EQ(rig.cia402().axis(i).lost, on_can1) << "axis " << i + 1;
+  }
+  const ServoStatus st = rig.servo().status();
+  EXPECT_TRUE(st.fault);
+  EXPECT_EQ(st.fault_axes, 0b001100u);
+  EXPECT_EQ(rig.read_status(), IoStatus::kDown) << "axes 3 and 4 have no position";
+  // The two other buses' SYNCs still step the arm, once a cycle.
+  EXPECT_NEAR(rig.arm_time_s() - t0_s, 0.050, 2.5e-3);
+}
+
+TEST(VirtualRig, TheDrivesPositionsAreStaleForAMissingTpdoAndFaultAfterThree) {
+  VirtualRig rig(kilohertz_layout());
+  ASSERT_TRUE(rig.enable());
+  for (int k = 0; k < 100; ++k) rig.cycle();
+  ASSERT_EQ(rig.read_status(), IoStatus::kOk);
+  canopen::SimCanopenNode& drive3 = rig.bus("can1")->device(0);
+  // One TPDO lost: one read stale, then fresh again.
+  drive3.drop_tpdos(1);
+  std::vector<IoStatus> seen;
+  for (int k = 0; k < 5; ++k) {
+    rig.cycle();
+    seen.push_back(rig.read_status());
+  }
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), IoStatus::kStale), 1);
+  EXPECT_EQ(seen.back(), IoStatus::kOk);
+  EXPECT_FALSE(rig.servo().status().fault);
+  // Three in a row: stale, stale, then the reading faults (tpdo_fault_cycles 3).
+  drive3.drop_tpdos(3);
+  seen.clear();
+  for (int k = 0; k < 6; ++k) {
+    rig.cycle();
+    seen.push_back(rig.read_status());
+  }
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), IoStatus::kStale), 2);
+  EXPECT_EQ(std::count(seen.begin(), seen.end(), IoStatus::kFault), 1);
+  EXPECT_EQ(rig.cia402().axis(2).fault, canopen::AxisFault::kTpdoMissing);
 }
 
 // Today's stop on the virtual rig: the arm held at the template's pose, then the servo
