@@ -5,25 +5,34 @@
 #   rtms-check --config /etc/rtms/slave.yaml   and   rtms-slave --check-config /etc/rtms/slave.yaml
 
 # The CAN budget (docs/can-canopen.md, "Bus budget"; rtms-slave --check-config prints it)
-# decides the layout and the period. Six drives and six encoders on one 1 Mbit/s bus need
-# 2289 bits per cycle in the worst case: 229 % of a 1 ms cycle. The drives alone (six
-# 4-byte RPDOs, the SYNC, six 8-byte TPDOs, heartbeats) need 1445 bits per cycle, so no
-# layout carries them at 1 kHz within max_bus_load (70 %); they fit from 2081 us on. So:
-# drives on can0, encoders on can1 (each bus its own SYNC), and a 2500 us (400 Hz) loop:
-# can0 58 %, can1 37 % worst case (position-only encoder TPDOs, plus one alarm read by SDO),
-# 12 points of margin on the drives' bus.
+# decides the layout and the period. At 1 kHz on 1 Mbit/s buses one drive costs 240
+# worst-case bits a cycle (its 4-byte RPDO, its 8-byte TPDO with 0x6064, its heartbeat),
+# the SYNC and the master's heartbeat 43 per bus: six drives on one bus need 1445 bits,
+# 144 % of the cycle; three need 763 (76 %), two 523 (52 %). So, within max_bus_load
+# (70 %), a bus carries two drives at 1 kHz, and this layout is
+#   can0: drives 1, 2   can1: drives 3, 4   can2: drives 5, 6   (52 % worst case each),
+# each bus with its own SYNC, the joint feedback the drives' own position 0x6064 (already
+# in their TPDO: encoder cia402, no encoder bus). It needs:
+#   - three CAN channels on the RT PC (one 4-channel card, or a 2-channel card and a
+#     1-channel one: PEAK PCAN-PCIe FD, Kvaser PCIe 4xCAN, …), each bus terminated;
+#   - drives whose 0x6064 is the joint's position after power-up: a multi-turn absolute
+#     motor encoder (battery-backed or geared), homed once (offset_counts), with
+#     counts_per_rev and gear_ratio exact — an incremental encoder restarts at 0.
+# The CiA 406 encoders (the joint measured after the gear) do not fit beside them at 1 kHz:
+# six on a bus of their own need 91 % (their TPDOs, heartbeats and alarm reads), so two
+# more channels. With two channels, or drives without a multi-turn absolute encoder, take
+# the 400 Hz layout: config/hp3j-canopen-2ch.yaml (drives on can0, encoders on can1, 2500 us).
 loop:
-  period_us: 2500               # the CAN budget's, see above; 1000 only on a faster bus
+  period_us: 1000               # the CAN budget's, see above (the 2-channel layout: 2500)
   priority: 80
   cpu: 1                        # RIG-SPECIFIC: the isolated core (isolcpus=1 nohz_full=1)
   lock_memory: true
   hold_dma_latency: true        # keep the cores out of deep C-states
   require_rt: true              # refuse to start without SCHED_FIFO and locked memory
-  # The Touch's master samples at 1 kHz against this 400 Hz loop: no phase of a 2500 us
-  # grid meets a 1000 us one the same way every cycle, so there is nothing to lock to
-  # (the newest sample is under 1 ms old anyway). With a master at the loop's period (or
-  # one dividing it evenly), set master.
-  phase_lock: off
+  # The Touch's master samples at 1 kHz, this loop's rate: the cycle grid locks to its
+  # samples' arrivals, each cycle then takes one fresh sample at a constant age
+  # (docs/realtime-core.md). (At 400 Hz, config/hp3j-canopen-2ch.yaml, nothing to lock to.)
+  phase_lock: master
 
 shaping:
   T_s: 1.0
@@ -107,23 +116,25 @@ drivers:
   servo:
     name: cia402
     params:
-      interface: can0           # RIG-SPECIFIC: the drives' bus
+      # Each drive's bus (one name: all six on it): two a bus at 1 kHz (the budget, above).
+      interface: [can0, can0, can1, can1, can2, can2]   # RIG-SPECIFIC: the drives' buses
       transport: socketcan
-      bitrate: 1000000          # bit/s, as `ip link set can0 type can bitrate` sets it
-      max_bus_load: 0.7         # worst-case share of the bitrate the budget allows
+      bitrate: 1000000          # bit/s of every one of them, as `ip link set can0 type can bitrate` sets it
+      max_bus_load: 0.7         # worst-case share of the bitrate the budget allows, each bus
       master_node_id: 127
       # The master's heartbeat, ms (both drivers of an interface must agree). The drives
       # watch it (drive_master_timeout_ms, below, at least twice this): a dead rtms is caught
       # within 30 ms. 0 = none, and then the drives' watch must be 0 too.
       master_heartbeat_ms: 10
-      # Where the SYNC goes in the cycle (both drivers of an interface must agree):
-      #   after_rpdo   after the six RPDOs, at the end of the servo's command: the drives act
+      # Where the SYNC goes in the cycle, on every bus of the drives (all drivers of an
+      # interface must agree):
+      #   after_rpdo   after the bus's RPDOs, at the end of the servo's command: the drives act
       #                on this cycle's torques; the SYNC carries the jitter of the read and
       #                the compute before it;
       #   cycle_start  right after the loop's wake-up, before the encoder read: the SYNC
       #                carries the wake-up's jitter alone; the drives act on the previous
-      #                cycle's torques (one cycle, 2.5 ms, more latency).
-      # after_rpdo, from the virtual rig (bench/sync-placement; docs/can-canopen.md, "Where
+      #                cycle's torques (one cycle, 1 ms, more latency).
+      # after_rpdo, from the virtual rig at 2500 us (bench/sync-placement; docs/can-canopen.md, "Where
       # the SYNC goes, measured"): encoder sample to torque applied 3.1 ms against 5.0 ms
       # (p50), RPDO to its SYNC 0.2 against 1.5 ms; the price, a SYNC that moves within the
       # cycle by 156 us (p1…p99) against 68 us — less than the wake-up's jitter both share —
@@ -203,34 +214,13 @@ drivers:
       #   sdo_writes:
       #     - {index: 0x2100, subindex: 1, size: 2, value: 5}            # every drive
       #     - {index: 0x2101, subindex: 0, size: 1, value: 1, axes: [2, 3]}
+  # The joint feedback: each drive's own position 0x6064 (in its TPDO; the servo's gear_ratio,
+  # direction and offset_counts make it the joint's). It is as strict as an encoder's: a
+  # TPDO missing holds the last position (stale), tpdo_fault_cycles of them in a row, a
+  # drive lost or its bus off, and the session faults. It needs the multi-turn absolute
+  # motor encoders of the layout above; with CiA 406 encoders take config/hp3j-canopen-2ch.yaml.
   encoder:
-    name: cia406
-    params:
-      interface: can1           # RIG-SPECIFIC: the encoders' own bus (the budget, above)
-      transport: socketcan
-      bitrate: 1000000
-      max_bus_load: 0.7
-      master_node_id: 127
-      master_heartbeat_ms: 10   # the master's heartbeat on can1 (the encoders do not watch it)
-      # Alone on can1 the encoder driver sends can1's SYNC: after_rpdo at the end of its read
-      # (after its poll), cycle_start before it. The positions the compute uses are those of
-      # the previous cycle's SYNC either way; the servo's choice, above, is the one to make.
-      sync_placement: after_rpdo
-      node_ids: [11, 12, 13, 14, 15, 16]                    # RIG-SPECIFIC
-      counts_per_rev: [262144, 262144, 262144, 262144, 262144, 262144]  # RIG-SPECIFIC: checked against each
-                                # encoder's 0x6001; the total measuring range (range_counts, the wrap point of
-                                # the multi-turn value) is left out: each encoder's own 0x6002 is used
-      direction: [1, 1, 1, 1, 1, 1]                         # RIG-SPECIFIC
-      offset_counts: [0, 0, 0, 0, 0, 0]                     # RIG-SPECIFIC: the reading at q = 0
-      # Position-only TPDOs (4 bytes); the alarms 0x6503 and warnings 0x6505 are read by SDO,
-      # each every alarm_poll_ms, off the cycle. true maps them into the TPDO where the
-      # encoders can (4 more bytes a cycle: can1's budget, above).
-      map_alarms: false
-      alarm_poll_ms: 100
-      # Every PDO but TPDO1 switched off and the cyclic timer 0x6200 set to 0 at start-up:
-      # encoders ship a TPDO2 on every SYNC (BEI) or a timer TPDO1 (0x6200), traffic the
-      # budget does not count. false only when another device consumes them.
-      unused_pdos_off: true
+    name: cia402
 
 telemetry:
   path: /var/lib/rtms/slave-telemetry.csv

@@ -1,17 +1,18 @@
 # rtms-slave on the virtual rig: the real rig's template, config/hp3j-canopen.yaml, run
-# end to end — CANopen start-up, SYNC, PDOs, heartbeats — over simulated, bit-timed CAN
-# buses (can0 for the drives, can1 for the encoders, as the template lays them out)
-# against simulated CiA 402 drives and CiA 406 encoders on the MuJoCo arm, with the
-# master link on loopback. Everything below differs from the template; every other
+# end to end at 1 kHz — CANopen start-up, SYNC, PDOs, heartbeats — over simulated,
+# bit-timed CAN buses (can0, can1, can2 with two drives each, as the template lays them
+# out; the joint feedback the drives' own 0x6064) against simulated CiA 402 drives on the
+# MuJoCo arm, with the master link on loopback. (The 400 Hz two-channel layout,
+# config/hp3j-canopen-2ch.yaml, runs on the virtual rig in the tests: drives on can0, CiA
+# 406 encoders on can1, tests/drivers/virtual_rig_test.cpp.) Everything below differs from the template; every other
 # value is the template's (extends:, docs/deployment.md "Extending another config file").
 # Run:
 #   build/bin/rtms-slave  --config config/rig-sim.yaml
 #   build/bin/rtms-master --config config/sim-master.yaml
 # The bus budget of this layout: build/bin/rtms-slave --check-config config/rig-sim.yaml
 # The SYNC placement is the template's (sync_placement: after_rpdo); both placements
-# measured on this config, SYNC jitter and latency: bench/sync-placement (set one with
-# --set drivers.servo.params.sync_placement=cycle_start --set
-# drivers.encoder.params.sync_placement=cycle_start).
+# measured on the 400 Hz layout, SYNC jitter and latency: bench/sync-placement (set one
+# with --set drivers.servo.params.sync_placement=cycle_start).
 # What the virtual rig models and leaves out: drivers/include/rtms/sim/virtual_bus.hpp.
 
 extends: hp3j-canopen.yaml
@@ -57,10 +58,10 @@ drivers:
       # a fault stop). docs/can-canopen.md, "Fault reactions".
       sim_speed_gain_nms: [200, 200, 100, 20, 20, 20]
       sim_speed_integral_ms: [20, 20, 20, 20, 20, 20]
-  encoder:
-    params:
-      transport: sim
-      sim_model: hp3j.xml       # the simulated arm (made by the encoder, which opens first)
+      # The simulated arm, made by the servo (no encoder bus: the template's encoder is the
+      # drives' own position; with a cia406 encoder, which opens first, it makes the arm
+      # from these same keys, and they go to its params).
+      sim_model: hp3j.xml
       sim_initial_q_deg: [0, 30, 20, 0, -50, 0]
       # Per joint, ms from its drive leaving operation enabled and quick stop active, or from
       # its 0x60FE "set brake", to its brake holding (gravity sags a joint without torque
