@@ -24,6 +24,13 @@ add_test(NAME rtms_busy_host_session
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/busy_host_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/busy_host_work)
 set_tests_properties(rtms_busy_host_session PROPERTIES RUN_SERIAL TRUE TIMEOUT 120)
+# The virtual rig at 1 kHz for 60 s (config/rig-sim.yaml, the rig template's three buses):
+# its budget, then no TPDO missing, no RPDO deadline fault, no heap call on the rt thread
+# (run alone: a 1 kHz loop beside other tests' processes is another test).
+add_test(NAME rtms_rig_sim_60s
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/rig_sim_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/rig_sim_work)
+set_tests_properties(rtms_rig_sim_60s PROPERTIES RUN_SERIAL TRUE TIMEOUT 150)
 if(RTMS_BUILD_BENCH)
   add_test(NAME rtms_jitter_control_no_alloc
     COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/jitter_alloc_test.py $<TARGET_FILE:rtms-jitter>)
@@ -64,7 +71,7 @@ endif()
 add_test(NAME rtms_test_harness
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/harness_test.py ${CMAKE_CURRENT_BINARY_DIR}/harness_work)
 set(RTMS_PROGRAM_TESTS rtms_test_harness rtms_kin_cli rtms_end_to_end rtms_busy_host_session
-    rtms_sd_notify_watchdog rtms_master_force_fade)
+    rtms_sd_notify_watchdog rtms_master_force_fade rtms_rig_sim_60s)
 if(RTMS_BUILD_BENCH)
   list(APPEND RTMS_PROGRAM_TESTS rtms_leak_goals rtms_jitter_control_no_alloc)
 endif()
