@@ -58,10 +58,12 @@ void open_drivers(Opened& o, const config::SlaveConfig& cfg, const std::string& 
   }
 }
 
+// The bus of a driver's node `node` (0-based): the servo's `interface` may name one per
+// axis (the drives on several buses).
 std::shared_ptr<drivers::canopen::CanopenBus> bus_of(Opened& o, const drivers::Params& params,
-                                                     std::string& interface) {
+                                                     std::string& interface, std::size_t node = 0) {
   const drivers::Params p = params;  // a copy: reading it marks nothing in the config
-  interface = p.text("interface", "can0");
+  interface = p.texts("interface", drivers::canopen::kAxes, "can0")[node];
   return o.ctx.find<drivers::canopen::CanopenBus>(drivers::canopen::bus_context_key(interface));
 }
 
@@ -92,9 +94,8 @@ int bringup(const char* prog, const config::SlaveConfig& cfg, const CommissionRe
   options.boot_retries = 0;
   if (o.cia402 != nullptr) {
     std::string iface;
-    const auto bus = bus_of(o, cfg.servo.params, iface);
     for (std::size_t i = 0; i < drivers::canopen::kAxes; ++i)
-      nodes.push_back({bus, iface, o.cia402->startup(i).node(),
+      nodes.push_back({bus_of(o, cfg.servo.params, iface, i), iface, o.cia402->startup(i).node(),
                        "cia402 axis " + std::to_string(i + 1),
                        drivers::canopen::plan_of(o.cia402->startup(i))});
     options.boot_timeout_ns = o.cia402->config().boot_timeout_ns;
@@ -175,6 +176,17 @@ int jog(const char* prog, const config::SlaveConfig& cfg, const CommissionReques
   if (o.cia402 == nullptr) {
     std::fprintf(stderr, "%s: --jog/--brake-test need drivers.servo: cia402; this config has %s\n",
                  prog, cfg.servo.name.c_str());
+    return kExitUsage;
+  }
+  // The jog drives one bus and judges the drive's motion by a joint encoder of its own.
+  if (o.cia402->bus_count() > 1 || o.cia406 == nullptr) {
+    std::fprintf(stderr,
+                 "%s: --jog/--brake-test need the drives on one bus and a joint encoder of their "
+                 "own (drivers.encoder: cia406) to check each drive's direction against; this "
+                 "config has the drives on %zu bus(es) and encoder %s (the drives' own 0x6064 "
+                 "would check a drive against itself). Jog on the two-channel layout "
+                 "(config/hp3j-canopen-2ch.yaml; the virtual rig: config/rig-sim-2ch.yaml)\n",
+                 prog, o.cia402->bus_count(), cfg.encoder.name.c_str());
     return kExitUsage;
   }
   const std::size_t axis = req.axis - 1;

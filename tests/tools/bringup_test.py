@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""rtms-slave's commissioning modes on the virtual rig (config/rig-sim.yaml):
+"""rtms-slave's commissioning modes on the virtual rig (config/rig-sim-2ch.yaml):
   1. --bringup --record-can: exit 0; every one of the twelve nodes (six drives on can0, six
      encoders on can1) listed with its identity and its start-up plan (each write beside
      the value the node has now), the bus budget printed; and in the candump log nothing
@@ -34,7 +34,10 @@ import rtms_harness as h  # noqa: E402
 bin_dir, src, work = sys.argv[1:4]
 os.makedirs(work, exist_ok=True)
 slave = os.path.join(bin_dir, "rtms-slave")
-config = os.path.join(src, "config", "rig-sim.yaml")
+# The two-channel layout (drives on can0, encoders on can1): the jog's direction check
+# needs the encoders; the 1 kHz template's (drives on three buses, no encoders) is the
+# last check's.
+config = os.path.join(src, "config", "rig-sim-2ch.yaml")
 failures = []
 
 
@@ -44,10 +47,14 @@ def check(ok, what):
         failures.append(what)
 
 
-def run(args):
-    p = subprocess.run([slave, "--config", config] + args, cwd=src, capture_output=True,
+def run_with(cfg, args):
+    p = subprocess.run([slave, "--config", cfg] + args, cwd=src, capture_output=True,
                        text=True, timeout=60)
     return p.returncode, p.stdout, p.stderr
+
+
+def run(args):
+    return run_with(config, args)
 
 
 def frames(path):
@@ -201,13 +208,23 @@ sets = []
 for d in ("servo", "encoder"):
     sets += ["--set", f"drivers.{d}.params.transport=replay", "--set",
              f"drivers.{d}.params.replay_log={empty}", "--set", f"drivers.{d}.params.boot_timeout_ms=200"]
-p = subprocess.run([slave, "--bringup", "--config", os.path.join(src, "config", "hp3j-canopen.yaml")] + sets,
+p = subprocess.run([slave, "--bringup", "--config", os.path.join(src, "config", "hp3j-canopen-2ch.yaml")] + sets,
                    cwd=src, capture_output=True, text=True, timeout=60)
 check(p.returncode == 1, f"a silent bus: exit 1 (got {p.returncode})")
 check(p.stdout.count("no boot-up within 200 ms, NMT reset again (retry 2 of 2)") == 12,
       "a silent bus: each node reset again, each retry a line")
 check("bring-up: 12 node(s) did not boot: node 1 (cia402 axis 1, can0), " in p.stderr and
       "node 16 (cia406 encoder 6, can1)" in p.stderr, f"a silent bus: the nodes named: {p.stderr.strip()[-200:]}")
+
+# 7. The 1 kHz template (the drives two a bus on can0…can2, no encoders): the bring-up
+# lists the six drives, each on its own bus; the jog refuses (no encoder of its own).
+rc, out, err = run_with(os.path.join(src, "config", "rig-sim.yaml"), ["--bringup"])
+check(rc == 0, f"1 kHz layout: --bringup exit 0 (got {rc}: {err.strip()[-300:]})")
+for node, iface in [(1, "can0"), (2, "can0"), (3, "can1"), (4, "can1"), (5, "can2"), (6, "can2")]:
+    check(f"node {node} (cia402 axis {node}, {iface})" in out, f"1 kHz layout: node {node} on {iface}")
+check("all 6 nodes answered; nothing enabled" in out, "1 kHz layout: the closing line")
+rc, out, err = run_with(os.path.join(src, "config", "rig-sim.yaml"), ["--jog", "1"])
+check(rc == 2 and "a joint encoder of their own" in err, f"1 kHz layout: --jog refused, exit 2 (got {rc}: {err.strip()[-300:]})")
 
 if failures:
     print(f"{len(failures)} failure(s)")
