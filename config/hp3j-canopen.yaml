@@ -8,7 +8,7 @@
 # decides the layout and the period. At 1 kHz on 1 Mbit/s buses one drive costs 240
 # worst-case bits a cycle (its 4-byte RPDO, its 8-byte TPDO with 0x6064, its heartbeat),
 # the SYNC and the master's heartbeat 43 per bus: six drives on one bus need 1445 bits,
-# 144 % of the cycle; three need 763 (76 %), two 523 (52 %). So, within max_bus_load
+# 144 % of the cycle; three need 753 (75 %), two 523 (52 %). So, within max_bus_load
 # (70 %), a bus carries two drives at 1 kHz, and this layout is
 #   can0: drives 1, 2   can1: drives 3, 4   can2: drives 5, 6   (52 % worst case each),
 # each bus with its own SYNC, the joint feedback the drives' own position 0x6064 (already

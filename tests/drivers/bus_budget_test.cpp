@@ -207,7 +207,7 @@ TEST(BusBudget, PerAxisInterfacesGiveEachBusItsOwnDrives) {
     EXPECT_TRUE(l.fits()) << load_line(l);
     EXPECT_NEAR(l.load_worst(), 0.523, 0.001) << load_line(l);
   }
-  // All six on one: 144 %, over. Three on each of two: 76 %, over too.
+  // All six on one: 144 %, over. Three on each of two: 75 %, over too.
   Params one("drivers.servo.params");
   const auto all = bus_budget(check_driver(DriverKind::kServo, "cia402", one, ctx).can, 0.001);
   ASSERT_EQ(all.size(), 1u);

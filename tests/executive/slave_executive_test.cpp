@@ -542,7 +542,7 @@ struct BudgetRun {
 BudgetRun load_overloaded(bool ignore_bus_budget, bool check, std::vector<std::string> extra = {}) {
   std::vector<std::string> overrides = {"drivers.encoder.params.interface=can0"};
   overrides.insert(overrides.end(), extra.begin(), extra.end());
-  const std::string path = RTMS_SOURCE_DIR "/config/hp3j-canopen.yaml";
+  const std::string path = RTMS_SOURCE_DIR "/config/hp3j-canopen-2ch.yaml";  // encoders on can1
   BudgetRun r;
   ::testing::internal::CaptureStdout();
   ::testing::internal::CaptureStderr();

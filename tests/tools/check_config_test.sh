@@ -40,14 +40,27 @@ rc=$?
   && ok "--list-drivers" || bad "--list-drivers"
 
 # ---- the CAN bus budget (docs/can-canopen.md, "Bus budget") ----------------------------
-rig="$src/config/hp3j-canopen.yaml"
-budget() { "$bin/rtms-slave" --check-config "$rig" "$@" >/dev/null 2>"$work/budget.err"; }
-budget && rc=0 || rc=$?
-loads=$(grep -c '^rtms-slave: can[0-9]*: [0-9]* bits per [0-9]* us cycle ([0-9]* worst case), [0-9]* % of [0-9]* kbit/s (limit 70 %)$' "$work/budget.err")
+# The rig template: 1 kHz, the drives two a bus on can0, can1, can2 (523 worst-case bits each).
+tmpl="$src/config/hp3j-canopen.yaml"
+"$bin/rtms-slave" --check-config "$tmpl" >"$work/template.out" 2>"$work/budget.err" && rc=0 || rc=$?
+loads=$(grep -c '^rtms-slave: can[0-9]*: [0-9]* bits per 1000 us cycle ([0-9]* worst case), [0-9]* % of [0-9]* kbit/s (limit 70 %)$' "$work/budget.err")
 # Each interface under its limit: the percentage before " % of" is at most 70.
 under=$(grep -o '), [0-9]* % of' "$work/budget.err" | tr -dc '0-9\n' | awk '$1 <= 70' | wc -l)
-[ $rc -eq 0 ] && [ "$loads" = 2 ] && [ "$under" = 2 ] && grep -q '^rtms-slave: can0: ' "$work/budget.err" && grep -q '^rtms-slave: can1: ' "$work/budget.err" \
-  && ok "the rig template: exit 0, one load line per interface, each under the limit" || bad "rig template budget: rc=$rc $(cat "$work/budget.err")"
+[ $rc -eq 0 ] && [ "$loads" = 3 ] && [ "$under" = 3 ] && grep -q '^  period_us: 1000\b' "$work/template.out" \
+  && [ "$(grep -c '^rtms-slave: can[012]: 434 bits per 1000 us cycle (523 worst case), 52 % of 1000 kbit/s' "$work/budget.err")" = 3 ] \
+  && ok "the rig template: loop.period_us 1000, exit 0, three buses each under the limit" || bad "rig template budget: rc=$rc $(cat "$work/budget.err")"
+# Three drives a bus (two buses) at 1 kHz: 753 worst-case bits, 75 %, over.
+"$bin/rtms-slave" --check-config "$tmpl" --set 'drivers.servo.params.interface=[can0, can0, can0, can1, can1, can1]' \
+  >/dev/null 2>"$work/budget.err" && rc=0 || rc=$?
+[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 624 bits per 1000 us cycle (753 worst case), 75 % of 1000 kbit/s' "$work/budget.err" && grep -q 'can1: the worst case, 75 % of the bitrate, is over' "$work/budget.err" \
+  && ok "three drives a bus at 1 kHz: exit 2, 75 % each" || bad "three drives a bus: rc=$rc $(cat "$work/budget.err")"
+# The 400 Hz two-channel layout (drives on can0, encoders on can1), and the budget's figures on it.
+rig="$src/config/hp3j-canopen-2ch.yaml"
+budget() { "$bin/rtms-slave" --check-config "$rig" "$@" >/dev/null 2>"$work/budget.err"; }
+budget && rc=0 || rc=$?
+[ $rc -eq 0 ] && grep -q '^rtms-slave: can0: 1209 bits per 2500 us cycle (1461 worst case), 58 % of 1000 kbit/s' "$work/budget.err" \
+  && grep -q '^rtms-slave: can1: 610 bits per 2500 us cycle (921 worst case), 37 % of 1000 kbit/s' "$work/budget.err" \
+  && ok "the two-channel layout (hp3j-canopen-2ch.yaml): exit 0, can0 58 %, can1 37 %" || bad "2ch budget: rc=$rc $(cat "$work/budget.err")"
 # Every device on can0 at 1 Mbit/s and 1 ms: 1700 / 2289 bits, 229 % (the encoders' TPDOs
 # are position only; their alarm reads by SDO count a whole read in the worst case).
 budget --set drivers.encoder.params.interface=can0 --set loop.period_us=1000 && rc=0 || rc=$?
@@ -79,8 +92,8 @@ budget --set drivers.servo.params.bitrat=250000 && rc=0 || rc=$?
 [ $rc -eq 2 ] && grep -q 'drivers.servo.params.fualt_at_s' "$work/sim.err" \
   && ok "an unknown sim driver parameter: exit 2, named" || bad "unknown sim parameter: rc=$rc $(cat "$work/sim.err")"
 "$bin/rtms-slave" --check-config "$src/config/rig-sim.yaml" >/dev/null 2>"$work/rigsim.err" && rc=0 || rc=$?
-[ $rc -eq 0 ] && [ "$(grep -c '^rtms-slave: can[01]: .* of 1000 kbit/s (limit 70 %)' "$work/rigsim.err")" -eq 2 ] \
-  && ok "the virtual rig (config/rig-sim.yaml): exit 0, the template's two load lines" || bad "rig-sim: rc=$rc $(cat "$work/rigsim.err")"
+[ $rc -eq 0 ] && [ "$(grep -c '^rtms-slave: can[012]: .* 52 % of 1000 kbit/s (limit 70 %)' "$work/rigsim.err")" -eq 3 ] \
+  && ok "the virtual rig (config/rig-sim.yaml): exit 0, the template's three load lines" || bad "rig-sim: rc=$rc $(cat "$work/rigsim.err")"
 "$bin/rtms-slave" --check-config "$src/config/rig-sim.yaml" --set drivers.servo.params.sim_fault_axs=2 >/dev/null 2>"$work/rigsim.err" && rc=0 || rc=$?
 [ $rc -eq 2 ] && grep -q 'sim_fault_axs' "$work/rigsim.err" \
   && ok "an unknown virtual-rig parameter: exit 2, named" || bad "rig-sim unknown parameter: rc=$rc $(cat "$work/rigsim.err")"

@@ -36,16 +36,17 @@ run master-ramp.csv r
 # The drivers issue's candump log (a fake CANopen session: 6 CiA 402 drives, 6 CiA 406
 # encoders) through the same cycle on the virtual clock: the drives start up, the arm
 # runs on the logged encoders, and when the log ends the silent bus faults it. The log
-# was recorded at 1 ms: the template's 2500 us period (its CAN budget) is set back to it,
+# has the CiA 406 encoders the two-channel layout (config/hp3j-canopen-2ch.yaml) reads, and
+# was recorded at 1 ms: the layout's 2500 us period (its CAN budget) is set back to it,
 # and its drives' rated torque (0x6076, which the start-up checks) is the log's 0.64 N·m.
 log="$src/tests/data/can_session.log"
 can=(--set loop.require_rt=false --set loop.period_us=1000 --set drivers.servo.params.transport=replay --set "drivers.servo.params.replay_log=$log"
      --set drivers.encoder.params.transport=replay --set "drivers.encoder.params.replay_log=$log"
      --set "drivers.servo.params.rated_torque_nm=[0.64, 0.64, 0.64, 0.64, 0.64, 0.64]")
-"$bin/rtms-replay" --config "$src/config/hp3j-canopen.yaml" "${can[@]}" --master-csv "$src/tests/data/master-short.csv" \
+"$bin/rtms-replay" --config "$src/config/hp3j-canopen-2ch.yaml" "${can[@]}" --master-csv "$src/tests/data/master-short.csv" \
   --out "$work/can1" --duration-s 0.6 >"$work/can1.log" 2>&1 && rc=0 || rc=$?
 [ "$rc" = 4 ] && ok "candump session ends with exit 4 (a fault latched)" || bad "candump session exit $rc: $(tail -3 "$work/can1.log")"
-"$bin/rtms-replay" --config "$src/config/hp3j-canopen.yaml" "${can[@]}" --master-csv "$src/tests/data/master-short.csv" \
+"$bin/rtms-replay" --config "$src/config/hp3j-canopen-2ch.yaml" "${can[@]}" --master-csv "$src/tests/data/master-short.csv" \
   --out "$work/can2" --duration-s 0.6 >"$work/can2.log" 2>&1 || true
 # Columns by name (the header), never by position: columns get added.
 col() { awk -F, -v want="$1" 'NR == 1 { for (i = 1; i <= NF; ++i) if ($i == want) c = i; if (!c) exit 2; next } { print $c }' "$2"; }
