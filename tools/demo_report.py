@@ -502,8 +502,9 @@ def bus_section(rig, budgets, recorded=None):
     """Markdown lines of the report's "Virtual rig: the CAN buses" section.
 
     rig      the rig session's rtms-summary (its "can" array, one entry per interface)
-    budgets  budget() of three --check-config runs: "rig" (config/rig-sim.yaml as it is),
-             "onebus_1000us" and "onebus_2500us" (the encoders on can0 too, at 1 ms and 2.5 ms)
+    budgets  budget() of three --check-config runs at 1 ms: "rig" (config/rig-sim.yaml as it is:
+             two drives on each of three buses), "onebus_1000us" (all six drives on can0) and
+             "twobus_1000us" (three drives on each of two buses)
     recorded the slave's `recorded N CAN frames to PATH (D dropped)` line, if it recorded
     """
     can = sorted(rig.get("can", []), key=lambda e: e["interface"])
@@ -511,8 +512,9 @@ def bus_section(rig, budgets, recorded=None):
     running, faults = rig_state(rig)
     lines = ["", "## Virtual rig: the CAN buses", "",
              "Session 3: `rtms-slave --config config/rig-sim.yaml` — the real rig's template (config/hp3j-canopen.yaml:",
-             "CiA 402 drives on can0, CiA 406 encoders on can1, a 2500 µs = 400 Hz loop) with rtms-slave's real CANopen",
-             "drivers, over a co-simulated bit-timed CAN bus against simulated drives and encoders on the MuJoCo arm —",
+             "six CiA 402 drives, two on each of can0, can1, can2, their own positions (0x6064) the joint feedback, a",
+             "1000 µs = 1 kHz loop) with rtms-slave's real CANopen drivers, over co-simulated bit-timed CAN buses against",
+             "simulated drives on the MuJoCo arm —",
              "and session 1's scripted master (config/sim-master.yaml, its sines). config/rig-sim.yaml holds on an",
              "overrun storm instead of faulting, and the demo relaxes the drives' RPDO deadline (1 s), as the fault",
              "suite does: this session shows the buses, and a shared host's stalls are not the rig's.", ""]
@@ -571,14 +573,14 @@ def bus_section(rig, budgets, recorded=None):
               "or two in a row hold the last value, three in a row on one axis latch a FAULT — and a FAULT fails it.",
               ""]
     if recorded:
-        lines += [f"Every frame of both buses, from the start-up on, as a candump log: rig-can.log ({recorded}).", ""]
+        lines += [f"Every frame of every bus, from the start-up on, as a candump log: rig-can.log ({recorded}).", ""]
 
-    lines += ["The same twelve nodes on one bus (`--check-config config/rig-sim.yaml --set "
-              "drivers.encoder.params.interface=can0 --set loop.period_us=…`):", "",
+    lines += ["The same six drives on fewer buses at 1 ms (`--check-config config/rig-sim.yaml --set "
+              "drivers.servo.params.interface=…`):", "",
               "| layout | loop period | bits per cycle: nominal (worst case) | load computed: worst case | max_bus_load | `--check-config` |",
               "|---|---|---|---|---|---|"]
-    layouts = [("rig", "two buses (the template)"), ("onebus_1000us", "one bus (encoders on can0 too)"),
-               ("onebus_2500us", "one bus (encoders on can0 too)")]
+    layouts = [("rig", "three buses, two drives each (the template)"), ("onebus_1000us", "one bus, six drives"),
+               ("twobus_1000us", "two buses, three drives each")]
     for key, name in layouts:
         bud = budgets.get(key, {"exit": None, "buses": []})
         for b in bud["buses"]:
@@ -586,20 +588,20 @@ def bus_section(rig, budgets, recorded=None):
                          f"{b['worst_pct']:.1f} % | {b['limit_percent']} % | exit {_num(bud['exit'])} |")
         if not bud["buses"]:
             lines.append(f"| {name} | — | — | — | — | not run |")
-    one = [budgets.get(k, {"exit": None, "buses": []}) for k in ("onebus_1000us", "onebus_2500us")]
+    fewer = [budgets.get(k, {"exit": None, "buses": []}) for k in ("onebus_1000us", "twobus_1000us")]
     drives = planned.get("can0")
     drives_max = next((e.get("load_max") for e in can if e["interface"] == "can0"), None)
     lines.append("")
-    if all(o["buses"] and o["exit"] == 2 for o in one) and drives and budgets["rig"].get("exit") == 0:
-        lines += [f"On one {one[0]['buses'][0]['kbit_s']} kbit/s bus the twelve nodes need "
-                  f"{one[0]['buses'][0]['worst_pct']:.0f} % of it in a 1 ms cycle and still "
-                  f"{one[1]['buses'][0]['worst_pct']:.0f} % in a 2.5 ms cycle, over max_bus_load both times: the single "
-                  "bus cannot carry the cycle, and rtms-slave refuses that layout (exit 2). The drives on a bus of their",
-                  f"own, with their own SYNC, need {drives['worst_pct']:.0f} % in the worst case at 2.5 ms "
-                  f"(measured at most {_pct(drives_max)}): that bus can."]
+    if all(o["buses"] and o["exit"] == 2 for o in fewer) and drives and budgets["rig"].get("exit") == 0:
+        lines += [f"On {fewer[0]['buses'][0]['kbit_s']} kbit/s buses at 1 ms the six drives need "
+                  f"{fewer[0]['buses'][0]['worst_pct']:.0f} % of one bus, and three of them still "
+                  f"{fewer[1]['buses'][0]['worst_pct']:.0f} % of theirs, over max_bus_load both times: neither layout "
+                  "can carry the cycle, and rtms-slave refuses them (exit 2). Two drives a bus, each bus with its own",
+                  f"SYNC, need {drives['worst_pct']:.0f} % in the worst case (measured at most {_pct(drives_max)}, "
+                  "the held stop's brake commands included): three buses can."]
     else:
-        lines.append("**The budget did not come out as the template expects** (the single-bus layout refused, the "
-                     "template accepted): see budget-*.txt.")
+        lines.append("**The budget did not come out as the template expects** (the layouts on fewer buses refused, "
+                     "the template accepted): see budget-*.txt.")
     lines.append("")
     return lines
 
@@ -849,7 +851,7 @@ def rig_lines(out):
     if not os.path.exists(log):
         return ["", "## Virtual rig: the CAN buses", "", "Not run (no slave-rig.log).", ""]
     budgets = {}
-    for key in ("rig", "onebus_1000us", "onebus_2500us"):
+    for key in ("rig", "onebus_1000us", "twobus_1000us"):
         path = os.path.join(out, f"budget-{key}.txt")
         if os.path.exists(path):
             with open(path) as f:

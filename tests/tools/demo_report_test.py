@@ -26,24 +26,26 @@ RIG = {
     ],
     # can1 first, as the slave lists them: the table orders the interfaces by name.
     "can": [
-        {"interface": "can1", "bitrate": 1000000, "load_mean": 0.314613, "load_max": 0.342, "cycles": 6751,
+        {"interface": "can1", "bitrate": 1000000, "load_mean": 0.314613, "load_max": 0.512, "cycles": 6751,
          "frames": 48673, "tpdo_missing": 3, "tpdo_late": 11, "rpdo_deadline_faults": 0, "rpdo_gap_max_ms": None, "tx_queue_full": 0,
          "tpdo_after_sync_p50_us": 546, "tpdo_after_sync_p99_us": 832, "tpdo_after_sync_max_us": 1027.43,
          "recording_dropped": 0},
-        {"interface": "can0", "bitrate": 1000000, "load_mean": 0.51721, "load_max": 0.5604, "cycles": 6727,
+        {"interface": "can0", "bitrate": 1000000, "load_mean": 0.47221, "load_max": 0.5204, "cycles": 6727,
          "frames": 89098, "tpdo_missing": 37, "tpdo_late": 52, "rpdo_deadline_faults": 4, "rpdo_gap_max_ms": 2.75, "tx_queue_full": 5,
          "tpdo_after_sync_p50_us": 1036, "tpdo_after_sync_p99_us": 1339, "tpdo_after_sync_max_us": 2001.75,
          "recording_dropped": 6},
     ],
 }
 BUDGETS = {
-    "rig": "rtms-slave: can0: 1197 bits per 2500 us cycle (1446 worst case), 58 % of 1000 kbit/s (limit 70 %)\n"
-           "rtms-slave: can1: 723 bits per 2500 us cycle (876 worst case), 35 % of 1000 kbit/s (limit 70 %)\n"
+    "rig": "rtms-slave: can0: 434 bits per 1000 us cycle (523 worst case), 52 % of 1000 kbit/s (limit 70 %)\n"
+           "rtms-slave: can1: 433 bits per 1000 us cycle (522 worst case), 52 % of 1000 kbit/s (limit 70 %)\n"
+           "rtms-slave: can2: 434 bits per 1000 us cycle (523 worst case), 52 % of 1000 kbit/s (limit 70 %)\n"
            "rtms-slave: config/rig-sim.yaml is valid\nexit 0\n",
-    "onebus_1000us": "rtms-slave: can0: 1860 bits per 1000 us cycle (2253 worst case), 225 % of 1000 kbit/s (limit 70 %)\n"
-                     "config/rig-sim.yaml: can0: the worst case, 225 % of the bitrate, is over max_bus_load 70 %\n"
+    "onebus_1000us": "rtms-slave: can0: 1209 bits per 1000 us cycle (1445 worst case), 144 % of 1000 kbit/s (limit 70 %)\n"
+                     "config/rig-sim.yaml: can0: the worst case, 144 % of the bitrate, is over max_bus_load 70 %\n"
                      "rtms-slave: 1 error(s) in config/rig-sim.yaml\nexit 2\n",
-    "onebus_2500us": "rtms-slave: can0: 1871 bits per 2500 us cycle (2266 worst case), 91 % of 1000 kbit/s (limit 70 %)\n"
+    "twobus_1000us": "rtms-slave: can0: 624 bits per 1000 us cycle (753 worst case), 75 % of 1000 kbit/s (limit 70 %)\n"
+                     "rtms-slave: can1: 624 bits per 1000 us cycle (753 worst case), 75 % of 1000 kbit/s (limit 70 %)\n"
                      "exit 2\n",
 }
 
@@ -70,7 +72,7 @@ class BusSection(unittest.TestCase):
     def test_every_figure_of_the_can_array(self):
         s = section()
         self.assertEqual(row(s, "bitrate (kbit/s)"), ["1000", "1000"])
-        self.assertEqual(row(s, "load measured: mean / max"), ["51.7 % / 56.0 %", "31.5 % / 34.2 %"])
+        self.assertEqual(row(s, "load measured: mean / max"), ["47.2 % / 52.0 %", "31.5 % / 51.2 %"])
         self.assertEqual(row(s, "cycles measured"), ["6727", "6751"])
         self.assertEqual(row(s, "frames"), ["89098", "48673"])
         self.assertEqual(row(s, "TPDO after SYNC p50 / p99 / max (µs)"), ["1036 / 1339 / 2002", "546 / 832 / 1027"])
@@ -88,28 +90,32 @@ class BusSection(unittest.TestCase):
     def test_the_budget_beside_the_measurement(self):
         s = section()
         self.assertEqual(row(s, "load computed (budget): nominal / worst case"),
-                         ["47.9 % / 57.8 % (limit 70 %)", "28.9 % / 35.0 % (limit 70 %)"])
-        self.assertEqual(row(s, "bits per cycle computed: nominal / worst case"), ["1197 / 1446", "723 / 876"])
+                         ["43.4 % / 52.3 % (limit 70 %)", "43.3 % / 52.2 % (limit 70 %)"])
+        self.assertEqual(row(s, "bits per cycle computed: nominal / worst case"), ["434 / 523", "433 / 522"])
 
     def test_a_max_above_the_worst_case_is_explained(self):
         self.assertNotIn("is above the worst case", "\n".join(section()))
-        rig = dict(RIG, wake_max_us=7066.6, can=[RIG["can"][0] | {"load_max": 0.46}, RIG["can"][1]])
+        rig = dict(RIG, wake_max_us=7066.6, can=[RIG["can"][0] | {"load_max": 0.528}, RIG["can"][1]])
         self.assertIn("Here the max of can1 is above the worst case", "\n".join(section(rig)))
         self.assertIn("7 overruns, wake max 7067 µs", "\n".join(section(rig)))
 
-    def test_the_single_bus_layouts_and_their_exit_codes(self):
+    def test_the_layouts_on_fewer_buses_and_their_exit_codes(self):
         s = section()
-        ones = [l for l in s if l.startswith("| one bus (encoders on can0 too): can0 |")]
-        self.assertEqual(ones, ["| one bus (encoders on can0 too): can0 | 1000 µs | 1860 (2253) | 225.3 % | 70 % | exit 2 |",
-                                "| one bus (encoders on can0 too): can0 | 2500 µs | 1871 (2266) | 90.6 % | 70 % | exit 2 |"])
+        self.assertEqual([l for l in s if l.startswith("| one bus, six drives: ")],
+                         ["| one bus, six drives: can0 | 1000 µs | 1209 (1445) | 144.5 % | 70 % | exit 2 |"])
+        self.assertEqual([l for l in s if l.startswith("| two buses, three drives each: ")],
+                         ["| two buses, three drives each: can0 | 1000 µs | 624 (753) | 75.3 % | 70 % | exit 2 |",
+                          "| two buses, three drives each: can1 | 1000 µs | 624 (753) | 75.3 % | 70 % | exit 2 |"])
+        self.assertEqual(len([l for l in s if l.startswith("| three buses, two drives each (the template): ")]), 3)
         text = "\n".join(s)
-        self.assertIn("the single bus cannot carry the cycle", text)
-        self.assertIn("need 58 % in the worst case at 2.5 ms (measured at most 56.0 %): that bus can", text)
+        self.assertIn("neither layout can carry the cycle", text)
+        self.assertIn("need 52 % in the worst case (measured at most 52.0 %, the held stop's brake commands included): "
+                      "three buses can", text)
 
-    def test_a_budget_that_did_not_refuse_the_single_bus_is_flagged(self):
-        budgets = dict(BUDGETS, onebus_2500us=BUDGETS["onebus_2500us"].replace("exit 2", "exit 0"))
+    def test_a_budget_that_did_not_refuse_fewer_buses_is_flagged(self):
+        budgets = dict(BUDGETS, twobus_1000us=BUDGETS["twobus_1000us"].replace("exit 2", "exit 0"))
         text = "\n".join(section(budgets=budgets))
-        self.assertNotIn("the single bus cannot carry the cycle", text)
+        self.assertNotIn("neither layout can carry the cycle", text)
         self.assertIn("did not come out as the template expects", text)
 
     def test_state_allocations_and_compute(self):
@@ -344,15 +350,15 @@ class BudgetParser(unittest.TestCase):
         self.assertEqual(r.returncode, 0, r.stderr)
         b = report.budget(r.stderr + f"exit {r.returncode}\n")
         self.assertEqual(b["exit"], 0)
-        self.assertEqual([x["interface"] for x in b["buses"]], ["can0", "can1"], r.stderr)
+        self.assertEqual([x["interface"] for x in b["buses"]], ["can0", "can1", "can2"], r.stderr)
         for x in b["buses"]:
-            self.assertEqual((x["period_us"], x["kbit_s"], x["limit_percent"]), (2500, 1000, 70))
+            self.assertEqual((x["period_us"], x["kbit_s"], x["limit_percent"]), (1000, 1000, 70))
             self.assertLess(x["bits"], x["worst_bits"])
             self.assertEqual(round(x["worst_pct"]), x["percent"], "the computed share rounds to the printed one")
 
     def test_an_over_budget_layout(self):
         r = subprocess.run([SLAVE, "--check-config", os.path.join(SOURCE, "config", "rig-sim.yaml"),
-                            "--set", "drivers.encoder.params.interface=can0", "--set", "loop.period_us=1000"],
+                            "--set", "drivers.servo.params.interface=can0"],
                            capture_output=True, text=True, timeout=60)
         self.assertEqual(r.returncode, 2, r.stderr)
         b = report.budget(r.stderr + f"exit {r.returncode}\n")
