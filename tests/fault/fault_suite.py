@@ -575,10 +575,12 @@ def scenario_drive_fault():
 
 
 # ---------------------------------------------------------------------------------
-# The virtual rig (config/rig-sim.yaml): the cia402 and cia406 drivers over simulated CAN
-# buses. Its record (--record-can, candump format on the bus clock) shows the faults went
+# The virtual rig (config/rig-sim.yaml): the cia402 servo's drives over three simulated CAN
+# buses, two on each (can0: 1, 2; can1: 3, 4; can2: 5, 6), their own positions the joint
+# feedback. Its record (--record-can, candump format on the bus clock) shows the faults went
 # through CANopen frames; its first SYNC on can0 is sent in the slave's first cycle (t_s 0).
-RIG_PERIOD_S = 0.0025  # loop.period_us of config/hp3j-canopen.yaml
+RIG_PERIOD_S = 0.001  # loop.period_us of config/hp3j-canopen.yaml
+RIG_BUSES = {"can0", "can1", "can2"}
 RIG_SERVO_NODES = [1, 2, 3, 4, 5, 6]  # drivers.servo.params.node_ids of hp3j-canopen.yaml
 # The drives' RPDO deadline (10 ms in the template) faults them on a stall of this host's
 # (100 ms seen here), as the storm rule would: moved out of the way for the same reason.
@@ -607,9 +609,9 @@ def read_candump(path):
 
 
 def rig_bus_checks(slave):
-    """The summary's can array: the drives' can0 and the encoders' can1, both carrying frames."""
+    """The summary's can array: the drives' three buses, each carrying frames."""
     can = {c["interface"]: c for c in slave.summary.get("can", [])}
-    return check(set(can) == {"can0", "can1"} and all(c["frames"] > 0 for c in can.values()),
+    return check(set(can) == RIG_BUSES and all(c["frames"] > 0 for c in can.values()),
                  "summary's can array: " + ", ".join(f"{n} {c['frames']} frames, load max {c['load_max']}"
                                                      for n, c in sorted(can.items())))
 
@@ -640,7 +642,12 @@ def scenario_drive_fault_virtual_rig():
                          and struct.unpack_from("<H", d)[0] & 0x08), None)
         ok &= check(fault_sw is not None, f"then its TPDO's statusword with the fault bit (bit 3) set, "
                                           f"{(fault_sw - t_emcy) * 1e3 if fault_sw else float('nan'):.1f} ms later")
-        rpdos = [(ident, d) for t_, i, ident, d in frames if i == "can0" and 0x201 <= ident <= 0x206 and t_ > t_emcy][:6]
+        # Each drive's first RPDO after the EMCY, whichever bus it is on.
+        first = {}
+        for t_, i, ident, d in frames:
+            if i in RIG_BUSES and 0x201 <= ident <= 0x206 and t_ > t_emcy:
+                first.setdefault(ident, d)
+        rpdos = sorted(first.items())
         ok &= check(len(rpdos) == 6 and all(struct.unpack_from("<h", d, 2)[0] == 0 for _, d in rpdos),
                     f"the driver's next RPDOs carry torque 0 on every axis: {[d.hex() for _, d in rpdos]}")
         cleared = any(i == "can0" and ident == 0x80 + node and d[:2] == b"\0\0" and t_ > t_emcy for t_, i, ident, d in frames)
@@ -674,8 +681,9 @@ def scenario_bus_off_virtual_rig():
         cycles = (tr["t_s"] - rel(off)) / RIG_PERIOD_S
         ok &= check(0 < cycles <= 2.5, f"FAULT {cycles:.1f} cycles of {RIG_PERIOD_S * 1e3:g} ms after the bus-off "
                                        f"(FAULT at {tr['t_s']:.4f} s)")
-        # The reset re-runs the CANopen start-up: SDO requests to every drive after the restart.
-        sdo = {ident - 0x600 for t_, i, ident, _ in frames if i == "can0" and 0x601 <= ident <= 0x67F and t_ > on}
+        # The reset re-runs the CANopen start-up: SDO requests to every drive after the restart
+        # (sim_bus_off_at_s takes each of the servo's buses off and back).
+        sdo = {ident - 0x600 for t_, i, ident, _ in frames if i in RIG_BUSES and 0x601 <= ident <= 0x67F and t_ > on}
         ok &= check(sdo == set(RIG_SERVO_NODES), f"the reset re-ran the start-up: SDO requests to nodes {sorted(sdo)} after the restart")
         reaction = (f"bus-off at {rel(off):.3f} s → FAULT (detail {tr['detail']}) {cycles:.1f} cycles later; "
                     f"bus back after {(on - off) * 1e3:.0f} ms; {words}; start-up re-run")
