@@ -1,8 +1,10 @@
-// The slave executive on the virtual rig (config/rig-sim.yaml: the rig template's
-// CANopen drivers over the co-simulated bit-timed buses against simulated drives and
-// encoders on the MuJoCo arm), on the virtual clock: the CANopen start-up, RUNNING, and
-// ten seconds of virtual time following a still master, judged from the session summary
-// an operator reads.
+// The slave executive on the virtual rig, on the virtual clock: the CANopen start-up,
+// RUNNING, and ten seconds of virtual time following a still master, judged from the
+// session summary an operator reads. Most of it on the two-channel layout
+// (config/rig-sim-2ch.yaml: six drives on can0, six CiA 406 encoders on can1, 2500 us),
+// whose encoders the stop and the sync-placement checks read beside the drives; the rig
+// template's own 1 kHz layout (config/rig-sim.yaml: two drives on each of three buses,
+// their own positions the joint feedback) in the first test.
 
 #include <gtest/gtest.h>
 
@@ -25,9 +27,10 @@ namespace {
 using kinematics::JointVec;
 using rt::SupervisorState;
 
-config::SlaveConfig rig_config(std::vector<std::string> overrides = {}) {
+config::SlaveConfig rig_config(std::vector<std::string> overrides = {},
+                               const char* file = RTMS_SOURCE_DIR "/config/rig-sim-2ch.yaml") {
   overrides.emplace_back("telemetry.enabled=false");
-  return config::load_slave_config(RTMS_SOURCE_DIR "/config/rig-sim.yaml", overrides);
+  return config::load_slave_config(file, overrides);
 }
 
 double number(const std::string& json, const std::string& key, std::size_t from = 0) {
@@ -103,6 +106,52 @@ class ObservedEncoder final : public drivers::Encoder {
   Observer& o_;
 };
 
+/// Cycles until the supervisor is in `state`; false after max_cycles.
+bool run_until(SlaveExecutive& exec, SupervisorState state, int max_cycles) {
+  for (int k = 0; k < max_cycles && exec.supervisor().state() != state; ++k) exec.run(1);
+  return exec.supervisor().state() == state;
+}
+bool run_until_running(SlaveExecutive& exec, int max_cycles) {
+  return run_until(exec, SupervisorState::kRunning, max_cycles);
+}
+
+// The template's layout: three buses of two drives, 1 ms, the drives' own positions.
+TEST(VirtualRigExecutive, TheKilohertzTemplateOnThreeBusesFollowsTheMasterForTenSeconds) {
+  const config::SlaveConfig cfg = rig_config({}, RTMS_SOURCE_DIR "/config/rig-sim.yaml");
+  ASSERT_EQ(cfg.loop.loop.period_ns, 1'000'000);
+  ASSERT_EQ(cfg.encoder.name, "cia402");
+  const JointVec pose = start_pose();
+  SlaveOptions opt;
+  Observer seen;
+  opt.wrap_encoder = [&seen](std::unique_ptr<drivers::Encoder> inner) {
+    return std::unique_ptr<drivers::Encoder>(
+        std::make_unique<ObservedEncoder>(std::move(inner), seen));
+  };
+  RigSlave rig(cfg, std::move(opt));
+  SlaveExecutive& exec = *rig.exec;
+  ASSERT_TRUE(run_until_running(exec, 4000)) << exec.summary_json();
+  exec.run(10000);  // 10 s at 1 ms
+  EXPECT_EQ(exec.supervisor().state(), SupervisorState::kRunning);
+  for (int i = 0; i < 6; ++i)
+    EXPECT_NEAR(seen.last.q_rad[i], pose[i], 1.0 * control::kDegToRad) << "axis " << i + 1;
+  const std::string json = rig.summary();
+  EXPECT_EQ(json.find("\"to\":\"FAULT\""), std::string::npos) << json;
+  EXPECT_EQ(number(json, "allocations"), 0) << "heap calls on the rt thread";
+  for (const char* interface : {"can0", "can1", "can2"}) {
+    const std::string e = can_entry(json, interface);
+    ASSERT_FALSE(e.empty()) << interface << " missing from " << json;
+    EXPECT_EQ(number(e, "tpdo_missing"), 0) << e;
+    EXPECT_EQ(number(e, "rpdo_deadline_faults"), 0) << e;
+    // One RPDO a cycle to each of its two drives: 1 ms apart, far inside the 10 ms deadline.
+    EXPECT_GE(number(e, "rpdo_gap_max_ms"), 0.9) << e;
+    EXPECT_LT(number(e, "rpdo_gap_max_ms"), 3.0) << e;
+    EXPECT_EQ(number(e, "tx_queue_full"), 0) << e;
+    EXPECT_GT(number(e, "load_max"), 0.4) << e;
+    EXPECT_LT(number(e, "load_max"), 0.7) << e << ": over the template's max_bus_load";
+    EXPECT_GT(number(e, "cycles"), 9900) << e;
+  }
+}
+
 TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSecondsWithoutAFault) {
   const config::SlaveConfig cfg = rig_config();
   ASSERT_EQ(cfg.loop.loop.period_ns, 2'500'000);
@@ -155,12 +204,6 @@ TEST(VirtualRigExecutive, TheRigTemplateStartsUpAndFollowsTheMasterForTenSeconds
     EXPECT_LT(number(e, "load_max"), 0.7) << e << ": over the template's max_bus_load";
     EXPECT_GT(number(e, "cycles"), 3900) << e;
   }
-}
-
-/// Cycles until the supervisor is in `state`; false after max_cycles.
-bool run_until(SlaveExecutive& exec, SupervisorState state, int max_cycles) {
-  for (int k = 0; k < max_cycles && exec.supervisor().state() != state; ++k) exec.run(1);
-  return exec.supervisor().state() == state;
 }
 
 // --- Where the SYNC goes in the cycle (sync_placement), through the whole executive ------

@@ -52,7 +52,7 @@ SCENARIO_ROWS = {
     "drive-fault": ("drive fault (sim drive, EMCY code 0x2310) and its reset", "FAULT, torque 0, latched; SIGUSR1 reset → follows again"),
     "drive-fault-rig": ("drive fault on the virtual rig (CiA 402 drive 2: EMCY 0x2310, fault statusword) and its reset",
                         "FAULT (detail 102), torque 0, latched; SIGUSR1 reset → follows again"),
-    "bus-off-rig": ("bus-off of the drives' CAN bus on the virtual rig (restarted after 100 ms)",
+    "bus-off-rig": ("bus-off of the drives' CAN buses on the virtual rig (each restarted after 100 ms)",
                     "FAULT within two cycles, torque 0, latched; SIGUSR1 reset → start-up re-run, follows again"),
     "cpu-hog": ("CPU hog (SCHED_FIFO 90) on the rt core", "overruns counted; storm → FAULT, servos off, latched"),
     "bad-config": ("config file with every class of error", "exit 2, every error with file:line:col, nothing starts"),
@@ -642,10 +642,12 @@ def scenario_drive_fault_virtual_rig():
                          and struct.unpack_from("<H", d)[0] & 0x08), None)
         ok &= check(fault_sw is not None, f"then its TPDO's statusword with the fault bit (bit 3) set, "
                                           f"{(fault_sw - t_emcy) * 1e3 if fault_sw else float('nan'):.1f} ms later")
-        # Each drive's first RPDO after the EMCY, whichever bus it is on.
+        # Each drive's first RPDO of the cycle after the EMCY's, whichever bus it is on (the
+        # other buses' RPDOs of the EMCY's own cycle may end on the wire after it: the master
+        # reads the EMCY at its next poll).
         first = {}
         for t_, i, ident, d in frames:
-            if i in RIG_BUSES and 0x201 <= ident <= 0x206 and t_ > t_emcy:
+            if i in RIG_BUSES and 0x201 <= ident <= 0x206 and t_ > t_emcy + RIG_PERIOD_S / 2:
                 first.setdefault(ident, d)
         rpdos = sorted(first.items())
         ok &= check(len(rpdos) == 6 and all(struct.unpack_from("<h", d, 2)[0] == 0 for _, d in rpdos),
@@ -666,9 +668,11 @@ def scenario_bus_off_virtual_rig():
     name = "bus-off-rig"
     rec = os.path.join(WORK, name, "can.log")
     off_at = RIG_FAULT_AT_S
+    # The drives' positions are the joint feedback: the reading goes down with the bus, and
+    # the encoder's fault (detail 1, kFaultDetailEncoder) is the first the supervisor sees.
     slave, ok, words, tr, t = fault_and_reset(
         name, RIG_SIM, ["--set", f"drivers.servo.params.sim_bus_off_at_s={off_at}"],
-        resets=1, detail=servo_fault_detail(1), extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
+        resets=1, detail=1, extra=["--record-can", rec, *RIG_STALL_RULE_OFF])
     ok &= rig_bus_checks(slave)
     frames = read_candump(rec)
     rel = since_first_sync(frames)
