@@ -563,9 +563,10 @@ def bus_section(rig, budgets, recorded=None):
             and e["interface"] in planned and 100.0 * e["load_max"] > planned[e["interface"]]["worst_pct"]]
     if over:
         lines += [f"Here the max of {', '.join(over)} is above the worst case: a cycle with heartbeats in it (the",
-                  "budget spreads them over every cycle; on a bus with little cyclic traffic two of them weigh), or the",
-                  f"host's stalls (this run: {_num(rig.get('overruns'))} overruns, wake max "
-                  f"{_num(rig.get('wake_max_us'), '%.0f')} µs).", ""]
+                  "budget spreads them over every cycle; on a bus with little cyclic traffic two of them weigh), the",
+                  "held stop's brake commands at the session's end (an SDO write of 0x60FE:1 and its answer beside a",
+                  "cycle's PDOs: acyclic traffic, what the room above the worst case is for), or the host's stalls",
+                  f"(this run: {_num(rig.get('overruns'))} overruns, wake max {_num(rig.get('wake_max_us'), '%.0f')} µs).", ""]
     lines += [
               "A late TPDO is a cycle in which an axis read no new TPDO from its node and held the last value; a",
               "missing one never came (not within two SYNCs). On this host (shared, not PREEMPT_RT) a late wake of the",

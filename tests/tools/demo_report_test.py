@@ -41,7 +41,7 @@ BUDGETS = {
            "rtms-slave: can1: 433 bits per 1000 us cycle (522 worst case), 52 % of 1000 kbit/s (limit 70 %)\n"
            "rtms-slave: can2: 434 bits per 1000 us cycle (523 worst case), 52 % of 1000 kbit/s (limit 70 %)\n"
            "rtms-slave: config/rig-sim.yaml is valid\nexit 0\n",
-    "onebus_1000us": "rtms-slave: can0: 1209 bits per 1000 us cycle (1445 worst case), 144 % of 1000 kbit/s (limit 70 %)\n"
+    "onebus_1000us": "rtms-slave: can0: 1196 bits per 1000 us cycle (1445 worst case), 144 % of 1000 kbit/s (limit 70 %)\n"
                      "config/rig-sim.yaml: can0: the worst case, 144 % of the bitrate, is over max_bus_load 70 %\n"
                      "rtms-slave: 1 error(s) in config/rig-sim.yaml\nexit 2\n",
     "twobus_1000us": "rtms-slave: can0: 624 bits per 1000 us cycle (753 worst case), 75 % of 1000 kbit/s (limit 70 %)\n"
@@ -102,7 +102,7 @@ class BusSection(unittest.TestCase):
     def test_the_layouts_on_fewer_buses_and_their_exit_codes(self):
         s = section()
         self.assertEqual([l for l in s if l.startswith("| one bus, six drives: ")],
-                         ["| one bus, six drives: can0 | 1000 µs | 1209 (1445) | 144.5 % | 70 % | exit 2 |"])
+                         ["| one bus, six drives: can0 | 1000 µs | 1196 (1445) | 144.5 % | 70 % | exit 2 |"])
         self.assertEqual([l for l in s if l.startswith("| two buses, three drives each: ")],
                          ["| two buses, three drives each: can0 | 1000 µs | 624 (753) | 75.3 % | 70 % | exit 2 |",
                           "| two buses, three drives each: can1 | 1000 µs | 624 (753) | 75.3 % | 70 % | exit 2 |"])
