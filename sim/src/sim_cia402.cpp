@@ -11,6 +11,10 @@ namespace rtms::drivers::canopen {
 
 using namespace canopen;
 
+namespace {
+constexpr std::int8_t kModeProfileTorque = 4;
+}  // namespace
+
 SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node,
                                Plant plant)
     : SimCanopenNode(endpoint, clock, node), plant_(plant) {
@@ -64,6 +68,38 @@ SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock,
   define(0x1A01, 2, 0x6064'0020, 4);
 }
 
+SimCia402Drive::SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node,
+                               Plant plant, const EdsDevice& eds)
+    : SimCia402Drive(endpoint, clock, node, plant) {
+  load_dictionary(eds);
+}
+
+std::optional<std::uint32_t> SimCia402Drive::refuse_write(std::uint16_t index, std::uint8_t sub,
+                                                          std::uint32_t value) const {
+  if (index == od402::kModesOfOperation && sub == 0 &&
+      !mode_supported(static_cast<std::int8_t>(value)))
+    return 0x0609'0030;  // value range exceeded: the drive has no such mode
+  return std::nullopt;
+}
+
+bool SimCia402Drive::mode_supported(std::int8_t mode) const {
+  // CiA 402 §6.2.6: bit m−1 of 0x6502 offers mode m (1…10); 0 (no mode) and the vendors'
+  // negative modes are the drive's own business.
+  constexpr std::uint16_t kSupportedModes = 0x6502;
+  if (!has(kSupportedModes, 0) || mode <= 0 || mode > 16) return true;
+  return (get(kSupportedModes, 0) >> (mode - 1) & 1U) != 0;
+}
+
+int SimCia402Drive::target_permille() const {
+  const std::uint32_t raw = get(od402::kTargetTorque, 0);
+  return size_of(od402::kTargetTorque, 0) == 4 ? static_cast<std::int32_t>(raw)
+                                               : static_cast<std::int16_t>(raw);
+}
+
+int SimCia402Drive::max_torque_permille() const {
+  return has(od402::kMaxTorque, 0) ? static_cast<int>(get(od402::kMaxTorque, 0)) : 32767;
+}
+
 void SimCia402Drive::set_fixed_mapping(std::initializer_list<std::uint32_t> rpdo_words,
                                        std::initializer_list<std::uint32_t> tpdo_words) {
   for (const auto& [index, words] : {std::pair{std::uint16_t{0x1600}, rpdo_words},
@@ -107,7 +143,9 @@ void SimCia402Drive::on_comm_error(std::uint16_t code) {
   if (!powered && reported_at_reset_ == resets_received()) return;
   reported_at_reset_ = resets_received();
   if (comm_errors_++ == 0) comm_error_ns_ = clock().now_ns();
-  const auto option = static_cast<std::int16_t>(get(od402::kAbortConnectionOption, 0));
+  const auto option = has(od402::kAbortConnectionOption, 0)
+                          ? static_cast<std::int16_t>(get(od402::kAbortConnectionOption, 0))
+                          : std::int16_t{1};
   if (option != 0 && option != 2 && option != 3) {
     inject_fault(code);  // 1, and a vendor's code: the fault reaction
     if (comm_errors_ == 1) comm_error_reaction_ = state_;
@@ -252,8 +290,10 @@ void SimCia402Drive::begin_quick_stop() {
 }
 
 std::int16_t SimCia402Drive::quick_stop_permille(double dt_s) {
-  const double decel_rad_s2 = static_cast<double>(get(kQuickStopDeceleration, 0)) * 2.0 *
-                              std::numbers::pi / plant_.counts_per_rev;
+  const double decel_counts_s2 = has(kQuickStopDeceleration, 0)
+                                     ? static_cast<double>(get(kQuickStopDeceleration, 0))
+                                     : 2147483647.0;
+  const double decel_rad_s2 = decel_counts_s2 * 2.0 * std::numbers::pi / plant_.counts_per_rev;
   const double step = decel_rad_s2 * dt_s;
   ramp_speed_rad_s_ = std::abs(ramp_speed_rad_s_) <= step
                           ? 0.0
@@ -270,7 +310,7 @@ std::int16_t SimCia402Drive::quick_stop_permille(double dt_s) {
     speed_error_integral_rad_ += error * dt_s;
     integral_nm = plant_.speed_gain_nms * speed_error_integral_rad_ / plant_.speed_integral_s;
   }
-  const auto limit = static_cast<double>(get(od402::kMaxTorque, 0));
+  const auto limit = static_cast<double>(max_torque_permille());
   const double limit_nm = limit / 1000.0 * plant_.rated_torque_nm;
   // At the torque limit the integral stops growing (anti-windup).
   if (std::abs(integral_nm) > limit_nm) {
@@ -319,7 +359,9 @@ void SimCia402Drive::publish() {
   const double counts = motor_angle_rad() * plant_.counts_per_rev / (2.0 * std::numbers::pi);
   set(od402::kPositionActual, 0,
       static_cast<std::uint32_t>(static_cast<std::int32_t>(std::llround(counts))));
-  set(od402::kTorqueActual, 0, static_cast<std::uint16_t>(applied_permille_));
+  // 16 or 32 bits: set() keeps the entry's size of the two's complement.
+  set(od402::kTorqueActual, 0,
+      static_cast<std::uint32_t>(static_cast<std::int32_t>(applied_permille_)));
 }
 
 void SimCia402Drive::on_sync(std::int64_t now_ns) {
@@ -347,14 +389,15 @@ void SimCia402Drive::tick(std::int64_t now_ns) {
   }
   std::int16_t pm = 0;
   syncs_enabled_ = state_ == DriveState::kOperationEnabled ? syncs_enabled_ + 1 : 0;
-  following_ =
-      state_ == DriveState::kOperationEnabled &&
-      static_cast<std::int8_t>(get(od402::kModesOfOperation, 0)) == od402::kModeCyclicSyncTorque &&
-      !ignore_command_value_ && syncs_enabled_ > follow_delay_syncs_;
+  // Profile torque (4) follows as cyclic synchronous torque does (the header says what a
+  // real drive adds).
+  const auto mode = static_cast<std::int8_t>(get(od402::kModesOfOperation, 0));
+  following_ = state_ == DriveState::kOperationEnabled &&
+               (mode == od402::kModeCyclicSyncTorque || mode == kModeProfileTorque) &&
+               !ignore_command_value_ && syncs_enabled_ > follow_delay_syncs_;
   if (following_) {
-    const auto limit = static_cast<int>(get(od402::kMaxTorque, 0));
-    pm = static_cast<std::int16_t>(std::clamp(
-        static_cast<int>(static_cast<std::int16_t>(get(od402::kTargetTorque, 0))), -limit, limit));
+    const int limit = std::min(max_torque_permille(), 32767);
+    pm = static_cast<std::int16_t>(std::clamp(target_permille(), -limit, limit));
   } else if (state_ == DriveState::kQuickStopActive && ramping) {
     pm = quick_stop_permille(dt);
   }

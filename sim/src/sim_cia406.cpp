@@ -1,5 +1,6 @@
 #include "rtms/sim/sim_cia406.hpp"
 
+#include <cmath>
 #include <limits>
 
 namespace rtms::drivers::canopen {
@@ -23,6 +24,38 @@ SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& cl
   define(0x1801, 2, 1, 1);
   define(0x1A01, 0, 1, 1);
   define(0x1A01, 1, 0x6004'0020, 4);
+}
+
+SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& clock,
+                                   std::uint8_t node, std::function<double()> turns,
+                                   const EdsDevice& eds)
+    : SimCia406Encoder(endpoint, clock, node, std::function<std::uint32_t()>{}) {
+  turns_ = std::move(turns);
+  load_dictionary(eds);
+}
+
+std::uint32_t SimCia406Encoder::counts_at(double turns) const {
+  constexpr std::uint16_t kOperatingParameters = 0x6000;
+  constexpr std::uint16_t kSingleturnResolution = 0x6501;
+  constexpr std::uint16_t kRevolutions = 0x6502;
+  const std::uint32_t op = get(kOperatingParameters, 0);
+  const bool scaling =
+      has(kOperatingParameters, 0) ? (op & 0x4U) != 0 : has(od406::kMeasuringUnitsPerRevolution, 0);
+  double per_rev = 0.0;
+  double range = 0.0;  // 0: the full 32 bits
+  if (scaling || !has(kSingleturnResolution, 0) || get(kSingleturnResolution, 0) == 0) {
+    per_rev = get(od406::kMeasuringUnitsPerRevolution, 0);
+    range = get(od406::kTotalMeasuringRange, 0);
+  } else {
+    per_rev = get(kSingleturnResolution, 0);
+    range = per_rev * get(kRevolutions, 0);
+  }
+  constexpr double kTwoPow32 = 4294967296.0;
+  if (range <= 0.0 || range > kTwoPow32) range = kTwoPow32;
+  const double direction = (op & 0x1U) != 0 ? -1.0 : 1.0;
+  double c = std::fmod(std::round(direction * turns * per_rev), range);
+  if (c < 0) c += range;
+  return static_cast<std::uint32_t>(c);
 }
 
 std::int64_t SimCia406Encoder::timer_ns() const {
@@ -60,6 +93,10 @@ void SimCia406Encoder::set_alarms(std::uint16_t bits, bool emcy) {
 }
 
 void SimCia406Encoder::on_sync(std::int64_t) {
+  if (turns_) {
+    set(od406::kPositionValue, 0, counts_at(turns_()));
+    return;
+  }
   if (!source_) return;
   // The encoder's counter wraps at its total measuring range.
   const std::uint32_t range = get(od406::kTotalMeasuringRange, 0);

@@ -14,6 +14,33 @@ namespace rtms::drivers::canopen {
 using namespace canopen;
 namespace sdo = canopen::sdo;
 
+namespace {
+// CiA 301's abort codes the SDO client has no name for (it only reports them).
+constexpr std::uint32_t kAbortWriteOnly = 0x0601'0001;
+constexpr std::uint32_t kAbortPdoTooLong = 0x0604'0042;
+constexpr std::uint32_t kAbortValueTooHigh = 0x0609'0031;
+constexpr std::uint32_t kAbortValueTooLow = 0x0609'0032;
+
+bool is_signed_type(std::uint16_t data_type) {
+  // INTEGER8/16/32 (0x0002–0x0004) and INTEGER24/40/48/56/64 (0x0010, 0x0012–0x0015).
+  return (data_type >= 0x0002 && data_type <= 0x0004) || data_type == 0x0010 ||
+         (data_type >= 0x0012 && data_type <= 0x0015);
+}
+
+bool is_byte_type(std::uint16_t data_type) {
+  // VISIBLE_STRING, OCTET_STRING, UNICODE_STRING, DOMAIN.
+  return data_type == 0x0009 || data_type == 0x000A || data_type == 0x000B || data_type == 0x000F;
+}
+
+/// The entry's value as the number it stands for (sign-extended by its size when signed).
+std::int64_t as_number(std::uint32_t raw, std::uint8_t size, bool is_signed) {
+  if (!is_signed || size == 0 || size >= 4)
+    return is_signed ? static_cast<std::int32_t>(raw) : static_cast<std::int64_t>(raw);
+  const unsigned shift = 32U - 8U * size;
+  return static_cast<std::int32_t>(raw << shift) >> shift;
+}
+}  // namespace
+
 SimCanopenNode::SimCanopenNode(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node)
     : ep_(endpoint), clock_(clock), node_(node) {
   sdo_writes_.reserve(kMaxRecords);
@@ -66,7 +93,11 @@ void SimCanopenNode::set_no_rtr(bool on) {
 
 void SimCanopenNode::define(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
                             std::uint8_t size, bool writable) {
-  od_[{index, sub}] = Entry{value, size, writable, value, nullptr};
+  Entry e;
+  e.value = e.initial = value;
+  e.size = size;
+  e.writable = writable;
+  od_[{index, sub}] = std::move(e);
 }
 
 void SimCanopenNode::define_bytes(std::uint16_t index, std::uint8_t sub, std::string_view bytes,
@@ -86,6 +117,78 @@ void SimCanopenNode::define_bytes(std::uint16_t index, std::uint8_t sub, std::st
   e.bytes->data = e.bytes->initial;
   e.bytes->len = e.bytes->initial_len = bytes.size();
   od_[{index, sub}] = std::move(e);
+}
+
+void SimCanopenNode::load_dictionary(const EdsDevice& eds) {
+  auto old = std::move(od_);
+  od_.clear();
+  for (const auto& [key, e] : eds.entries) {
+    if (is_byte_type(e.data_type)) {
+      define_bytes(e.index, e.sub, "", e.writable());
+      od_[{e.index, e.sub}].readable = e.readable();
+      continue;
+    }
+    const std::size_t size = e.size_bytes();
+    if (size == 0 || size > 4 || e.data_type == 0x0008) continue;  // reals, 64 bits, unsized
+    std::uint32_t value = 0;
+    if (const auto& v = e.value()) {
+      value = static_cast<std::uint32_t>(v->for_node(node_));
+    } else if (const auto it = old.find({e.index, e.sub}); it != old.end() && !it->second.bytes) {
+      value = it->second.value;  // the file gives none: the model's
+    }
+    Entry n;
+    n.size = static_cast<std::uint8_t>(size);
+    n.writable = e.writable();
+    n.readable = e.readable();
+    n.mappable = e.pdo_mapping;
+    n.is_signed = is_signed_type(e.data_type);
+    if (e.low_limit)
+      n.low =
+          as_number(static_cast<std::uint32_t>(e.low_limit->for_node(node_)), n.size, n.is_signed);
+    if (e.high_limit)
+      n.high =
+          as_number(static_cast<std::uint32_t>(e.high_limit->for_node(node_)), n.size, n.is_signed);
+    const std::uint32_t mask = size >= 4 ? 0xFFFF'FFFFU : ((1U << (8U * size)) - 1U);
+    n.value = n.initial = value & mask;
+    od_[{e.index, e.sub}] = std::move(n);
+  }
+  // CiA 306: [DeviceInfo]'s VendorNumber and ProductNumber are 0x1018:1 and :2, where the
+  // entries give no value of their own.
+  const auto given = [&eds](std::uint8_t sub) {
+    const EdsEntry* e = eds.find(0x1018, sub);
+    return e != nullptr && e->value().has_value();
+  };
+  if (!given(1) && eds.vendor_number) set_default(0x1018, 1, *eds.vendor_number);
+  if (!given(2) && eds.product_number) set_default(0x1018, 2, *eds.product_number);
+  rpdos_ = count_pdos(0x1400);
+  tpdos_ = count_pdos(0x1800);
+  no_rtr_ = false;
+}
+
+std::uint16_t SimCanopenNode::count_pdos(std::uint16_t comm) const {
+  // PDO n is there when its COB-ID (sub 1) is; the count reaches the last one (a file may
+  // skip numbers: Kollmorgen's lists TPDO1 and TPDO3–5).
+  std::uint16_t count = 0;
+  for (std::uint16_t n = 0; n < 512; ++n)
+    if (has(static_cast<std::uint16_t>(comm + n), 1)) count = static_cast<std::uint16_t>(n + 1);
+  return count;
+}
+
+void SimCanopenNode::set_default(std::uint16_t index, std::uint8_t sub, std::uint32_t value) {
+  const auto it = od_.find({index, sub});
+  if (it == od_.end() || it->second.bytes) return;
+  set(index, sub, value);
+  it->second.initial = it->second.value;
+}
+
+std::uint8_t SimCanopenNode::size_of(std::uint16_t index, std::uint8_t sub) const {
+  const auto it = od_.find({index, sub});
+  return it == od_.end() || it->second.bytes ? 0 : it->second.size;
+}
+
+std::optional<std::uint32_t> SimCanopenNode::refuse_write(std::uint16_t, std::uint8_t,
+                                                          std::uint32_t) const {
+  return std::nullopt;
 }
 
 std::span<const std::uint8_t> SimCanopenNode::bytes(std::uint16_t index, std::uint8_t sub) const {
@@ -274,13 +377,13 @@ void SimCanopenNode::handle(const can::TimedFrame& tf) {
     }
     // The device's other TPDOs on SYNC, as it ships them unless the master switches
     // them off.
-    for (std::uint8_t n = 1; n < kPdosPerDirection; ++n) {
+    for (std::uint16_t n = 1; n < tpdos_ && n < 256; ++n) {
       const auto comm = static_cast<std::uint16_t>(0x1800 + n);
       if (!has(comm, 1) || (get(comm, 1) & cob::kPdoInvalid) != 0) continue;
       const std::uint32_t t = get(comm, 2);
       if (t < 1 || t > 240 || syncs_ % t != 0) continue;
       ++other_tpdos_sent_;
-      send(build_tpdo(n));
+      send(build_tpdo(static_cast<std::uint8_t>(n)));
     }
     return;
   }
@@ -333,35 +436,22 @@ std::optional<std::uint32_t> SimCanopenNode::check_write(std::uint16_t index, st
                                                          std::uint32_t value,
                                                          std::uint8_t size) const {
   const auto it = od_.find({index, sub});
-  if (it == od_.end()) {
-    const bool index_exists = std::any_of(
-        od_.begin(), od_.end(), [index](const auto& kv) { return kv.first.first == index; });
-    return index_exists ? sdo::kAbortNoSubindex : sdo::kAbortNoObject;
-  }
-  if (!it->second.writable) return sdo::kAbortReadOnly;
-  if (it->second.size != size) return sdo::kAbortLengthMismatch;
+  if (it == od_.end()) return check_object(index, sub);
+  const Entry& entry = it->second;
+  if (!entry.writable) return sdo::kAbortReadOnly;
+  if (entry.size != size) return sdo::kAbortLengthMismatch;
   if (const auto v = value_aborts_.find({index, sub, value}); v != value_aborts_.end())
     return v->second;
-  const bool mapping = index == 0x1600 || index == 0x1A00;
-  if (mapping) {
-    const std::uint16_t comm = index == 0x1600 ? 0x1400 : 0x1800;
-    const bool pdo_valid = (get(comm, 1) & cob::kPdoInvalid) == 0;
-    if (sub == 0) {
-      if (pdo_valid) return sdo::kAbortDeviceState;
-      if (value > 8) return sdo::kAbortValueRange;
-      unsigned bits = 0;
-      for (std::uint8_t k = 1; k <= value; ++k) bits += get(index, k) & 0xFF;
-      if (bits > 64) return 0x0604'0042;
-    } else {
-      if (get(index, 0) != 0) return sdo::kAbortDeviceState;
-      const PdoEntry e = PdoLayout::from_mapping_word(value);
-      if (unmappable_ != 0 && e.index == unmappable_) return sdo::kAbortCannotMap;
-      const auto target = od_.find({e.index, e.sub});
-      if (target == od_.end() || target->second.size * 8U != e.bits) return sdo::kAbortCannotMap;
-    }
+  const std::int64_t number = as_number(value, entry.size, entry.is_signed);
+  if (entry.high && number > *entry.high) return kAbortValueTooHigh;
+  if (entry.low && number < *entry.low) return kAbortValueTooLow;
+  const bool rpdo_map = index >= 0x1600 && index < 0x1600 + rpdos_;
+  const bool tpdo_map = index >= 0x1A00 && index < 0x1A00 + tpdos_;
+  if (rpdo_map || tpdo_map) {
+    if (const auto abort = check_mapping(index, sub, value)) return abort;
   }
-  if (((index >= 0x1400 && index < 0x1400 + kPdosPerDirection) ||
-       (index >= 0x1800 && index < 0x1800 + kPdosPerDirection)) &&
+  if (((index >= 0x1400 && index < 0x1400 + rpdos_) ||
+       (index >= 0x1800 && index < 0x1800 + tpdos_)) &&
       sub == 1) {
     const std::uint32_t old = get(index, 1);
     const bool old_valid = (old & cob::kPdoInvalid) == 0;
@@ -371,6 +461,27 @@ std::optional<std::uint32_t> SimCanopenNode::check_write(std::uint16_t index, st
     // A device without RTR refuses a TPDO that would allow it.
     if (index == 0x1800 && no_rtr_ && (value & cob::kPdoNoRtr) == 0) return sdo::kAbortValueRange;
   }
+  return refuse_write(index, sub, value);
+}
+
+std::optional<std::uint32_t> SimCanopenNode::check_mapping(std::uint16_t index, std::uint8_t sub,
+                                                           std::uint32_t value) const {
+  const auto comm = static_cast<std::uint16_t>(index - 0x200);
+  const bool pdo_valid = (get(comm, 1) & cob::kPdoInvalid) == 0;
+  if (sub == 0) {
+    if (pdo_valid) return sdo::kAbortDeviceState;
+    if (value > 8) return sdo::kAbortValueRange;
+    unsigned bits = 0;
+    for (std::uint8_t k = 1; k <= value; ++k) bits += get(index, k) & 0xFF;
+    if (bits > 64) return kAbortPdoTooLong;
+    return std::nullopt;
+  }
+  if (get(index, 0) != 0) return sdo::kAbortDeviceState;
+  const PdoEntry e = PdoLayout::from_mapping_word(value);
+  if (unmappable_ != 0 && e.index == unmappable_) return sdo::kAbortCannotMap;
+  const auto target = od_.find({e.index, e.sub});
+  if (target == od_.end() || !target->second.mappable || target->second.size * 8U != e.bits)
+    return sdo::kAbortCannotMap;
   return std::nullopt;
 }
 
@@ -549,7 +660,11 @@ void SimCanopenNode::sdo_upload_initiate(std::uint16_t index, std::uint8_t sub) 
   const std::uint32_t reply_cob = cob::kSdoTx + node_;
   const auto it = od_.find({index, sub});
   if (it == od_.end()) {
-    sdo_send_abort(index, sub, sdo::kAbortNoObject);
+    sdo_send_abort(index, sub, check_object(index, sub).value_or(sdo::kAbortNoObject));
+    return;
+  }
+  if (!it->second.readable) {
+    sdo_send_abort(index, sub, kAbortWriteOnly);
     return;
   }
   on_read(index, sub);

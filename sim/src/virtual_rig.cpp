@@ -77,7 +77,7 @@ void ArmStepper::step() noexcept {
 std::shared_ptr<ArmStepper> add_virtual_drives(
     const std::array<can::VirtualBus*, canopen::kAxes>& buses, std::shared_ptr<SimArm> arm,
     const canopen::Cia402Config& c, const DriveFaultInjection& faults,
-    const VirtualDriveTuning& tuning) {
+    const VirtualDriveTuning& tuning, const SimEdsOverrides& overrides) {
   auto stepper = std::make_shared<ArmStepper>(std::move(arm), c, faults);
   for (std::size_t i = 0; i < canopen::kAxes; ++i) {
     can::VirtualBus& bus = *buses[i];
@@ -88,8 +88,12 @@ std::shared_ptr<ArmStepper> add_virtual_drives(
     const auto k = static_cast<Eigen::Index>(i);
     plant.speed_gain_nms = tuning.speed_gain_nms[k] / (g * g);
     plant.speed_integral_s = tuning.speed_integral_ms[k] / 1000.0;
-    auto& d = bus.add_device<canopen::SimCia402Drive>("drive" + std::to_string(i + 1),
-                                                      c.node_ids[i], plant);
+    const std::string name = "drive" + std::to_string(i + 1);
+    auto& d = c.eds[i]
+                  ? bus.add_device<canopen::SimCia402Drive>(name, c.node_ids[i], plant, *c.eds[i])
+                  : bus.add_device<canopen::SimCia402Drive>(name, c.node_ids[i], plant);
+    if (c.eds[i])
+      for (const SimDefault& o : overrides.drives) d.set_default(o.index, o.sub, o.value);
     d.attach_load(&stepper->load(i));
     d.set_boot_delay_ns(kBootBaseNs + static_cast<std::int64_t>(i) * kBootStepNs);
     stepper->set_drive(i, &d);
@@ -103,20 +107,31 @@ std::shared_ptr<ArmStepper> add_virtual_drives(
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
                                                const DriveFaultInjection& faults,
-                                               const VirtualDriveTuning& tuning) {
+                                               const VirtualDriveTuning& tuning,
+                                               const SimEdsOverrides& overrides) {
   std::array<can::VirtualBus*, canopen::kAxes> all{};
   all.fill(&bus);
-  return add_virtual_drives(all, std::move(arm), c, faults, tuning);
+  return add_virtual_drives(all, std::move(arm), c, faults, tuning, overrides);
 }
 
 void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
-                          const canopen::Cia406Config& c) {
+                          const canopen::Cia406Config& c, const SimEdsOverrides& overrides) {
   for (std::size_t i = 0; i < canopen::kEncoders; ++i) {
     const canopen::EncoderScale scale = c.scale[i];
     const auto joint = static_cast<Eigen::Index>(i);
-    auto& e = bus.add_device<canopen::SimCia406Encoder>(
-        "encoder" + std::to_string(i + 1), c.node_ids[i],
-        [arm, scale, joint] { return scale.raw(arm->q_rad()[joint]); });
+    const std::string name = "encoder" + std::to_string(i + 1);
+    // From an EDS: the shaft's revolutions, which the encoder counts by its own resolution.
+    auto turns = [arm, scale, joint] {
+      return scale.direction * scale.gear_ratio * arm->q_rad()[joint] / (2.0 * std::numbers::pi) +
+             static_cast<double>(scale.offset_counts) / scale.counts_per_rev;
+    };
+    auto& e = c.eds[i] ? bus.add_device<canopen::SimCia406Encoder>(name, c.node_ids[i],
+                                                                   std::move(turns), *c.eds[i])
+                       : bus.add_device<canopen::SimCia406Encoder>(
+                             name, c.node_ids[i],
+                             [arm, scale, joint] { return scale.raw(arm->q_rad()[joint]); });
+    if (c.eds[i])
+      for (const SimDefault& o : overrides.encoders) e.set_default(o.index, o.sub, o.value);
     // After the drives' (add_virtual_drives), so no two nodes boot together.
     e.set_boot_delay_ns(kBootBaseNs + static_cast<std::int64_t>(6 + i) * kBootStepNs +
                         3 * rt::kNsPerMs);

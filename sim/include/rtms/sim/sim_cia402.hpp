@@ -40,6 +40,24 @@
 // them off. A drive without 0x1400:05 (Elmo, Kollmorgen AKD2G, Trinamic) is
 // abort_sdo_on(0x1400, 5, 0x06090011) and define(0x1400, 5, 0, 2) (no deadline).
 //
+// Built from a drive's EDS (the constructor that takes one; sim_node.hpp says what the
+// dictionary then is), it has the vendor's objects and only those, and the model acts on
+// what the file gives it:
+// - the modes of 0x6502 (bit m−1 for mode m): a write of another mode to 0x6060 is
+//   refused with 0x06090030 and 0x6061 keeps showing the mode it had (a drive without
+//   0x6502 takes any). Profile torque (4) follows the target torque as cyclic synchronous
+//   torque does — applied at the SYNC after the synchronous RPDO brought it — where a real
+//   drive in profile torque ramps to it by the torque slope 0x6087 (not modelled);
+// - 0x6071/0x6077 of 16 or 32 bits, as the file types them (the torque in ‰ either way);
+// - 0x6076 as the file ships it (Elmo's 0: it stays 0 until the master writes it; the
+//   plant's torque per ‰ is Plant::rated_torque_nm whatever 0x6076 says);
+// - 0x60C2's ranges, 0x1400:05, 0x60FE, 0x6007, 0x605A, 0x6085, 0x6072 only if the file has
+//   them: without 0x6007 a communication error faults the drive (the common factory
+//   reaction), without 0x605A the quick stop coasts, without 0x6085 it ramps at once,
+//   without 0x6072 the torque has no limit but the 16 bits of ‰ (a drive's own limit);
+// Entries the file gives no value (Elmo's 0x6502, Copley's 0x6041) keep the model's value,
+// or 0; what a given device reports there is set_default()'s (the virtual rig's overrides).
+//
 // What a real drive does that this one does not: the current loop and its bandwidth
 // (the torque it is told is the torque it makes, up to 0x6072), the fault-reaction ramp
 // (immediate: 0x605E, 0x6087 and 0x6080 are stored, not acted on), the slow-down ramp
@@ -99,6 +117,9 @@ class SimCia402Drive final : public SimCanopenNode {
   static constexpr std::int64_t kOwnTickNs = rt::kNsPerMs;
   static constexpr std::int64_t kSyncLostNs = 10 * rt::kNsPerMs;
   SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant);
+  /// The drive with the dictionary of `eds` (see above). Set-up.
+  SimCia402Drive(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node, Plant plant,
+                 const EdsDevice& eds);
 
   [[nodiscard]] canopen::DriveState drive_state() const noexcept { return state_; }
   [[nodiscard]] const Plant& plant() const noexcept { return plant_; }
@@ -179,8 +200,16 @@ class SimCia402Drive final : public SimCanopenNode {
   void on_rpdo_deadline() override;
   void on_step(std::int64_t now_ns) override;
   [[nodiscard]] std::int64_t wake_hint_ns() const noexcept override;
+  [[nodiscard]] std::optional<std::uint32_t> refuse_write(std::uint16_t index, std::uint8_t sub,
+                                                          std::uint32_t value) const override;
 
  private:
+  /// The target torque (‰), 16 or 32 bits as the dictionary has it.
+  [[nodiscard]] int target_permille() const;
+  /// 0x6072, or no limit but the ‰'s 16 bits where the drive has none.
+  [[nodiscard]] int max_torque_permille() const;
+  /// Whether 0x6502 offers `mode` (a drive without 0x6502 takes any).
+  [[nodiscard]] bool mode_supported(std::int8_t mode) const;
   /// One step of the drive at a SYNC, or at its own tick once SYNCs stopped.
   void tick(std::int64_t now_ns);
   void run_state_machine(std::uint16_t cw);

@@ -13,9 +13,20 @@
 // operational — both until the master switches them off (timer_tpdos_sent counts the
 // timer's).
 //
-// What a real encoder does that this one does not: 0x6001 acting on the value (the
-// source gives counts at the rate it likes; 0x6001 is stored and reported), preset
-// values (0x6003), speed and cam objects, and read noise.
+// Built from an encoder's EDS (the constructor that takes one; sim_node.hpp says what the
+// dictionary then is), its source gives the shaft's position in revolutions and the
+// encoder counts it as its operating parameters 0x6000 say: bit 2 (scaling) set, 0x6001
+// units per revolution over the range 0x6002; clear, its native resolution 0x6501 over
+// 0x6501 · 0x6502 (0x6502 = 0: the full 32 bits); bit 0 (code sequence) set counts down
+// as the shaft turns up. An encoder without 0x6000 scales when it has 0x6001 (and a
+// resolution of 0 falls back to 0x6001). What the file leaves out stays out: without
+// 0x6200 no cyclic timer, without 0x1017 no heartbeat (then only node guarding, 0x100C/
+// 0x100D, if the file has them), without TPDO2 no TPDO2.
+//
+// What a real encoder does that this one does not: 0x6001 acting on the value when built
+// without an EDS (the source gives counts at the rate it likes; 0x6001 is stored and
+// reported), preset values (0x6003, stored only), speed and cam objects, 0x6000's
+// commissioning diagnostics (bit 1) and measuring-direction bits, and read noise.
 
 #include <functional>
 #include <initializer_list>
@@ -31,7 +42,13 @@ class SimCia406Encoder final : public SimCanopenNode {
  public:
   SimCia406Encoder(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node,
                    std::function<std::uint32_t()> source);
+  /// The encoder with the dictionary of `eds`; `turns` gives the shaft's position in
+  /// revolutions (see above). Set-up.
+  SimCia406Encoder(can::Transport& endpoint, const rt::Clock& clock, std::uint8_t node,
+                   std::function<double()> turns, const EdsDevice& eds);
   void set_source(std::function<std::uint32_t()> source) { source_ = std::move(source); }
+  /// What an encoder built from an EDS reports at `turns` revolutions, by 0x6000 (above).
+  [[nodiscard]] std::uint32_t counts_at(double turns) const;
   /// Alarm bits (0x6503); with `emcy`, announced by an EMCY (cleared: its error reset).
   void set_alarms(std::uint16_t bits, bool emcy = true);
   void set_warnings(std::uint16_t bits) { set(canopen::od406::kWarnings, 0, bits); }
@@ -62,6 +79,7 @@ class SimCia406Encoder final : public SimCanopenNode {
   [[nodiscard]] std::int64_t timer_ns() const;
 
   std::function<std::uint32_t()> source_;
+  std::function<double()> turns_;
   std::int64_t next_timer_ns_ = -1;  // −1: the timer is not running
   std::uint64_t timer_tpdos_ = 0;
 };

@@ -19,6 +19,17 @@
 // the client or a reset ends the one in progress. set_expedited_only() plays a device that
 // has no segmented transfer at all.
 //
+// A node built from an Electronic Data Sheet (load_dictionary(), CiA 306; eds.hpp) has
+// the vendor's dictionary instead of its own: exactly the objects and sub-indices the file
+// lists, each of its data type's size, access and limits, PDO-mappable or not, the PDOs
+// it lists with their default COB-IDs (valid or not, $NODEID applied) and mappings. It
+// answers as a real device does: an object it lacks 0x06020000, a sub-index 0x06090011, a
+// write to a read-only or const entry 0x06010002, a read of a write-only one 0x06010001,
+// a length other than the type's 0x06070010/12/13, a value beyond LowLimit/HighLimit
+// 0x06090032/31, mapping an entry not PDO-mappable (or of another length) 0x06040041 and
+// more than 64 bits 0x06040042. What a file leaves out stays out: no 0x1017, no heartbeat;
+// no 0x1400:05, no RPDO deadline; no 0x1016, no heartbeat consumer.
+//
 // What a real device does that this one does not, so a run against it proves nothing
 // about these: block SDO (answered 0x05040001), the server's own SDO timeout (a transfer
 // the client leaves open stays open until the next initiate or abort), more than one
@@ -26,7 +37,11 @@
 // is received on them), TPDO2–4 other than on SYNC (they are sent, as a device ships
 // them, while valid), event-driven and RTR-triggered TPDOs, the inhibit and event timers,
 // the SYNC window (0x1007), LSS, node guarding, the error history (0x1003), boot times
-// varying from one boot to the next, and storing parameters (0x1010).
+// varying from one boot to the next, and storing parameters (0x1010). From an EDS, too: a
+// string's or domain's default text (the reader keeps numbers only: they start empty),
+// REAL32/64 and 64-bit entries (left out: the SDO server moves up to 4 bytes a number),
+// limits on entries wider than 32 bits, and the vendor's own rules beyond the file (a
+// value a device refuses in a state, values within the limits it still refuses).
 //
 // Threading and memory: one thread steps the node (the bus's). The dictionary is built
 // at construction (define, define_bytes: each byte object gets its kMaxBytes of storage
@@ -48,6 +63,7 @@
 
 #include "rtms/drivers/can/transport.hpp"
 #include "rtms/drivers/canopen/canopen.hpp"
+#include "rtms/drivers/canopen/eds.hpp"
 #include "rtms/rt/clock.hpp"
 
 namespace rtms::drivers::canopen {
@@ -79,6 +95,21 @@ class SimCanopenNode {
   // The object dictionary: (index, sub) → value of `size` bytes.
   void define(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size,
               bool writable = true);
+  /// Replaces the whole dictionary by the EDS's (see above; set-up, allocates). An entry's
+  /// value after boot is the file's (a DCF's ParameterValue, else DefaultValue, $NODEID
+  /// applied); where the file gives none, the value this node had defined for it (the
+  /// model's), else 0 — and 0x1018:1/:2 [DeviceInfo]'s VendorNumber/ProductNumber. Entries
+  /// of a type wider than 4 bytes, and reals, are left out.
+  void load_dictionary(const EdsDevice& eds);
+  /// Sets an entry's value and the value it returns to at a reset: what this device
+  /// reports where its EDS says nothing (e.g. Elmo's 0x6502). No effect on an entry the
+  /// dictionary lacks. Set-up.
+  void set_default(std::uint16_t index, std::uint8_t sub, std::uint32_t value);
+  /// The entry's size in bytes (0: a byte object, or none).
+  [[nodiscard]] std::uint8_t size_of(std::uint16_t index, std::uint8_t sub) const;
+  /// RPDOs and TPDOs the dictionary has (by their communication objects 0x14xx, 0x18xx).
+  [[nodiscard]] std::uint16_t rpdo_count() const noexcept { return rpdos_; }
+  [[nodiscard]] std::uint16_t tpdo_count() const noexcept { return tpdos_; }
   /// A byte object (VISIBLE_STRING, OCTET_STRING, DOMAIN) of up to kMaxBytes, read-only
   /// unless `writable`; its storage is made here (set-up). Throws std::invalid_argument
   /// when longer. get() of it is 0.
@@ -163,6 +194,10 @@ class SimCanopenNode {
   virtual void on_master_lost();
   /// No RPDO within the deadline of 0x1400:05.
   virtual void on_rpdo_deadline();
+  /// A write the dictionary allows: the device's own refusal (its abort code), if any.
+  [[nodiscard]] virtual std::optional<std::uint32_t> refuse_write(std::uint16_t index,
+                                                                  std::uint8_t sub,
+                                                                  std::uint32_t value) const;
   /// When the device itself next needs a step (e.g. a fault reaction that ends on its
   /// own time); INT64_MAX if never.
   [[nodiscard]] virtual std::int64_t wake_hint_ns() const noexcept;
@@ -189,6 +224,10 @@ class SimCanopenNode {
     bool writable = true;
     std::uint32_t initial = 0;
     std::unique_ptr<ByteObject> bytes;  ///< a byte object's storage (define_bytes)
+    bool readable = true;               ///< false: write-only (an EDS's "wo")
+    bool mappable = true;               ///< an EDS's PDOMapping (every entry, without one)
+    bool is_signed = false;
+    std::optional<std::int64_t> low, high;  ///< an EDS's LowLimit, HighLimit
   };
   /// The segmented SDO transfer in progress (one at a time, as CiA 301 has it per server).
   struct SdoTransfer {
@@ -222,6 +261,10 @@ class SimCanopenNode {
   void apply_error_behaviour();
   std::optional<std::uint32_t> check_write(std::uint16_t index, std::uint8_t sub,
                                            std::uint32_t value, std::uint8_t size) const;
+  std::optional<std::uint32_t> check_mapping(std::uint16_t index, std::uint8_t sub,
+                                             std::uint32_t value) const;
+  /// The number of the PDOs a dictionary has from `comm` (0x1400, 0x1800) on.
+  [[nodiscard]] std::uint16_t count_pdos(std::uint16_t comm) const;
   void apply_rpdo1(const CanFrame& f);
 
   can::Transport& ep_;
@@ -236,6 +279,8 @@ class SimCanopenNode {
   bool silent_ = false;
   bool no_rtr_ = false;
   std::uint16_t unmappable_ = 0;
+  std::uint16_t rpdos_ = kPdosPerDirection;
+  std::uint16_t tpdos_ = kPdosPerDirection;
   bool booting_ = false;
   std::int64_t boot_delay_ns_ = 0;
   std::int64_t boot_at_ns_ = 0;

@@ -24,10 +24,19 @@
 // Joint torque = direction · gear_ratio · motor torque (the drive's ‰ of 0x6076);
 // motor angle = direction · gear_ratio · q + offset (in rad of motor), reported by the
 // drive in counts; the encoder reports EncoderScale::raw(q).
+//
+// A drive or encoder whose config carries an EDS (Cia402Config::eds, Cia406Config::eds) is
+// built from it (sim_cia402.hpp, sim_cia406.hpp): the vendor's dictionary, the model's
+// behaviour. Such an encoder turns with the joint as EncoderScale says (its shaft at
+// direction · gear_ratio · q plus offset_counts / counts_per_rev revolutions) and counts
+// by its own 0x6000/0x6001/0x6501 — so a config whose counts_per_rev is not the device's
+// reads a wrong angle, as on a rig. What a file leaves without a value and a given device
+// reports (Elmo's 0x6502) is SimEdsOverrides'.
 
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "rtms/drivers/canopen/cia402.hpp"
 #include "rtms/drivers/canopen/cia406.hpp"
@@ -104,19 +113,32 @@ struct VirtualDriveTuning {
   JointVec speed_integral_ms = JointVec::Zero();
 };
 
+/// A value a device built from an EDS reports where its file gives none.
+struct SimDefault {
+  std::uint16_t index = 0;
+  std::uint8_t sub = 0;
+  std::uint32_t value = 0;
+};
+/// The SimDefaults of every drive, and of every encoder, built from an EDS.
+struct SimEdsOverrides {
+  std::vector<SimDefault> drives;
+  std::vector<SimDefault> encoders;
+};
+
 /// Puts drive i on buses[i] (the same bus for drives that share one), all acting on
 /// `arm`; the stepper is kept alive by the buses' owner (returned). Set-up.
 std::shared_ptr<ArmStepper> add_virtual_drives(
     const std::array<can::VirtualBus*, canopen::kAxes>& buses, std::shared_ptr<SimArm> arm,
     const canopen::Cia402Config& c, const DriveFaultInjection& faults,
-    const VirtualDriveTuning& tuning = {});
+    const VirtualDriveTuning& tuning = {}, const SimEdsOverrides& overrides = {});
 /// The six drives on one bus.
 std::shared_ptr<ArmStepper> add_virtual_drives(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
                                                const canopen::Cia402Config& c,
                                                const DriveFaultInjection& faults,
-                                               const VirtualDriveTuning& tuning = {});
+                                               const VirtualDriveTuning& tuning = {},
+                                               const SimEdsOverrides& overrides = {});
 /// Puts six encoders on `bus` reading `arm`. Set-up.
 void add_virtual_encoders(can::VirtualBus& bus, std::shared_ptr<SimArm> arm,
-                          const canopen::Cia406Config& c);
+                          const canopen::Cia406Config& c, const SimEdsOverrides& overrides = {});
 
 }  // namespace rtms::drivers::detail
