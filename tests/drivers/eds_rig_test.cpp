@@ -17,7 +17,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <memory>
 #include <numbers>
 #include <optional>
@@ -453,6 +455,54 @@ TEST(SimDriveFromEds, RefusesTheModesItsFileDoesNotOffer) {
   DriveOnTheBus copley("copley-accelnet.eds");
   EXPECT_EQ(copley.write(0x6060, 0, 4, 1), 0U) << "Copley's 0x6502 = 1005 offers profile torque";
   EXPECT_EQ(copley.write(0x6060, 0, 10, 1), 0U) << "and CST";
+}
+
+// Enables the drive by SDO (NMT start, then shutdown, switch on, enable operation, each on a
+// SYNC) in `mode` with `target` ‰, and returns the torque it applies after a few SYNCs.
+int applied_after_enable(DriveOnTheBus& d, std::int8_t mode, std::uint32_t target,
+                         std::size_t torque_size) {
+  const auto sync = [&d] {
+    d.master.send(can::standard_frame(canopen::cob::kSync, {}));
+    d.clock.advance_ns(rt::kNsPerMs);
+    d.device->step();
+  };
+  d.master.send(canopen::nmt_frame(canopen::NmtCommand::kStart, kNode));
+  d.device->step();
+  EXPECT_EQ(d.write(0x6060, 0, static_cast<std::uint8_t>(mode), 1), 0U);
+  EXPECT_EQ(d.write(0x6071, 0, target, torque_size), 0U);
+  for (const std::uint32_t cw : {0x06U, 0x07U, 0x0FU}) {
+    EXPECT_EQ(d.write(0x6040, 0, cw, 2), 0U);
+    sync();
+  }
+  for (int k = 0; k < 3; ++k) sync();
+  return d.device->applied_permille();
+}
+
+TEST(SimDriveFromEds, FollowsInProfileTorqueWhereItsFileOffersIt) {
+  DriveOnTheBus copley("copley-accelnet.eds");
+  EXPECT_EQ(applied_after_enable(copley, 4, 250, 2), 250) << "profile torque, as CST";
+  EXPECT_TRUE(copley.device->following());
+}
+
+TEST(SimDriveFromEds, TakesATorqueOf32BitsWhereItsFileTypesItSo) {
+  // No drive file here has a 32-bit 0x6071 (AKD2G's is, by its manual); Copley's with the
+  // type changed stands for one.
+  std::ifstream in(eds_path("copley-accelnet.eds"), std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto section = text.find("[6071]");
+  ASSERT_NE(section, std::string::npos);
+  const auto type = text.find("DataType=3", section);
+  ASSERT_NE(type, std::string::npos);
+  text.replace(type, 10, "DataType=4");
+  DriveOnTheBus d("copley-accelnet.eds");
+  d.device = std::make_unique<canopen::SimCia402Drive>(
+      d.ep, d.clock, kNode, canopen::SimCia402Drive::Plant{},
+      canopen::parse_eds(text, "copley-accelnet.eds (0x6071 as INTEGER32)"));
+  EXPECT_EQ(d.device->size_of(0x6071, 0), 4);
+  EXPECT_EQ(d.write(0x6071, 0, 100, 2), sdo::kAbortLengthMismatch) << "16 bits no longer fit";
+  // 40000 ‰ read as 32 bits is past the drive's 0x6072 (3000: clamped there); read as 16
+  // bits it would be −25536 (clamped at −3000).
+  EXPECT_EQ(applied_after_enable(d, 10, 40000, 4), 3000);
 }
 
 TEST(SimDriveFromEds, IsAllocationFreeAfterConstruction) {
