@@ -64,3 +64,8 @@ else()
 endif()
 add_test(NAME fake_hd_layout_with_linux
   COMMAND ${_rtms_hd_probe} -Dlinux=1 -Werror -Wall ${_rtms_no_attr})
+
+# The vendors' EDS files in tests/data/eds are kept byte-identical to their sources (the
+# README there names each one); a file edited by accident fails here.
+add_test(NAME eds_files_byte_identical COMMAND sha256sum --check --strict SHA256SUMS
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/tests/data/eds)
