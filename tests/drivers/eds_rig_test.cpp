@@ -135,8 +135,19 @@ class EdsRig {
     encoders_bus_ = make_bus("can1");
     stepper_ = detail::add_virtual_drives(*drives_bus_, arm_, sc, {}, {}, row.overrides);
     detail::add_virtual_encoders(*encoders_bus_, arm_, ec, row.overrides);
-    servo_ = std::make_unique<canopen::Cia402Servo>(master(drives_bus_), sc);
-    encoder_ = std::make_unique<canopen::Cia406Encoder>(master(encoders_bus_), ec);
+    // A start-up planned from an EDS may refuse before any bus traffic: the driver's
+    // constructor throws, naming the node, the object and the fix (the config error a
+    // rig's start-up reports).
+    try {
+      servo_ = std::make_unique<canopen::Cia402Servo>(master(drives_bus_), sc);
+      encoder_ = std::make_unique<canopen::Cia406Encoder>(master(encoders_bus_), ec);
+    } catch (const std::exception& e) {
+      refused_at_construction_ = e.what();
+    }
+  }
+  /// The constructor's refusal ("" if the drivers were made).
+  [[nodiscard]] const std::string& refused_at_construction() const {
+    return refused_at_construction_;
   }
 
   void cycle(rt::AllocGuard* guard = nullptr) {
@@ -185,6 +196,7 @@ class EdsRig {
   JointVec target_rad_s_ = JointVec::Zero();
   bool have_target_ = false;
   std::int64_t cycles_ = 0;
+  std::string refused_at_construction_;
 };
 
 std::string failure_line(const canopen::NodeStartup& st) {
@@ -233,6 +245,13 @@ void expect_follows(EdsRig& rig) {
 // A row that refuses: within the 5 s the first node's start-up fails (it then retries, and
 // fails again, as a rig's does), nothing starts, and the failure line names the row's object.
 void expect_refuses(EdsRig& rig, const Row& row, bool drives) {
+  if (!rig.refused_at_construction().empty()) {
+    for (const std::string& s : row.refusal)
+      EXPECT_NE(rig.refused_at_construction().find(s), std::string::npos)
+          << rig.refused_at_construction();
+    std::printf("  refuses before the bus opens: %s\n", rig.refused_at_construction().c_str());
+    return;
+  }
   std::string line;
   while (rig.seconds() < kRunS) {
     rig.cycle();
@@ -252,10 +271,12 @@ void expect_refuses(EdsRig& rig, const Row& row, bool drives) {
 TEST_P(EdsTable, RunsTheRigTemplateFiveSeconds) {
   const Row& row = GetParam();
   EdsRig rig(row);
-  if (row.follows)
+  if (row.follows) {
+    ASSERT_EQ(rig.refused_at_construction(), "");
     expect_follows(rig);
-  else
+  } else {
     expect_refuses(rig, row, !row.drive_eds.empty());
+  }
 }
 
 // Every file in tests/data/eds has its row (a file added without one fails here).
@@ -318,6 +339,18 @@ const std::vector<Row>& rows() {
                           [](canopen::Cia402Config& c) {
                             c.sdo_writes.push_back({0x6076, 0, 4, 1270, 0x3F});
                           }));
+    // What the Gold reports in 0x6502 its file leaves to the device. Elmo's SimplIQ CANopen
+    // DSP 402 guide (MAN-CAN402IG 1.2, §5.3) lists HM, PP, IP, PV and profile torque: 0x6D.
+    // The Gold's file lets 0x6060 go up to 10, so a Gold that offers CST too is the other row.
+    for (const auto& [name, modes] : {std::pair{"ElmoReportingProfileTorque", 0x0000'006DU},
+                                      std::pair{"ElmoReportingCst", 0x0000'026DU}}) {
+      Row r =
+          drive_row(name, "elmo-gold.eds", {"0x6076:00", "found 0"}, [](canopen::Cia402Config& c) {
+            c.sdo_writes.push_back({0x6076, 0, 4, 1270, 0x3F});
+          });
+      r.overrides.drives.push_back({0x6502, 0, modes});
+      t.push_back(r);
+    }
     t.push_back(drive_row("Technosoft", "technosoft-ipos-v1.04.eds", {"0x6072:00"}));
     t.push_back(drive_row("Epos2", "maxon-epos2-347717.eds", {"0x1600:00", "0x6040:00"}));
     t.push_back(drive_row("KollmorgenRgm", "kollmorgen-rgm-v2.eds", {"0x1600:00", "0x6071:00"}));
