@@ -216,6 +216,9 @@ class EdsTable : public ::testing::TestWithParam<Row> {};
 // moves at 0.2 rad/s (joints 2–6 hold) to the end of the 5 s; every encoder reading tracks it.
 void expect_follows(EdsRig& rig) {
   while (rig.seconds() < 1.0 && !rig.servo().started()) rig.cycle();
+  for (std::size_t i = 0; i < 6; ++i)
+    if (!rig.servo().startup(i).done())
+      ADD_FAILURE() << "axis " << i + 1 << ": " << failure_line(rig.servo().startup(i));
   ASSERT_TRUE(rig.servo().started()) << failure_line(rig.servo().startup(0));
   while (rig.seconds() < 1.0 && !rig.encoder().encoder(0).running) rig.cycle();
   ASSERT_TRUE(rig.encoder().encoder(0).running) << failure_line(rig.encoder().startup(0));
@@ -295,6 +298,14 @@ TEST(EdsTableRows, EveryFileHasARow) {
   }
 }
 
+// Each axis's 0x6076 written from the config (mN·m), as a config's sdo_writes for Elmo do.
+void write_rated_torque(canopen::Cia402Config& c) {
+  for (std::size_t i = 0; i < canopen::kAxes; ++i)
+    c.sdo_writes.push_back(
+        {0x6076, 0, 4, static_cast<std::uint32_t>(std::lround(c.scale[i].rated_torque_nm * 1000)),
+         1U << i});
+}
+
 Row drive_row(std::string name, std::string file, std::vector<std::string> refusal,
               std::function<void(canopen::Cia402Config&)> change = {}) {
   Row r;
@@ -336,17 +347,26 @@ const std::vector<Row>& rows() {
     t.push_back(drive_row("Elmo", "elmo-gold.eds", {"0x6076:00", "found 0"}));
     // The fix the issue asks for: sdo_writes set 0x6076. Today they run after the check.
     t.push_back(drive_row("ElmoWithRatedTorqueWritten", "elmo-gold.eds", {"0x6076:00", "found 0"},
-                          [](canopen::Cia402Config& c) {
-                            c.sdo_writes.push_back({0x6076, 0, 4, 1270, 0x3F});
-                          }));
+                          [](canopen::Cia402Config& c) { write_rated_torque(c); }));
     // What the Gold reports in 0x6502 its file leaves to the device. Elmo's SimplIQ CANopen
     // DSP 402 guide (MAN-CAN402IG 1.2, §5.3) lists HM, PP, IP, PV and profile torque: 0x6D.
     // The Gold's file lets 0x6060 go up to 10, so a Gold that offers CST too is the other row.
     for (const auto& [name, modes] : {std::pair{"ElmoReportingProfileTorque", 0x0000'006DU},
                                       std::pair{"ElmoReportingCst", 0x0000'026DU}}) {
+      Row r = drive_row(name, "elmo-gold.eds", {"0x6076:00", "found 0"},
+                        [](canopen::Cia402Config& c) { write_rated_torque(c); });
+      r.overrides.drives.push_back({0x6502, 0, modes});
+      t.push_back(r);
+    }
+    // Elmo's file limits 0x1016:01 to 0…65535: no room for the master's node id in bits
+    // 16–23, so the drive refuses every consumer entry (0x06090031) as its file says.
+    for (const auto& [name, modes] :
+         {std::pair{"ElmoProfileTorqueWithoutHeartbeatConsumer", 0x0000'006DU},
+          std::pair{"ElmoCstWithoutHeartbeatConsumer", 0x0000'026DU}}) {
       Row r =
           drive_row(name, "elmo-gold.eds", {"0x6076:00", "found 0"}, [](canopen::Cia402Config& c) {
-            c.sdo_writes.push_back({0x6076, 0, 4, 1270, 0x3F});
+            write_rated_torque(c);
+            c.drive_master_timeout_ms = 0;
           });
       r.overrides.drives.push_back({0x6502, 0, modes});
       t.push_back(r);
