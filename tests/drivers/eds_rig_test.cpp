@@ -99,6 +99,8 @@ struct Row {
   /// The row's change to the template's drive config (the fix a refusal names), if any.
   std::function<void(canopen::Cia402Config&)> servo_change;
   bool follows = true;
+  /// A row whose drives follow: the mode every axis runs in (0: an encoder row).
+  std::int8_t mode = 0;
   /// A refusal: the start-up failure line of the first node contains each of these.
   std::vector<std::string> refusal;
 };
@@ -214,7 +216,7 @@ class EdsTable : public ::testing::TestWithParam<Row> {};
 
 // A row that follows: all six axes enabled and following within 1 s; then joint 1's target
 // moves at 0.2 rad/s (joints 2–6 hold) to the end of the 5 s; every encoder reading tracks it.
-void expect_follows(EdsRig& rig) {
+void expect_follows(EdsRig& rig, const Row& row) {
   while (rig.seconds() < 1.0 && !rig.servo().started()) rig.cycle();
   for (std::size_t i = 0; i < 6; ++i)
     if (!rig.servo().startup(i).done())
@@ -225,6 +227,8 @@ void expect_follows(EdsRig& rig) {
   rig.servo().enable();
   while (rig.seconds() < 1.5) rig.cycle();
   ASSERT_TRUE(rig.servo().status().enabled);
+  for (std::size_t i = 0; row.mode != 0 && i < canopen::kAxes; ++i)
+    EXPECT_EQ(rig.servo().axis(i).mode, row.mode) << "axis " << i + 1;
   const JointVec start = rig.reading().q_rad;
   rig.move_target((JointVec() << 0.2, 0, 0, 0, 0, 0).finished());
   double worst_rad = 0;
@@ -241,8 +245,8 @@ void expect_follows(EdsRig& rig) {
   EXPECT_LT(worst_rad, 0.05) << "tracking error";
   // The encoders read the arm: the simulated joint is where the encoder says it is.
   EXPECT_NEAR(rig.arm().q_rad()[0], rig.reading().q_rad[0], 1e-3);
-  std::printf("  follows: joint 1 moved %.3f rad, worst tracking error %.4f rad\n", moved_rad,
-              worst_rad);
+  std::printf("  follows (%s): joint 1 moved %.3f rad, worst tracking error %.4f rad\n",
+              canopen::describe(rig.servo().plan(0)).c_str(), moved_rad, worst_rad);
 }
 
 // A row that refuses: within the 5 s the first node's start-up fails (it then retries, and
@@ -276,7 +280,7 @@ TEST_P(EdsTable, RunsTheRigTemplateFiveSeconds) {
   EdsRig rig(row);
   if (row.follows) {
     ASSERT_EQ(rig.refused_at_construction(), "");
-    expect_follows(rig);
+    expect_follows(rig, row);
   } else {
     expect_refuses(rig, row, !row.drive_eds.empty());
   }
@@ -306,9 +310,13 @@ void write_rated_torque(canopen::Cia402Config& c) {
          1U << i});
 }
 
+constexpr std::int8_t od402_cst = canopen::od402::kModeCyclicSyncTorque;
+constexpr std::int8_t od402_pt = 4;  // profile torque
+
 Row drive_row(std::string name, std::string file, std::vector<std::string> refusal,
-              std::function<void(canopen::Cia402Config&)> change = {}) {
+              std::function<void(canopen::Cia402Config&)> change = {}, std::int8_t mode = 0) {
   Row r;
+  r.mode = mode;
   r.name = std::move(name);
   r.drive_eds = std::move(file);
   r.follows = refusal.empty();
@@ -336,8 +344,8 @@ const std::vector<Row>& rows() {
     const auto no_consumer = [](canopen::Cia402Config& c) { c.drive_master_timeout_ms = 0; };
     std::vector<Row> t;
     t.push_back(drive_row("Copley", "copley-accelnet.eds", {"0x1016:01"}));
-    t.push_back(
-        drive_row("CopleyWithoutHeartbeatConsumer", "copley-accelnet.eds", {}, no_consumer));
+    t.push_back(drive_row("CopleyWithoutHeartbeatConsumer", "copley-accelnet.eds", {}, no_consumer,
+                          od402_cst));
     t.push_back(drive_row("Epos4", "maxon-epos4-50-15.dcf", {"0x6076:00", "1270", "512871"}));
     t.push_back(drive_row("Epos4AtItsRatedTorque", "maxon-epos4-50-15.dcf", {"0x6072:00"},
                           [](canopen::Cia402Config& c) {
@@ -345,34 +353,40 @@ const std::vector<Row>& rows() {
                           }));
     t.push_back(drive_row("ZeroErr", "zeroerr-edriver-v1.5.eds", {"0x6072:00"}));
     t.push_back(drive_row("Elmo", "elmo-gold.eds", {"0x6076:00", "found 0"}));
-    // The fix the issue asks for: sdo_writes set 0x6076. Today they run after the check.
-    t.push_back(drive_row("ElmoWithRatedTorqueWritten", "elmo-gold.eds", {"0x6076:00", "found 0"},
+    // The fix: sdo_writes set 0x6076 (they run before its check). Then the file leaves
+    // 0x6502 to the device, and the simulated drive reports 0 there: no mode.
+    t.push_back(drive_row("ElmoWithRatedTorqueWritten", "elmo-gold.eds",
+                          {"0x6502:00", "0x00000000"},
                           [](canopen::Cia402Config& c) { write_rated_torque(c); }));
     // What the Gold reports in 0x6502 its file leaves to the device. Elmo's SimplIQ CANopen
     // DSP 402 guide (MAN-CAN402IG 1.2, §5.3) lists HM, PP, IP, PV and profile torque: 0x6D.
     // The Gold's file lets 0x6060 go up to 10, so a Gold that offers CST too is the other row.
+    // Elmo's file limits 0x1016:01 to 0…65535: no room for the master's node id in bits
+    // 16–23, so the drive refuses every consumer entry (0x06090031) as its file says.
     for (const auto& [name, modes] : {std::pair{"ElmoReportingProfileTorque", 0x0000'006DU},
                                       std::pair{"ElmoReportingCst", 0x0000'026DU}}) {
-      Row r = drive_row(name, "elmo-gold.eds", {"0x6076:00", "found 0"},
+      Row r = drive_row(name, "elmo-gold.eds", {"0x1016:01", "0x06090031"},
                         [](canopen::Cia402Config& c) { write_rated_torque(c); });
       r.overrides.drives.push_back({0x6502, 0, modes});
       t.push_back(r);
     }
-    // Elmo's file limits 0x1016:01 to 0…65535: no room for the master's node id in bits
-    // 16–23, so the drive refuses every consumer entry (0x06090031) as its file says.
-    for (const auto& [name, modes] :
-         {std::pair{"ElmoProfileTorqueWithoutHeartbeatConsumer", 0x0000'006DU},
-          std::pair{"ElmoCstWithoutHeartbeatConsumer", 0x0000'026DU}}) {
-      Row r =
-          drive_row(name, "elmo-gold.eds", {"0x6076:00", "found 0"}, [](canopen::Cia402Config& c) {
+    for (const auto& [name, modes, mode] :
+         {std::tuple{"ElmoProfileTorqueWithoutHeartbeatConsumer", 0x0000'006DU, od402_pt},
+          std::tuple{"ElmoCstWithoutHeartbeatConsumer", 0x0000'026DU, od402_cst}}) {
+      Row r = drive_row(
+          name, "elmo-gold.eds", {},
+          [](canopen::Cia402Config& c) {
             write_rated_torque(c);
             c.drive_master_timeout_ms = 0;
-          });
+          },
+          mode);
       r.overrides.drives.push_back({0x6502, 0, modes});
       t.push_back(r);
     }
-    t.push_back(drive_row("Technosoft", "technosoft-ipos-v1.04.eds", {"0x6072:00"}));
-    t.push_back(drive_row("Epos2", "maxon-epos2-347717.eds", {"0x1600:00", "0x6040:00"}));
+    // Refused before the bus opens: the plan from the file has no torque mode, or no 0x6071.
+    t.push_back(drive_row("Technosoft", "technosoft-ipos-v1.04.eds",
+                          {"0x6502", "0x001F0065", "neither cyclic synchronous torque"}));
+    t.push_back(drive_row("Epos2", "maxon-epos2-347717.eds", {"0x6071", "not in its EDS"}));
     t.push_back(drive_row("KollmorgenRgm", "kollmorgen-rgm-v2.eds", {"0x1600:00", "0x6071:00"}));
     t.push_back(encoder_row("Cia406GenericProfile", "cia406-generic-profile.eds",
                             {"0x1000:00", "found 0"}));
