@@ -56,7 +56,7 @@ using detail::SimDefault;
 using detail::SimEdsOverrides;
 
 constexpr std::int64_t kStartNs = 1'000'000'000;
-constexpr std::int64_t kPeriodNs = 2500 * rt::kNsPerUs;  // the rig template's loop
+constexpr std::int64_t kPeriodNs = 2500 * rt::kNsPerUs;  // the two-channel layout's loop
 constexpr double kRunS = 5.0;
 
 std::string eds_path(const std::string& file) {
@@ -67,7 +67,8 @@ std::shared_ptr<const EdsDevice> load(const std::string& file) {
   return std::make_shared<const EdsDevice>(canopen::read_eds(eds_path(file)));
 }
 
-// The rig template's drives (config/hp3j-canopen.yaml, as config/rig-sim.yaml runs them).
+// The rig template's drives (config/hp3j-canopen.yaml), on the two-channel layout of
+// config/hp3j-canopen-2ch.yaml: the drives on can0, the encoders on can1.
 canopen::Cia402Config template_servo() {
   canopen::Cia402Config c;
   const double rated[] = {1.27, 1.27, 0.64, 0.16, 0.16, 0.16};
