@@ -147,7 +147,8 @@ drivers:
       gear_ratio: [1, 1, 1, 1, 1, 1]                        # RIG-SPECIFIC: motor turns per joint turn
       rated_torque_nm: [1.27, 1.27, 0.64, 0.16, 0.16, 0.16] # RIG-SPECIFIC: the motors' rated torque; joint torque = this × gear_ratio.
                                 # The start-up reads each drive's 0x6076 and refuses one that differs by more than
-                                # rated_torque_tolerance (0.02); leave the key out to take the drives' own values
+                                # rated_torque_tolerance (0.02); leave the key out to take the drives' own values.
+                                # 0x6076's unit is CiA 402's mN·m; maxon's EPOS4 keeps µN·m: rated_torque_unit: uNm
       direction: [1, 1, 1, 1, 1, 1]                         # RIG-SPECIFIC
       offset_counts: [0, 0, 0, 0, 0, 0]                     # RIG-SPECIFIC
       max_torque_permille: 1000

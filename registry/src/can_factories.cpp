@@ -372,6 +372,8 @@ canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
   }
   c.identity = expected_identity(p);
   c.rated_torque_tolerance = p.number("rated_torque_tolerance", 0.02, 0, 0.5);
+  c.rated_torque_units_per_nm =
+      p.choice("rated_torque_unit", "mNm", {"mNm", "uNm"}) == "uNm" ? 1e6 : 1000.0;
   c.quick_stop_option = static_cast<std::int16_t>(p.integer("quick_stop_option", 6, -32768, 32767));
   const auto decel = p.numbers("quick_stop_decel_rad_s2", 6, std::vector<double>(6, 10.0), 0, 1e6);
   const auto engage = p.numbers("brake_engage_ms", 6, std::vector<double>(6, 50.0), -1, 10000);

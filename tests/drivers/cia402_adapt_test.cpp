@@ -66,6 +66,32 @@ bool plan_has(const canopen::NodeStartup& st, std::uint16_t index, std::uint8_t 
   return false;
 }
 
+// --- Objects CiA 402 and CiA 301 make optional ------------------------------------------
+
+TEST(Cia402Adapt, ADriveWithoutMaxTorqueCyclePeriodOrQuickStopOptionStartsAndSaysWhatActs) {
+  CanRig rig(drives_only());
+  auto log = std::make_shared<DriverLog>();
+  rig.servo().set_log(log);
+  // ZeroErr's eDriver has neither 0x6072 nor 0x605A, maxon's EPOS4 no 0x1006: each is
+  // optional, and what acts instead is logged.
+  for (const std::uint16_t index :
+       {std::uint16_t{0x6072}, std::uint16_t{0x605A}, std::uint16_t{0x1006}})
+    rig.drive(2).abort_sdo_on(index, 0, canopen::sdo::kAbortNoObject);
+  rig.run(300);
+  EXPECT_EQ(rig.servo().axis(2).phase, canopen::AxisPhase::kReady);
+  const auto lines = drain(*log);
+  EXPECT_TRUE(any_line(
+      lines, {"axis 3 (node 3)", "0x6072 (max torque) not on the drive", "max_torque_permille"}))
+      << ::testing::PrintToString(lines);
+  EXPECT_TRUE(any_line(lines, {"axis 3 (node 3)",
+                               "0x605A (quick stop option code) not on the "
+                               "drive",
+                               "dropping a gravity-loaded axis"}))
+      << ::testing::PrintToString(lines);
+  EXPECT_FALSE(any_line(lines, {"axis 1 (node 1)", "not on the drive: its own torque limit"}))
+      << "a drive that has 0x6072 gets no such line";
+}
+
 // --- A refused mapping entry is named ---------------------------------------------------
 
 TEST(Cia402Adapt, ARefusedTpdoEntryIsNamedWithItsAbortNotAsAnEmptyMapping) {

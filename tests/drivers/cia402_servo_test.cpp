@@ -138,13 +138,13 @@ TEST(Cia402Startup, ModeTenNeverConfirmedFailsTheStartup) {
 
 TEST(Cia402Startup, AnSdoAbortNamesTheObjectAndCode) {
   CanRig rig;
-  rig.drive(4).abort_sdo_on(0x605A, 0, canopen::sdo::kAbortNoObject);
+  rig.drive(4).abort_sdo_on(0x605E, 0, canopen::sdo::kAbortNoObject);
   rig.run(150);
   const auto& a = rig.servo().axis(4);
   EXPECT_EQ(a.fault, AxisFault::kStartupFailed);
   EXPECT_EQ(a.startup_error, canopen::StartupError::kSdoAborted);
   EXPECT_EQ(a.startup_abort_code, canopen::sdo::kAbortNoObject);
-  EXPECT_EQ(a.startup_failed_index, 0x605A);
+  EXPECT_EQ(a.startup_failed_index, 0x605E);
   EXPECT_EQ(a.startup_failed_sub, 0);
   EXPECT_TRUE(rig.servo().axis(3).phase == AxisPhase::kReady) << "the other drives start";
 }

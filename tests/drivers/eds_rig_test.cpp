@@ -348,11 +348,29 @@ const std::vector<Row>& rows() {
     t.push_back(drive_row("CopleyWithoutHeartbeatConsumer", "copley-accelnet.eds", {}, no_consumer,
                           od402_cst));
     t.push_back(drive_row("Epos4", "maxon-epos4-50-15.dcf", {"0x6076:00", "1270", "512871"}));
-    t.push_back(drive_row("Epos4AtItsRatedTorque", "maxon-epos4-50-15.dcf", {"0x6072:00"},
-                          [](canopen::Cia402Config& c) {
-                            for (auto& a : c.scale) a.rated_torque_nm = 512.871;
-                          }));
-    t.push_back(drive_row("ZeroErr", "zeroerr-edriver-v1.5.eds", {"0x6072:00"}));
+    // 0x6072, 0x605A and 0x1006 are optional (logged: the drive's own setting acts).
+    // maxon's EPOS4 keeps 0x6076 in µN·m (4760 mA × 107.746 mN·m/A = 512871 µN·m), not
+    // CiA 402's mN·m: rated_torque_unit: uNm and the motor's own rated torque.
+    const auto epos4_rated = [](canopen::Cia402Config& c) {
+      c.rated_torque_units_per_nm = 1e6;
+      for (auto& a : c.scale) a.rated_torque_nm = 0.512871;
+    };
+    t.push_back(
+        drive_row("Epos4InMicroNewtonMetres", "maxon-epos4-50-15.dcf", {"0x6087:00"}, epos4_rated));
+    t.push_back(drive_row(
+        "Epos4WithoutTorqueSlope", "maxon-epos4-50-15.dcf", {},
+        [epos4_rated](canopen::Cia402Config& c) {
+          epos4_rated(c);
+          c.torque_slope_permille_s = 0;
+        },
+        od402_cst));
+    t.push_back(drive_row("ZeroErr", "zeroerr-edriver-v1.5.eds", {"0x6085:00", "too high"}));
+    t.push_back(drive_row(
+        "ZeroErrWithItsOwnQuickStopDeceleration", "zeroerr-edriver-v1.5.eds", {},
+        [](canopen::Cia402Config& c) {
+          for (auto& d : c.quick_stop_decel_rad_s2) d = 0;
+        },
+        od402_cst));
     t.push_back(drive_row("Elmo", "elmo-gold.eds", {"0x6076:00", "found 0"}));
     // The fix: sdo_writes set 0x6076 (they run before its check). Then the file leaves
     // 0x6502 to the device, and the simulated drive reports 0 there: no mode.

@@ -629,7 +629,10 @@ void Cia402Servo::build_startup(Axis& a) {
     st.add_verify(index, sub, value, size, true);
   }
   a.guards_last = st.next_step() - 1;
-  st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2);
+  // 0x6072 is optional in CiA 402 (ZeroErr's eDriver and maxon's EPOS4 have none): rtms
+  // limits every command to max_torque_permille itself, and a drive without the object
+  // keeps its own limit (logged, log_guards).
+  a.max_torque_step = st.add_write(od402::kMaxTorque, 0, config_.max_torque_permille, 2, true);
   // Target torque 0 in the size the drive has: 16 bit, or 32 (from the EDS, or on the
   // refusal of a 16-bit write by a drive without one).
   if (a.plan.torque_size_at_start_up) {
@@ -641,10 +644,14 @@ void Cia402Servo::build_startup(Axis& a) {
     st.add_write(od402::kTargetTorque, 0, 0, a.plan.target_torque_bits / 8);
   }
   add_mode_steps(a);
-  st.add_write(od301::kCyclePeriod, 0, config_.cycle_period_us, 4);
+  // 0x1006 is optional in CiA 301: a drive without it (maxon's EPOS4) takes the cycle from
+  // 0x60C2 or from the SYNCs themselves.
+  st.add_write(od301::kCyclePeriod, 0, config_.cycle_period_us, 4, true);
   add_period_steps(a);
-  st.add_write(od402::kQuickStopOption, 0, static_cast<std::uint16_t>(config_.quick_stop_option),
-               2);
+  // A drive without 0x605A (ZeroErr's eDriver) quick-stops as its firmware does (logged,
+  // log_guards): rtms's held stop does not need it, its fault stop may end disabled.
+  a.quick_stop_option_step = st.add_write(
+      od402::kQuickStopOption, 0, static_cast<std::uint16_t>(config_.quick_stop_option), 2, true);
   st.add_write(od402::kFaultReactionOption, 0,
                static_cast<std::uint16_t>(config_.fault_reaction_option), 2);
   if (config_.torque_slope_permille_s > 0)
@@ -690,13 +697,14 @@ CheckResult Cia402Servo::check_scaling(Axis& a) noexcept {
     // Nothing to scale torques with: refuse rather than guess.
     if (found == 0)
       return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, 0, found);
-    scale.rated_torque_nm = found / 1000.0;
+    scale.rated_torque_nm = found / config_.rated_torque_units_per_nm;
     return CheckResult::pass();
   }
-  const auto configured = static_cast<std::uint32_t>(std::lround(scale.rated_torque_nm * 1000));
+  const double units = config_.rated_torque_units_per_nm;
+  const auto configured = static_cast<std::uint32_t>(std::lround(scale.rated_torque_nm * units));
   // A drive without a readable 0x6076 keeps the config's value (logged).
   if (st.slot(kSlotRatedTorque) &&
-      std::fabs(scale.rated_torque_nm * 1000.0 - found) >
+      std::fabs(scale.rated_torque_nm * units - found) >
           config_.rated_torque_tolerance * std::max<double>(found, 1.0))
     return CheckResult::fail(StartupError::kWrongScaling, od402::kRatedTorque, 0, configured,
                              found);
@@ -807,7 +815,9 @@ void Cia402Servo::on_started(Axis& a) noexcept {
   if (config_.rated_torque_from_drive[a.index])
     line.fixed(config_.scale[a.index].rated_torque_nm, 3).add(" N·m from 0x6076");
   else if (st.slot(kSlotRatedTorque))
-    line.dec(s.rated_torque_mnm).add(" mN·m (0x6076) agrees with the config");
+    line.dec(s.rated_torque_mnm)
+        .add(config_.rated_torque_units_per_nm == 1e6 ? " µN·m" : " mN·m")
+        .add(" (0x6076) agrees with the config");
   else
     line.fixed(config_.scale[a.index].rated_torque_nm, 3)
         .add(" N·m from the config (0x6076 not readable)");
@@ -921,6 +931,20 @@ void Cia402Servo::log_guards(const Axis& a) noexcept {
         .add(')');
   line.add(": it stops by itself within ").dec(config_.dead_master_bound_ms(deadline)).add(" ms");
   log_axis(a, warn || own_reaction, line);
+  if (st.skipped(a.max_torque_step)) {
+    LogLine limit = axis_line(a);
+    limit.add("0x6072 (max torque) not on the drive: its own torque limit applies; rtms limits ")
+        .add("its commands to max_torque_permille ")
+        .dec(config_.max_torque_permille);
+    log_axis(a, true, limit);
+  }
+  if (st.skipped(a.quick_stop_option_step)) {
+    LogLine qs = axis_line(a);
+    qs.add("0x605A (quick stop option code) not on the drive: its quick stop (a fault stop, ")
+        .add("a dead master) acts as its firmware does, and may end disabled, dropping a ")
+        .add("gravity-loaded axis onto its brake");
+    log_axis(a, true, qs);
+  }
   for (std::size_t at = a.guards_first; at <= a.guards_last; at += 2) {
     if (at == a.guards_first || !st.skipped(at)) continue;
     const SdoStep& s = st.step_at(at);

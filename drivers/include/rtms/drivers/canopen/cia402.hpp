@@ -309,6 +309,9 @@ struct Cia402Config {
   /// rated_torque_tolerance (relative).
   std::array<bool, kAxes> rated_torque_from_drive{};
   double rated_torque_tolerance = 0.02;
+  /// The unit of the drives' 0x6076: CiA 402's mN·m (1000 a N·m), or the µN·m of maxon's
+  /// EPOS4 (1e6; the config's rated_torque_unit: uNm).
+  double rated_torque_units_per_nm = 1000.0;
   /// Fault reactions written at start-up (CiA 402): 0x605A, 0x605E, 0x6087, 0x6080 (0:
   /// not written: the drive's own). The defaults stop a gravity-loaded arm under control
   /// rather than let it fall onto its brakes: docs/can-canopen.md, "Fault reactions".
@@ -566,7 +569,9 @@ class Cia402Servo final : public Servo {
     std::string period_fix;        // the refusal's fix (built at set-up, read by the check)
     std::size_t guards_first = 0;  // the start-up steps of 0x6007, 0x1029, 0x605B/C
     std::size_t guards_last = 0;
-    PdoLayout rpdo;  // what the drive takes and sends, after its start-up
+    std::size_t max_torque_step = 0;         // 0x6072's write (optional)
+    std::size_t quick_stop_option_step = 0;  // 0x605A's write (optional)
+    PdoLayout rpdo;                          // what the drive takes and sends, after its start-up
     PdoLayout tpdo;
     std::size_t rpdo_cw = 0, rpdo_torque = 1, rpdo_mode = kAbsent;
     std::size_t tpdo_sw = 0, tpdo_pos = 1, tpdo_torque = 2;
