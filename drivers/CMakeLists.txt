@@ -24,7 +24,8 @@ add_library(rtms_drivers
   src/canopen/cia406.cpp
   src/canopen/commissioning.cpp
   src/canopen/bus_budget.cpp
-  src/canopen/eds.cpp)
+  src/canopen/eds.cpp
+  src/canopen/plan_check.cpp)
 add_library(rtms::drivers ALIAS rtms_drivers)
 target_include_directories(rtms_drivers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
