@@ -383,6 +383,11 @@ class YamlReader final : public Visitor {
       } else if (val.IsSequence()) {
         std::vector<std::string> items;
         for (const auto& item : val) {
+          // A null item is an empty one: "none for this one" (a node without an EDS).
+          if (item.IsNull()) {
+            items.emplace_back();
+            continue;
+          }
           if (!item.IsScalar()) {
             error(item, path + "." + k, "expected a list of scalars");
             break;
@@ -750,6 +755,8 @@ DriversCheck check(const LoopSettings& loop, const std::string& file, const std:
     try {
       const drivers::DriverCheck d = drivers::check_driver(kind, choice->name, choice->params, ctx);
       uses.insert(uses.end(), d.can.begin(), d.can.end());
+      out.plan_lines.insert(out.plan_lines.end(), d.plan_lines.begin(), d.plan_lines.end());
+      for (const auto& e : d.plan_errors) out.errors.push_back(file + ": " + e);
     } catch (const std::exception& e) {
       out.errors.emplace_back(e.what());
     }

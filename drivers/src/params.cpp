@@ -171,6 +171,16 @@ std::vector<double> Params::number_list(const std::string& key, double lo, doubl
   return out;
 }
 
+std::vector<std::string> Params::texts(const std::string& key, std::size_t count) const {
+  const Entry* e = find(key);
+  if (e == nullptr) return {};
+  if (e->values.size() == 1 && !e->values[0].empty())
+    return std::vector<std::string>(count, e->values[0]);
+  if (e->values.size() != count)
+    fail(key, e, "one string, or a list of " + std::to_string(count) + " (null or \"\" for none)");
+  return e->values;
+}
+
 std::size_t Params::records(const std::string& key) const {
   if (const Entry* e = find(key)) {
     if (!e->values.empty()) fail(key, e, "a list of maps, like [{field: value, ...}, ...]");

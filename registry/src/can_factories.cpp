@@ -6,6 +6,8 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -19,6 +21,8 @@
 #include "rtms/drivers/canopen/bus_budget.hpp"
 #include "rtms/drivers/canopen/cia402.hpp"
 #include "rtms/drivers/canopen/cia406.hpp"
+#include "rtms/drivers/canopen/eds.hpp"
+#include "rtms/drivers/canopen/plan_check.hpp"
 #include "rtms/drivers/driver_log.hpp"
 #include "rtms/rt/clock.hpp"
 #include "rtms/sim/factories.hpp"
@@ -202,6 +206,22 @@ class RecordedTransport final : public can::Transport {
   can::RecordingTransport rec_;
 };
 
+canopen::BusConfig bus_config(const BusParams& b) {
+  canopen::BusConfig bc;
+  bc.master_node_id = b.master;
+  bc.master_heartbeat_ns = rt::ms_to_ns(b.settings.master_heartbeat_ms);
+  bc.sync_counter_overflow = b.sync_counter;
+  bc.sync_placement = b.sync_placement;
+  return bc;
+}
+
+// The bus the config check builds a driver on to lay out its start-up plan: its transport
+// sends nothing and nothing is ever polled, so no interface opens and no frame leaves.
+std::shared_ptr<CanopenBus> offline_bus(const BusParams& b) {
+  auto clock = std::make_shared<rt::RealClock>();
+  return std::make_shared<CanopenBus>(canopen::silent_transport(), *clock, bus_config(b), clock);
+}
+
 std::string virtual_bus_key(const std::string& interface) { return "virtual-bus:" + interface; }
 
 // The first driver to open makes the bus (and registers its monitor), the second must
@@ -247,12 +267,7 @@ std::shared_ptr<CanopenBus> shared_bus(const BusParams& b, const Params& p, Driv
       recorder = &rt->recorder();
       t = std::move(rt);
     }
-    canopen::BusConfig bc;
-    bc.master_node_id = master;
-    bc.master_heartbeat_ns = rt::ms_to_ns(b.settings.master_heartbeat_ms);
-    bc.sync_counter_overflow = b.sync_counter;
-    bc.sync_placement = b.sync_placement;
-    auto made = std::make_shared<CanopenBus>(std::move(t), *clock, bc, clock);
+    auto made = std::make_shared<CanopenBus>(std::move(t), *clock, bus_config(b), clock);
     auto monitors = ctx.shared<can::BusMonitors>(
         can::kBusMonitorsKey, [] { return std::make_shared<can::BusMonitors>(); });
     monitors->list.push_back(
@@ -336,6 +351,30 @@ std::vector<std::uint16_t> emcy_warnings(const Params& p) {
   return out;
 }
 
+// eds: PATH (every node's) or [P1, …, P6] (null or "" for a node without one), relative
+// to the config's folder as every file parameter is; a file named twice is read once.
+template <std::size_t N>
+std::array<std::shared_ptr<const canopen::EdsDevice>, N> node_eds(const Params& p,
+                                                                  const DriverContext& ctx) {
+  std::array<std::shared_ptr<const canopen::EdsDevice>, N> out{};
+  std::map<std::string, std::shared_ptr<const canopen::EdsDevice>> read;
+  const std::vector<std::string> paths = p.texts("eds", N);
+  for (std::size_t i = 0; i < paths.size(); ++i) {
+    if (paths[i].empty()) continue;
+    const std::string path = ctx.resolve(paths[i]);
+    auto& eds = read[path];
+    if (!eds) {
+      try {
+        eds = std::make_shared<const canopen::EdsDevice>(canopen::read_eds(path));
+      } catch (const canopen::EdsError& e) {
+        throw ParamError(p.describe("eds") + ": " + e.what());
+      }
+    }
+    out[i] = eds;
+  }
+  return out;
+}
+
 // The simulated drives' speed loop (transport: sim): their factory P loop unless the
 // config tunes it.
 VirtualDriveTuning drive_tuning_params(const Params& p) {
@@ -414,6 +453,7 @@ canopen::Cia402Config cia402_config(const Params& p, const DriverContext& ctx) {
   c.follow_fault_cycles = static_cast<std::uint32_t>(p.integer("follow_fault_cycles", 5, 0, 1000));
   c.emcy_warnings = emcy_warnings(p);
   c.cycle_period_us = static_cast<std::uint32_t>(std::llround(ctx.period_s * 1e6));
+  c.eds = node_eds<canopen::kAxes>(p, ctx);
   const double master_heartbeat_ms =
       bus_params(p, ctx, canopen::kAxes).settings.master_heartbeat_ms;
   rethrow_as_param_error(p, [&] { c.validate(rt::ms_to_ns(master_heartbeat_ms)); });
@@ -461,6 +501,13 @@ canopen::Cia406Config cia406_config(const Params& p) {
   return c;
 }
 
+// The encoders' config with each node's EDS (the rest is cia406_config's).
+canopen::Cia406Config encoder_config(const Params& p, const DriverContext& ctx) {
+  canopen::Cia406Config c = cia406_config(p);
+  c.eds = node_eds<canopen::kEncoders>(p, ctx);
+  return c;
+}
+
 template <std::size_t N>
 std::vector<std::uint8_t> node_list(const std::array<std::uint8_t, N>& ids) {
   return {ids.begin(), ids.end()};
@@ -483,6 +530,19 @@ std::vector<std::string> distinct_interfaces(const BusParams& b) {
 BusParams on_interface(BusParams b, const std::string& interface) {
   b.settings.interface = interface;
   return b;
+}
+
+// The servo's buses for the config check (offline_bus): one a distinct interface, shared
+// by the axes on it as the servo's real buses are.
+canopen::Cia402Servo::AxisBuses offline_buses(const BusParams& b) {
+  canopen::Cia402Servo::AxisBuses out;
+  std::map<std::string, std::shared_ptr<CanopenBus>> made;
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    auto& bus = made[b.interfaces[i]];
+    if (!bus) bus = offline_bus(on_interface(b, b.interfaces[i]));
+    out[i] = bus;
+  }
+  return out;
 }
 
 // What the servo puts on each of its interfaces: the drives there, one group per bus.
@@ -515,6 +575,171 @@ canopen::Cia402Config sim_wiring(const Params& p, canopen::Cia402Config c) {
   return c;
 }
 
+// What a config does about each object the drives' start-up writes (plan_check.hpp): the
+// key that sets it, and what the start-up does when a drive lacks it (or how to avoid
+// the write). "loop." keys are the config's own, not the driver's.
+std::vector<canopen::ObjectKey> cia402_keys(const canopen::Cia402Config& c) {
+  std::vector<canopen::ObjectKey> k = {
+      {0x6007, 0, "abort_connection_option",
+       "the drive keeps its own reaction to a communication error (logged at start-up)"},
+      {0x1029, 1, "comm_error_behaviour", "the drive keeps its own NMT state on an error"},
+      {0x605B, 0, "shutdown_option", "the drive keeps its own shutdown reaction"},
+      {0x605C, 0, "disable_operation_option", "the drive keeps its own disable reaction"},
+      {0x6072, 0, "max_torque_permille", "a drive with a max torque (0x6072)"},
+      {0x1006, 0, "loop.period_us", ""},
+      {0x60C2, 1, "loop.period_us", "the drive takes its cycle from 0x1006",
+       "loop.period_us: a period the drive accepts (its periods line)"},
+      {0x60C2, 2, "loop.period_us", "the drive takes its cycle from 0x1006",
+       "loop.period_us: a period the drive accepts (its periods line)"},
+      {0x605A, 0, "quick_stop_option", "a drive with a quick stop option code (0x605A)"},
+      {0x605E, 0, "fault_reaction_option", "a drive with a fault reaction option (0x605E)"},
+      {0x6087, 0, "torque_slope_permille_s",
+       "torque_slope_permille_s: 0 (not written: the drive's own slope)"},
+      {0x6080, 0, "max_motor_speed_rpm",
+       "max_motor_speed_rpm: 0 for this axis (not written: the drive's own limit)"},
+      {0x6085, 0, "quick_stop_decel_rad_s2",
+       "quick_stop_decel_rad_s2: 0 for this axis (not written: the drive's own quick-stop ramp)"},
+      {0x60FE, 2, "brake_engage_ms",
+       "rtms cannot command this drive's brake: its brake commands fail and a stop waits "
+       "brake_timeout; brake_engage_ms: -1 says rtms does not command the brakes"},
+      {0x1017, 0, "heartbeat_period_ms", "a drive with a heartbeat producer (0x1017)"},
+      {0x1016, 1, "drive_master_timeout_ms",
+       "drive_master_timeout_ms: 0 (the drive then does not watch the master's heartbeat)",
+       "the entry is the master's node id (bits 16-23, CiA 301) and the time: limits that leave "
+       "no room for the node id refuse every entry; drive_master_timeout_ms: 0 (the drive then "
+       "does not watch the master's heartbeat), or, where the drive's manual says it takes the "
+       "entry, an EDS with the limit corrected"},
+      {0x1400, 5, "rpdo_deadline_ms",
+       "no RPDO deadline: the heartbeat consumer (0x1016, drive_master_timeout_ms) catches a "
+       "dead master"},
+      {0x6076, 0, "rated_torque_nm", "the config's rated_torque_nm scales the torques"},
+  };
+  for (std::uint16_t n = 1; n < 4; ++n)
+    for (const std::uint16_t base : {std::uint16_t{0x1400}, std::uint16_t{0x1800}})
+      k.push_back({static_cast<std::uint16_t>(base + n), 1, "unused_pdos_off",
+                   "the device has no such PDO: nothing to switch off"});
+  for (const canopen::ExtraSdoWrite& w : c.sdo_writes)
+    k.push_back({w.index, w.sub, "sdo_writes",
+                 "take the item for this object out of sdo_writes (or a drive that has it)"});
+  return k;
+}
+
+std::vector<canopen::ObjectKey> cia406_keys() {
+  std::vector<canopen::ObjectKey> k = {
+      {0x6001, 0, "counts_per_rev", "counts_per_rev from the config (required then)"},
+      {0x6002, 0, "range_counts", "range_counts from the config, else the whole 32 bits"},
+      {0x6200, 0, "unused_pdos_off", "the encoder has no cyclic timer: nothing to switch off"},
+      {0x1017, 0, "heartbeat_period_ms", "an encoder with a heartbeat producer (0x1017)"},
+  };
+  for (std::uint16_t n = 1; n < 4; ++n)
+    for (const std::uint16_t base : {std::uint16_t{0x1400}, std::uint16_t{0x1800}})
+      k.push_back({static_cast<std::uint16_t>(base + n), 1, "unused_pdos_off",
+                   "the device has no such PDO: nothing to switch off"});
+  return k;
+}
+
+struct PlanSpec {
+  std::string what;    // "cia402 axis"
+  std::string plural;  // "cia402 axes"
+  std::uint16_t profile = 0;
+  canopen::ExpectedIdentity identity;
+  std::vector<canopen::ObjectKey> keys;
+  // A drive's rules beyond the plan's steps (errors appended), and its extra lines.
+  std::function<void(std::size_t, const canopen::EdsDevice&, std::vector<std::string>&,
+                     std::vector<std::string>&)>
+      extra;
+  // What a node's own dictionary adds to the keys' fixes.
+  std::function<void(const canopen::EdsDevice&, std::vector<canopen::ObjectKey>&)> node_keys;
+};
+
+std::string step_count_line(const canopen::PlanReport& r) {
+  std::size_t ok = 0, errors = 0, other = 0;
+  for (const auto& s : r.steps) {
+    if (s.verdict == canopen::StepVerdict::kOk)
+      ++ok;
+    else if (s.verdict == canopen::StepVerdict::kError)
+      ++errors;
+    else
+      ++other;
+  }
+  return std::to_string(r.steps.size()) + " steps: " + std::to_string(ok) + " ok, " +
+         std::to_string(r.notes) + " notes, " + std::to_string(errors) + " errors, " +
+         std::to_string(other - r.notes) +
+         " not held against it (the driver's checks, jumps, "
+         "branches not taken)";
+}
+
+// Each node's start-up plan, as the driver lays it out, held against the node's EDS.
+template <typename Driver, std::size_t N>
+void check_plans(DriverCheck& out, const Params& p, const Driver& d,
+                 const std::array<std::shared_ptr<const canopen::EdsDevice>, N>& eds,
+                 const PlanSpec& spec) {
+  std::string without, without_nodes;
+  for (std::size_t i = 0; i < N; ++i) {
+    const canopen::NodeStartup& st = d.startup(i);
+    const std::string label =
+        spec.what + " " + std::to_string(i + 1) + " (node " + std::to_string(st.node()) + ")";
+    if (!eds[i]) {
+      without += (without.empty() ? "" : ", ") + std::to_string(i + 1);
+      without_nodes += (without_nodes.empty() ? "" : ", ") + std::to_string(st.node());
+      continue;
+    }
+    const canopen::EdsDevice& e = *eds[i];
+    std::vector<canopen::ObjectKey> keys = spec.keys;
+    if (spec.node_keys) spec.node_keys(e, keys);
+    const canopen::PlanReport r =
+        canopen::check_plan({&st, &e, label, p.path(), spec.profile, spec.identity, keys});
+    out.plan_lines.push_back(p.path() + ": " + label + " against " + e.file + " (" + e.vendor_name +
+                             " " + e.product_name + "): " + step_count_line(r));
+    for (const auto& s : r.steps) out.plan_lines.push_back("  " + s.line);
+    out.plan_errors.insert(out.plan_errors.end(), r.errors.begin(), r.errors.end());
+    if (spec.extra) spec.extra(i, e, out.plan_lines, out.plan_errors);
+  }
+  if (!without.empty())
+    out.plan_lines.push_back(
+        p.path() + ": " + spec.plural + " " + without + " (nodes " + without_nodes + ", " +
+        std::to_string(d.startup(0).step_count()) +
+        " start-up steps each): no eds: their plans are not checked against a dictionary — whether "
+        "each "
+        "object exists, is readable or writable, takes the value written, and maps as the PDOs "
+        "map it shows only at start-up, from the devices' answers" +
+        (spec.profile == canopen::od301::kProfileDrive ? "; the periods 0x60C2 accepts are unknown"
+                                                       : ""));
+}
+
+// The drives' rules beyond the steps: a rated torque taken from a drive that has none,
+// and the periods 0x60C2 accepts (from the EDS's 0x60C2:1/:2 limits, computed here).
+PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
+  PlanSpec spec{"cia402 axis",
+                "cia402 axes",
+                canopen::od301::kProfileDrive,
+                c.identity,
+                cia402_keys(c),
+                {},
+                {}};
+  // 0x60C2 out of the drive's limits: the fix is a period it accepts.
+  spec.node_keys = [&c](const canopen::EdsDevice& e, std::vector<canopen::ObjectKey>& keys) {
+    for (canopen::ObjectKey& k : keys)
+      if (k.index == canopen::od402::kInterpolationTimePeriod)
+        k.range_fix = "loop.period_us: a period the drive accepts — " +
+                      canopen::describe_periods(canopen::accepted_periods(e), c.cycle_period_us);
+  };
+  spec.extra = [&c, path](std::size_t i, const canopen::EdsDevice& e,
+                          std::vector<std::string>& lines, std::vector<std::string>& errors) {
+    const std::string label = path + ": cia402 axis " + std::to_string(i + 1) + " (node " +
+                              std::to_string(c.node_ids[i]) + ")";
+    if (c.rated_torque_from_drive[i] && e.find(canopen::od402::kRatedTorque, 0) == nullptr)
+      errors.push_back(label +
+                       ": 0x6076:00 motor rated torque: not in the EDS, and the config leaves "
+                       "rated_torque_nm out to take it from the drive: the start-up would refuse "
+                       "(nothing to scale torques with); fix: " +
+                       path + ".rated_torque_nm: the motor's rated torque in N·m, per axis");
+    lines.push_back("  periods (from the EDS's 0x60C2:1/:2 limits): " +
+                    canopen::describe_periods(canopen::accepted_periods(e), c.cycle_period_us));
+  };
+  return spec;
+}
+
 }  // namespace
 
 DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
@@ -530,11 +755,17 @@ DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
     (void)sim_wiring(p, c);
     (void)drive_tuning_params(p);
   }
-  return {drive_bus_uses(b, p, c)};
+  DriverCheck out{drive_bus_uses(b, p, c), {}, {}};
+  // The plan as the driver lays it out, on buses that send nothing: one a distinct
+  // interface, as the servo has them.
+  const auto servo = rethrow_as_param_error(
+      p, [&] { return std::make_unique<canopen::Cia402Servo>(offline_buses(b), c); });
+  check_plans(out, p, *servo, c.eds, cia402_spec(c, p.path()));
+  return out;
 }
 
 DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
-  const canopen::Cia406Config c = cia406_config(p);
+  const canopen::Cia406Config c = encoder_config(p, ctx);
   const BusParams b = bus_params(p, ctx);
   if (b.transport == "sim") (void)sim_arm_config(p, ctx, "sim_");
   can::NodeGroup g;
@@ -548,7 +779,18 @@ DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
   g.heartbeat_period_ms = c.heartbeat_period_ms;
   // Alarms not in the TPDO are read by SDO: one object every alarm_poll_ms / 2.
   if (!c.map_alarms) g.sdo_read_period_ms = rt::ns_to_ms(c.alarm_poll_ns) / 2.0;
-  return {{bus_use(b, p, std::move(g))}};
+  DriverCheck out{{bus_use(b, p, std::move(g))}, {}, {}};
+  const auto encoder = rethrow_as_param_error(
+      p, [&] { return std::make_unique<canopen::Cia406Encoder>(offline_bus(b), c); });
+  check_plans(out, p, *encoder, c.eds,
+              {"cia406 encoder",
+               "cia406 encoders",
+               canopen::od301::kProfileEncoder,
+               c.identity,
+               cia406_keys(),
+               {},
+               {}});
+  return out;
 }
 
 DriverCheck check_cia402_encoder(const Params& p, DriverContext& ctx) {
@@ -594,7 +836,7 @@ std::unique_ptr<Encoder> make_cia402_encoder(const Params&, DriverContext& ctx) 
 }
 
 std::unique_ptr<Encoder> make_cia406_encoder(const Params& p, DriverContext& ctx) {
-  const canopen::Cia406Config c = cia406_config(p);
+  const canopen::Cia406Config c = encoder_config(p, ctx);
   const BusParams b = bus_params(p, ctx);
   auto bus = shared_bus(b, p, ctx);
   if (b.transport == "sim")

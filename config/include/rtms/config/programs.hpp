@@ -158,6 +158,10 @@ struct DriversCheck {
   /// The budget's share of `errors` (each bus over its max_bus_load): what an explicit
   /// override (rtms-slave --ignore-bus-budget) lets through as warnings.
   std::vector<std::string> budget_errors;
+  /// Each CANopen node's start-up plan held against its EDS, step by step, or what could
+  /// not be verified without one (drivers::DriverCheck::plan_lines); its failures are in
+  /// `errors`.
+  std::vector<std::string> plan_lines;
   /// drivers::can::load_line() of every interface.
   [[nodiscard]] std::vector<std::string> load_lines() const;
 };

@@ -67,6 +67,12 @@ class DriverContext {
 /// others.
 struct DriverCheck {
   std::vector<can::BusUse> can;
+  /// A CANopen driver's start-up plan held against each node's EDS (canopen/plan_check.hpp):
+  /// a header line per node, then one line per step (indented), and the periods a drive
+  /// accepts; without an EDS, one line saying what could not be verified.
+  std::vector<std::string> plan_lines;
+  /// The plan's failures, each naming the node, the object and the fix.
+  std::vector<std::string> plan_errors;
 };
 
 }  // namespace rtms::drivers

@@ -59,6 +59,10 @@ class Params {
   /// when absent.
   std::vector<long> integer_list(const std::string& key, long lo, long hi) const;
 
+  /// `count` strings, each may be empty (a list's null or "" item: "none for this one"),
+  /// or one string that stands for all `count`; empty when absent.
+  std::vector<std::string> texts(const std::string& key, std::size_t count) const;
+
   /// How many items the list of records `key` has. The config layer writes a list of maps
   /// as item i's fields "key.i.field"; items run 0, 1, … up to the first index with no
   /// field at all, each field read by its own getter. `key` itself is set only by an

@@ -72,10 +72,11 @@ struct SignalFlags {
 SignalFlags& install_signal_handlers();
 
 /// The programs' config handling: with `check_path`, validate it and its drivers
-/// (config::check_drivers), print the effective config on stdout and each CAN
-/// interface's load line on stderr, and return with exit 0 or 2; otherwise load
-/// `config_path` and check its drivers the same way (exit 2 and every error on stderr if
-/// either is invalid). An empty result means: exit now with `exit_code`.
+/// (config::check_drivers), print the effective config on stdout and, on stderr, each
+/// CANopen node's start-up plan checked against its EDS and each CAN interface's load line, and
+/// return with exit 0 or 2; otherwise load `config_path` and check its drivers the same way (exit 2
+/// and every error on stderr if either is invalid). An empty result means: exit now with
+/// `exit_code`.
 ///
 /// `ignore_bus_budget` (rtms-slave --ignore-bus-budget, a test-and-demonstration tool for
 /// the virtual rig): a CAN bus over its max_bus_load (DriversCheck::budget_errors) is
@@ -96,6 +97,9 @@ std::optional<Config> load_or_check(const char* prog, const std::string& config_
     // The drivers' parameters and the CAN budget, before anything opens: a bus that
     // cannot carry the cycle refuses the start as an invalid config does.
     const config::DriversCheck drivers = config::check_drivers(c);
+    if (!check_path.empty())
+      for (const auto& line : drivers.plan_lines)
+        std::fprintf(stderr, "%s: %s\n", prog, line.c_str());
     if (!check_path.empty() || !drivers.errors.empty())
       for (const auto& line : drivers.load_lines())
         std::fprintf(stderr, "%s: %s\n", prog, line.c_str());
