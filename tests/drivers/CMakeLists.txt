@@ -20,6 +20,7 @@ rtms_add_test(drivers_tests
     eds_test.cpp
     cia402_adapt_test.cpp
     eds_rig_test.cpp
+    plan_check_test.cpp
   LIBS rtms::registry rtms::rt rtms_kdl_reference)
 target_compile_definitions(drivers_tests PRIVATE RTMS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

@@ -216,16 +216,17 @@ class Walker {
     const std::int64_t lo = has_lo ? typed(e.low_limit->for_node(plan_.node()), e) : 0;
     const std::int64_t hi = has_hi ? typed(e.high_limit->for_node(plan_.node()), e) : 0;
     if ((!has_lo || v >= lo) && (!has_hi || v <= hi)) return {};
-    const std::string bounds = (has_lo ? std::to_string(lo) : std::string("…")) + "…" +
-                               (has_hi ? std::to_string(hi) : std::string("…"));
+    const std::string bounds = has_lo && has_hi ? std::to_string(lo) + "…" + std::to_string(hi)
+                               : has_lo         ? "at least " + std::to_string(lo)
+                                                : "at most " + std::to_string(hi);
     const ObjectKey* k = key_of(s.index, s.sub);
     return refused("the start-up writes " + std::to_string(v) + ", the EDS's limits are " + bounds +
                        " (the device would abort 0x06090030)",
                    k != nullptr && !k->range_fix.empty() ? k->range_fix
                    : k != nullptr && !k->key.empty()
-                       ? key_path(*k) + ": a value within " + bounds +
-                             (k->absent.empty() ? "" : " (or " + k->absent + ")")
-                       : "a value within " + bounds);
+                       ? key_path(*k) + ": a value " + (has_lo && has_hi ? "within " : "") +
+                             bounds + (k->absent.empty() ? "" : " (or " + k->absent + ")")
+                       : std::string("a value ") + (has_lo && has_hi ? "within " : "") + bounds);
   }
 
   // A CiA 402 drive's 0x6060: the mode written must be one 0x6502 says the drive offers.
