@@ -99,3 +99,9 @@ add_test(NAME rtms_skips_show_as_skipped
 add_test(NAME rtms_bringup_and_jog
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/bringup_test.py $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
           ${CMAKE_CURRENT_BINARY_DIR}/bringup_work)
+# --check-config with the drives' EDS: every node's start-up plan printed against its
+# dictionary (a real drive's file: exit 0), a copy without an object the plan writes
+# (exit 2 naming the node, the object and the fix), per-node lists, unreadable files.
+add_test(NAME rtms_check_config_eds
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/eds_check_config_test.sh $<TARGET_FILE_DIR:rtms-slave> ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/eds_check_config_work)

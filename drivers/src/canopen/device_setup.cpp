@@ -251,10 +251,14 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "torque actual value";
     case 0x6080:
       return "max motor speed (rpm)";
+    case 0x6085:
+      return "quick stop deceleration";
     case 0x6087:
       return "torque slope (per mille/s)";
     case 0x60C2:
       return sub == 1 ? "interpolation time period value" : "interpolation time index";
+    case 0x60FE:
+      return sub == 1 ? "digital outputs" : "digital outputs' bit mask";
     case 0x6200:
       return "cyclic timer (ms)";
     case 0x6503:
