@@ -54,3 +54,6 @@ drivers:
       # encoders ship a TPDO2 on every SYNC (BEI) or a timer TPDO1 (0x6200), traffic the
       # budget does not count. false only when another device consumes them.
       unused_pdos_off: true
+      # The encoders' EDS, as the drives' (config/hp3j-canopen.yaml): one file, or one per
+      # node. RIG-SPECIFIC:
+      #   eds: eds/encoder.eds

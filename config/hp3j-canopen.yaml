@@ -215,6 +215,13 @@ drivers:
       #   sdo_writes:
       #     - {index: 0x2100, subindex: 1, size: 2, value: 5}            # every drive
       #     - {index: 0x2101, subindex: 0, size: 1, value: 1, axes: [2, 3]}
+      # The drives' EDS (the vendor's electronic data sheet, CiA 306), relative to this
+      # file's folder: --check-config then holds every step of each drive's start-up
+      # against its dictionary (exists, access, size, limits, PDO mapping) and lists the
+      # periods its 0x60C2 accepts; without it, that shows only at start-up. One file for
+      # every drive, or one per node (null or "" for a node without one). RIG-SPECIFIC:
+      #   eds: eds/drive.eds
+      #   eds: [eds/drive.eds, eds/drive.eds, eds/drive.eds, eds/small.eds, eds/small.eds, null]
   # The joint feedback: each drive's own position 0x6064 (in its TPDO; the servo's gear_ratio,
   # direction and offset_counts make it the joint's). It is as strict as an encoder's: a
   # TPDO missing holds the last position (stale), tpdo_fault_cycles of them in a row, a

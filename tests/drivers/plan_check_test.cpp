@@ -34,8 +34,8 @@ std::string without_object(const std::string& text, const std::string& index) {
   while (std::getline(in, line)) {
     if (!line.empty() && line[0] == '[') {
       const std::string name = lower(line.substr(1, line.find(']') - 1));
-      skip = name.rfind(lower(index), 0) == 0 &&
-             (name.size() == 4 || name.compare(4, 3, "sub") == 0);
+      skip =
+          name.rfind(lower(index), 0) == 0 && (name.size() == 4 || name.compare(4, 3, "sub") == 0);
     }
     if (!skip) out += line + "\n";
   }
@@ -219,8 +219,8 @@ TEST(PlanCheck, MappingWordsAreHeldAgainstTheMappedObjects) {
   // The PDO's communication object missing: its COB-ID cannot be set (an error), and the
   // remap of its mapping is refused (a note: the start-up falls back to reading it).
   {
-    const PlanReport r = check_servo(parse_eds(without_object(copley, "1400"), "norpdo.eds"),
-                                     copley_config());
+    const PlanReport r =
+        check_servo(parse_eds(without_object(copley, "1400"), "norpdo.eds"), copley_config());
     EXPECT_FALSE(r.ok());
     EXPECT_EQ(line_of(r, "write 0x1400:01")->verdict, StepVerdict::kError);
     const StepReport* clear = line_of(r, "write 0x1600:00 = 0x00");
@@ -245,15 +245,17 @@ TEST(PlanCheck, MappingWordsAreHeldAgainstTheMappedObjects) {
 TEST(PlanCheck, AccessSizeAndRangeOfAWrite) {
   const std::string copley = eds_text("copley-accelnet.eds");
   // Read-only: the write is refused.
-  PlanReport r =
-      check_servo(parse_eds(with_key(copley, "6072", "AccessType", "RO"), "ro.eds"), copley_config());
+  PlanReport r = check_servo(parse_eds(with_key(copley, "6072", "AccessType", "RO"), "ro.eds"),
+                             copley_config());
   EXPECT_NE(line_of(r, "write 0x6072:00")->line.find("AccessType=ro"), std::string::npos);
   EXPECT_FALSE(r.ok());
   // The wrong size: 0x6072 typed UNSIGNED32, the start-up sends 2 bytes.
-  r = check_servo(parse_eds(with_key(copley, "6072", "DataType", "7"), "wide.eds"), copley_config());
+  r = check_servo(parse_eds(with_key(copley, "6072", "DataType", "7"), "wide.eds"),
+                  copley_config());
   EXPECT_NE(line_of(r, "write 0x6072:00")->line.find("sends 2 bytes"), std::string::npos);
   // Out of the limits: max torque 1000 ‰ against a HighLimit of 500, the fix names the key.
-  const std::string limited = with_key(copley, "6072", "ParameterName", "Max Torque\nHighLimit=500");
+  const std::string limited =
+      with_key(copley, "6072", "ParameterName", "Max Torque\nHighLimit=500");
   r = check_servo(parse_eds(limited, "limit.eds"), copley_config(),
                   {{0x6072, 0, "max_torque_permille", ""}});
   ASSERT_EQ(r.errors.size(), 1U) << all(r);
