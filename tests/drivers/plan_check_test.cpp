@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "rtms/drivers/canopen/cia402.hpp"
+#include "rtms/drivers/canopen/cia406.hpp"
 
 namespace rtms::drivers::canopen {
 namespace {
@@ -282,6 +283,41 @@ TEST(PlanCheck, TheEdsOfAnotherDeviceIsTheWrongFile) {
   r = check_servo(parse_eds(text, "encoder.eds"), copley_config());
   EXPECT_FALSE(r.ok());
   EXPECT_NE(all(r).find("is of a CiA 406 device, the driver needs CiA 402"), std::string::npos);
+}
+
+// The encoders' plan against CiA's generic CiA 406 profile (kacanopen's 406.eds; 0x1000 0:
+// no profile to hold against). The template leaves its position value 0x6004 with
+// PDOMapping=0, so the plan's TPDO1 cannot carry it; with the flag set, it passes.
+PlanReport check_encoder(const EdsDevice& eds) {
+  auto shared = std::make_shared<const EdsDevice>(eds);
+  Cia406Config c;
+  c.eds.fill(shared);
+  Offline o;
+  const Cia406Encoder encoder(o.bus, c);
+  return check_plan({&encoder.startup(0),
+                     shared.get(),
+                     "cia406 encoder 1 (node 11)",
+                     "drivers.encoder.params",
+                     od301::kProfileEncoder,
+                     c.identity,
+                     {}});
+}
+
+TEST(PlanCheck, AnEncodersPlanAgainstTheCia406Profile) {
+  const std::string text = eds_text("cia406-generic-profile.eds");
+  const PlanReport profile = check_encoder(parse_eds(text, "406.eds"));
+  ASSERT_EQ(profile.errors.size(), 1U) << all(profile);
+  EXPECT_NE(profile.errors[0].find("drivers.encoder.params: cia406 encoder 1 (node 11)"),
+            std::string::npos);
+  EXPECT_NE(profile.errors[0].find("maps 0x6004:00 Position Value, which the EDS says is not "
+                                   "PDO-mappable"),
+            std::string::npos)
+      << profile.errors[0];
+  const PlanReport r = check_encoder(parse_eds(with_key(text, "6004", "PDOMapping", "1"), "m.eds"));
+  EXPECT_TRUE(r.ok()) << all(r);
+  EXPECT_EQ(line_of(r, "write 0x1A00:01 = 0x60040020")->verdict, StepVerdict::kOk);
+  EXPECT_EQ(line_of(r, "write 0x6200:00")->verdict, StepVerdict::kOk);
+  EXPECT_EQ(line_of(r, "read 0x1000:00")->verdict, StepVerdict::kOk);
 }
 
 }  // namespace

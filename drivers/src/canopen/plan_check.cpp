@@ -168,7 +168,8 @@ class Walker {
     const EdsEntry* type = eds_.find(od301::kDeviceType, 0);
     if (in_.profile != 0 && type != nullptr && type->value()) {
       const auto profile = static_cast<std::uint16_t>(type->value()->number & 0xFFFF);
-      if (profile != in_.profile)
+      // 0: a profile template's or a file that does not say (kacanopen's generic 406.eds).
+      if (profile != 0 && profile != in_.profile)
         error(object_id(od301::kDeviceType, 0) + " device type",
               "the EDS (" + eds_.file + ") is of a CiA " + std::to_string(profile) +
                   " device, the driver needs CiA " + std::to_string(in_.profile),
