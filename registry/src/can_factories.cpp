@@ -722,7 +722,7 @@ PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
     for (canopen::ObjectKey& k : keys)
       if (k.index == canopen::od402::kInterpolationTimePeriod)
         k.range_fix = "loop.period_us: a period the drive accepts — " +
-                      canopen::describe_periods(canopen::accepted_periods(e), c.cycle_period_us);
+                      canopen::describe_periods(canopen::eds_periods(e), c.cycle_period_us);
   };
   spec.extra = [&c, path](std::size_t i, const canopen::EdsDevice& e,
                           std::vector<std::string>& lines, std::vector<std::string>& errors) {
@@ -735,7 +735,7 @@ PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
                        "(nothing to scale torques with); fix: " +
                        path + ".rated_torque_nm: the motor's rated torque in N·m, per axis");
     lines.push_back("  periods (from the EDS's 0x60C2:1/:2 limits): " +
-                    canopen::describe_periods(canopen::accepted_periods(e), c.cycle_period_us));
+                    canopen::describe_periods(canopen::eds_periods(e), c.cycle_period_us));
   };
   return spec;
 }

@@ -169,7 +169,7 @@ TEST(PlanCheck, SignedLimitsReadAsTheirTypeAndThePeriodsFollowFromThem) {
   EXPECT_EQ(line_of(r, "write 0x60C2:01")->verdict, StepVerdict::kOk);
   EXPECT_EQ(line_of(r, "write 0x60C2:02")->verdict, StepVerdict::kOk);
 
-  const AcceptedPeriods p = accepted_periods(epos2);
+  const AcceptedPeriods p = eds_periods(epos2);
   EXPECT_TRUE(p.has_object);
   EXPECT_TRUE(p.accepts(1000));
   EXPECT_FALSE(p.accepts(2000));
@@ -177,7 +177,7 @@ TEST(PlanCheck, SignedLimitsReadAsTheirTypeAndThePeriodsFollowFromThem) {
   EXPECT_NE(describe_periods(p, 2500).find("1000…1000 us in steps of 1000 us"), std::string::npos);
   EXPECT_NE(describe_periods(p, 2500).find("NOT accepted"), std::string::npos);
   // Elmo: index −6…−2 — 2500 µs is (25, −4), accepted; 0.5 µs steps are not.
-  const AcceptedPeriods elmo = accepted_periods(parse_eds(eds_text("elmo-gold.eds"), "elmo.eds"));
+  const AcceptedPeriods elmo = eds_periods(parse_eds(eds_text("elmo-gold.eds"), "elmo.eds"));
   EXPECT_EQ(elmo.index_lo, -6);
   EXPECT_EQ(elmo.index_hi, -2);
   EXPECT_TRUE(elmo.accepts(2500));

@@ -395,7 +395,7 @@ std::string power_of_ten(int index) {
 
 PlanReport check_plan(const PlanCheckInput& in) { return Walker(in).run(); }
 
-AcceptedPeriods accepted_periods(const EdsDevice& eds) {
+AcceptedPeriods eds_periods(const EdsDevice& eds) {
   AcceptedPeriods p;
   const EdsEntry* value = eds.find(0x60C2, 1);
   const EdsEntry* index = eds.find(0x60C2, 2);

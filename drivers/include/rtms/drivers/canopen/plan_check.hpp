@@ -96,7 +96,7 @@ struct AcceptedPeriods {
   bool limited = false;  ///< the EDS gives limits on either sub-index
   [[nodiscard]] bool accepts(std::uint32_t period_us) const noexcept;
 };
-[[nodiscard]] AcceptedPeriods accepted_periods(const EdsDevice& eds);
+[[nodiscard]] AcceptedPeriods eds_periods(const EdsDevice& eds);
 /// "0x60C2 accepts 1…255 × 10^−6…−2 s: 1…255 µs (steps of 1 µs), …; loop.period_us
 /// 2500: accepted".
 [[nodiscard]] std::string describe_periods(const AcceptedPeriods& p, std::uint32_t period_us);
