@@ -734,6 +734,17 @@ PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
                        "rated_torque_nm out to take it from the drive: the start-up would refuse "
                        "(nothing to scale torques with); fix: " +
                        path + ".rated_torque_nm: the motor's rated torque in N·m, per axis");
+    // A dead master is caught by the RPDO deadline or the heartbeat consumer, whichever
+    // the drive has: with neither, it keeps its last torque until something else acts.
+    const bool deadline = c.rpdo_deadline_ms > 0 && e.find(0x1400, 5) != nullptr;
+    const bool consumer = c.drive_master_timeout_ms > 0 && e.find(0x1016, 1) != nullptr;
+    if (!deadline && !consumer)
+      lines.push_back("  warning: a dead master: the drive has no RPDO deadline (0x1400:05) and " +
+                      std::string(e.find(0x1016, 1) == nullptr
+                                      ? "no heartbeat consumer (0x1016)"
+                                      : "drive_master_timeout_ms is 0 (0x1016 not written)") +
+                      ": nothing makes it stop by itself if rtms dies (0x6007 has no trigger); "
+                      "a hardware watchdog or the safe torque off must");
     lines.push_back("  periods (from the EDS's 0x60C2:1/:2 limits): " +
                     canopen::describe_periods(canopen::eds_periods(e), c.cycle_period_us));
   };

@@ -36,8 +36,9 @@ steps=$(grep -c '^rtms-slave:   step [0-9]*: ' "$work/err")
   && grep -q '^rtms-slave:   step 28: write 0x1400:05 = 0x000A RPDO1 deadline: note: not in the EDS: skipped' "$work/err" \
   && grep -q '^rtms-slave:   periods (from the EDS.s 0x60C2:1/:2 limits): 0x60C2 accepts .* loop.period_us 2500: accepted$' "$work/err" \
   && [ "$steps" = $((6 * 83)) ] \
+  && [ "$(grep -c '^rtms-slave:   warning: a dead master: the drive has no RPDO deadline (0x1400:05) and no heartbeat consumer (0x1016)' "$work/err")" = 6 ] \
   && grep -q '^rtms-slave: drivers.encoder.params: cia406 encoders 1, 2, 3, 4, 5, 6 (nodes 11, 12, 13, 14, 15, 16, .* no eds: their plans are not checked' "$work/err" \
-  && ok "Copley's EDS: exit 0, every step of the six plans with its verdict, the periods, the encoders unverified" \
+  && ok "Copley's EDS: exit 0, every step of the six plans with its verdict, the periods, the dead-master warning, the encoders unverified" \
   || bad "Copley's EDS: rc=$rc steps=$steps $(head -c 3000 "$work/err")"
 # The effective config keeps the key and reads back.
 grep -q '^      eds: copley.eds$' "$work/out.yaml" && ok "  the effective config carries eds" || bad "effective config: $(grep eds "$work/out.yaml")"
