@@ -650,23 +650,47 @@ struct PlanSpec {
       extra;
   // What a node's own dictionary adds to the keys' fixes.
   std::function<void(const canopen::EdsDevice&, std::vector<canopen::ObjectKey>&)> node_keys;
+  // What the driver decided for node i (mode, sizes, period), printed under its header.
+  std::function<std::string(std::size_t)> describe = {};
+  // Node i's EDS refused by the driver before any step ("": planned), its plan error.
+  std::vector<std::string> refused = {};
 };
 
 std::string step_count_line(const canopen::PlanReport& r) {
-  std::size_t ok = 0, errors = 0, other = 0;
+  std::size_t ok = 0, errors = 0, alternatives = 0, unchecked = 0, not_reached = 0;
   for (const auto& s : r.steps) {
-    if (s.verdict == canopen::StepVerdict::kOk)
-      ++ok;
-    else if (s.verdict == canopen::StepVerdict::kError)
-      ++errors;
-    else
-      ++other;
+    switch (s.verdict) {
+      case canopen::StepVerdict::kOk:
+        ++ok;
+        break;
+      case canopen::StepVerdict::kError:
+        ++errors;
+        break;
+      case canopen::StepVerdict::kAlternative:
+        ++alternatives;
+        break;
+      case canopen::StepVerdict::kUnchecked:
+        ++unchecked;
+        break;
+      case canopen::StepVerdict::kNotReached:
+        ++not_reached;
+        break;
+      case canopen::StepVerdict::kNote:
+        break;
+    }
   }
   return std::to_string(r.steps.size()) + " steps: " + std::to_string(ok) + " ok, " +
          std::to_string(r.notes) + " notes, " + std::to_string(errors) + " errors, " +
-         std::to_string(other - r.notes) +
-         " not held against it (the driver's checks, jumps, "
-         "branches not taken)";
+         std::to_string(alternatives) + " on branches the drive's answers decide (checked as " +
+         "alternatives), " + std::to_string(unchecked) + " the driver's checks and jumps, " +
+         std::to_string(not_reached) + " not reached";
+}
+
+// "cia402: axis 1 (node 1, EDS x.eds): 0x6071 …" → "0x6071 …": the label says the rest.
+std::string without_driver_prefix(const std::string& what) {
+  const std::size_t end = what.find("): ");
+  return what.rfind("cia402: axis ", 0) == 0 && end != std::string::npos ? what.substr(end + 3)
+                                                                          : what;
 }
 
 // Each node's start-up plan, as the driver lays it out, held against the node's EDS.
@@ -675,22 +699,32 @@ void check_plans(DriverCheck& out, const Params& p, const Driver& d,
                  const std::array<std::shared_ptr<const canopen::EdsDevice>, N>& eds,
                  const PlanSpec& spec) {
   std::string without, without_nodes;
+  std::size_t without_steps = 0;
   for (std::size_t i = 0; i < N; ++i) {
     const canopen::NodeStartup& st = d.startup(i);
     const std::string label =
         spec.what + " " + std::to_string(i + 1) + " (node " + std::to_string(st.node()) + ")";
     if (!eds[i]) {
+      if (without.empty()) without_steps = st.step_count();
       without += (without.empty() ? "" : ", ") + std::to_string(i + 1);
       without_nodes += (without_nodes.empty() ? "" : ", ") + std::to_string(st.node());
       continue;
     }
     const canopen::EdsDevice& e = *eds[i];
+    const std::string against =
+        p.path() + ": " + label + " against " + e.file + " (" + e.vendor_name + " " + e.product_name +
+        "): ";
+    if (i < spec.refused.size() && !spec.refused[i].empty()) {
+      out.plan_lines.push_back(against + "refused before any step: " + spec.refused[i]);
+      out.plan_errors.push_back(p.path() + ": " + label + ": " + spec.refused[i]);
+      continue;
+    }
     std::vector<canopen::ObjectKey> keys = spec.keys;
     if (spec.node_keys) spec.node_keys(e, keys);
     const canopen::PlanReport r =
         canopen::check_plan({&st, &e, label, p.path(), spec.profile, spec.identity, keys});
-    out.plan_lines.push_back(p.path() + ": " + label + " against " + e.file + " (" + e.vendor_name +
-                             " " + e.product_name + "): " + step_count_line(r));
+    out.plan_lines.push_back(against + step_count_line(r));
+    if (spec.describe) out.plan_lines.push_back("  plan: " + spec.describe(i));
     for (const auto& s : r.steps) out.plan_lines.push_back("  " + s.line);
     out.plan_errors.insert(out.plan_errors.end(), r.errors.begin(), r.errors.end());
     if (spec.extra) spec.extra(i, e, out.plan_lines, out.plan_errors);
@@ -698,7 +732,7 @@ void check_plans(DriverCheck& out, const Params& p, const Driver& d,
   if (!without.empty())
     out.plan_lines.push_back(
         p.path() + ": " + spec.plural + " " + without + " (nodes " + without_nodes + ", " +
-        std::to_string(d.startup(0).step_count()) +
+        std::to_string(without_steps) +
         " start-up steps each): no eds: their plans are not checked against a dictionary — whether "
         "each "
         "object exists, is readable or writable, takes the value written, and maps as the PDOs "
@@ -707,9 +741,19 @@ void check_plans(DriverCheck& out, const Params& p, const Driver& d,
                                                        : ""));
 }
 
+// What the start-up writes to 0x60C2 for the loop period (the constructor refused an
+// EDS that leaves no pair for it).
+std::string period_written(const canopen::Cia402Config& c, const canopen::EdsDevice& e) {
+  const auto pair = canopen::interpolation_period(c.cycle_period_us, e);
+  if (!pair) return "0x60C2 not written (the drive's cycle is 0x1006's)";
+  return "0x60C2 = " + std::to_string(pair->value) + " × 10^" + std::to_string(pair->index) + " s";
+}
+
 // The drives' rules beyond the steps: a rated torque taken from a drive that has none,
-// and the periods 0x60C2 accepts (from the EDS's 0x60C2:1/:2 limits, computed here).
-PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
+// a dead master nothing catches, and the periods 0x60C2 accepts (cia402's
+// accepted_periods, the start-up's own reading of the EDS's limits).
+PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path,
+                     const canopen::Cia402Servo& servo) {
   PlanSpec spec{"cia402 axis",
                 "cia402 axes",
                 canopen::od301::kProfileDrive,
@@ -718,12 +762,12 @@ PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
                 {},
                 {}};
   // 0x60C2 out of the drive's limits: the fix is a period it accepts.
-  spec.node_keys = [&c](const canopen::EdsDevice& e, std::vector<canopen::ObjectKey>& keys) {
+  spec.node_keys = [](const canopen::EdsDevice& e, std::vector<canopen::ObjectKey>& keys) {
     for (canopen::ObjectKey& k : keys)
       if (k.index == canopen::od402::kInterpolationTimePeriod)
-        k.range_fix = "loop.period_us: a period the drive accepts — " +
-                      canopen::describe_periods(canopen::eds_periods(e), c.cycle_period_us);
+        k.range_fix = "loop.period_us: a period the drive takes — " + canopen::accepted_periods(e);
   };
+  spec.describe = [&servo](std::size_t i) { return canopen::describe(servo.plan(i)); };
   spec.extra = [&c, path](std::size_t i, const canopen::EdsDevice& e,
                           std::vector<std::string>& lines, std::vector<std::string>& errors) {
     const std::string label = path + ": cia402 axis " + std::to_string(i + 1) + " (node " +
@@ -746,7 +790,8 @@ PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path) {
                       ": nothing makes it stop by itself if rtms dies (0x6007 has no trigger); "
                       "a hardware watchdog or the safe torque off must");
     lines.push_back("  periods (from the EDS's 0x60C2:1/:2 limits): " +
-                    canopen::describe_periods(canopen::eds_periods(e), c.cycle_period_us));
+                    canopen::accepted_periods(e) + "; loop.period_us " +
+                    std::to_string(c.cycle_period_us) + ": " + period_written(c, e));
   };
   return spec;
 }
@@ -768,10 +813,31 @@ DriverCheck check_cia402_servo(const Params& p, DriverContext& ctx) {
   }
   DriverCheck out{drive_bus_uses(b, p, c), {}, {}};
   // The plan as the driver lays it out, on buses that send nothing: one a distinct
-  // interface, as the servo has them.
+  // interface, as the servo has them. An EDS the start-up cannot run on (no mappable
+  // target torque, no torque mode, no 0x60C2 pair for the period) makes the constructor
+  // refuse it: each axis's EDS is tried alone, a refusal is that node's plan error (exit
+  // 2), and the other nodes' plans are checked.
+  canopen::Cia402Config planned = c;
+  planned.eds.fill(nullptr);
+  (void)rethrow_as_param_error(
+      p, [&] { return std::make_unique<canopen::Cia402Servo>(offline_buses(b), planned); });
+  std::vector<std::string> refused(canopen::kAxes);
+  for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+    if (!c.eds[i]) continue;
+    canopen::Cia402Config one = planned;
+    one.eds[i] = c.eds[i];
+    try {
+      (void)canopen::Cia402Servo(offline_buses(b), one);
+      planned.eds[i] = c.eds[i];
+    } catch (const std::invalid_argument& e) {
+      refused[i] = without_driver_prefix(e.what());
+    }
+  }
   const auto servo = rethrow_as_param_error(
-      p, [&] { return std::make_unique<canopen::Cia402Servo>(offline_buses(b), c); });
-  check_plans(out, p, *servo, c.eds, cia402_spec(c, p.path()));
+      p, [&] { return std::make_unique<canopen::Cia402Servo>(offline_buses(b), planned); });
+  PlanSpec spec = cia402_spec(c, p.path(), *servo);
+  spec.refused = std::move(refused);
+  check_plans(out, p, *servo, c.eds, spec);
   return out;
 }
 

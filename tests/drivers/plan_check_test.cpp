@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include "rtms/drivers/canopen/cia402.hpp"
@@ -100,9 +101,13 @@ TEST(PlanCheck, CopleysDictionaryTakesTheWholePlan) {
   const EdsDevice eds = parse_eds(eds_text("copley-accelnet.eds"), "copley-accelnet.eds");
   const PlanReport r = check_servo(eds, copley_config());
   EXPECT_TRUE(r.ok()) << all(r);
+  // One line per step of the plan the servo builds from this EDS, branches included.
+  Cia402Config c = copley_config();
+  c.eds.fill(std::make_shared<const EdsDevice>(eds));
   Offline o;
-  const Cia402Servo servo(o.bus, copley_config());
-  EXPECT_EQ(r.steps.size(), servo.startup(0).step_count()) << "one line per step";
+  const Cia402Servo servo(o.bus, c);
+  ASSERT_EQ(r.steps.size(), servo.startup(0).step_count()) << "one line per step";
+  for (std::size_t k = 0; k < r.steps.size(); ++k) EXPECT_EQ(r.steps[k].step, k);
   // Objects Copley lacks that the start-up may do without: skipped, each a note.
   for (const char* absent : {"0x1400:05", "0x1029:01", "0x60FE:02"}) {
     const StepReport* s = line_of(r, absent);
@@ -112,14 +117,52 @@ TEST(PlanCheck, CopleysDictionaryTakesTheWholePlan) {
   const StepReport* decel = line_of(r, "write 0x6085:00");
   ASSERT_NE(decel, nullptr);
   EXPECT_EQ(decel->verdict, StepVerdict::kOk) << decel->line;
-  // The fixed-mapping read-back is a branch Copley (remappable) does not take.
+  // The fixed-mapping read-back is the branch a refused remap would take: Copley's EDS
+  // says it remaps, so it is held against the dictionary as an alternative.
   const StepReport* fixed = line_of(r, "read 0x1A00:00");
   ASSERT_NE(fixed, nullptr);
-  EXPECT_EQ(fixed->verdict, StepVerdict::kNotReached);
+  EXPECT_EQ(fixed->verdict, StepVerdict::kAlternative) << fixed->line;
+  EXPECT_NE(fixed->line.find("alternative (if the device refuses steps 33-37)"), std::string::npos)
+      << fixed->line;
+  EXPECT_NE(fixed->line.find("): ok"), std::string::npos) << fixed->line;
   const StepReport* word = line_of(r, "write 0x1A00:03 = 0x60770010");
   ASSERT_NE(word, nullptr);
   EXPECT_NE(word->line.find("maps 0x6077:00 Torque actual value (16 bits)"), std::string::npos)
       << word->line;
+}
+
+TEST(PlanCheck, RunTimeBranchesAreCheckedAsAlternativesNeverAsErrors) {
+  // Elmo's 0x6502 has no default: the start-up reads it and decides the mode at run
+  // time (10, or 4 by the check's branch or on a refusal of 10).
+  const std::string elmo = eds_text("elmo-gold.eds");
+  Cia402Config c;
+  c.cycle_period_us = 1000;
+  c.drive_master_timeout_ms = 0;
+  PlanReport r = check_servo(parse_eds(elmo, "elmo.eds"), c);
+  EXPECT_TRUE(r.ok()) << all(r);
+  const StepReport* cst = line_of(r, "write 0x6060:00 = 0x0A");
+  ASSERT_NE(cst, nullptr);
+  EXPECT_EQ(cst->verdict, StepVerdict::kOk) << cst->line;
+  const StepReport* pt = line_of(r, "write 0x6060:00 = 0x04");
+  ASSERT_NE(pt, nullptr) << all(r);
+  EXPECT_EQ(pt->verdict, StepVerdict::kAlternative) << pt->line;
+  EXPECT_NE(pt->line.find("alternative (if the driver's check at step "), std::string::npos)
+      << pt->line;
+  EXPECT_NE(pt->line.find(" or the device refuses step "), std::string::npos) << pt->line;
+  EXPECT_NE(pt->line.find("): ok"), std::string::npos) << pt->line;
+  // An alternative the dictionary refuses is told, not an error: 0x6060 limited to 5…10
+  // refuses mode 4, which the start-up writes only if the drive refuses 10.
+  const std::string limited = with_key(elmo, "6060", "LowLimit", "5");
+  r = check_servo(parse_eds(limited, "elmo-5.eds"), c);
+  EXPECT_TRUE(r.ok()) << all(r);
+  pt = line_of(r, "write 0x6060:00 = 0x04");
+  ASSERT_NE(pt, nullptr);
+  EXPECT_EQ(pt->verdict, StepVerdict::kAlternative);
+  EXPECT_NE(pt->line.find("the device would refuse it (the start-up writes 4, the EDS's limits "
+                          "are 5…10"),
+            std::string::npos)
+      << pt->line;
+  EXPECT_NE(pt->line.find("its branch to step "), std::string::npos) << pt->line;
 }
 
 TEST(PlanCheck, ADriveWithoutAnObjectThePlanWritesIsRefusedWithTheFix) {
@@ -142,78 +185,113 @@ TEST(PlanCheck, ADriveWithoutAnObjectThePlanWritesIsRefusedWithTheFix) {
 }
 
 TEST(PlanCheck, AnOptionalObjectsAbsenceIsANoteNotAnError) {
-  // Copley without 0x60C2: the drive takes its cycle from 0x1006; the start-up skips it.
+  // Copley without 0x6007 (the abort connection option, written and read back if the
+  // drive has it): the start-up skips both steps.
   const EdsDevice eds =
-      parse_eds(without_object(eds_text("copley-accelnet.eds"), "60C2"), "no-60c2.eds");
+      parse_eds(without_object(eds_text("copley-accelnet.eds"), "6007"), "no-6007.eds");
   const PlanReport r = check_servo(eds, copley_config());
   EXPECT_TRUE(r.ok()) << all(r);
-  const StepReport* s = line_of(r, "write 0x60C2:01");
-  ASSERT_NE(s, nullptr);
-  EXPECT_EQ(s->verdict, StepVerdict::kNote);
-  EXPECT_NE(s->line.find("skipped"), std::string::npos) << s->line;
+  for (const char* step : {"write 0x6007:00", "read back 0x6007:00"}) {
+    const StepReport* s = line_of(r, step);
+    ASSERT_NE(s, nullptr) << step;
+    EXPECT_EQ(s->verdict, StepVerdict::kNote) << s->line;
+    EXPECT_NE(s->line.find("skipped"), std::string::npos) << s->line;
+  }
+  // Without 0x60C2 the plan leaves it out (the drive's cycle is 0x1006's): nothing to hold.
+  const EdsDevice no60c2 =
+      parse_eds(without_object(eds_text("copley-accelnet.eds"), "60C2"), "no-60c2.eds");
+  const PlanReport p = check_servo(no60c2, copley_config());
+  EXPECT_TRUE(p.ok()) << all(p);
+  EXPECT_EQ(line_of(p, "0x60C2"), nullptr) << all(p);
+  EXPECT_EQ(line_of(p, "write 0x1006:00")->verdict, StepVerdict::kOk);
+  EXPECT_NE(accepted_periods(no60c2).find("no 0x60C2 in its EDS"), std::string::npos);
+}
+
+// A plan of the given steps on node 1 (the walker takes any plan, not only a driver's).
+PlanReport check_steps(const EdsDevice& eds, const std::function<void(NodeStartup&)>& build) {
+  NodeStartup st(1, StartupTimeouts{});
+  build(st);
+  return check_plan({&st, &eds, "cia402 axis 1 (node 1)", "drivers.servo.params",
+                     od301::kProfileDrive, ExpectedIdentity{}, {}});
 }
 
 TEST(PlanCheck, SignedLimitsReadAsTheirTypeAndThePeriodsFollowFromThem) {
   // EPOS2 writes 0x60C2:2's limits as 0xFD: INTEGER8 −3, whole milliseconds only.
   const EdsDevice epos2 = parse_eds(eds_text("maxon-epos2-347717.eds"), "epos2.eds");
-  Cia402Config c;
-  c.cycle_period_us = 2500;  // (25, −4)
-  PlanReport r = check_servo(epos2, c);
+  const auto pair = [](std::uint8_t value, std::int8_t index) {
+    return [=](NodeStartup& st) {
+      st.add_write(0x60C2, 1, value, 1);
+      st.add_write(0x60C2, 2, static_cast<std::uint8_t>(index), 1);
+    };
+  };
+  PlanReport r = check_steps(epos2, pair(25, -4));  // 2500 us
   const StepReport* index = line_of(r, "write 0x60C2:02");
   ASSERT_NE(index, nullptr);
   EXPECT_EQ(index->verdict, StepVerdict::kError) << index->line;
   EXPECT_NE(index->line.find("writes -4, the EDS's limits are -3…-3"), std::string::npos)
       << index->line;
-  c.cycle_period_us = 1000;  // (1, −3): what EPOS2 takes
-  r = check_servo(epos2, c);
-  EXPECT_EQ(line_of(r, "write 0x60C2:01")->verdict, StepVerdict::kOk);
-  EXPECT_EQ(line_of(r, "write 0x60C2:02")->verdict, StepVerdict::kOk);
-
-  const AcceptedPeriods p = eds_periods(epos2);
-  EXPECT_TRUE(p.has_object);
-  EXPECT_TRUE(p.accepts(1000));
-  EXPECT_FALSE(p.accepts(2000));
-  EXPECT_FALSE(p.accepts(2500));
-  EXPECT_NE(describe_periods(p, 2500).find("1000…1000 us in steps of 1000 us"), std::string::npos);
-  EXPECT_NE(describe_periods(p, 2500).find("NOT accepted"), std::string::npos);
-  // Elmo: index −6…−2 — 2500 µs is (25, −4), accepted; 0.5 µs steps are not.
-  const AcceptedPeriods elmo = eds_periods(parse_eds(eds_text("elmo-gold.eds"), "elmo.eds"));
-  EXPECT_EQ(elmo.index_lo, -6);
-  EXPECT_EQ(elmo.index_hi, -2);
-  EXPECT_TRUE(elmo.accepts(2500));
-  EXPECT_TRUE(elmo.accepts(1000));
-  EXPECT_FALSE(elmo.accepts(2'560'000));  // 256 × 10^−2 s: past the value's 255
+  r = check_steps(epos2, pair(1, -3));  // 1000 us: what EPOS2 takes
+  EXPECT_TRUE(r.ok()) << all(r);
+  EXPECT_EQ(line_of(r, "write 0x60C2:02 = 0xFD (-3)")->verdict, StepVerdict::kOk) << all(r);
+  // The servo's own plan on a drive whose EDS writes the limits so (Copley's 0x60C2:2
+  // given EPOS2's 0xFD…0xFD): it writes (1, −3) for 1 ms, and the check passes it.
+  const std::string copley = with_key(eds_text("copley-accelnet.eds"), "60c2sub2", "PDOMapping",
+                                      "1\nLowLimit=0xFD\nHighLimit=0xFD");
+  const EdsDevice ms_only = parse_eds(copley, "copley-ms.eds");
+  ASSERT_NE(ms_only.find(0x60C2, 2)->low_limit, std::nullopt);
+  r = check_servo(ms_only, copley_config());
+  EXPECT_TRUE(r.ok()) << all(r);
+  EXPECT_EQ(line_of(r, "write 0x60C2:02 = 0xFD (-3)")->verdict, StepVerdict::kOk) << all(r);
+  // The periods the drives take are cia402's accepted_periods, the start-up's own reading.
+  EXPECT_EQ(accepted_periods(epos2), "1000…1000 us in steps of 1000 us (index -3)");
+  EXPECT_NE(accepted_periods(parse_eds(eds_text("elmo-gold.eds"), "elmo.eds"))
+                .find("10…2550 us in steps of 10 us (index -5)"),
+            std::string::npos);
 }
 
 TEST(PlanCheck, AModeThe6502DoesNotOfferIsRefused) {
-  // Technosoft's iPOS: 0x6502 = 0x001F0065, no cyclic synchronous torque (bit 9).
+  // Technosoft's iPOS: 0x6502 = 0x001F0065, no cyclic synchronous torque (bit 9). The
+  // servo refuses its EDS before planning (the config check's plan error); a plan that
+  // writes mode 10 to it anyway is refused by the check.
   const EdsDevice eds = parse_eds(eds_text("technosoft-ipos-v1.04.eds"), "ipos.eds");
-  const PlanReport r = check_servo(eds);
+  const PlanReport r = check_steps(eds, [](NodeStartup& st) { st.add_write(0x6060, 0, 10, 1); });
   const StepReport* mode = line_of(r, "write 0x6060:00");
   ASSERT_NE(mode, nullptr);
   EXPECT_EQ(mode->verdict, StepVerdict::kError) << mode->line;
   EXPECT_NE(mode->line.find("does not offer it (bit 9 clear)"), std::string::npos) << mode->line;
+  EXPECT_THROW(check_servo(eds), std::invalid_argument);
 }
 
 TEST(PlanCheck, MappingWordsAreHeldAgainstTheMappedObjects) {
   const std::string copley = eds_text("copley-accelnet.eds");
-  // A 32-bit torque actual value (AKD2G's): the 16-bit entry is refused, after the count
-  // went to 0 — the start-up would read back an empty mapping.
+  // A 32-bit statusword: the plan maps 16 bits (the cycle decodes 16), so the entry is
+  // refused after the count went to 0 — the start-up would read back an empty mapping.
   {
     const PlanReport r = check_servo(
-        parse_eds(with_key(copley, "6077", "DataType", "4"), "wide.eds"), copley_config());
+        parse_eds(with_key(copley, "6041", "DataType", "7"), "wide.eds"), copley_config());
     ASSERT_FALSE(r.ok());
-    const StepReport* word = line_of(r, "write 0x1A00:03");
+    const StepReport* word = line_of(r, "write 0x1A00:01");
     EXPECT_EQ(word->verdict, StepVerdict::kError);
-    EXPECT_NE(word->line.find("maps 16 bits of 0x6077:00"), std::string::npos) << word->line;
-    EXPECT_NE(word->line.find("INTEGER32 (32 bits)"), std::string::npos) << word->line;
+    EXPECT_NE(word->line.find("maps 16 bits of 0x6041:00"), std::string::npos) << word->line;
+    EXPECT_NE(word->line.find("UNSIGNED32 (32 bits)"), std::string::npos) << word->line;
     EXPECT_NE(word->line.find("empty mapping"), std::string::npos) << word->line;
+  }
+  // The torque objects are sized from the EDS: a 32-bit target torque is mapped as 32
+  // bits, a 32-bit torque actual value left out — both pass.
+  {
+    const std::string wide =
+        with_key(with_key(copley, "6071", "DataType", "4"), "6077", "DataType", "4");
+    const PlanReport r = check_servo(parse_eds(wide, "wide-torque.eds"), copley_config());
+    EXPECT_TRUE(r.ok()) << all(r);
+    EXPECT_NE(line_of(r, "write 0x1600:02 = 0x60710020")->line.find("(32 bits)"),
+              std::string::npos);
+    EXPECT_EQ(line_of(r, "0x60770010"), nullptr) << all(r);
   }
   // Not PDO-mappable.
   {
     const PlanReport r = check_servo(
-        parse_eds(with_key(copley, "6071", "PDOMapping", "0"), "nomap.eds"), copley_config());
-    const StepReport* word = line_of(r, "write 0x1600:02");
+        parse_eds(with_key(copley, "6040", "PDOMapping", "0"), "nomap.eds"), copley_config());
+    const StepReport* word = line_of(r, "write 0x1600:01");
     EXPECT_EQ(word->verdict, StepVerdict::kError);
     EXPECT_NE(word->line.find("not PDO-mappable"), std::string::npos) << word->line;
   }

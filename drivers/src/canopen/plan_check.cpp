@@ -119,24 +119,62 @@ class Walker {
   PlanReport run() {
     check_identity();
     const std::size_t n = plan_.step_count();
-    std::vector<bool> reached(n, false);
-    std::map<std::size_t, StepReport> lines;
-    std::size_t i = 0;
-    while (i < n && !reached[i]) {
-      reached[i] = true;
-      i = visit(i, lines);
+    reached_.assign(n, false);
+    walk(0, "");
+    // The branches the device's answers decide at start-up (a refusal the EDS does not
+    // foresee, a driver's check of what was read): each walked as an alternative until it
+    // rejoins steps already walked, so that every step a start-up can run is held against
+    // the dictionary. A branch the EDS rules out (its fall-through after a refusal the
+    // EDS foresees) stays "not reached".
+    for (bool grew = true; grew;) {
+      grew = false;
+      // target → the steps that lead there: refused, or a check that branches
+      std::map<std::size_t, std::pair<std::vector<std::size_t>, std::vector<std::size_t>>> entries;
+      for (std::size_t k = 0; k < n; ++k) {
+        const SdoStep& s = plan_.step_at(k);
+        if (!reached_[k] || s.kind == SdoStep::Kind::kJump || s.target >= n || reached_[s.target])
+          continue;
+        auto& [refused, checks] = entries[s.target];
+        (s.kind == SdoStep::Kind::kCheck ? checks : refused).push_back(k);
+      }
+      for (const auto& [target, from] : entries) {
+        if (reached_[target]) continue;
+        walk(target, entry_text(from.first, from.second));
+        grew = true;
+      }
     }
     for (std::size_t k = 0; k < n; ++k) {
-      if (reached[k]) continue;
+      if (reached_[k]) continue;
       const SdoStep& s = plan_.step_at(k);
-      lines[k] = {k, StepVerdict::kNotReached,
-                  head(k, s) + ": not reached (a branch this device does not take)"};
+      lines_[k] = {k, StepVerdict::kNotReached,
+                   head(k, s) + ": not reached (the EDS says the device refuses the step before)"};
     }
-    for (auto& [k, r] : lines) report_.steps.push_back(std::move(r));
+    for (auto& [k, r] : lines_) report_.steps.push_back(std::move(r));
     return std::move(report_);
   }
 
  private:
+  // "if the driver's check at step 9 branches here or the device refuses steps 13-16".
+  static std::string entry_text(const std::vector<std::size_t>& refused,
+                                const std::vector<std::size_t>& checks) {
+    const auto steps = [](const std::vector<std::size_t>& ks) {
+      std::string out;
+      for (std::size_t a = 0; a < ks.size();) {
+        std::size_t b = a;
+        while (b + 1 < ks.size() && ks[b + 1] == ks[b] + 1) ++b;
+        out += (out.empty() ? "" : ", ") + std::to_string(ks[a] + 1) +
+               (b > a ? "-" + std::to_string(ks[b] + 1) : "");
+        a = b + 1;
+      }
+      return (ks.size() > 1 ? "steps " : "step ") + out;
+    };
+    std::string out = "if ";
+    if (!checks.empty()) out += "the driver's check at " + steps(checks) + " branches here";
+    if (!checks.empty() && !refused.empty()) out += " or ";
+    if (!refused.empty()) out += "the device refuses " + steps(refused);
+    return out;
+  }
+
   std::string head(std::size_t k, const SdoStep& s) const {
     std::string h = "step " + std::to_string(k + 1) + ": " + action(s, eds_.find(s.index, s.sub));
     if (s.kind != SdoStep::Kind::kCheck && s.kind != SdoStep::Kind::kJump) {
@@ -308,37 +346,47 @@ class Walker {
     return ok;
   }
 
+  // Walks from `k` until a step already walked; `alternative` says what leads there ("":
+  // the path the EDS predicts).
+  void walk(std::size_t k, const std::string& alternative) {
+    const std::size_t n = plan_.step_count();
+    while (k < n && !reached_[k]) {
+      reached_[k] = true;
+      k = alternative.empty() ? visit(k) : visit_alternative(k, alternative);
+    }
+  }
+
   // One step, as the start-up would run it; returns the next step.
-  std::size_t visit(std::size_t k, std::map<std::size_t, StepReport>& lines) {
+  std::size_t visit(std::size_t k) {
     const SdoStep& s = plan_.step_at(k);
     const std::string h = head(k, s);
     if (s.kind == SdoStep::Kind::kJump) {
-      lines[k] = {k, StepVerdict::kUnchecked, h + " to step " + std::to_string(s.target + 1)};
+      lines_[k] = {k, StepVerdict::kUnchecked, h + " to step " + std::to_string(s.target + 1)};
       return s.target;
     }
     if (s.kind == SdoStep::Kind::kCheck) {
-      lines[k] = {k, StepVerdict::kUnchecked,
-                  h + " (tag " + std::to_string(s.slot) +
-                      "): the driver judges what was read, at start-up"};
+      lines_[k] = {k, StepVerdict::kUnchecked,
+                   h + " (tag " + std::to_string(s.slot) +
+                       "): the driver judges what was read, at start-up"};
       return k + 1;
     }
     const Outcome o = evaluate(s);
     if (o.kind == Outcome::Kind::kOk) {
       if (mapping_object(s.index) && s.kind == SdoStep::Kind::kWrite && s.sub == 0 && s.value == 0)
         cleared_.push_back(s.index);
-      lines[k] = {k, StepVerdict::kOk, h + ": ok" + (o.what.empty() ? "" : " (" + o.what + ")")};
+      lines_[k] = {k, StepVerdict::kOk, h + ": ok" + (o.what.empty() ? "" : " (" + o.what + ")")};
       return k + 1;
     }
     if (o.kind == Outcome::Kind::kAbsent) {
       ++report_.notes;
-      lines[k] = {k, StepVerdict::kNote, h + ": note: " + o.what};
+      lines_[k] = {k, StepVerdict::kNote, h + ": note: " + o.what};
       return k + 1;
     }
     if (s.target != SdoStep::kNoBranch && !empty_mapping_after(s)) {
       ++report_.notes;
-      lines[k] = {k, StepVerdict::kNote,
-                  h + ": note: " + o.what + ": the start-up takes its branch to step " +
-                      std::to_string(s.target + 1) + branch_meaning(s)};
+      lines_[k] = {k, StepVerdict::kNote,
+                   h + ": note: " + o.what + ": the start-up takes its branch to step " +
+                       std::to_string(s.target + 1) + branch_meaning(s)};
       return s.target;
     }
     std::string why = o.what;
@@ -346,11 +394,41 @@ class Walker {
       why +=
           "; the mapping is cleared by then, so the start-up would read back an empty mapping "
           "and fail";
-    lines[k] = {k, StepVerdict::kError, h + ": ERROR: " + why + "; fix: " + o.fix};
+    lines_[k] = {k, StepVerdict::kError, h + ": ERROR: " + why + "; fix: " + o.fix};
     error("step " + std::to_string(k + 1) + " " + object_id(s.index, s.sub) + " " +
               name_of(eds_, s.index, s.sub),
           why, o.fix);
     return k + 1;
+  }
+
+  // A step on a branch the device's answers decide: held against the dictionary as the
+  // main path is, but what it finds is told, not an error — the start-up comes here only
+  // when the device answers otherwise than its EDS says.
+  std::size_t visit_alternative(std::size_t k, const std::string& when) {
+    const SdoStep& s = plan_.step_at(k);
+    const std::string h = head(k, s) + ": alternative (" + when + "): ";
+    std::size_t next = k + 1;
+    std::string what;
+    if (s.kind == SdoStep::Kind::kJump) {
+      what = "to step " + std::to_string(s.target + 1);
+      next = s.target;
+    } else if (s.kind == SdoStep::Kind::kCheck) {
+      what = "the driver judges what was read (tag " + std::to_string(s.slot) + ")";
+    } else if (const Outcome o = evaluate(s); o.kind == Outcome::Kind::kOk) {
+      what = "ok" + (o.what.empty() ? "" : " (" + o.what + ")");
+    } else if (o.kind == Outcome::Kind::kAbsent) {
+      what = o.what;
+    } else if (s.target != SdoStep::kNoBranch) {
+      what = "the device would refuse it (" + o.what + "): its branch to step " +
+             std::to_string(s.target + 1);
+      next = s.target;
+    } else {
+      what = "the device would refuse it (" + o.what + "): the start-up would fail here; fix: " +
+             o.fix;
+      next = plan_.step_count();
+    }
+    lines_[k] = {k, StepVerdict::kAlternative, h + what};
+    return next;
   }
 
   // A branch from a mapping entry that lands on the read-back of the device's own
@@ -374,7 +452,9 @@ class Walker {
   const EdsDevice& eds_;
   const NodeStartup& plan_;
   PlanReport report_;
-  std::vector<std::uint16_t> cleared_;  // mappings whose count 0 went in
+  std::vector<bool> reached_;
+  std::map<std::size_t, StepReport> lines_;
+  std::vector<std::uint16_t> cleared_;  // mappings whose count 0 went in (the main path)
 };
 
 class SilentTransport final : public can::Transport {
@@ -387,61 +467,9 @@ class SilentTransport final : public can::Transport {
   [[nodiscard]] std::string_view name() const noexcept override { return "offline"; }
 };
 
-std::string power_of_ten(int index) {
-  return index == 0 ? "1 s" : "10^" + std::to_string(index) + " s";
-}
-
 }  // namespace
 
 PlanReport check_plan(const PlanCheckInput& in) { return Walker(in).run(); }
-
-AcceptedPeriods eds_periods(const EdsDevice& eds) {
-  AcceptedPeriods p;
-  const EdsEntry* value = eds.find(0x60C2, 1);
-  const EdsEntry* index = eds.find(0x60C2, 2);
-  p.has_object = value != nullptr && index != nullptr;
-  if (!p.has_object) return p;
-  p.limited = value->low_limit || value->high_limit || index->low_limit || index->high_limit;
-  if (index->low_limit || index->high_limit) p.index_hi = 0;
-  if (value->low_limit)
-    p.value_lo = std::max<std::int64_t>(typed(value->low_limit->number, *value), 0);
-  if (value->high_limit)
-    p.value_hi = std::min<std::int64_t>(typed(value->high_limit->number, *value), 255);
-  if (index->low_limit)
-    p.index_lo = std::max(static_cast<int>(typed(index->low_limit->number, *index)), -6);
-  if (index->high_limit)
-    p.index_hi = std::min(static_cast<int>(typed(index->high_limit->number, *index)), 0);
-  return p;
-}
-
-bool AcceptedPeriods::accepts(std::uint32_t period_us) const noexcept {
-  if (!has_object) return true;
-  std::int64_t unit_us = 1;
-  for (int i = -6; i <= index_hi; ++i, unit_us *= 10) {
-    if (i < index_lo || period_us % unit_us != 0) continue;
-    const std::int64_t v = period_us / unit_us;
-    if (v >= value_lo && v <= value_hi) return true;
-  }
-  return false;
-}
-
-std::string describe_periods(const AcceptedPeriods& p, std::uint32_t period_us) {
-  if (!p.has_object)
-    return "no 0x60C2 in the EDS: the drive takes its cycle from 0x1006 (" +
-           std::to_string(period_us) + " us)";
-  std::string s = "0x60C2 accepts value " + std::to_string(p.value_lo) + "…" +
-                  std::to_string(p.value_hi) + " at index " + std::to_string(p.index_lo) + "…" +
-                  std::to_string(p.index_hi) + (p.limited ? "" : " (no limits in the EDS)") + ":";
-  std::int64_t unit_us = 1;
-  for (int i = -6; i <= p.index_hi; ++i, unit_us *= 10) {
-    if (i < p.index_lo) continue;
-    s += " " + std::to_string(p.value_lo * unit_us) + "…" + std::to_string(p.value_hi * unit_us) +
-         " us in steps of " + std::to_string(unit_us) + " us (" + power_of_ten(i) + ");";
-  }
-  s += " loop.period_us " + std::to_string(period_us) +
-       (p.accepts(period_us) ? ": accepted" : ": NOT accepted");
-  return s;
-}
 
 std::unique_ptr<can::Transport> silent_transport() { return std::make_unique<SilentTransport>(); }
 

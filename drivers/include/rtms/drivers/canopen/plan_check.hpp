@@ -16,6 +16,11 @@
 //   back instead of the remap) takes the branch, as the start-up would, and the note says
 //   so — except a refused mapping entry after the mapping was cleared with no smaller
 //   mapping to fall back on: the start-up would then read an empty mapping and fail;
+// - the branches the device's answers decide at start-up (a refusal the EDS does not
+//   foresee, the driver's check of 0x6502 sending it to profile torque) are walked too,
+//   as alternatives: each of their steps is held against the dictionary and its line says
+//   what it found and when the start-up comes there, never an error (the path the EDS
+//   predicts is the one judged); one line per step either way;
 // - the driver's own checks of what was read (identity, scaling, a fixed mapping) are
 //   listed, not judged: they need the device's answers. The identity the EDS states
 //   (0x1000's profile, VendorNumber, ProductNumber) is held against the profile and the
@@ -64,7 +69,9 @@ enum class StepVerdict : std::uint8_t {
   kOk,          ///< the dictionary has it as the step needs
   kNote,        ///< skipped or branched, as the start-up would: no error
   kUnchecked,   ///< a driver's check or a jump: nothing to hold against the dictionary
-  kNotReached,  ///< on a branch this device does not take
+  kAlternative,  ///< on a branch the device's answers decide: held against the
+                 ///< dictionary, told, never an error
+  kNotReached,   ///< on a branch the EDS rules out (after a refusal it foresees)
   kError,       ///< the start-up would fail here
 };
 
@@ -84,22 +91,6 @@ struct PlanReport {
 
 /// Holds `in.plan` against `in.eds` (both non-null).
 [[nodiscard]] PlanReport check_plan(const PlanCheckInput& in);
-
-/// The periods a CiA 402 drive's 0x60C2 accepts, from its dictionary's 0x60C2:1 (value,
-/// UNSIGNED8) and 0x60C2:2 (index, INTEGER8) limits: value · 10^index s. Without limits a
-/// sub-index takes its type's range, the index clamped to −6…−3 (1 µs … 255 ms: the
-/// periods a cyclic loop can have).
-struct AcceptedPeriods {
-  bool has_object = false;  ///< 0x60C2:1 and :2 both in the dictionary
-  std::int64_t value_lo = 1, value_hi = 255;
-  int index_lo = -6, index_hi = -3;
-  bool limited = false;  ///< the EDS gives limits on either sub-index
-  [[nodiscard]] bool accepts(std::uint32_t period_us) const noexcept;
-};
-[[nodiscard]] AcceptedPeriods eds_periods(const EdsDevice& eds);
-/// "0x60C2 accepts 1…255 × 10^−6…−2 s: 1…255 µs (steps of 1 µs), …; loop.period_us
-/// 2500: accepted".
-[[nodiscard]] std::string describe_periods(const AcceptedPeriods& p, std::uint32_t period_us);
 
 /// A CAN transport that sends nothing and receives nothing: a driver built on a bus over
 /// it lays out its start-up plan and no frame leaves (the config check's offline plan).
