@@ -875,7 +875,13 @@ DriverCheck check_cia402_encoder(const Params& p, DriverContext& ctx) {
     throw ParamError(p.path() +
                      ": the cia402 encoder is the cia402 servo's drives' own positions (0x6064): "
                      "drivers.servo must be the cia402, or take another encoder (cia406)");
-  return {};
+  // Nothing of its own on a bus: the check of its objects is the servo's.
+  DriverCheck out;
+  out.plan_lines.push_back(p.path() +
+                           ": cia402 encoder: the servo's drives' own positions (0x6064 in each "
+                           "drive's TPDO1): no node or start-up of its own, its objects are held "
+                           "against the drives' eds with the servo's plan");
+  return out;
 }
 
 std::unique_ptr<Servo> make_cia402_servo(const Params& p, DriverContext& ctx) {
