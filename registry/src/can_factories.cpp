@@ -690,7 +690,7 @@ std::string step_count_line(const canopen::PlanReport& r) {
 std::string without_driver_prefix(const std::string& what) {
   const std::size_t end = what.find("): ");
   return what.rfind("cia402: axis ", 0) == 0 && end != std::string::npos ? what.substr(end + 3)
-                                                                          : what;
+                                                                         : what;
 }
 
 // Each node's start-up plan, as the driver lays it out, held against the node's EDS.
@@ -711,9 +711,8 @@ void check_plans(DriverCheck& out, const Params& p, const Driver& d,
       continue;
     }
     const canopen::EdsDevice& e = *eds[i];
-    const std::string against =
-        p.path() + ": " + label + " against " + e.file + " (" + e.vendor_name + " " + e.product_name +
-        "): ";
+    const std::string against = p.path() + ": " + label + " against " + e.file + " (" +
+                                e.vendor_name + " " + e.product_name + "): ";
     if (i < spec.refused.size() && !spec.refused[i].empty()) {
       out.plan_lines.push_back(against + "refused before any step: " + spec.refused[i]);
       out.plan_errors.push_back(p.path() + ": " + label + ": " + spec.refused[i]);
@@ -789,9 +788,9 @@ PlanSpec cia402_spec(const canopen::Cia402Config& c, const std::string& path,
                                       : "drive_master_timeout_ms is 0 (0x1016 not written)") +
                       ": nothing makes it stop by itself if rtms dies (0x6007 has no trigger); "
                       "a hardware watchdog or the safe torque off must");
-    lines.push_back("  periods (from the EDS's 0x60C2:1/:2 limits): " +
-                    canopen::accepted_periods(e) + "; loop.period_us " +
-                    std::to_string(c.cycle_period_us) + ": " + period_written(c, e));
+    lines.push_back(
+        "  periods (from the EDS's 0x60C2:1/:2 limits): " + canopen::accepted_periods(e) +
+        "; loop.period_us " + std::to_string(c.cycle_period_us) + ": " + period_written(c, e));
   };
   return spec;
 }

@@ -211,8 +211,13 @@ TEST(PlanCheck, AnOptionalObjectsAbsenceIsANoteNotAnError) {
 PlanReport check_steps(const EdsDevice& eds, const std::function<void(NodeStartup&)>& build) {
   NodeStartup st(1, StartupTimeouts{});
   build(st);
-  return check_plan({&st, &eds, "cia402 axis 1 (node 1)", "drivers.servo.params",
-                     od301::kProfileDrive, ExpectedIdentity{}, {}});
+  return check_plan({&st,
+                     &eds,
+                     "cia402 axis 1 (node 1)",
+                     "drivers.servo.params",
+                     od301::kProfileDrive,
+                     ExpectedIdentity{},
+                     {}});
 }
 
 TEST(PlanCheck, SignedLimitsReadAsTheirTypeAndThePeriodsFollowFromThem) {

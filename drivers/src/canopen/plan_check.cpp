@@ -423,8 +423,8 @@ class Walker {
              std::to_string(s.target + 1);
       next = s.target;
     } else {
-      what = "the device would refuse it (" + o.what + "): the start-up would fail here; fix: " +
-             o.fix;
+      what = "the device would refuse it (" + o.what +
+             "): the start-up would fail here; fix: " + o.fix;
       next = plan_.step_count();
     }
     lines_[k] = {k, StepVerdict::kAlternative, h + what};

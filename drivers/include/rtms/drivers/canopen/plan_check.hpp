@@ -66,13 +66,13 @@ struct PlanCheckInput {
 };
 
 enum class StepVerdict : std::uint8_t {
-  kOk,          ///< the dictionary has it as the step needs
-  kNote,        ///< skipped or branched, as the start-up would: no error
-  kUnchecked,   ///< a driver's check or a jump: nothing to hold against the dictionary
+  kOk,           ///< the dictionary has it as the step needs
+  kNote,         ///< skipped or branched, as the start-up would: no error
+  kUnchecked,    ///< a driver's check or a jump: nothing to hold against the dictionary
   kAlternative,  ///< on a branch the device's answers decide: held against the
                  ///< dictionary, told, never an error
   kNotReached,   ///< on a branch the EDS rules out (after a refusal it foresees)
-  kError,       ///< the start-up would fail here
+  kError,        ///< the start-up would fail here
 };
 
 struct StepReport {
