@@ -94,7 +94,7 @@ for node, label, iface in nodes:
     check(f"{who}: identity: device type 0x" in out and "vendor 0x" in out, f"{who}: identity")
     check(f"{who}: name \"" in out, f"{who}: name and versions")
     check(f"{who}: start-up plan," in out, f"{who}: its plan")
-check(len(re.findall(r"write  0x6072:00 = 0x03E8 \(1000\); now ", out)) == 6,
+check(len(re.findall(r"write  0x6072:00 = 0x03E8 \(1000\) \[optional\]; now ", out)) == 6,
       "each drive's 0x6072 write beside the value it has now")
 check("bus budget: can0:" in out and "bus budget: can1:" in out, "the bus budget")
 check("all 12 nodes answered; nothing enabled" in out, "the closing line")
