@@ -552,9 +552,17 @@ std::vector<can::BusUse> drive_bus_uses(const BusParams& b, const Params& p,
   for (const std::string& interface : distinct_interfaces(b)) {
     can::NodeGroup g;
     g.kind = "drive";
-    for (std::size_t i = 0; i < canopen::kAxes; ++i)
-      if (b.interfaces[i] == interface) g.node_ids.push_back(c.node_ids[i]);
     g.rpdo_bytes = canopen::cia402_rpdo_layout().bytes();
+    for (std::size_t i = 0; i < canopen::kAxes; ++i) {
+      if (b.interfaces[i] != interface) continue;
+      g.node_ids.push_back(c.node_ids[i]);
+      // A drive whose EDS types 0x6071 as 32 bits takes the 6-byte RPDO (CiA 402's
+      // INTEGER16 otherwise; without an EDS, a drive that refuses it is told apart only at
+      // start-up, which logs the 32-bit mapping).
+      const canopen::EdsEntry* t = c.eds[i] ? c.eds[i]->find(0x6071, 0) : nullptr;
+      if (t != nullptr && t->size_bytes() == 4)
+        g.rpdo_bytes = std::max(g.rpdo_bytes, canopen::cia402_rpdo_layout_32().bytes());
+    }
     g.tpdo_bytes = canopen::cia402_tpdo_layout().bytes();
     g.heartbeat_period_ms = c.heartbeat_period_ms;
     out.push_back(bus_use(on_interface(b, interface), p, std::move(g)));

@@ -46,6 +46,20 @@ steps=$(grep -c '^rtms-slave:   step [0-9]*: ' "$work/err")
 # The effective config keeps the key and reads back.
 grep -q '^      eds: copley.eds$' "$work/out.yaml" && ok "  the effective config carries eds" || bad "effective config: $(grep eds "$work/out.yaml")"
 
+# ---- a 32-bit target torque (the file typed so): the 6-byte RPDO in the bus budget -------
+awk 'BEGIN{IGNORECASE=1} /^\[/{t = ($0 ~ /^\[6071\]/)} t && /^DataType=/{print "DataType=0x0004"; next} {print}' \
+  "$work/copley.eds" >"$work/copley32.eds"
+rig copley.eds
+check && rc16=0 || rc16=$?
+bits16=$(sed -n 's/^rtms-slave: can0: \([0-9]*\) bits per 1000 us cycle (\([0-9]*\) worst case).*/\2/p' "$work/err")
+rig copley32.eds
+check && rc=0 || rc=$?
+bits32=$(sed -n 's/^rtms-slave: can0: \([0-9]*\) bits per 1000 us cycle (\([0-9]*\) worst case).*/\2/p' "$work/err")
+[ $rc16 -eq 0 ] && [ $rc -eq 0 ] && [ -n "$bits16" ] && [ -n "$bits32" ] && [ "$bits32" -gt "$bits16" ] \
+  && grep -q '^rtms-slave:   plan: mode 10 (cyclic synchronous torque), target torque 32 bit' "$work/err" \
+  && ok "a 32-bit 0x6071: the plan maps 32 bits and can0's budget counts the longer RPDOs ($bits16 → $bits32 bits worst case)" \
+  || bad "32-bit 0x6071: rc=$rc bits $bits16 → $bits32 $(grep -v '^rtms-slave:   step' "$work/err" | head -c 2000)"
+
 # ---- the same file without 0x6085 (quick-stop deceleration, which the plan writes) --------
 awk 'BEGIN{IGNORECASE=1} /^\[/{skip = ($0 ~ /^\[6085(\]|sub)/)} !skip' "$work/copley.eds" >"$work/no6085.eds"
 ! grep -qi '^\[6085' "$work/no6085.eds" && [ "$(wc -l <"$work/no6085.eds")" -lt "$(wc -l <"$work/copley.eds")" ] || bad "no6085.eds still has 0x6085"
