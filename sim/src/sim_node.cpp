@@ -48,6 +48,9 @@ SimCanopenNode::SimCanopenNode(can::Transport& endpoint, const rt::Clock& clock,
   define(0x1006, 0, 0, 4);
   define(0x1016, 0, 1, 1, false);
   define(0x1016, 1, 0, 4);
+  // Node guarding's guard time (ms) and life time factor, for a master that guards.
+  define(0x100C, 0, 0, 2);
+  define(0x100D, 0, 0, 1);
   define(0x1017, 0, 0, 2);
   define(0x1018, 0, 4, 1, false);
   define(0x1018, 1, kSimVendorId, 4, false);
@@ -255,6 +258,7 @@ void SimCanopenNode::reset_communication() {
   last_rpdo_ns_ = -1;
   rpdo_deadline_hit_ = false;
   drop_tpdos_ = 0;
+  guard_toggle_ = 0;
   if (boot_delay_ns_ > 0) {
     // Booting: deaf and mute until boot_at_ns_, then the boot-up message.
     booting_ = true;
@@ -353,6 +357,10 @@ std::int64_t SimCanopenNode::wake_hint_ns() const noexcept {
 
 void SimCanopenNode::handle(const can::TimedFrame& tf) {
   const CanFrame& f = tf.frame;
+  if (is_guarding_request(f)) {
+    answer_guarding();
+    return;
+  }
   if (f.error() || f.extended() || f.rtr()) return;
   if (f.id == cob::kNmt) {
     handle_nmt(f);
@@ -407,6 +415,20 @@ void SimCanopenNode::handle(const can::TimedFrame& tf) {
     last_master_hb_ns_ = tf.t_ns;
     master_lost_ = false;
   }
+}
+
+bool SimCanopenNode::is_guarding_request(const CanFrame& f) const noexcept {
+  return f.rtr() && !f.extended() && !f.error() && f.id == cob::kHeartbeat + node_;
+}
+
+void SimCanopenNode::answer_guarding() {
+  ++guarding_requests_;
+  if (guarding_muted_) return;
+  ++guarding_answers_;
+  send(can::standard_frame(
+      cob::kHeartbeat + node_,
+      {static_cast<std::uint8_t>(guard_toggle_ | static_cast<std::uint8_t>(state_))}));
+  if (!guard_toggle_stuck_) guard_toggle_ ^= kGuardToggle;
 }
 
 void SimCanopenNode::handle_nmt(const CanFrame& f) {

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "rtms/drivers/can/error_frame.hpp"
+#include "rtms/drivers/canopen/canopen.hpp"
 #include "rtms/rt/alloc_guard.hpp"
 #include "rtms/rt/clock.hpp"
 
@@ -412,6 +413,22 @@ TEST(SocketCan, SendMapsErrnoAndCountsWithoutRetrying) {
   EXPECT_EQ(n.tx_would_block, 1U);
   EXPECT_EQ(n.tx_no_buffers, 1U);
   EXPECT_EQ(n.tx_down, 1U);
+}
+
+// Node guarding's request (canopen.hpp) is a remote frame: it goes out with
+// CAN_RTR_FLAG and the length it asks for, no data.
+TEST(SocketCan, ARemoteFrameGoesOutWithTheRtrFlagAndItsLength) {
+  ScriptedSysCalls sys;
+  SocketCanTransport t({}, sys);
+  const CanFrame request = canopen::guarding_request(11);
+  EXPECT_EQ(t.send(request), SendResult::kOk);
+  ASSERT_EQ(sys.written.size(), 1U);
+  ASSERT_EQ(sys.written[0].size(), CAN_MTU);
+  can_frame k;
+  std::memcpy(&k, sys.written[0].data(), sizeof k);
+  EXPECT_EQ(k.can_id, 0x70BU | CAN_RTR_FLAG);
+  EXPECT_EQ(k.len, 1);
+  EXPECT_EQ(from_linux(k), request);
 }
 
 TEST(SocketCan, SendRefusesWhatTheSocketCannotCarry) {

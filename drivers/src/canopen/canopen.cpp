@@ -96,6 +96,51 @@ HeartbeatConsumer::Verdict HeartbeatConsumer::check(std::int64_t now_ns) const n
   return Verdict::kAlive;
 }
 
+void NodeGuard::start(std::int64_t now_ns, std::int64_t guard_ns,
+                      std::uint32_t life_time_factor) noexcept {
+  started_ = true;
+  guard_ns_ = guard_ns;
+  life_ns_ = guard_ns * static_cast<std::int64_t>(life_time_factor);
+  next_request_ns_ = now_ns;
+  last_valid_ns_ = now_ns;
+}
+
+void NodeGuard::on_request_sent(std::int64_t now_ns) noexcept {
+  ++requests_;
+  next_request_ns_ = now_ns + guard_ns_;
+}
+
+std::optional<NmtState> NodeGuard::on_answer(const CanFrame& f, std::int64_t t_ns) noexcept {
+  const auto state = decode_heartbeat(f);
+  if (!state) return std::nullopt;
+  const auto toggle = static_cast<std::uint8_t>(f.data[0] & kGuardToggle);
+  if (toggle != expected_toggle_) {
+    // A lost answer (or one sent twice): this one is not trusted, the next must
+    // alternate from it.
+    ++toggle_errors_;
+    expected_toggle_ = static_cast<std::uint8_t>(toggle ^ kGuardToggle);
+    return std::nullopt;
+  }
+  expected_toggle_ = static_cast<std::uint8_t>(toggle ^ kGuardToggle);
+  ++answers_;
+  if (t_ns > last_valid_ns_) last_valid_ns_ = t_ns;
+  return state;
+}
+
+NodeGuard::Verdict NodeGuard::check(std::int64_t now_ns) const noexcept {
+  if (!started_) return Verdict::kNotStarted;
+  if (life_ns_ > 0 && now_ns - last_valid_ns_ > life_ns_) return Verdict::kExpired;
+  return Verdict::kAlive;
+}
+
+CanFrame guarding_request(std::uint8_t node) noexcept {
+  CanFrame f;
+  f.id = cob::kHeartbeat + node;
+  f.flags = can::kRtr;
+  f.len = 1;  // the answer's length: CiA 301 sends the request with DLC 1
+  return f;
+}
+
 std::optional<Emcy> decode_emcy(const CanFrame& f) noexcept {
   if (f.error() || f.extended() || f.rtr() || function_of(f.id) != cob::kEmcy ||
       node_of(f.id) == 0 || f.len < 3)

@@ -36,12 +36,13 @@
 // RPDO (a device's RPDO2–4 are objects only: their COB-IDs can be switched off, nothing
 // is received on them), TPDO2–4 other than on SYNC (they are sent, as a device ships
 // them, while valid), event-driven and RTR-triggered TPDOs, the inhibit and event timers,
-// the SYNC window (0x1007), LSS, node guarding, the error history (0x1003), boot times
-// varying from one boot to the next, and storing parameters (0x1010). From an EDS, too: a
-// string's or domain's default text (the reader keeps numbers only: they start empty),
-// REAL32/64 and 64-bit entries (left out: the SDO server moves up to 4 bytes a number),
-// limits on entries wider than 32 bits, and the vendor's own rules beyond the file (a
-// value a device refuses in a state, values within the limits it still refuses).
+// the SYNC window (0x1007), LSS, life guarding (the node's own watch on the master's
+// guarding requests: it answers them, and never misses them), the error history (0x1003),
+// boot times varying from one boot to the next, and storing parameters (0x1010). From an
+// EDS, too: a string's or domain's default text (the reader keeps numbers only: they start
+// empty), REAL32/64 and 64-bit entries (left out: the SDO server moves up to 4 bytes a
+// number), limits on entries wider than 32 bits, and the vendor's own rules beyond the file
+// (a value a device refuses in a state, values within the limits it still refuses).
 //
 // Threading and memory: one thread steps the node (the bus's). The dictionary is built
 // at construction (define, define_bytes: each byte object gets its kMaxBytes of storage
@@ -163,6 +164,10 @@ class SimCanopenNode {
   void set_heartbeat_muted(bool muted) noexcept { heartbeat_muted_ = muted; }
   /// The next `count` TPDOs are not sent.
   void drop_tpdos(int count) noexcept { drop_tpdos_ = count; }
+  /// Node guarding: the node stops answering the master's guarding requests.
+  void set_guarding_muted(bool muted) noexcept { guarding_muted_ = muted; }
+  /// Node guarding: the answers' toggle bit stops alternating (a broken device).
+  void set_guard_toggle_stuck(bool stuck) noexcept { guard_toggle_stuck_ = stuck; }
 
   // What the master did, for the tests to check.
   /// The first kMaxRecords SDO writes: (index << 8 | sub, value); for a byte object, the
@@ -178,6 +183,9 @@ class SimCanopenNode {
   /// Whether (index, sub) is in the dictionary.
   [[nodiscard]] bool has(std::uint16_t index, std::uint8_t sub) const;
   [[nodiscard]] std::uint64_t emcys_sent() const noexcept { return emcys_sent_; }
+  /// Guarding requests (remote frames on 0x700 + node) heard, and those answered.
+  [[nodiscard]] std::uint64_t guarding_requests() const noexcept { return guarding_requests_; }
+  [[nodiscard]] std::uint64_t guarding_answers() const noexcept { return guarding_answers_; }
 
  protected:
   /// Called on each SYNC while operational, after the RPDO received since the last
@@ -254,6 +262,10 @@ class SimCanopenNode {
   std::optional<std::uint32_t> check_object(std::uint16_t index, std::uint8_t sub) const;
   void sdo_send_abort(std::uint16_t index, std::uint8_t sub, std::uint32_t code);
   void handle_nmt(const CanFrame& f);
+  /// Node guarding (CiA 301): a remote request on 0x700 + node is answered with the NMT
+  /// state and the toggle bit, which alternates from 0 after each reset communication.
+  [[nodiscard]] bool is_guarding_request(const CanFrame& f) const noexcept;
+  void answer_guarding();
   void reset_communication();
   void finish_boot();
   void enter(NmtState s);
@@ -286,6 +298,11 @@ class SimCanopenNode {
   std::int64_t boot_at_ns_ = 0;
   bool heartbeat_muted_ = false;
   int drop_tpdos_ = 0;
+  bool guarding_muted_ = false;
+  bool guard_toggle_stuck_ = false;
+  std::uint8_t guard_toggle_ = 0;  // bit 7 of the next guarding answer
+  std::uint64_t guarding_requests_ = 0;
+  std::uint64_t guarding_answers_ = 0;
   std::optional<CanFrame> pending_rpdo_;
   std::int64_t next_heartbeat_ns_ = 0;
   std::int64_t last_master_hb_ns_ = -1;

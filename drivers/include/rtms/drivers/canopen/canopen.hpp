@@ -136,6 +136,57 @@ class HeartbeatConsumer {
   std::uint64_t count_ = 0;
 };
 
+/// Node guarding, the master's side (CiA 301 7.2.8.3.2.1), for a node that produces no
+/// heartbeat: every guard time the master sends a remote request on 0x700 + node
+/// (guarding_request) and the node answers with one byte, its NMT state in bits 0–6 and a
+/// toggle bit 7 that alternates, 0 in the first answer after a reset communication. An
+/// answer whose toggle repeats the last one (a lost or a doubled answer) is not valid;
+/// no valid answer within the node's life time (guard time × life time factor) is the
+/// same fault as a lost heartbeat. rt-safe throughout.
+class NodeGuard {
+ public:
+  enum class Verdict : std::uint8_t { kAlive, kExpired, kNotStarted };
+
+  /// Starts guarding at `now_ns`: the first request is due at once, then one every
+  /// `guard_ns`; the life time counts from now.
+  void start(std::int64_t now_ns, std::int64_t guard_ns, std::uint32_t life_time_factor) noexcept;
+  void stop() noexcept { started_ = false; }
+  [[nodiscard]] bool started() const noexcept { return started_; }
+  /// The node reset its communication (sent a boot-up): its next answer's toggle is 0.
+  void on_reset() noexcept { expected_toggle_ = 0; }
+  [[nodiscard]] bool request_due(std::int64_t now_ns) const noexcept {
+    return started_ && now_ns >= next_request_ns_;
+  }
+  /// The request went out at `now_ns`: the next is due one guard time later (after a
+  /// stall, one request, not a burst).
+  void on_request_sent(std::int64_t now_ns) noexcept;
+  /// An answer (0x700 + node, one byte, not a boot-up): its state when the toggle
+  /// alternated, else nothing (counted in toggle_errors(); the next answer is expected
+  /// to alternate from this one's).
+  std::optional<NmtState> on_answer(const CanFrame& f, std::int64_t t_ns) noexcept;
+  /// kExpired once no valid answer came within the life time.
+  [[nodiscard]] Verdict check(std::int64_t now_ns) const noexcept;
+  [[nodiscard]] std::int64_t life_time_ns() const noexcept { return life_ns_; }
+  [[nodiscard]] std::uint64_t requests() const noexcept { return requests_; }
+  [[nodiscard]] std::uint64_t answers() const noexcept { return answers_; }
+  [[nodiscard]] std::uint64_t toggle_errors() const noexcept { return toggle_errors_; }
+
+ private:
+  bool started_ = false;
+  std::int64_t guard_ns_ = 0;
+  std::int64_t life_ns_ = 0;
+  std::int64_t next_request_ns_ = 0;
+  std::int64_t last_valid_ns_ = 0;
+  std::uint8_t expected_toggle_ = 0;
+  std::uint64_t requests_ = 0;
+  std::uint64_t answers_ = 0;
+  std::uint64_t toggle_errors_ = 0;
+};
+/// The guarding request to `node`: a remote frame on 0x700 + node asking for its one byte.
+[[nodiscard]] CanFrame guarding_request(std::uint8_t node) noexcept;
+/// Bit 7 of a guarding answer.
+inline constexpr std::uint8_t kGuardToggle = 0x80;
+
 // --- EMCY --------------------------------------------------------------------------------
 
 struct Emcy {
