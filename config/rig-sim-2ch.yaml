@@ -33,19 +33,36 @@ drivers:
       sync_placement: after_rpdo
       node_ids: [11, 12, 13, 14, 15, 16]
       counts_per_rev: [262144, 262144, 262144, 262144, 262144, 262144]  # checked against each
-                                # encoder's 0x6001; the total measuring range (range_counts, the wrap point of
-                                # the multi-turn value) is left out: each encoder's own 0x6002 is used
-      direction: [1, 1, 1, 1, 1, 1]
+                                # encoder's 0x6001 (with scaling off: its native resolution 0x6501); the total
+                                # measuring range (range_counts, the wrap point of the multi-turn value) is left
+                                # out: each encoder's own is used (0x6002; scaling off: 0x6501 × 0x6502)
+      # The operating parameters 0x6000, read and logged every start-up: code_sequence (bit 0:
+      # cw, the count rising clockwise seen on the shaft, or ccw) and scaling (bit 2: on, the
+      # counts in 0x6001/0x6002's units, or off, the native 0x6501/0x6502 — ASM ships off),
+      # each written and read back when set, left as the encoder has it with `device`.
+      # code_sequence and direction both turn the sign: set code_sequence for the rig's
+      # encoders alike (a spare is then set the same way) and direction per joint, never both
+      # for one inversion; offset_counts is a reading taken in the code sequence set.
+      code_sequence: device     # cw | ccw | device
+      scaling: device           # on | off | device
+      direction: [1, 1, 1, 1, 1, 1]  # the joint's sign of the count
       offset_counts: [0, 0, 0, 0, 0, 0]  # the reading at q = 0
       # Position-only TPDOs (4 bytes); the alarms 0x6503 and warnings 0x6505 are read by SDO,
       # each every alarm_poll_ms, off the cycle. true maps them into the TPDO where the
       # encoders can (4 more bytes a cycle: can1's budget, above).
       map_alarms: false
       alarm_poll_ms: 100
-      # Every PDO but TPDO1 switched off and the cyclic timer 0x6200 set to 0 at start-up:
-      # encoders ship a TPDO2 on every SYNC (BEI) or a timer TPDO1 (0x6200), traffic the
-      # budget does not count. false only when another device consumes them.
+      # Every PDO but TPDO1 switched off at start-up: encoders ship a TPDO2 on every SYNC
+      # (BEI), traffic the budget does not count. false only when another device consumes
+      # them. The cyclic timer 0x6200 (a timer TPDO1: ASM ships 100 ms) is set to 0 and read
+      # back either way.
       unused_pdos_off: true
+      # An encoder without a heartbeat producer (0x1017 absent) is node-guarded: 0x100C and
+      # 0x100D written, a guarding request every guard_time_ms, lost after guard_time_ms ×
+      # life_time_factor without a valid answer (as a heartbeat past heartbeat_timeout_ms).
+      # The budget counts each encoder at the dearer of heartbeat and guarding. 0: none.
+      guard_time_ms: 100
+      life_time_factor: 3
       sim_model: hp3j.xml
       sim_initial_q_deg: [0, 30, 20, 0, -50, 0]
       sim_brake_engage_ms: [50, 50, 50, 50, 50, 50]

@@ -497,6 +497,16 @@ canopen::Cia406Config cia406_config(const Params& p) {
   c.tpdo_fault_cycles = static_cast<std::uint32_t>(p.integer("tpdo_fault_cycles", 3, 2, 1000));
   c.emcy_warnings = emcy_warnings(p);
   c.unused_pdos_off = p.flag("unused_pdos_off", true);
+  c.guard_time_ms = static_cast<std::uint16_t>(p.integer("guard_time_ms", 100, 0, 65535));
+  c.life_time_factor = static_cast<std::uint8_t>(p.integer("life_time_factor", 3, 2, 255));
+  const std::string code = p.choice("code_sequence", "device", {"device", "cw", "ccw"});
+  c.code_sequence = code == "cw"    ? canopen::CodeSequence::kCw
+                    : code == "ccw" ? canopen::CodeSequence::kCcw
+                                    : canopen::CodeSequence::kDevice;
+  const std::string scaling = p.choice("scaling", "device", {"device", "on", "off"});
+  c.scaling = scaling == "on"    ? canopen::Scaling::kOn
+              : scaling == "off" ? canopen::Scaling::kOff
+                                 : canopen::Scaling::kDevice;
   rethrow_as_param_error(p, [&] { c.validate(); });
   return c;
 }

@@ -11,6 +11,11 @@ SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& cl
                                    std::uint8_t node, std::function<std::uint32_t()> source)
     : SimCanopenNode(endpoint, clock, node), source_(std::move(source)) {
   define_device(406, "rtms simulated CiA 406 absolute encoder");
+  // Operating parameters: counting clockwise, scaling on (0x6001/0x6002's units); the
+  // native resolution 2^18 steps over 2^14 turns, the full 32 bits as 0x6002 says.
+  define(od406::kOperatingParameters, 0, od406::kScalingBit, 2);
+  define(od406::kSingleturnResolution, 0, 262144, 4, false);
+  define(od406::kRevolutions, 0, 16384, 2, false);
   define(od406::kMeasuringUnitsPerRevolution, 0, 262144, 4);
   // 0 stands for the full 32 bits (the value cannot hold 2^32).
   define(od406::kTotalMeasuringRange, 0, 0, 4);
@@ -35,12 +40,10 @@ SimCia406Encoder::SimCia406Encoder(can::Transport& endpoint, const rt::Clock& cl
 }
 
 std::uint32_t SimCia406Encoder::counts_at(double turns) const {
-  constexpr std::uint16_t kOperatingParameters = 0x6000;
-  constexpr std::uint16_t kSingleturnResolution = 0x6501;
-  constexpr std::uint16_t kRevolutions = 0x6502;
+  using od406::kOperatingParameters, od406::kSingleturnResolution, od406::kRevolutions;
   const std::uint32_t op = get(kOperatingParameters, 0);
-  const bool scaling =
-      has(kOperatingParameters, 0) ? (op & 0x4U) != 0 : has(od406::kMeasuringUnitsPerRevolution, 0);
+  const bool scaling = has(kOperatingParameters, 0) ? (op & od406::kScalingBit) != 0
+                                                    : has(od406::kMeasuringUnitsPerRevolution, 0);
   double per_rev = 0.0;
   double range = 0.0;  // 0: the full 32 bits
   if (scaling || !has(kSingleturnResolution, 0) || get(kSingleturnResolution, 0) == 0) {
@@ -52,7 +55,7 @@ std::uint32_t SimCia406Encoder::counts_at(double turns) const {
   }
   constexpr double kTwoPow32 = 4294967296.0;
   if (range <= 0.0 || range > kTwoPow32) range = kTwoPow32;
-  const double direction = (op & 0x1U) != 0 ? -1.0 : 1.0;
+  const double direction = (op & od406::kCodeSequenceBit) != 0 ? -1.0 : 1.0;
   double c = std::fmod(std::round(direction * turns * per_rev), range);
   if (c < 0) c += range;
   return static_cast<std::uint32_t>(c);
@@ -98,10 +101,15 @@ void SimCia406Encoder::on_sync(std::int64_t) {
     return;
   }
   if (!source_) return;
-  // The encoder's counter wraps at its total measuring range.
-  const std::uint32_t range = get(od406::kTotalMeasuringRange, 0);
-  const std::uint32_t v = source_();
-  set(od406::kPositionValue, 0, range == 0 ? v : v % range);
+  // The encoder's counter wraps at its total measuring range; the code sequence set
+  // counts the other way round within it, as counts_at does.
+  const std::uint64_t range = get(od406::kTotalMeasuringRange, 0) == 0
+                                  ? std::uint64_t{1} << 32
+                                  : get(od406::kTotalMeasuringRange, 0);
+  std::uint64_t v = source_() % range;
+  if ((get(od406::kOperatingParameters, 0) & od406::kCodeSequenceBit) != 0 && v != 0)
+    v = range - v;
+  set(od406::kPositionValue, 0, static_cast<std::uint32_t>(v));
 }
 
 }  // namespace rtms::drivers::canopen

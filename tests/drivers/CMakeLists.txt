@@ -13,6 +13,7 @@ rtms_add_test(drivers_tests
     cia402_servo_test.cpp
     dead_master_test.cpp
     cia406_encoder_test.cpp
+    cia406_startup_test.cpp
     can_registry_test.cpp
     can_golden_test.cpp
     virtual_rig_test.cpp

@@ -391,7 +391,9 @@ TEST(PdoHygiene, WithTheFactoryPdosLeftOnTheLoadExceedsTheBudget) {
   const auto loads = run_and_measure(rig, "unused_pdos_on");
   EXPECT_GT(rig.drive(0).other_tpdos_sent(), 0U) << "TPDO2 on every SYNC";
   EXPECT_GT(rig.encoder(0).other_tpdos_sent(), 0U) << "TPDO2 on every SYNC";
-  EXPECT_GT(rig.encoder(0).timer_tpdos_sent(), 0U) << "0x6200's own TPDO1s";
+  // The cyclic timer's TPDO1s are no other device's: 0x6200 is 0 either way.
+  EXPECT_EQ(rig.encoder(0).get(canopen::od406::kCyclicTimer, 0), 0U);
+  EXPECT_EQ(rig.encoder(0).timer_tpdos_sent(), 0U) << "0x6200 set to 0 whatever unused_pdos_off";
   for (const LoadFigures& l : loads) EXPECT_GT(l.measured, l.worst) << "past the budget's worst";
 }
 

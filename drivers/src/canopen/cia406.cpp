@@ -57,6 +57,9 @@ void Cia406Config::validate() const {
   if (heartbeat_period_ms == 0) bad("heartbeat_period_ms must be > 0");
   if (heartbeat_timeout_ns <= static_cast<std::int64_t>(heartbeat_period_ms) * rt::kNsPerMs)
     bad("heartbeat_timeout_ms must be longer than heartbeat_period_ms");
+  // A factor of 1 expires between a request and its answer: every guarded encoder lost.
+  if (guard_time_ms > 0 && life_time_factor < 2)
+    bad("life_time_factor must be at least 2 (the life time is guard_time_ms × it)");
   if (tpdo_fault_cycles < 2) bad("tpdo_fault_cycles must be at least 2");
   if (alarm_poll_ns <= 0) bad("alarm_poll_ms must be > 0");
   for (const std::uint16_t code : emcy_warnings)
@@ -68,9 +71,15 @@ void Cia406Config::validate() const {
 namespace {
 constexpr std::uint8_t kCheckIdentity = 1;
 constexpr std::uint8_t kCheckTpdo = 2;
+constexpr std::uint8_t kCheckScaling = 3;
 constexpr std::uint8_t kSlotUnitsPerRev = slot::kFirstFree;
 constexpr std::uint8_t kSlotRange = kSlotUnitsPerRev + 1;
-constexpr std::uint8_t kSlotTpdoMapping = kSlotRange + 1;
+constexpr std::uint8_t kSlotOperating = kSlotRange + 1;
+constexpr std::uint8_t kSlotResolution = kSlotOperating + 1;
+constexpr std::uint8_t kSlotRevolutions = kSlotResolution + 1;
+constexpr std::uint8_t kSlotTpdoMapping = kSlotRevolutions + 1;
+constexpr std::uint16_t kGuardTime = 0x100C;       ///< u16, ms
+constexpr std::uint16_t kLifeTimeFactor = 0x100D;  ///< u8
 static_assert(kSlotTpdoMapping + slot::kMappingSlots <= NodeStartup::kSlots);
 constexpr double kTwoPow32Range = 4294967296.0;
 
@@ -89,6 +98,27 @@ PdoSetup tpdo_setup(std::uint8_t node, bool map_alarms) {
 
 /// 0x6002 as a range: 0 stands for the full 32 bits.
 double device_range(std::uint32_t v) noexcept { return v == 0 ? kTwoPow32Range : v; }
+
+/// With scaling off: 0x6501 steps a turn over 0x6502 turns (0: a single-turn encoder),
+/// at most the 32 bits the position value has.
+double native_range(std::uint32_t per_rev, std::uint32_t revolutions) noexcept {
+  return std::min(kTwoPow32Range,
+                  static_cast<double>(per_rev) * std::max<std::uint32_t>(revolutions, 1));
+}
+
+/// 0x6000's bits the config sets, and their values.
+struct OperatingBits {
+  std::uint16_t mask = 0;
+  std::uint16_t value = 0;
+};
+OperatingBits operating_bits(const Cia406Config& c) noexcept {
+  OperatingBits b;
+  if (c.code_sequence != CodeSequence::kDevice) b.mask |= od406::kCodeSequenceBit;
+  if (c.code_sequence == CodeSequence::kCcw) b.value |= od406::kCodeSequenceBit;
+  if (c.scaling != Scaling::kDevice) b.mask |= od406::kScalingBit;
+  if (c.scaling == Scaling::kOn) b.value |= od406::kScalingBit;
+  return b;
+}
 }  // namespace
 
 Cia406Encoder::Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config& config)
@@ -106,18 +136,7 @@ Cia406Encoder::Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config
     u.startup.set_hooks(&u);
     u.poll_sdo = SdoClient(u.node, config_.sdo_timeout_ns);
     u.tpdo = layout_;
-    NodeStartup& st = u.startup;
-    add_identity_reads(st);
-    st.add_read(od406::kMeasuringUnitsPerRevolution, 0, kSlotUnitsPerRev, true);
-    st.add_read(od406::kTotalMeasuringRange, 0, kSlotRange, true);
-    st.add_check(kCheckIdentity);
-    u.tpdo_steps = add_pdo_setup(st, tpdo_setup(u.node, config_.map_alarms));
-    if (config_.unused_pdos_off) {
-      add_unused_pdos_off(st, 0, 1);
-      st.add_write(od406::kCyclicTimer, 0, 0, 2, true);
-      st.add_verify(od406::kCyclicTimer, 0, 0, 2, true);
-    }
-    st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
+    add_plan(u);
   }
   std::size_t attached = 0;
   try {
@@ -131,6 +150,72 @@ Cia406Encoder::Cia406Encoder(std::shared_ptr<CanopenBus> bus, const Cia406Config
   sync_checked_ = bus_->sync_cycles();
   poll_origin_ns_ = bus_->clock().now_ns();
   for (Unit& u : units_) restart(u);
+}
+
+void Cia406Encoder::add_plan(Unit& u) {
+  NodeStartup& st = u.startup;
+  add_identity_reads(st);
+  // The identity first: a wrong device gets no write.
+  st.add_check(kCheckIdentity);
+  add_operating_parameters(st);
+  // Both pairs, whatever 0x6000 says: the check takes the pair scaling selects.
+  st.add_read(od406::kMeasuringUnitsPerRevolution, 0, kSlotUnitsPerRev, true);
+  st.add_read(od406::kTotalMeasuringRange, 0, kSlotRange, true);
+  st.add_read(od406::kSingleturnResolution, 0, kSlotResolution, true);
+  st.add_read(od406::kRevolutions, 0, kSlotRevolutions, true);
+  st.add_check(kCheckScaling);
+  u.tpdo_steps = add_pdo_setup(st, tpdo_setup(u.node, config_.map_alarms));
+  if (config_.unused_pdos_off) add_unused_pdos_off(st, 0, 1);
+  st.add_write(od406::kCyclicTimer, 0, 0, 2, true);
+  st.add_verify(od406::kCyclicTimer, 0, 0, 2, true);
+  add_liveness(u);
+}
+
+// Read, the configured bits changed, written, read back. An encoder that refuses the
+// write (read-only 0x6000) passes when it already has the bits.
+void Cia406Encoder::add_operating_parameters(NodeStartup& st) const {
+  const OperatingBits b = operating_bits(config_);
+  if (b.mask != 0) {
+    const std::size_t write = st.add_modify(od406::kOperatingParameters, 0,
+                                            static_cast<std::uint16_t>(~b.mask), b.value, 2);
+    st.branch(write, st.add_verify(od406::kOperatingParameters, 0, b.value, 2, false, b.mask));
+  }
+  // Logged every start-up; optional where the config asks nothing of it.
+  st.add_read(od406::kOperatingParameters, 0, kSlotOperating, b.mask == 0);
+}
+
+// The heartbeat producer, or node guarding for an encoder without one. Without an EDS
+// the 0x1017 write decides: refused as absent, it is skipped and its read-back's abort
+// takes the branch to guarding; accepted, the read-back passes and jumps past it.
+void Cia406Encoder::add_liveness(Unit& u) {
+  NodeStartup& st = u.startup;
+  const EdsDevice* eds = config_.eds[u.index].get();
+  const bool heartbeat = eds == nullptr || eds->has_object(od301::kProducerHeartbeat);
+  const bool guarding = config_.guard_time_ms > 0 && (eds == nullptr || !heartbeat);
+  if (!heartbeat && !guarding)
+    throw std::invalid_argument("cia406: encoder " + std::to_string(u.index + 1) +
+                                ": its EDS has no heartbeat producer 0x1017 and guard_time_ms "
+                                "is 0; give guard_time_ms (node guarding) to use it");
+  std::size_t read_back = kNoStep, past = kNoStep;
+  if (heartbeat) {
+    u.heartbeat_step =
+        st.add_write(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2, guarding);
+    if (guarding) {
+      read_back = st.add_verify(od301::kProducerHeartbeat, 0, config_.heartbeat_period_ms, 2);
+      past = st.add_jump();
+    }
+  }
+  if (!guarding) return;
+  u.guard_step = st.next_step();
+  if (read_back != kNoStep) st.branch(read_back, u.guard_step);
+  st.add_write(kGuardTime, 0, config_.guard_time_ms, 2);
+  st.add_write(kLifeTimeFactor, 0, config_.life_time_factor, 1);
+  if (past != kNoStep) st.branch(past, st.next_step());
+}
+
+bool Cia406Encoder::guarding_in_plan(const Unit& u) const noexcept {
+  if (u.guard_step == kNoStep) return false;
+  return u.heartbeat_step == kNoStep || u.startup.skipped(u.heartbeat_step);
 }
 
 Cia406Encoder::~Cia406Encoder() {
@@ -153,29 +238,48 @@ CheckResult Cia406Encoder::check_unit(Unit& u, std::uint8_t tag) noexcept {
     if (!l || !l->find(od406::kPositionValue)) return mapping_lacks(st, p, p.layout->entry(0));
     return CheckResult::pass();
   }
-  const CheckResult id = check_identity(st, od301::kProfileEncoder, config_.identity);
-  if (!id.ok) return id;
+  if (tag == kCheckScaling) return check_scaling(u);
+  return check_identity(st, od301::kProfileEncoder, config_.identity);
+}
+
+// The counts the encoder reports: 0x6001/0x6002's units with scaling on, its native
+// 0x6501/0x6502 with scaling off (0x6001 then means nothing for the value).
+CheckResult Cia406Encoder::check_scaling(Unit& u) noexcept {
+  const NodeStartup& st = u.startup;
+  EncoderStatus& s = u.s;
+  const auto op = st.slot(kSlotOperating);
+  s.operating_parameters.reset();
+  if (op) s.operating_parameters = static_cast<std::uint16_t>(*op);
+  // An encoder without 0x6000 is taken to scale (0x6001 is what it offers).
+  s.scaling_on = !op || (*op & od406::kScalingBit) != 0;
+  const std::uint16_t per_rev_index =
+      s.scaling_on ? od406::kMeasuringUnitsPerRevolution : od406::kSingleturnResolution;
+  const std::uint16_t range_index =
+      s.scaling_on ? od406::kTotalMeasuringRange : od406::kRevolutions;
+  const auto per_rev = st.slot(s.scaling_on ? kSlotUnitsPerRev : kSlotResolution);
+  const auto range_value = st.slot(s.scaling_on ? kSlotRange : kSlotRevolutions);
+  // The range in counts; absent (no 0x6002, or no 0x6501/0x6502): the whole 32 bits.
+  std::optional<double> range;
+  if (s.scaling_on && range_value) range = device_range(*range_value);
+  if (!s.scaling_on && range_value && per_rev) range = native_range(*per_rev, *range_value);
   EncoderScale& scale = config_.scale[u.index];
-  const auto per_rev = st.slot(kSlotUnitsPerRev);
-  const auto range = st.slot(kSlotRange);
   if (config_.counts_per_rev_from_device[u.index]) {
     if (!per_rev || *per_rev == 0)
-      return CheckResult::fail(StartupError::kWrongScaling, od406::kMeasuringUnitsPerRevolution, 0,
-                               0, per_rev.value_or(0));
+      return CheckResult::fail(StartupError::kWrongScaling, per_rev_index, 0, 0,
+                               per_rev.value_or(0));
     scale.counts_per_rev = *per_rev;
   } else if (per_rev && static_cast<double>(*per_rev) != scale.counts_per_rev) {
-    return CheckResult::fail(StartupError::kWrongScaling, od406::kMeasuringUnitsPerRevolution, 0,
+    return CheckResult::fail(StartupError::kWrongScaling, per_rev_index, 0,
                              static_cast<std::uint32_t>(scale.counts_per_rev), *per_rev);
   }
   if (config_.range_from_device[u.index]) {
-    // An encoder without 0x6002 counts over its whole 32 bits.
-    scale.range_counts = static_cast<std::uint64_t>(device_range(range.value_or(0)));
+    scale.range_counts = static_cast<std::uint64_t>(range.value_or(kTwoPow32Range));
   } else if (range) {
     const double configured =
         scale.range_counts == 0 ? kTwoPow32Range : static_cast<double>(scale.range_counts);
-    if (device_range(*range) != configured)
-      return CheckResult::fail(StartupError::kWrongScaling, od406::kTotalMeasuringRange, 0,
-                               static_cast<std::uint32_t>(scale.range_counts), *range);
+    if (*range != configured)
+      return CheckResult::fail(StartupError::kWrongScaling, range_index, 0,
+                               static_cast<std::uint32_t>(scale.range_counts), *range_value);
   }
   return CheckResult::pass();
 }
@@ -216,16 +320,101 @@ void Cia406Encoder::on_started(Unit& u, std::int64_t now) noexcept {
   u.next_poll_ns = phase + (now > phase ? (now - phase + every - 1) / every * every : 0);
   s.startup_failures = 0;
   s.retry_at_ns = 0;
+  s.guarded = guarding_in_plan(u);
+  if (s.guarded) {
+    // Started while waiting for operational; keeps its cadence and its toggle.
+    if (!u.guard.started()) u.guard.start(now, guard_ns(), config_.life_time_factor);
+  } else {
+    u.heartbeat.start(now, config_.heartbeat_timeout_ns);
+  }
   if (!log_) return;
   LogLine line = unit_line(u);
   describe_identity(line, u.startup);
-  const EncoderScale& scale = config_.scale[u.index];
-  line.add(", ").fixed(scale.counts_per_rev, 0).add(" counts/rev, range ");
-  line.fixed(scale.range_counts == 0 ? kTwoPow32Range : static_cast<double>(scale.range_counts), 0);
+  describe_counts(line, u);
+  if (s.guarded)
+    line.add(", no heartbeat producer: node guarding every ")
+        .dec(config_.guard_time_ms)
+        .add(" ms (life time ")
+        .dec(static_cast<std::uint64_t>(config_.guard_time_ms) * config_.life_time_factor)
+        .add(" ms)");
   if (s.tpdo_mapping == PdoMapping::kFixed)
     line.add(", TPDO1 mapping fixed by the encoder (").dec(u.tpdo.size()).add(" objects)");
   if (!s.alarms_in_tpdo) line.add(", alarms and warnings read by SDO");
   log_->push(line);
+}
+
+// "operating parameters 0x6000 = 0x0004 (code sequence cw, scaling on), 262144 counts/rev
+// (0x6001), range 4294967296 (0x6002)".
+void Cia406Encoder::describe_counts(LogLine& line, const Unit& u) const noexcept {
+  const EncoderStatus& s = u.s;
+  if (s.operating_parameters) {
+    const std::uint16_t op = *s.operating_parameters;
+    line.add(", operating parameters ").object(od406::kOperatingParameters, 0).add(" = ");
+    line.hex(op, 4).add(" (code sequence ");
+    line.add((op & od406::kCodeSequenceBit) != 0 ? "ccw" : "cw").add(", scaling ");
+    line.add(s.scaling_on ? "on)" : "off)");
+  } else {
+    line.add(", no operating parameters 0x6000 (taken to scale)");
+  }
+  const EncoderScale& scale = config_.scale[u.index];
+  line.add(", ").fixed(scale.counts_per_rev, 0).add(" counts/rev (");
+  line.add(s.scaling_on ? "0x6001" : "0x6501, native").add("), range ");
+  line.fixed(scale.range_counts == 0 ? kTwoPow32Range : static_cast<double>(scale.range_counts), 0);
+}
+
+// The fix a refused start-up needs, after describe_startup_failure's what and where.
+void Cia406Encoder::describe_fix(LogLine& line, const Unit& u) const noexcept {
+  const NodeStartup& st = u.startup;
+  const CheckResult& c = st.check_result();
+  const std::uint16_t at = st.current_step().index;
+  switch (st.error()) {
+    case StartupError::kWrongScaling:
+      if (c.index == od406::kMeasuringUnitsPerRevolution)
+        line.add("; fix: counts_per_rev: ")
+            .dec(c.found)
+            .add(" as the encoder scales, or leave counts_per_rev out to take the encoder's");
+      else if (c.index == od406::kSingleturnResolution)
+        line.add("; fix: with scaling off (0x6000 bit 2 clear) the encoder counts its native ")
+            .add("resolution 0x6501, not 0x6001: counts_per_rev: ")
+            .dec(c.found)
+            .add(", or scaling: on to have it count in 0x6001's units");
+      else if (c.index == od406::kTotalMeasuringRange)
+        line.add("; fix: range_counts: ")
+            .dec(c.found == 0 ? (std::uint64_t{1} << 32) : c.found)
+            .add(" as the encoder counts, or leave range_counts out");
+      else if (c.index == od406::kRevolutions)
+        line.add("; fix: with scaling off the range is 0x6501 × 0x6502 (")
+            .dec(c.found)
+            .add(" revolutions): range_counts: ")
+            .fixed(native_range(static_cast<std::uint32_t>(config_.scale[u.index].counts_per_rev),
+                                c.found),
+                   0)
+            .add(", or leave range_counts out");
+      return;
+    case StartupError::kVerifyFailed:
+      if (at == od406::kOperatingParameters)
+        line.add("; fix: the encoder keeps 0x6000 = ")
+            .hex(st.read_value(), 4)
+            .add(": set code_sequence and scaling to what it has (or device), or change them ")
+            .add("with the vendor's tool");
+      else if (at == od406::kCyclicTimer)
+        line.add("; fix: the encoder keeps its cyclic timer on (TPDO1 on a timer of its own, ")
+            .add("not counted in the budget): set 0x6200 to 0 with the vendor's tool");
+      return;
+    case StartupError::kSdoAborted:
+      if (at == od406::kOperatingParameters)
+        line.add("; fix: code_sequence: device and scaling: device (the encoder has no 0x6000 ")
+            .add("to write)");
+      else if (at == od406::kCyclicTimer)
+        line.add("; fix: the encoder refuses to switch its cyclic timer off (TPDO1 on a timer ")
+            .add("of its own, not counted in the budget): set 0x6200 to 0 with the vendor's tool");
+      else if (at == od301::kProducerHeartbeat && config_.guard_time_ms == 0)
+        line.add("; fix: guard_time_ms > 0 (node guarding) for an encoder without a heartbeat ")
+            .add("producer");
+      return;
+    default:
+      return;
+  }
 }
 
 // A reset sent again for want of a boot-up is logged once per retry.
@@ -255,6 +444,7 @@ void Cia406Encoder::on_failed(Unit& u, std::int64_t now) noexcept {
   LogLine line = unit_line(u);
   line.warning = true;
   describe_startup_failure(line, u.startup);
+  describe_fix(line, u);
   line.add("; try ")
       .dec(s.startup_failures + 1)
       .add(" in ")
@@ -318,6 +508,9 @@ void Cia406Encoder::restart(Unit& u) noexcept {
   u.tpdo_next = false;
   u.lost = false;
   u.heartbeat.stop();
+  // The reset communication the start-up sends restarts the node's toggle too.
+  u.guard.stop();
+  u.guard.on_reset();
   u.startup.begin();
   ++u.s.startups;
 }
@@ -372,6 +565,12 @@ void Cia406Encoder::on_unit_frame(Unit& u, const can::TimedFrame& tf) noexcept {
     case cob::kHeartbeat: {
       const auto state = decode_heartbeat(f);
       if (!state) return;
+      if (*state == NmtState::kBootUp) {
+        u.guard.on_reset();
+      } else if (u.guard.started()) {
+        on_guard_answer(u, tf);
+        return;
+      }
       if (!s.running) {
         u.startup.on_frame(tf);
         return;
@@ -422,6 +621,31 @@ void Cia406Encoder::on_unit_frame(Unit& u, const can::TimedFrame& tf) noexcept {
   }
 }
 
+// A guarded encoder's answer: its toggle must alternate; a valid answer of a state but
+// operational is a loss, as such a heartbeat is.
+void Cia406Encoder::on_guard_answer(Unit& u, const can::TimedFrame& tf) noexcept {
+  EncoderStatus& s = u.s;
+  const auto state = u.guard.on_answer(tf.frame, tf.t_ns);
+  s.guard_answers = u.guard.answers();
+  s.guard_toggle_errors = u.guard.toggle_errors();
+  if (!state) return;
+  if (!s.running) {
+    u.startup.on_frame(tf);  // the start-up waits for "operational"
+    return;
+  }
+  if (*state != NmtState::kOperational) u.lost = true;
+}
+
+// One guarding request every guard time (a refused send is tried the next cycle); a
+// running encoder without a valid answer for its life time is lost.
+void Cia406Encoder::step_guard(Unit& u, std::int64_t now) noexcept {
+  if (!u.guard.started()) return;
+  if (u.guard.request_due(now) && bus_->send(guarding_request(u.node)) == can::SendResult::kOk)
+    u.guard.on_request_sent(now);
+  u.s.guard_requests = u.guard.requests();
+  if (u.s.running && u.guard.check(now) == NodeGuard::Verdict::kExpired) u.lost = true;
+}
+
 IoStatus Cia406Encoder::read(JointReading& out) noexcept {
   bus_->poll();
   const std::int64_t now = bus_->clock().now_ns();
@@ -439,12 +663,16 @@ IoStatus Cia406Encoder::read(JointReading& out) noexcept {
       }
       u.startup.step(*bus_, now);
       log_boot_retry(u);
+      // A guarded encoder says "operational" only when asked.
+      if (u.startup.phase() == StartupPhase::kWaitOperational && guarding_in_plan(u)) {
+        if (!u.guard.started()) u.guard.start(now, guard_ns(), config_.life_time_factor);
+        step_guard(u, now);
+      }
       if (u.startup.done()) {
         s.running = true;
         s.missed_cycles = 0;
         u.tpdo_account.restart();
         s.startup_error = StartupError::kNone;
-        u.heartbeat.start(now, config_.heartbeat_timeout_ns);
         on_started(u, now);
       } else if (u.startup.failed()) {
         on_failed(u, now);
@@ -461,7 +689,10 @@ IoStatus Cia406Encoder::read(JointReading& out) noexcept {
       u.tpdo_new = u.tpdo_next;
       if (u.tpdo_next) u.tpdo_account.on_tpdo();
       u.tpdo_next = false;
-      if (u.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired) u.lost = true;
+      if (u.s.guarded)
+        step_guard(u, now);
+      else if (u.heartbeat.check(now) == HeartbeatConsumer::Verdict::kExpired)
+        u.lost = true;
       if (u.lost) {
         ++s.losses;
         restart(u);

@@ -23,8 +23,14 @@
 // 0x6200 no cyclic timer, without 0x1017 no heartbeat (then only node guarding, 0x100C/
 // 0x100D, if the file has them), without TPDO2 no TPDO2.
 //
-// What a real encoder does that this one does not: 0x6001 acting on the value when built
-// without an EDS (the source gives counts at the rate it likes; 0x6001 is stored and
+// Built without an EDS it has the same objects a CiA 406 encoder's start-up uses: 0x6000
+// = scaling on, counting up (0x0004), 0x6001 = 0x6501 = 2^18 steps, 0x6502 = 2^14 turns
+// and 0x6002 = 0 (the full 32 bits = 0x6501 · 0x6502), so scaling on and off count alike
+// until 0x6001 or 0x6002 is written; its source gives the counts, and bit 0 of 0x6000
+// reverses them within the range, as from an EDS.
+//
+// What a real encoder does that this one does not: 0x6001/0x6002 acting on the value when
+// built without an EDS (the source gives counts at the rate it likes; 0x6001 is stored and
 // reported), preset values (0x6003, stored only), speed and cam objects, 0x6000's
 // commissioning diagnostics (bit 1) and measuring-direction bits, and read noise.
 

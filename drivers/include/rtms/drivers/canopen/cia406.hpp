@@ -3,16 +3,33 @@
 //
 // Start-up per encoder (startup.hpp, device_setup.hpp): NMT reset communication,
 // boot-up, SDO: identity (0x1000 must say CiA 406; 0x1018 against the config's expected
-// values; name and versions logged), 0x6001 (measuring units per revolution) and 0x6002
-// (total measuring range) read — used where the config leaves counts_per_rev or
-// range_counts out, else they must agree with it, so the wrap point is the encoder's
-// own; TPDO1 = {position value 0x6004 u32} on every SYNC (with map_alarms, also alarms
-// 0x6503 and warnings 0x6505 where the encoder can map them; an encoder with a fixed
-// mapping is used as it is when it carries the position); every other PDO (RPDO1–4,
-// TPDO2–4) switched off and the cyclic timer 0x6200 set to 0, read back (each optional:
-// an encoder without it skips it), so only the TPDO1 on SYNC the budget counts is sent;
-// heartbeat producer 0x1017; NMT start. A failed start-up is logged and tried again after a backoff
+// values; name and versions logged) and checked before anything is written; the
+// operating parameters 0x6000 written where the config sets code_sequence or scaling
+// (read, the configured bits changed, written) and read back; 0x6000 read and logged
+// every start-up; then the counts the encoder reports: with scaling on (0x6000 bit 2
+// set) 0x6001 (measuring units per revolution) and 0x6002 (total measuring range), with
+// scaling off its native resolution 0x6501 (steps per revolution) and 0x6502
+// (distinguishable revolutions; range 0x6501 × 0x6502) — used where the config leaves
+// counts_per_rev or range_counts out, else they must agree with it, so the wrap point is
+// the encoder's own (an encoder without 0x6000 is taken to scale, as CiA 406's class 1
+// does not have to); TPDO1 = {position value 0x6004 u32} on every SYNC (with map_alarms,
+// also alarms 0x6503 and warnings 0x6505 where the encoder can map them; an encoder with
+// a fixed mapping is used as it is when it carries the position); the cyclic timer
+// 0x6200 set to 0 and read back, always (encoders ship it on: ASM's at 100 ms, a TPDO1
+// on a timer of its own the budget does not count); every other PDO (RPDO1–4, TPDO2–4)
+// switched off (each optional: an encoder without it skips it), so only the TPDO1 on
+// SYNC the budget counts is sent; heartbeat producer 0x1017 — or, for an encoder
+// without one (its EDS has no 0x1017, or the write is refused as absent: 0x06020000,
+// 0x06090011), node guarding: guard time 0x100C and life time factor 0x100D written;
+// NMT start. A failed start-up is logged with the fix and tried again after a backoff
 // that doubles from retry_initial_ms up to retry_max_ms.
+//
+// The code sequence (0x6000 bit 0: 0 counts up clockwise seen on the shaft, 1
+// counter-clockwise) and `direction` both turn the sign: the encoder's count is what
+// the code sequence makes it, `direction` then maps that count onto the joint. Pick one
+// of them to match a joint's sense — code_sequence for every encoder of a rig alike
+// (so a spare with another factory setting counts the same way), direction per joint —
+// never both for one inversion.
 //
 // Alarms and warnings not in the TPDO are read by SDO, one object every
 // alarm_poll_ms / 2, between the cycle's frames (the cycle never waits for them).
@@ -35,14 +52,16 @@
 // - warnings (0x6505, and EMCYs classified warnings) are reported and counted, the
 //   reading stays good; a warning EMCY is logged when its code changes (at most one line
 //   per kEmcyLogGapNs per encoder), an error EMCY at once;
-// - heartbeat loss, an unexpected boot-up or a non-operational heartbeat: kDown, and the
-//   start-up runs again by itself (an encoder has no fault to reset; the supervisor
-//   latches what it must from the readings);
+// - heartbeat loss, an unexpected boot-up or a non-operational heartbeat — for a guarded
+//   encoder: no valid guarding answer (state operational, toggle alternated) within the
+//   life time, or an answer of another state — : kDown, and the start-up runs again by itself (an
+//   encoder has no fault to reset; the supervisor latches what it must from the readings);
 // - bus-off: kDown.
 
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -58,11 +77,20 @@ namespace rtms::drivers::canopen {
 inline constexpr std::size_t kEncoders = 6;
 
 namespace od406 {
+/// Operating parameters (u16): bit 0 code sequence (1: counter-clockwise), bit 2
+/// scaling function (1: the position in 0x6001/0x6002 units).
+inline constexpr std::uint16_t kOperatingParameters = 0x6000;
+inline constexpr std::uint16_t kCodeSequenceBit = 0x0001;
+inline constexpr std::uint16_t kScalingBit = 0x0004;
 inline constexpr std::uint16_t kMeasuringUnitsPerRevolution = 0x6001;
 inline constexpr std::uint16_t kTotalMeasuringRange = 0x6002;
 inline constexpr std::uint16_t kPositionValue = 0x6004;
 /// Cyclic timer (u16, ms): TPDO1 sent on a timer of its own besides the SYNC (0: off).
 inline constexpr std::uint16_t kCyclicTimer = 0x6200;
+/// The native resolution, what the encoder counts with scaling off: steps per
+/// revolution (u32) and distinguishable revolutions (u16).
+inline constexpr std::uint16_t kSingleturnResolution = 0x6501;
+inline constexpr std::uint16_t kRevolutions = 0x6502;
 inline constexpr std::uint16_t kAlarms = 0x6503;
 inline constexpr std::uint16_t kWarnings = 0x6505;
 }  // namespace od406
@@ -84,6 +112,10 @@ struct EncoderScale {
   /// The raw value an encoder reports at joint angle q (for test devices).
   [[nodiscard]] std::uint32_t raw(double q_rad) const noexcept;
 };
+
+/// A bit of 0x6000 the config sets, or leaves as the encoder has it.
+enum class CodeSequence : std::uint8_t { kDevice, kCw, kCcw };
+enum class Scaling : std::uint8_t { kDevice, kOn, kOff };
 
 struct Cia406Config {
   std::array<std::uint8_t, kEncoders> node_ids{11, 12, 13, 14, 15, 16};
@@ -109,12 +141,22 @@ struct Cia406Config {
   std::uint32_t boot_retries = 2;
   std::uint16_t heartbeat_period_ms = 100;
   std::int64_t heartbeat_timeout_ns = 350 * rt::kNsPerMs;
+  /// Node guarding, for an encoder without a heartbeat producer: a guarding request
+  /// every guard_time_ms (0x100C); no valid answer within guard_time_ms ×
+  /// life_time_factor (0x100D) is a lost heartbeat. 0: no guarding (such an encoder is
+  /// refused).
+  std::uint16_t guard_time_ms = 100;
+  std::uint8_t life_time_factor = 3;
+  /// 0x6000 bits 0 and 2 written at start-up (kDevice: left as the encoder has them).
+  CodeSequence code_sequence = CodeSequence::kDevice;
+  Scaling scaling = Scaling::kDevice;
   std::uint32_t tpdo_fault_cycles = 3;
   /// EMCY codes that are warnings whatever their error register says (classify_emcy);
   /// empty by default, from the encoder's manual.
   std::vector<std::uint16_t> emcy_warnings;
-  /// Every PDO but TPDO1 switched off, and 0x6200 set to 0, at start-up. false only for a
-  /// bus where another device consumes them (the budget does not count them).
+  /// Every PDO but TPDO1 switched off at start-up. false only for a bus where another
+  /// device consumes them (the budget does not count them). The cyclic timer 0x6200 is
+  /// set to 0 either way: its TPDO1s are no one's.
   bool unused_pdos_off = true;
   void validate() const;
 };
@@ -147,6 +189,13 @@ struct EncoderStatus {
   PdoMapping tpdo_mapping = PdoMapping::kWanted;
   bool alarms_in_tpdo = false;    ///< else read by SDO
   std::uint64_t alarm_polls = 0;  ///< SDO reads of 0x6503/0x6505 answered
+  /// 0x6000 as the start-up read it back (absent: the encoder has none).
+  std::optional<std::uint16_t> operating_parameters;
+  bool scaling_on = true;  ///< counts in 0x6001/0x6002 units (else 0x6501/0x6502)
+  bool guarded = false;    ///< node guarding instead of its heartbeat
+  std::uint64_t guard_requests = 0;
+  std::uint64_t guard_answers = 0;        ///< valid ones
+  std::uint64_t guard_toggle_errors = 0;  ///< answers whose toggle did not alternate
 };
 
 class Cia406Encoder final : public Encoder {
@@ -175,12 +224,17 @@ class Cia406Encoder final : public Encoder {
 
  private:
   static constexpr std::size_t kAbsent = PdoLayout::kMaxEntries;
+  static constexpr std::size_t kNoStep = static_cast<std::size_t>(-1);
   struct Unit final : NodeSink, StartupHooks {
     Cia406Encoder* owner = nullptr;
     std::size_t index = 0;
     std::uint8_t node = 0;
     NodeStartup startup;
     PdoSteps tpdo_steps;
+    /// The 0x1017 write (kNoStep: none, the EDS has no heartbeat producer) and where
+    /// node guarding's steps begin (kNoStep: none).
+    std::size_t heartbeat_step = kNoStep, guard_step = kNoStep;
+    NodeGuard guard;
     PdoLayout tpdo;
     std::size_t pos_at = 0, alarms_at = kAbsent, warnings_at = kAbsent;
     SdoClient poll_sdo;                     // 0x6503/0x6505 when not mapped
@@ -201,6 +255,16 @@ class Cia406Encoder final : public Encoder {
     bool warning_logged = false;
     void on_frame(const can::TimedFrame& f) noexcept override;
   };
+  void add_plan(Unit& u);
+  void add_operating_parameters(NodeStartup& st) const;
+  void add_liveness(Unit& u);
+  /// Whether the start-up took (or takes) node guarding rather than the heartbeat.
+  [[nodiscard]] bool guarding_in_plan(const Unit& u) const noexcept;
+  void step_guard(Unit& u, std::int64_t now) noexcept;
+  void on_guard_answer(Unit& u, const can::TimedFrame& f) noexcept;
+  CheckResult check_scaling(Unit& u) noexcept;
+  void describe_fix(LogLine& line, const Unit& u) const noexcept;
+  void describe_counts(LogLine& line, const Unit& u) const noexcept;
   void on_unit_frame(Unit& u, const can::TimedFrame& f) noexcept;
   void on_emcy(Unit& u, const Emcy& e, std::int64_t t_ns) noexcept;
   void restart(Unit& u) noexcept;
@@ -210,6 +274,9 @@ class Cia406Encoder final : public Encoder {
   void log_boot_retry(Unit& u) noexcept;
   void poll_alarms(Unit& u, std::int64_t now) noexcept;
   [[nodiscard]] LogLine unit_line(const Unit& u) const noexcept;
+  [[nodiscard]] std::int64_t guard_ns() const noexcept {
+    return static_cast<std::int64_t>(config_.guard_time_ms) * rt::kNsPerMs;
+  }
 
   std::shared_ptr<CanopenBus> bus_;
   Cia406Config config_;
