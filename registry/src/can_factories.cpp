@@ -871,6 +871,11 @@ DriverCheck check_cia406_encoder(const Params& p, DriverContext& ctx) {
     g.reduce_with = "map_alarms: false";
   }
   g.heartbeat_period_ms = c.heartbeat_period_ms;
+  // An encoder without a heartbeat producer is guarded instead (unless its EDS has one).
+  const bool may_be_guarded = std::any_of(c.eds.begin(), c.eds.end(), [](const auto& e) {
+    return e == nullptr || !e->has_object(canopen::od301::kProducerHeartbeat);
+  });
+  if (may_be_guarded) g.guard_time_ms = c.guard_time_ms;
   // Alarms not in the TPDO are read by SDO: one object every alarm_poll_ms / 2.
   if (!c.map_alarms) g.sdo_read_period_ms = rt::ns_to_ms(c.alarm_poll_ns) / 2.0;
   DriverCheck out{{bus_use(b, p, std::move(g))}, {}, {}};

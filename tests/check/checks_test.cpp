@@ -73,14 +73,16 @@ TEST_F(CheckReadyRtPc, EveryCheckIsOk) {
 
 // The config line shows rtms-slave's CAN budget, and fails where rtms-slave refuses:
 // six drives and six encoders on can0 at 4 ms are 1661 cyclic bits (the encoders' TPDOs
-// position only) + 0.88 heartbeats · 55 (the master's every 10 ms, twelve nodes' every
-// 100 ms) + 0.96 alarm-read frames · 111 = 1816 bits, worst 2332 of 4000 (58 %, a whole
-// alarm read counted); at 1 ms 2289 of 1000 (229 %).
+// position only) + 0.64 heartbeats · 55 (the master's every 10 ms, the drives' every
+// 100 ms) + the encoders' guarding, each counted at the dearer of its heartbeat and its
+// guarding, 0.24 requests · 47 and 0.24 answers · 55 + 0.96 alarm-read frames · 111 =
+// 1827 bits, worst 2345 of 4000 (59 %, a whole alarm read counted); at 1 ms 229 % of
+// 1000.
 TEST_F(CheckReadyRtPc, ConfigShowsTheCanBudget) {
   Result r = check("config");
   EXPECT_EQ(r.level, Level::kOk) << format(r);
   EXPECT_TRUE(contains(r.detail,
-                       "can0: 1816 bits per 4000 us cycle (2332 worst case), 58 % of "
+                       "can0: 1827 bits per 4000 us cycle (2345 worst case), 59 % of "
                        "1000 kbit/s (limit 70 %)"))
       << r.detail;
   config = m.write_config("{cpu: 1, require_rt: true}");

@@ -178,6 +178,8 @@ TEST(BusBudget, RegistryChecksGiveTheDriversTraffic) {
   EXPECT_EQ(s.can[0].nodes.tpdo_bytes, 8);
   EXPECT_EQ(e.can[0].nodes.tpdo_bytes, 4);  // position only
   EXPECT_EQ(e.can[0].nodes.node_ids.front(), 11);
+  EXPECT_EQ(e.can[0].nodes.guard_time_ms, 100) << "an encoder may be guarded: the default guard time";
+  EXPECT_EQ(s.can[0].nodes.guard_time_ms, 0) << "the drives are never guarded";
   EXPECT_TRUE(sp.unused().size() == 2);  // the caller's params are left unread
   sp.set("bitrat", "1");
   EXPECT_THROW((void)check_driver(DriverKind::kServo, "cia402", sp, ctx), ParamError);
@@ -248,6 +250,36 @@ TEST(BusBudget, TheDrivesPositionEncoderNeedsTheCia402ServoAndHasNoBus) {
   Params extra("drivers.encoder.params");
   extra.set("interface", "can1");
   EXPECT_THROW((void)check_driver(DriverKind::kEncoder, "cia402", extra, ctx), ParamError);
+}
+
+// Node guarding instead of the heartbeat: per guard time the master's remote request
+// (no data on the wire: 47 / 55 bits) and the 1-byte answer (55 / 65). Six encoders
+// guarded every 100 ms at 1 ms: 0.06 requests 2.82 / 3.3 and 0.06 answers 3.3 / 3.9,
+// in place of their 0.06 heartbeats 3.3 / 3.9 (the master's 0.01 heartbeats stay).
+TEST(BusBudget, GuardedNodesCountTheRequestAndTheAnswerInPlaceOfTheirHeartbeat) {
+  NodeGroup g = encoders();
+  g.guard_time_ms = 100;
+  const BusLoad l = bus_load(bus("can1"), {g}, 0.001);
+  const auto line = [&](const std::string& what) {
+    const auto it = std::find_if(l.frames.begin(), l.frames.end(),
+                                 [&](const FrameCount& f) { return f.what == what; });
+    return it == l.frames.end() ? FrameCount{} : *it;
+  };
+  const FrameCount req = line("guarding requests (encoder)");
+  const FrameCount ans = line("guarding answers (encoder)");
+  EXPECT_NEAR(req.frames_per_cycle, 0.06, 1e-12);
+  EXPECT_EQ(req.dlc, 0);
+  EXPECT_NEAR(req.bits_nominal, 0.06 * 47, 1e-9);
+  EXPECT_NEAR(req.bits_worst, 0.06 * 55, 1e-9);
+  EXPECT_NEAR(ans.frames_per_cycle, 0.06, 1e-12);
+  EXPECT_NEAR(ans.bits_worst, 0.06 * 65, 1e-9);
+  EXPECT_NEAR(line("heartbeats").frames_per_cycle, 0.01, 1e-12) << "the master's only";
+  const BusLoad beating = bus_load(bus("can1"), {encoders()}, 0.001);
+  EXPECT_NEAR(l.bits_worst - beating.bits_worst, 0.06 * 55, 1e-9) << "the requests are the extra";
+  // Guarded ten times less often than they beat, the heartbeats are the dearer: counted.
+  g.guard_time_ms = 1000;
+  const BusLoad rare = bus_load(bus("can1"), {g}, 0.001);
+  EXPECT_NEAR(rare.bits_worst, beating.bits_worst, 1e-9);
 }
 
 }  // namespace

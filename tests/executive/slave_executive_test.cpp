@@ -533,7 +533,7 @@ TEST(SlaveExecutive, RecordCanToAPathThatCannotBeOpenedRefusesTheStartWithTheRea
 // ---- --ignore-bus-budget: the CAN budget as a warning ----------------------------------
 
 /// load_or_check on the CANopen template with every device on can0: six drives and six
-/// encoders on one bus at 2.5 ms, 92 % worst case, over max_bus_load 70 %.
+/// encoders on one bus at 2.5 ms, 93 % worst case, over max_bus_load 70 %.
 struct BudgetRun {
   std::optional<config::SlaveConfig> config;
   int exit_code = -1;

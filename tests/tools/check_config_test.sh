@@ -61,18 +61,19 @@ budget && rc=0 || rc=$?
 [ $rc -eq 0 ] && grep -q '^rtms-slave: can0: 1209 bits per 2500 us cycle (1461 worst case), 58 % of 1000 kbit/s' "$work/budget.err" \
   && grep -q '^rtms-slave: can1: 610 bits per 2500 us cycle (921 worst case), 37 % of 1000 kbit/s' "$work/budget.err" \
   && ok "the two-channel layout (hp3j-canopen-2ch.yaml): exit 0, can0 58 %, can1 37 %" || bad "2ch budget: rc=$rc $(cat "$work/budget.err")"
-# Every device on can0 at 1 Mbit/s and 1 ms: 1700 / 2289 bits, 229 % (the encoders' TPDOs
-# are position only; their alarm reads by SDO count a whole read in the worst case).
+# Every device on can0 at 1 Mbit/s and 1 ms: 1703 / 2293 bits, 229 % (the encoders' TPDOs
+# are position only; their alarm reads by SDO count a whole read in the worst case; each
+# encoder counted at the dearer of its heartbeat and its node guarding).
 budget --set drivers.encoder.params.interface=can0 --set loop.period_us=1000 && rc=0 || rc=$?
-[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 1700 bits per 1000 us cycle (2289 worst case), 229 % of 1000 kbit/s' "$work/budget.err" \
+[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: 1703 bits per 1000 us cycle (2293 worst case), 229 % of 1000 kbit/s' "$work/budget.err" \
   && grep -q 'can0: the worst case, 229 % of the bitrate, is over max_bus_load 70 %; what would fit:' "$work/budget.err" \
   && grep -q 'the encoders (drivers.encoder.params) on an interface of their own: can0 145 %, the other 91 %: does not fit' "$work/budget.err" \
-  && grep -q 'loop.period_us: 3318 or more' "$work/budget.err" \
+  && grep -q 'loop.period_us: 3334 or more' "$work/budget.err" \
   && grep -q 'on an interface of their own and loop.period_us: 2081 or more' "$work/budget.err" \
   && ok "every device on one bus at 1 ms: exit 2, the load line and what would fit" || bad "single bus at 1 ms: rc=$rc $(cat "$work/budget.err")"
-# Every device on can0 at the template's own period: still over (92 %).
+# Every device on can0 at the template's own period: still over (93 %).
 budget --set drivers.encoder.params.interface=can0 && rc=0 || rc=$?
-[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: .* 92 % of 1000 kbit/s' "$work/budget.err" && grep -q 'what would fit' "$work/budget.err" \
+[ $rc -eq 2 ] && grep -q '^rtms-slave: can0: .* 93 % of 1000 kbit/s' "$work/budget.err" && grep -q 'what would fit' "$work/budget.err" \
   && ok "every device on one bus at the template's period: exit 2" || bad "single bus at 2500 us: rc=$rc $(cat "$work/budget.err")"
 # 250 kbit/s on the drives' bus: 1461 worst-case bits of 625, 234 %.
 budget --set drivers.servo.params.bitrate=250000 && rc=0 || rc=$?
@@ -81,7 +82,7 @@ budget --set drivers.servo.params.bitrate=250000 && rc=0 || rc=$?
   && ok "bitrate 250000: exit 2, the load line and the bitrate that fits" || bad "bitrate 250000: rc=$rc $(cat "$work/budget.err")"
 # The start refuses it too, before anything opens (exit 2, not 1 for a missing can0).
 "$bin/rtms-slave" --config "$rig" --set loop.require_rt=false --set drivers.encoder.params.interface=can0 >/dev/null 2>"$work/start.err" && rc=0 || rc=$?
-[ $rc -eq 2 ] && grep -q 'nothing started' "$work/start.err" && grep -q '^rtms-slave: can0: .* 92 % of' "$work/start.err" \
+[ $rc -eq 2 ] && grep -q 'nothing started' "$work/start.err" && grep -q '^rtms-slave: can0: .* 93 % of' "$work/start.err" \
   && ok "rtms-slave --config refuses an overloaded bus with exit 2" || bad "start on an overloaded bus: rc=$rc $(cat "$work/start.err")"
 # An unknown driver parameter is an invalid config, not a failure at open.
 budget --set drivers.servo.params.bitrat=250000 && rc=0 || rc=$?

@@ -37,6 +37,20 @@ std::string verdict(const BusLoad& l) {
   return percent(l.load_worst()) + (l.fits() ? ": fits" : ": does not fit");
 }
 
+/// Frames that come at their own rate, not the loop's: heartbeats and node guarding.
+bool at_own_rate(const FrameCount& f) {
+  return f.what == "heartbeats" || f.what.starts_with("guarding ");
+}
+
+/// Whether a group's nodes, when guarded, cost more than their heartbeats: then the
+/// budget counts them guarded (a node uses one or the other, its start-up finds which).
+bool counted_guarded(const NodeGroup& g) {
+  if (g.guard_time_ms <= 0) return false;
+  if (g.heartbeat_period_ms <= 0) return true;
+  const double guard_bits = frame_bits_worst_case(false, 0) + frame_bits_worst_case(false, 1);
+  return guard_bits / g.guard_time_ms > frame_bits_worst_case(false, 1) / g.heartbeat_period_ms;
+}
+
 /// The shortest period at which the bus carries `groups` within its limit: the cyclic
 /// frames take the same bits at any period, the heartbeats' share grows with it.
 std::optional<double> min_period_s(const BusSettings& bus, const std::vector<NodeGroup>& groups,
@@ -46,7 +60,7 @@ std::optional<double> min_period_s(const BusSettings& bus, const std::vector<Nod
   // read's worst case, a whole read in one cycle, does not.)
   double heartbeat_bits = 0;
   for (const auto& f : l.frames)
-    if (f.what == "heartbeats") heartbeat_bits = f.bits_worst;
+    if (at_own_rate(f)) heartbeat_bits += f.bits_worst;
   const double per_cycle_bits = l.bits_worst - heartbeat_bits;
   const double room_bps = bus.max_bus_load * bus.bitrate_bps - heartbeat_bits / period_s;
   if (room_bps <= 0) return std::nullopt;
@@ -89,9 +103,16 @@ BusLoad bus_load(const BusSettings& bus, const std::vector<NodeGroup>& groups, d
                                 static_cast<double>(g.node_ids.size()) * n_tpdo, g.tpdo_bytes));
   double heartbeats = bus.master_heartbeat_ms > 0 ? period_ms / bus.master_heartbeat_ms : 0.0;
   for (const auto& g : groups)
-    if (g.heartbeat_period_ms > 0)
+    if (g.heartbeat_period_ms > 0 && !counted_guarded(g))
       heartbeats += static_cast<double>(g.node_ids.size()) * period_ms / g.heartbeat_period_ms;
   if (heartbeats > 0) l.frames.push_back(frames("heartbeats", heartbeats, 1));
+  for (const auto& g : groups) {
+    if (!counted_guarded(g)) continue;
+    // The request is a remote frame: its DLC asks for 1 byte, it carries none.
+    const double n = static_cast<double>(g.node_ids.size()) * period_ms / g.guard_time_ms;
+    l.frames.push_back(frames("guarding requests (" + g.kind + ")", n, 0));
+    l.frames.push_back(frames("guarding answers (" + g.kind + ")", n, 1));
+  }
   for (const auto& g : groups) {
     if (g.sdo_read_period_ms <= 0) continue;
     const double n =

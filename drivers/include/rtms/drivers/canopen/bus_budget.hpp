@@ -3,12 +3,13 @@
 //
 // A CANopen cycle on one bus is the drives' RPDOs, one SYNC, and every node's TPDO
 // answering that SYNC (transmission type 1), plus the heartbeats (every node's and the
-// master's) averaged over the cycle. The bus carries it only if all of it fits into one
-// period at the bitrate, with room for what is not cyclic (EMCY, SDO, error frames and
-// their retransmissions) and for arbitration delays: the worst case, every frame
-// stuffed as much as its bits allow (bit_timing.hpp), must stay within `max_bus_load`.
-// When it does not, advice() says which of the levers at hand would make it fit, each
-// computed, not guessed.
+// master's) — or, for a node guarded instead, the guarding requests (remote frames, no
+// data on the wire) and answers — averaged over the cycle. The bus carries it only if
+// all of it fits into one period at the bitrate, with room for what is not cyclic (EMCY,
+// SDO, error frames and their retransmissions) and for arbitration delays: the worst
+// case, every frame stuffed as much as its bits allow (bit_timing.hpp), must stay within
+// `max_bus_load`. When it does not, advice() says which of the levers at hand would make
+// it fit, each computed, not guessed.
 //
 // Set-up code only: the checks of `--check-config` and of the drivers' start.
 
@@ -54,6 +55,11 @@ struct NodeGroup {
   std::uint8_t tpdo_bytes_reduced = 0;
   std::string reduce_with;
   double heartbeat_period_ms = 0;  ///< 0: none
+  /// Node guarding for the nodes that may have no heartbeat producer: the master's
+  /// remote request and the node's 1-byte answer every guard_time_ms; 0: never guarded.
+  /// Which of the two a node uses its start-up finds, so each such node counts at the
+  /// dearer of its heartbeat and its guarding.
+  double guard_time_ms = 0;
   /// Each node answers one SDO read (request and response, 8 bytes each) this often,
   /// off the cycle (e.g. an encoder's alarms when they are not in its TPDO); 0: none.
   /// The nominal figure spreads them over the cycles; the worst case counts a whole
@@ -70,8 +76,9 @@ struct BusUse {
 
 /// One line of the table: `frames_per_cycle` frames of `dlc` data bytes.
 struct FrameCount {
-  std::string
-      what;  ///< "RPDO (drive)", "SYNC", "TPDO (encoder)", "heartbeats", "SDO reads (encoder)"
+  /// "RPDO (drive)", "SYNC", "TPDO (encoder)", "heartbeats", "SDO reads (encoder)",
+  /// "guarding requests (encoder)", "guarding answers (encoder)"
+  std::string what;
   double frames_per_cycle = 0;
   std::uint8_t dlc = 0;
   double bits_nominal = 0;  ///< per cycle, unstuffed
