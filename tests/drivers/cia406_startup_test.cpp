@@ -514,6 +514,8 @@ TEST(Cia406Operating, WithScalingOffARangeThatDiffersNames0x6502AndTheRange) {
   EXPECT_TRUE(rig.encoder().encoder(1).running);
   const std::string l = failure_line(drain(*log));
   EXPECT_NE(l.find("0x6502:00"), std::string::npos) << l;
+  EXPECT_NE(l.find("expected 0x00001000, found 0x00004000"), std::string::npos)
+      << "in revolutions, 0x6502's own terms: " << l;
   EXPECT_NE(l.find("range_counts: 4294967296"), std::string::npos) << l;
 }
 

@@ -277,9 +277,13 @@ CheckResult Cia406Encoder::check_scaling(Unit& u) noexcept {
   } else if (range) {
     const double configured =
         scale.range_counts == 0 ? kTwoPow32Range : static_cast<double>(scale.range_counts);
+    // The object's own terms: a range for 0x6002, revolutions for 0x6502.
+    const double expected =
+        s.scaling_on ? static_cast<double>(scale.range_counts) : configured / *per_rev;
     if (*range != configured)
       return CheckResult::fail(StartupError::kWrongScaling, range_index, 0,
-                               static_cast<std::uint32_t>(scale.range_counts), *range_value);
+                               static_cast<std::uint32_t>(std::min(expected, 4294967295.0)),
+                               *range_value);
   }
   return CheckResult::pass();
 }
