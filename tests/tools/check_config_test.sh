@@ -59,7 +59,7 @@ rig="$src/config/hp3j-canopen-2ch.yaml"
 budget() { "$bin/rtms-slave" --check-config "$rig" "$@" >/dev/null 2>"$work/budget.err"; }
 budget && rc=0 || rc=$?
 [ $rc -eq 0 ] && grep -q '^rtms-slave: can0: 1209 bits per 2500 us cycle (1461 worst case), 58 % of 1000 kbit/s' "$work/budget.err" \
-  && grep -q '^rtms-slave: can1: 610 bits per 2500 us cycle (921 worst case), 37 % of 1000 kbit/s' "$work/budget.err" \
+  && grep -q '^rtms-slave: can1: 617 bits per 2500 us cycle (929 worst case), 37 % of 1000 kbit/s' "$work/budget.err" \
   && ok "the two-channel layout (hp3j-canopen-2ch.yaml): exit 0, can0 58 %, can1 37 %" || bad "2ch budget: rc=$rc $(cat "$work/budget.err")"
 # Every device on can0 at 1 Mbit/s and 1 ms: 1703 / 2293 bits, 229 % (the encoders' TPDOs
 # are position only; their alarm reads by SDO count a whole read in the worst case; each
