@@ -107,8 +107,7 @@ void SimCia406Encoder::on_sync(std::int64_t) {
                                   ? std::uint64_t{1} << 32
                                   : get(od406::kTotalMeasuringRange, 0);
   std::uint64_t v = source_() % range;
-  if ((get(od406::kOperatingParameters, 0) & od406::kCodeSequenceBit) != 0 && v != 0)
-    v = range - v;
+  if ((get(od406::kOperatingParameters, 0) & od406::kCodeSequenceBit) != 0 && v != 0) v = range - v;
   set(od406::kPositionValue, 0, static_cast<std::uint32_t>(v));
 }
 

@@ -178,7 +178,8 @@ TEST(BusBudget, RegistryChecksGiveTheDriversTraffic) {
   EXPECT_EQ(s.can[0].nodes.tpdo_bytes, 8);
   EXPECT_EQ(e.can[0].nodes.tpdo_bytes, 4);  // position only
   EXPECT_EQ(e.can[0].nodes.node_ids.front(), 11);
-  EXPECT_EQ(e.can[0].nodes.guard_time_ms, 100) << "an encoder may be guarded: the default guard time";
+  EXPECT_EQ(e.can[0].nodes.guard_time_ms, 100)
+      << "an encoder may be guarded: the default guard time";
   EXPECT_EQ(s.can[0].nodes.guard_time_ms, 0) << "the drives are never guarded";
   EXPECT_TRUE(sp.unused().size() == 2);  // the caller's params are left unread
   sp.set("bitrat", "1");
