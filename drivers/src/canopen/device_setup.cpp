@@ -178,6 +178,10 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "communication cycle period";
     case 0x1008:
       return "device name";
+    case 0x100C:
+      return "guard time (ms)";
+    case 0x100D:
+      return "life time factor";
     case 0x1016:
       return "consumer heartbeat time";
     case 0x1017:
@@ -213,6 +217,8 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return "an unused TPDO's COB-ID";
     case 0x1A00:
       return "TPDO1 mapping";
+    case 0x6000:
+      return "operating parameters";
     case 0x6001:
       return "measuring units per revolution";
     case 0x6002:
@@ -261,6 +267,8 @@ std::string_view object_name(std::uint16_t index, std::uint8_t sub) noexcept {
       return sub == 1 ? "digital outputs" : "digital outputs' bit mask";
     case 0x6200:
       return "cyclic timer (ms)";
+    case 0x6501:
+      return "single-turn resolution";
     case 0x6503:
       return "alarms";
     case 0x6505:
