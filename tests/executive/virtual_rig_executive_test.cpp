@@ -574,7 +574,11 @@ TEST(VirtualRigExecutive, TheSingleBusLayoutIsRefusedWithoutTheOverrideAndFaults
   EXPECT_GT(lax.gap_ms, 3.0);   // several 1 ms cycles without an RPDO …
   EXPECT_LT(lax.gap_ms, 10.0);  // … but within the template's deadline
   EXPECT_EQ(lax.deadline_faults, 0);
-  const Run tight = run(static_cast<int>(lax.gap_ms) - 1);
+  // Each drive has gaps of its own: where its RPDO sits in the queue behind the TPDO burst
+  // and the encoders' SDO traffic decides them (drives 1 and 2 at most 2.9 ms here, drive 6
+  // 4.2 ms), so a deadline just under the longest gap faults only the drives that see it.
+  // 2 ms, one RPDO missed, is under every drive's: every drive faults.
+  const Run tight = run(2);
   EXPECT_EQ(tight.deadline_faults, 6);  // every drive
 }
 
