@@ -409,8 +409,9 @@ const std::vector<Row>& rows() {
     t.push_back(drive_row("KollmorgenRgm", "kollmorgen-rgm-v2.eds", {"0x1600:00", "0x6071:00"}));
     t.push_back(encoder_row("Cia406GenericProfile", "cia406-generic-profile.eds",
                             {"0x1000:00", "found 0"}));
+    // It ships scaling off (0x6000 = 0): counts_per_rev is checked against its native 0x6501.
     t.push_back(encoder_row("PepperlFuchs", "pepperl-fuchs-absolute-rotary-encoder-2017-04.eds",
-                            {"0x6001:00", "0x00002000"}));
+                            {"0x6501:00", "0x00002000"}));
     t.push_back(encoder_row("PepperlFuchsAtItsResolution",
                             "pepperl-fuchs-absolute-rotary-encoder-2017-04.eds", {}, 8192,
                             std::uint64_t{1} << 25));
