@@ -95,7 +95,7 @@ TEST(Bringup, ListsEveryNodeWithItsIdentityAndThePlanAndSendsNoPdo) {
   }
   EXPECT_TRUE(contains(r.listing, "cia406 encoder 6, can0): identity"));
   // The value each write would replace: 0x6072 (max torque) as the drive has it now.
-  EXPECT_TRUE(contains(r.listing, "write  0x6072:00 = 0x03E8 (1000); now "));
+  EXPECT_TRUE(contains(r.listing, "write  0x6072:00 = 0x03E8 (1000) [optional]; now "));
   // Mode 10, and mode 4 where the drive refuses it (its branch), each with what it has now.
   EXPECT_TRUE(any_line(r.listing, {"write  0x6060:00 = 0x0A (10) [if refused: step ", "; now "}));
   EXPECT_TRUE(any_line(r.listing, {"write  0x6060:00 = 0x04 (4) [if refused: step ", "; now "}));
