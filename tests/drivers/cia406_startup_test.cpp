@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <memory>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -424,6 +425,19 @@ TEST(Cia406Operating, CodeSequenceAndScalingAreWrittenKeepingTheOtherBitsAndRead
   cw.encoder_device(0).set(od406::kOperatingParameters, 0, 0x0005);
   ASSERT_TRUE(cw.start_up());
   EXPECT_EQ(cw.encoder_device(0).get(od406::kOperatingParameters, 0), 0x0004U);
+}
+
+// The simulated encoder counts as its 0x6000 says, built from an EDS or not: code_sequence
+// ccw written, the same shaft position reads as its negative (2^32 − counts, the full range).
+TEST(Cia406Operating, TheSimulatedEncoderCountsTheOtherWayRoundWithTheCodeSequenceSet) {
+  RigOptions o = encoders_only();
+  o.encoder_config.code_sequence = canopen::CodeSequence::kCcw;
+  CanRig rig(o);
+  ASSERT_TRUE(rig.start_up());
+  rig.encoder_device(0).set_source([] { return 65536U; });  // a quarter turn
+  rig.run(3);
+  EXPECT_EQ(rig.encoder_device(0).get(od406::kPositionValue, 0), 0xFFFF'0000U);
+  EXPECT_NEAR(rig.reading().q_rad[0], -std::numbers::pi / 2, 1e-12);
 }
 
 // A read-only 0x6000 (the encoder refuses the write) passes when it has the bits, and is
