@@ -6,6 +6,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <fstream>
+#include <iterator>
+#include <set>
 #include <string>
 
 namespace rtms::drivers::canopen {
@@ -211,6 +215,102 @@ TEST(Eds, AMalformedFilesErrorNamesItsLineSectionAndKey) {
     ADD_FAILURE() << "a missing file was read";
   } catch (const EdsError& e) {
     EXPECT_STREQ(e.what(), "/nonexistent/dir/x.eds: cannot open the EDS file");
+  }
+}
+
+// --- The real files in tests/data/eds (their README gives each one's source) -----------
+// Each value below was read off the file by hand (line numbers as of the files' sha256 in
+// tests/data/eds/SHA256SUMS).
+
+std::string data_file(const std::string& name) {
+  return std::string(RTMS_SOURCE_DIR) + "/tests/data/eds/" + name;
+}
+
+std::string text_of(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(EdsRealFiles, CopleysAccelnetAsItsVendorWroteIt) {
+  // Decimal numbers, lower-case hex sections ([1a00]), upper-case access types, CRLF.
+  const EdsDevice d = read_eds(data_file("copley-accelnet.eds"));
+  EXPECT_EQ(d.vendor_name, "Copley Controls Corp.");
+  EXPECT_EQ(d.vendor_number, 0xABU);
+  EXPECT_EQ(d.rx_pdos, 8);
+  EXPECT_EQ(d.tx_pdos, 8);
+  EXPECT_EQ(d.baud_rates_kbit_s, (std::set<std::uint32_t>{20, 50, 125, 250, 500, 800, 1000}));
+  const EdsEntry* t = d.find(0x6071, 0);  // [6071] on line 2509, its first key on 2510
+  ASSERT_NE(t, nullptr);
+  EXPECT_EQ(t->data_type, 0x0003);
+  EXPECT_EQ(t->access, "rww");
+  EXPECT_TRUE(t->pdo_mapping);
+  EXPECT_FALSE(t->default_value);
+  EXPECT_EQ(t->line, 2510);
+  const EdsEntry* modes = d.find(0x6502, 0);
+  ASSERT_NE(modes, nullptr);
+  EXPECT_EQ(modes->default_value->number, 1005);  // 0x3ED: bit 9, cyclic synchronous torque
+  EXPECT_EQ(modes->low_limit->number, 1005);
+  const EdsEntry* cob = d.find(0x1801, 1);  // "$NODEID+640", line 1479
+  ASSERT_NE(cob, nullptr);
+  EXPECT_TRUE(cob->default_value->plus_node_id);
+  EXPECT_EQ(cob->default_value->for_node(3), 643);
+  EXPECT_EQ(d.find(0x1400, 5), nullptr) << "no RPDO event timer in Copley's file";
+  EXPECT_FALSE(d.has_object(0x60FE));
+  EXPECT_EQ(d.entries.size(), 993U);
+}
+
+TEST(EdsRealFiles, MaxonsEpos4DcfZeroErrsAndElmosAndEpos2sQuirks) {
+  const EdsDevice epos4 = read_eds(data_file("maxon-epos4-50-15.dcf"));
+  const EdsEntry* type = epos4.find(0x1000, 0);  // a DCF: ParameterValue only, line 248
+  ASSERT_NE(type, nullptr);
+  EXPECT_FALSE(type->default_value);
+  EXPECT_EQ(type->value()->number, 0x0002'0192);
+  const EdsEntry* target = epos4.find(0x6071, 0);  // "DataType=0x3", limits ±2000
+  EXPECT_EQ(target->data_type, 0x0003);
+  EXPECT_EQ(target->low_limit->number, -2000);
+  EXPECT_EQ(target->high_limit->number, 2000);
+
+  const EdsDevice zeroerr = read_eds(data_file("zeroerr-edriver-v1.5.eds"));
+  const EdsEntry* rpdo2 = zeroerr.find(0x1401, 1);  // "$NodeID+0x80000300": invalid
+  ASSERT_NE(rpdo2, nullptr);
+  EXPECT_TRUE(rpdo2->default_value->plus_node_id);
+  EXPECT_EQ(rpdo2->default_value->number, 0x8000'0300);
+  ASSERT_NE(zeroerr.find(0x1400, 5), nullptr) << "ZeroErr's file has the RPDO event timer";
+  EXPECT_EQ(zeroerr.find(0x1400, 5)->data_type, 0x0006);
+  EXPECT_EQ(zeroerr.baud_rates_kbit_s, (std::set<std::uint32_t>{1000}));
+
+  const EdsDevice elmo = read_eds(data_file("elmo-gold.eds"));
+  const EdsEntry* index = elmo.find(0x60C2, 2);  // INTEGER8, −6…−2, line 2510
+  ASSERT_NE(index, nullptr);
+  EXPECT_EQ(index->data_type, 0x0002);
+  EXPECT_EQ(index->low_limit->number, -6);
+  EXPECT_EQ(index->high_limit->number, -2);
+  EXPECT_EQ(index->default_value->number, -3);
+  EXPECT_FALSE(elmo.find(0x6502, 0)->default_value) << "Elmo leaves 0x6502 to the device";
+
+  // EPOS2 writes INTEGER8 −3 as the byte 0xFD: the reader keeps the number as written, the
+  // user of a limit reads it as its type (cia402's accepted_periods).
+  const EdsDevice epos2 = read_eds(data_file("maxon-epos2-347717.eds"));
+  EXPECT_EQ(epos2.find(0x60C2, 2)->low_limit->number, 0xFD);
+  EXPECT_FALSE(epos2.has_object(0x6071));
+}
+
+TEST(EdsRealFiles, AMalformedRealFileIsNamedWithItsLine) {
+  // Elmo's file with one DataType spelt out as a name, as a hand edit might leave it.
+  std::string text = text_of(data_file("elmo-gold.eds"));
+  const std::size_t section = text.find("[60C2sub2]");
+  ASSERT_NE(section, std::string::npos);
+  const std::size_t key = text.find("DataType=0x0002", section);
+  ASSERT_NE(key, std::string::npos);
+  text.replace(key, 15, "DataType=INTEGER8");
+  const auto line =
+      1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(key), '\n');
+  try {
+    (void)parse_eds(text, "elmo-gold.eds");
+    FAIL() << "parsed";
+  } catch (const EdsError& e) {
+    EXPECT_EQ(std::string(e.what()), "elmo-gold.eds:" + std::to_string(line) +
+                                         ": [60C2sub2] DataType: 'INTEGER8' is not a number");
   }
 }
 

@@ -51,7 +51,7 @@ struct EdsEntry {
   std::optional<EdsValue> parameter_value;
   std::optional<EdsValue> low_limit, high_limit;
   bool pdo_mapping = false;
-  int line = 0;  ///< where its section starts
+  int line = 0;  ///< its section's first key (inih reports no line for the header)
 
   /// What the device holds after boot: a DCF's ParameterValue, else the DefaultValue.
   [[nodiscard]] const std::optional<EdsValue>& value() const noexcept {
