@@ -388,11 +388,16 @@ TEST(LiveServer, MalformedCommandsGetAStatusAndTheConnectionLives) {
   EXPECT_EQ(r.server.stats().client_commands_refused, cases.size() + 2);
   EXPECT_EQ(r.server.stats().clients.at(0).subscriptions, 1u);
 
-  // A message over the 64 KiB cap ends this connection (close 1009), not the server.
-  ASSERT_TRUE(c.send_text(std::string(100'000, ' ')));
+  // A message over the 64 KiB cap ends this connection (close 1009), not the server. The
+  // server refuses it from the frame's header, so on a slow machine (TSan) it may close
+  // while the client is still writing the rest: the send then fails with a reset and the
+  // close frame may be lost with it. When the send went through, the close code is 1009.
+  const bool sent = c.send_text(std::string(100'000, ' '));
   EXPECT_FALSE(c.next(5s));
   EXPECT_TRUE(c.closed());
-  EXPECT_EQ(c.close_reason().code, boost::beast::websocket::close_code::too_big);
+  if (sent) {
+    EXPECT_EQ(c.close_reason().code, boost::beast::websocket::close_code::too_big);
+  }
   // Counted once the server's read has seen it, which may be after the client's.
   EXPECT_TRUE(
       eventually([&] { return r.server.stats().client_commands_refused == cases.size() + 3; }));
