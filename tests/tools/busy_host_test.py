@@ -52,14 +52,7 @@ def body():
     rc_slave = slave.wait_exit(30)
     hogs.stop(signal.SIGTERM, timeout_s=10)
 
-    h.check(rc_master == 0, f"master exited {rc_master}")
-    h.check(rc_slave == 0, f"slave exited {rc_slave} (4: stopped with a FAULT latched)")
-    s = slave.summary()
-    h.require(bool(s), "the slave printed its summary")
-    tr = s.get("transitions", [])
-    h.check(any(t["to"] == "RUNNING" for t in tr), "the slave reached RUNNING")
-    faults = [t for t in tr if t["to"] == "FAULT"]
-    h.check(not faults, "no FAULT: " + "; ".join(f"t={t['t_s']:.3f} s {t['reason']} ({t['detail']})" for t in faults))
+    s, tr = h.check_clean_session(rc_master, rc_slave, slave)
     holds = [t for t in tr if t["to"] == "HOLD" and t["from"] == "RUNNING"]
     rows = h.read_csv(slave_csv, need=("t_s", "state", "wake_us"))
     first = next((i for i, r in enumerate(rows) if r["state"] == "RUNNING"), None)

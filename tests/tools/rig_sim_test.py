@@ -74,14 +74,7 @@ def body():
     rc_slave = slave.wait_exit(30)
     if stress:
         hogs.stop(signal.SIGTERM, timeout_s=10)
-    h.check(rc_master == 0, f"master exited {rc_master}")
-    h.check(rc_slave == 0, f"slave exited {rc_slave} (4: stopped with a FAULT latched)")
-    s = slave.summary()
-    h.require(bool(s), "the slave printed its summary")
-    tr = s.get("transitions", [])
-    h.check(any(t["to"] == "RUNNING" for t in tr), "the slave reached RUNNING")
-    faults = [t for t in tr if t["to"] == "FAULT"]
-    h.check(not faults, "no FAULT: " + "; ".join(f"t={t['t_s']:.3f} s {t['reason']} ({t['detail']})" for t in faults))
+    s, _ = h.check_clean_session(rc_master, rc_slave, slave)
     cycles = s.get("cycles", 0)
     h.check(cycles >= (SESSION_S + 2) * 1000, f"{cycles} cycles in {SESSION_S + 3} s: 1 kHz")
     h.check(s.get("heap_calls", -1) == 0 and s.get("allocations", -1) == 0,

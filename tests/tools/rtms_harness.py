@@ -338,6 +338,22 @@ def slave_wait_bound(slave, timeout_s=20):
     return int(slave.wait_for_line(LINK_UP, timeout_s, stream="out").group(1))
 
 
+def check_clean_session(rc_master, rc_slave, slave):
+    """The checks every session that must run clean shares: both programs exited 0, the
+    slave printed its summary, reached RUNNING and never latched a FAULT. Returns the
+    summary and its transitions."""
+    check(rc_master == 0, f"master exited {rc_master}")
+    check(rc_slave == 0, f"slave exited {rc_slave} (4: stopped with a FAULT latched)")
+    s = slave.summary()
+    require(bool(s), "the slave printed its summary")
+    tr = s.get("transitions", [])
+    check(any(t["to"] == "RUNNING" for t in tr), "the slave reached RUNNING")
+    faults = [t for t in tr if t["to"] == "FAULT"]
+    check(not faults, "no FAULT: " + "; ".join(
+        f"t={t['t_s']:.3f} s {t['reason']} ({t['detail']})" for t in faults))
+    return s, tr
+
+
 # ---------------------------------------------------------------------------------
 # Telemetry
 def read_csv(path, need=()):
